@@ -1,0 +1,43 @@
+"""srms: exact vibration analysis and flexible-dynamics simulation of the SRMS.
+
+Builds both ways: `colcon build` (ament_python, on a ROS 2 Jazzy install) and
+`pip install -e .` (with the ROS wheels from the `ros-wheels` extra).
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "srms_modal_ros"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(include=["srms_core", "srms_core.*", "srms_modal_ros", "srms_modal_ros.*"]),
+    package_data={"srms_core": ["data/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", glob("srms_core/data/*.yaml")),
+        ("share/" + package_name + "/msg_docs", glob("msg_docs/*.md")),
+    ],
+    python_requires=">=3.10",
+    # ROS packages are deliberately absent: on a ROS install they come from
+    # /opt/ros (rosdep, package.xml); here from the `ros-wheels` extra.
+    install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
+    extras_require={
+        "ros-wheels": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
+        "test": ["pytest", "hypothesis"],
+        "plots": ["matplotlib"],
+    },
+    zip_safe=True,
+    maintainer="srms developers",
+    maintainer_email="srms@example.invalid",
+    description="Exact modal analysis and reduced flexible dynamics of the SRMS, with ROS 2 nodes",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "srms = srms_core.__main__:main",
+        ],
+    },
+)
