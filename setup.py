@@ -38,6 +38,9 @@ setup(
     entry_points={
         "console_scripts": [
             "srms = srms_core.__main__:main",
+            "srms_modal_node = srms_modal_ros.modal_node:main",
+            "srms_sim_node = srms_modal_ros.sim_node:main",
+            "srms-query = srms_modal_ros.query:main",
         ],
     },
 )
