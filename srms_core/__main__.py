@@ -1,0 +1,115 @@
+"""Command line: ``python -m srms_core SUBCOMMAND ...`` (also the ``srms`` script).
+
+Subcommands print text, or with ``--json`` the documented JSON (msg_docs/json.md).
+Bad input exits with code 2 and one line naming the parameter.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from . import api
+from .params import load_params, parse_joints, BASES
+
+MODELS = ("full", "paper")
+
+
+def _add_model_options(p: argparse.ArgumentParser, modes_default: int | None = 5) -> None:
+    p.add_argument("--params", metavar="FILE", help="ROS-style parameter YAML (default: shipped data set)")
+    p.add_argument("--joints", metavar="J1-J2-J3", help="brakes in paper notation, 1 = locked (e.g. 1-0-1)")
+    p.add_argument("--base", choices=BASES, help="fixed or free-floating Shuttle")
+    p.add_argument("--theta-deg", nargs=3, type=float, metavar=("T1", "T2", "T3"), help="joint angles [deg]")
+    p.add_argument("--model", choices=MODELS, default="full", help="full (default) or paper formulation")
+    if modes_default is not None:
+        p.add_argument("--modes", type=int, default=modes_default, metavar="N", help="number of flexible modes")
+    p.add_argument("--json", action="store_true", help="print JSON")
+
+
+def arm_from_args(args):
+    """The ArmModel of --params with --joints, --base, --theta-deg applied."""
+    arm = load_params(args.params)
+    return arm.with_configuration(
+        locked=parse_joints(args.joints) if args.joints else None,
+        base=args.base,
+        theta_deg=args.theta_deg,
+    )
+
+
+def _cmd_frequencies(args):
+    rep = api.frequencies_report(arm_from_args(args), args.modes, args.model)
+    if args.json:
+        return rep
+    i = rep["inputs"]
+    lines = [f"joints {i['joints']}, {i['base']} base, theta = {i['theta_deg']} deg, model {i['model']}",
+             "near-zero modes [rad/s]: " + (", ".join(f"{w:.3e}" for w in rep["near_zero_rad_s"]) or "none")]
+    lines += [f"omega_{k + 1:<3d} {w:14.8f} rad/s" for k, w in enumerate(rep["omega_rad_s"])]
+    return "\n".join(lines + [f"warning: {w}" for w in rep["warnings"]])
+
+
+def _cmd_modes(args):
+    rep = api.modes_report(arm_from_args(args), args.modes, args.model, args.samples, args.tolerance)
+    if args.json:
+        return rep
+    lines = [f"{'mode':>4} {'omega [rad/s]':>16} {'poly deg L1/L2':>15} {'max rel dev L1/L2':>22}"]
+    for m in rep["modes"]:
+        p1, p2 = (lk["polynomial"] for lk in m["links"])
+        lines.append(f"{m['index'] + 1:>4} {m['omega_rad_s']:16.8f} {p1['degree']:>7}/{p2['degree']:<7} "
+                     f"{p1['max_relative_deviation']:10.2e}/{p2['max_relative_deviation']:.2e}")
+    lines.append(f"orthogonality max |M_mn|/sqrt(M_mm M_nn) = {rep['orthogonality']:.2e}")
+    return "\n".join(lines)
+
+
+def _cmd_table1(args):
+    arm = load_params(args.params)
+    rep = api.table1_report(args.model, arm)
+    if args.json:
+        return rep
+    lines = [f"Table 1: fundamental frequency [rad/s], theta = (90, 0, 0) deg, model {args.model}",
+             f"{'joints':<8}{'base':<7}{'model':>10}{'paper':>8}{'diff':>9}"]
+    for r in rep["table1"]:
+        lines.append(f"{r['joints']:<8}{r['base']:<7}{r['omega_rad_s']:10.4f}{r['paper_rad_s']:8.2f}"
+                     f"{100 * r['relative_difference']:+8.1f}%")
+    for name, key, title in (("table2", "theta2_deg", "Table 2: fixed base, 1-0-1, theta2 sweep"),
+                             ("table3", "theta3_deg", "Table 3: fixed base, 1-1-0, theta3 sweep")):
+        lines += ["", title, f"{'angle':>6}{'omega_det':>11}{'paper det':>11}{'paper Lag':>11}{'diff':>9}"]
+        for r in rep[name]:
+            lines.append(f"{r[key]:6.0f}{r['omega_det_rad_s']:11.4f}{r['paper_det_rad_s']:11.2f}"
+                         f"{r['paper_lag_rad_s']:11.2f}{100 * r['relative_difference']:+8.1f}%")
+    lines += ["", "Entries that no consistent model reproduces are explained in docs/reproduction.md."]
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="srms", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("frequencies", help="natural frequencies of one configuration")
+    _add_model_options(p)
+    p.set_defaults(func=_cmd_frequencies)
+    p = sub.add_parser("modes", help="mode shapes, polynomial fits, generalised mass")
+    _add_model_options(p, modes_default=3)
+    p.add_argument("--samples", type=int, default=21, help="points per link in the sampled shapes")
+    p.add_argument("--tolerance", type=float, default=1e-3, help="max relative deviation of the polynomial fit")
+    p.set_defaults(func=_cmd_modes)
+    p = sub.add_parser("table1", help="the paper's Tables 1-3 beside the model")
+    p.add_argument("--params", metavar="FILE")
+    p.add_argument("--model", choices=MODELS, default="full")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_table1)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        out = args.func(args)
+    except ValueError as e:
+        print(f"srms {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    print(json.dumps(out, indent=1) if isinstance(out, dict) else out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,125 @@
+"""JSON-ready reports: the one place that turns core results into the documented
+schemas (msg_docs/json.md). The CLI prints them; the ROS nodes serve them."""
+from __future__ import annotations
+
+import numpy as np
+
+from . import paper_data
+from .eigen import frequencies, MODELS
+from .modes import compute_modes
+from .params import ArmModel, default_model, parse_joints
+
+__all__ = ["frequencies_report", "modes_report", "table1_report", "inputs_of"]
+
+SCHEMA_VERSION = 1
+
+
+def inputs_of(arm: ArmModel, **query) -> dict:
+    """The inputs actually used: configuration, query options and all parameters."""
+    return {"joints": arm.joints_label, "base": arm.base, "theta_deg": list(arm.theta_deg),
+            **query, "params": arm.to_nested()}
+
+
+def _floats(a) -> list:
+    return [float(v) for v in np.ravel(a)]
+
+
+def frequencies_report(arm: ArmModel, n_modes: int = 5, model: str = "full") -> dict:
+    """Natural frequencies (schema ``srms.frequencies``)."""
+    spec = frequencies(arm, n_modes, model)
+    return {
+        "schema": f"srms.frequencies/{SCHEMA_VERSION}",
+        "inputs": inputs_of(arm, n_modes=n_modes, model=model),
+        "omega_rad_s": _floats(spec.omega),
+        "near_zero_rad_s": _floats(spec.near_zero),
+        "count_checked": spec.count_checked,
+        "warnings": list(spec.warnings),
+    }
+
+
+def modes_report(arm: ArmModel, n_modes: int = 3, model: str = "full", n_samples: int = 21,
+                 tolerance: float = 1e-3) -> dict:
+    """Mode shapes, polynomial fits and generalised matrices (schema ``srms.modes``).
+
+    Shapes are exact modes of the full model; with ``model='paper'`` the
+    frequencies of the paper's determinant are reported beside them.
+    """
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or not 2 <= n_samples <= 10001:
+        raise ValueError(f"n_samples must be an integer in [2, 10001], got {n_samples!r}")
+    ms = compute_modes(arm, n_modes)
+    M, K = ms.generalized_matrices()
+    modes = []
+    for m in range(len(ms)):
+        links = []
+        for link, L in ((1, arm.L1), (2, arm.L2)):
+            x = np.linspace(0.0, L, n_samples)
+            poly, dev = ms.poly(m, link, tolerance)
+            entry = {
+                "link": link,
+                "x_m": _floats(x),
+                "absolute_m": _floats(ms.link_shape(m, link, x, kind="absolute")),
+                "paper_m": _floats(ms.link_shape(m, link, x, kind="paper")),
+                "tangent_m": _floats(ms.tangent_shape(m, link, x)),
+                "polynomial": {"kind": "tangent", "coefficients": _floats(poly.coef),
+                               "degree": int(poly.degree()), "max_relative_deviation": dev,
+                               "tolerance": tolerance},
+            }
+            if link == 1:
+                entry["link1_corrected_m"] = _floats(ms.link1_corrected(m, x))
+            links.append(entry)
+        modes.append({"index": m, "omega_rad_s": float(ms.omega[m]),
+                      "joint_deflection_rad": _floats(ms.joint_deflection(m)),
+                      "shuttle_motion": _floats(ms.shuttle_motion(m)), "links": links})
+    out = {
+        "schema": f"srms.modes/{SCHEMA_VERSION}",
+        "inputs": inputs_of(arm, n_modes=n_modes, model=model, n_samples=n_samples, tolerance=tolerance),
+        "omega_rad_s": _floats(ms.omega),
+        "near_zero_rad_s": _floats(ms.near_zero),
+        "normalisation": "mass-normalised (generalised mass 1); payload centre moves along +n3",
+        "modes": modes,
+        "generalized_mass": M.tolist(),
+        "generalized_stiffness": K.tolist(),
+        "orthogonality": ms.orthogonality(),
+    }
+    if model == "paper":
+        out["paper_omega_rad_s"] = _floats(frequencies(arm, n_modes, "paper").omega)
+    return out
+
+
+def _rel(model_value, paper_value):
+    return float((model_value - paper_value) / paper_value)
+
+
+def table1_report(model: str = "full", params: ArmModel | None = None) -> dict:
+    """Table 1 (16 cases) and the omega_det sweeps of Tables 2 and 3 beside the
+    paper's values (schema ``srms.table1``). Configurations as in the paper;
+    every other parameter from ``params`` (default: the shipped data set)."""
+    arm = params or default_model()
+    rows = []
+    for joints, (free, fixed) in paper_data.TABLE1.items():
+        for base, ref in (("free", free), ("fixed", fixed)):
+            case = arm.with_configuration(locked=parse_joints(joints), base=base, theta_deg=(90.0, 0.0, 0.0))
+            w = float(frequencies(case, 1, model).omega[0])
+            rows.append({"joints": joints, "base": base, "omega_rad_s": w, "paper_rad_s": ref,
+                         "relative_difference": _rel(w, ref)})
+
+    def sweep(joints, which, table):
+        out = []
+        for angle, (det, lag) in table.items():
+            theta = [90.0, 0.0, 0.0]
+            theta[which] = angle
+            case = arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=theta)
+            w = float(frequencies(case, 1, model).omega[0])
+            out.append({f"theta{which + 1}_deg": angle, "omega_det_rad_s": w, "paper_det_rad_s": det,
+                        "paper_lag_rad_s": lag, "relative_difference": _rel(w, det)})
+        return out
+
+    return {
+        "schema": f"srms.table1/{SCHEMA_VERSION}",
+        "inputs": {"model": model, "params": arm.to_nested()},
+        "table1": rows,
+        "table2": sweep("1-0-1", 1, paper_data.TABLE2),
+        "table3": sweep("1-1-0", 2, paper_data.TABLE3),
+    }
