@@ -129,6 +129,10 @@ class ModeSet:
         """(X, Y, phi_S) of the Shuttle centre of mass in mode m (zeros for a fixed base)."""
         return self._fm.maps.shuttle @ self._mode(m).q
 
+    def payload_motion(self, m: int) -> np.ndarray:
+        """(u_G x, u_G y, phi_P): payload centre displacement [m] and rotation [rad] in mode m."""
+        return self._fm.maps.payload @ self._mode(m).q
+
     def link1_corrected(self, m: int, x, deriv: int = 0) -> np.ndarray:
         """Section 6.4: link 1's deflection relative to the Shuttle,
         W1_corr(x) = W1(x) - W1(0) - phi_S x, with phi_S = W1'(0) - Delta_theta1 the
