@@ -1,0 +1,176 @@
+"""In-process tests of the srms_modal node (fresh context per test, services over DDS)."""
+import json
+
+import pytest
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters, SetParametersAtomically
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+from .ros_helpers import call, make_node, spin_until, trigger, trigger_json
+from srms_core import api
+from srms_core.params import SCHEMA, default_model
+from srms_modal_ros.modal_node import ModalNode
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+
+
+@pytest.fixture
+def modal(context, executor):
+    node = make_node(ModalNode, context, executor)
+    yield node
+    executor.remove_node(node)
+    node.destroy_node()
+
+
+def _msg(name, value):
+    return Parameter(name, value=value).to_parameter_msg()
+
+
+def _set_atomically(executor, client_node, params):
+    cli = client_node.create_client(SetParametersAtomically, "/srms_modal/set_parameters_atomically")
+    return call(executor, cli, SetParametersAtomically.Request(parameters=[_msg(n, v) for n, v in params])).result
+
+
+def test_parameters_declared_from_schema_with_descriptors(modal, executor, client_node):
+    cli = client_node.create_client(DescribeParameters, "/srms_modal/describe_parameters")
+    names = [s.name for s in SCHEMA]
+    res = call(executor, cli, DescribeParameters.Request(names=names))
+    by_name = {d.name: d for d in res.descriptors}
+    assert set(by_name) == set(names)
+    for spec in SCHEMA:
+        d = by_name[spec.name]
+        assert d.description.startswith(spec.description)
+        if spec.unit:
+            assert f"[{spec.unit}]" in d.description
+        assert d.additional_constraints == spec.range_text()
+        if spec.kind in ("float", "float3"):
+            assert d.floating_point_range and d.floating_point_range[0].from_value == spec.low
+    assert by_name["link1.length"].type == ParameterType.PARAMETER_DOUBLE
+    assert by_name["configuration.locked"].type == ParameterType.PARAMETER_BOOL_ARRAY
+    get = client_node.create_client(GetParameters, "/srms_modal/get_parameters")
+    vals = call(executor, get, GetParameters.Request(names=["link1.length", "query.n_modes", "query.model"])).values
+    assert vals[0].double_value == default_model().L1
+    assert vals[1].integer_value == 5 and vals[2].string_value == "full"
+
+
+def test_get_frequencies_equals_core_report(modal, executor, client_node):
+    cli = client_node.create_client(Trigger, "/srms_modal/get_frequencies")
+    got = trigger_json(executor, cli)
+    assert got == json.loads(json.dumps(api.frequencies_report(default_model(), 5, "full")))
+    assert got["schema"].startswith("srms.frequencies/")
+    hits = modal.cache.hits
+    assert trigger_json(executor, cli) == got
+    assert modal.cache.hits == hits + 1  # second call served from the cache
+
+
+def test_get_modes_and_table1(modal, executor, client_node):
+    modes = trigger_json(executor, client_node.create_client(Trigger, "/srms_modal/get_modes"))
+    assert modes["schema"].startswith("srms.modes/")
+    assert len(modes["modes"]) == 3 and modes["inputs"]["n_samples"] == 21
+    assert modes == json.loads(json.dumps(api.modes_report(default_model(), 3, "full", 21, 1e-3)))
+    table = trigger_json(executor, client_node.create_client(Trigger, "/srms_modal/get_table1"))
+    assert table["schema"].startswith("srms.table1/") and len(table["table1"]) == 16
+
+
+def test_atomic_change_changes_answers_and_latched_topic(modal, executor, client_node):
+    cli = client_node.create_client(Trigger, "/srms_modal/get_frequencies")
+    before = trigger_json(executor, cli)
+    res = _set_atomically(executor, client_node, [("configuration.locked", [True, False, True]),
+                                                  ("query.n_modes", 3)])
+    assert res.successful, res.reason
+    after = trigger_json(executor, cli)
+    arm = default_model().with_configuration(locked=(True, False, True))
+    assert after == json.loads(json.dumps(api.frequencies_report(arm, 3, "full")))
+    assert after["omega_rad_s"] != before["omega_rad_s"][:3]
+    assert after["inputs"]["joints"] == "1-0-1" and after["inputs"]["n_modes"] == 3
+    # a subscriber joining late gets the current result (transient local)
+    got = []
+    client_node.create_subscription(String, "/srms_modal/frequencies", lambda m: got.append(json.loads(m.data)),
+                                    LATCHED)
+    spin_until(executor, lambda: got and got[-1]["inputs"]["joints"] == "1-0-1", what="latched ~/frequencies")
+    assert got[-1] == after
+
+
+def test_invalid_parameters_rejected_with_reason_state_kept(modal, executor, client_node):
+    cli = client_node.create_client(Trigger, "/srms_modal/get_frequencies")
+    before = trigger_json(executor, cli)
+    setp = client_node.create_client(SetParameters, "/srms_modal/set_parameters")
+    cases = [("link1.length", 0.0, "link1.length"), ("configuration.theta_deg", [90.0, 0.0], "theta_deg"),
+             ("configuration.base", "moon", "configuration.base"), ("query.n_modes", 0, "query.n_modes"),
+             ("query.model", "exact", "query.model"), ("link2.flexural_rigidity", float("nan"), "link2"),
+             ("link1.length", "long", "type"), ("configuration.locked", [True, 1.0, True], "")]
+    for name, value, word in cases:
+        try:
+            msg = _msg(name, value)
+        except TypeError:  # mixed arrays cannot even be sent
+            continue
+        res = call(executor, setp, SetParameters.Request(parameters=[msg])).results[0]
+        assert not res.successful, (name, value)
+        assert word.lower() in res.reason.lower(), res.reason
+    # atomic: one bad value rejects the whole request
+    res = _set_atomically(executor, client_node, [("link1.length", 7.0), ("payload.mass", -1.0)])
+    assert not res.successful and "payload.mass" in res.reason
+    assert modal.get_parameter("link1.length").value == default_model().L1
+    assert trigger_json(executor, cli) == before
+    # integers for double parameters are accepted as doubles
+    res = _set_atomically(executor, client_node, [("link1.length", 7), ("configuration.theta_deg", [90, 10, 0])])
+    assert res.successful, res.reason
+    assert modal.get_parameter("link1.length").type_ == Parameter.Type.DOUBLE
+    assert trigger_json(executor, cli)["inputs"]["theta_deg"] == [90.0, 10.0, 0.0]
+
+
+def test_query_service_is_per_call_and_leaves_state(modal, executor, client_node):
+    q = client_node.create_client(SetParametersAtomically, "/srms_modal/query_frequencies")
+    req = SetParametersAtomically.Request(parameters=[_msg("link1.length", 7.5), _msg("query.n_modes", 2)])
+    res = call(executor, q, req).result
+    assert res.successful, res.reason
+    arm = default_model().with_values({"link1.length": 7.5})
+    assert json.loads(res.reason) == json.loads(json.dumps(api.frequencies_report(arm, 2, "full")))
+    assert modal.get_parameter("link1.length").value == default_model().L1
+    for bad in ([_msg("link1.length", -2.0)], [_msg("no.such", 1.0)], [_msg("query.n_samples", 1)]):
+        res = call(executor, q, SetParametersAtomically.Request(parameters=bad)).result
+        assert not res.successful and res.reason
+    qm = client_node.create_client(SetParametersAtomically, "/srms_modal/query_modes")
+    res = call(executor, qm, SetParametersAtomically.Request(parameters=[_msg("query.n_mode_shapes", 1)])).result
+    assert res.successful and len(json.loads(res.reason)["modes"]) == 1
+
+
+def test_mode_shape_markers_latched(modal, executor, client_node):
+    got = []
+    client_node.create_subscription(MarkerArray, "/srms_modal/mode_shapes", got.append, LATCHED)
+    spin_until(executor, lambda: got, what="latched ~/mode_shapes")
+    ns = [m.ns for m in got[-1].markers]
+    assert got[-1].markers[0].action == Marker.DELETEALL
+    assert ns.count("arm") == 3 and {"mode_1", "mode_2", "mode_3"} <= set(ns)
+    strip = next(m for m in got[-1].markers if m.ns == "mode_1" and m.type == Marker.LINE_STRIP)
+    assert len(strip.points) == 2 * 21 + 2 and strip.header.frame_id == "srms_base"
+    arm = default_model()  # theta1 = 90 deg: the undeformed arm runs along +y
+    base = next(m for m in got[-1].markers if m.ns == "arm" and m.type == Marker.LINE_STRIP)
+    assert base.points[-1].y == pytest.approx(arm.L1 + arm.L2 + arm.L3 + arm.a)
+
+
+def test_core_failure_becomes_error_response(modal, executor, client_node, monkeypatch):
+    def boom(*a, **k):
+        raise RuntimeError("no convergence")
+    monkeypatch.setattr(api, "table1_report", boom)
+    res = trigger(executor, client_node.create_client(Trigger, "/srms_modal/get_table1"))
+    assert not res.success and "no convergence" in res.message
+    assert trigger_json(executor, client_node.create_client(Trigger, "/srms_modal/get_frequencies"))
+
+
+def test_params_file_with_integers_and_invalid_file(context, executor, tmp_path):
+    good = tmp_path / "good.yaml"
+    good.write_text("/**:\n  ros__parameters:\n    link1:\n      length: 7\n"
+                    "    configuration:\n      theta_deg: [90, 20, 0]\n    query:\n      n_modes: 4\n")
+    node = ModalNode(context=context, cli_args=["--ros-args", "--params-file", str(good)])
+    assert node.guard.arm.L1 == 7.0 and node.guard.arm.theta_deg == (90.0, 20.0, 0.0)
+    assert node.guard.values["query.n_modes"] == 4
+    node.destroy_node()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("/**:\n  ros__parameters:\n    payload:\n      mass: 0.0\n")
+    with pytest.raises(ValueError, match="payload.mass"):
+        ModalNode(context=context, cli_args=["--ros-args", "--params-file", str(bad)])
