@@ -80,16 +80,40 @@ def basis(nu: float, xi, deriv: int = 0) -> np.ndarray:
     return out
 
 
+def _end_values(nu: float) -> np.ndarray:
+    """V[d, e, j]: d-th xi-derivative (d = 0..3) of basis function j at end e
+    (xi = 0, 1); the closed form of :func:`basis` at the ends, for the hot path."""
+    V = np.empty((4, 2, 4))
+    if nu >= NU_SWITCH:
+        c, s, E = np.cos(nu), np.sin(nu), np.exp(-nu)
+        trig0 = [(1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)]
+        trig1 = [(c, s), (-s, c), (-c, -s), (s, -c)]
+        for d in range(4):
+            f = nu**d
+            sg = (-1) ** d
+            V[d, 0] = (f * trig0[d][0], f * trig0[d][1], f * sg, f * E)
+            V[d, 1] = (f * trig1[d][0], f * trig1[d][1], f * sg * E, f)
+        return V
+    nu4 = nu**4
+    S = (nu4 ** np.arange(_N_SERIES)[:, None] / _SERIES_FACT).sum(axis=0)  # psi_r(1), r = 0..3
+    for d in range(4):
+        for j in range(4):
+            jj, lift = (j - d) % 4, (1 if j < d else 0)
+            f = nu4**lift
+            V[d, 0, j] = f if jj == 0 else 0.0
+            V[d, 1, j] = f * S[jj]
+    return V
+
+
 def _end_matrices(nu: float) -> tuple[np.ndarray, np.ndarray]:
     """Dimensionless end relations: u_hat = B c, f_hat = F c.
 
     u_hat = [v(0), L v'(0), v(L), L v'(L)];
     f_hat = [L^3/EI f_0, L^2/EI m_0, L^3/EI f_L, L^2/EI m_L].
     """
-    ends = np.array([0.0, 1.0])
-    b0, b1, b2, b3 = (basis(nu, ends, d) for d in range(4))
-    B = np.vstack([b0[0], b1[0], b0[1], b1[1]])
-    F = np.vstack([b3[0], -b2[0], -b3[1], b2[1]])
+    V = _end_values(nu)
+    B = np.array([V[0, 0], V[1, 0], V[0, 1], V[1, 1]])
+    F = np.array([V[3, 0], -V[2, 0], -V[3, 1], V[2, 1]])
     return B, F
 
 

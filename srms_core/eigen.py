@@ -91,7 +91,7 @@ def _isolate(fm: FullModel, lo, hi, c_lo, c_hi, want, out):
         stack.append((lo, mid, c_lo, c_mid))
 
 
-def _refine(fm: FullModel, lo, hi, s_lo) -> float:
+def _refine(fm: FullModel, lo, hi, s_lo, rtol=4 * np.finfo(float).eps) -> float:
     """Root in a bracket holding one natural frequency and no pole: the (s_lo)-th
     eigenvalue of D(omega) (ascending) changes sign there."""
     f = lambda w: np.linalg.eigvalsh(fm.matrix(w))[s_lo]
@@ -100,11 +100,15 @@ def _refine(fm: FullModel, lo, hi, s_lo) -> float:
         return lo
     if fhi == 0.0 or np.sign(flo) == np.sign(fhi):
         return hi if abs(fhi) < abs(flo) else lo
-    return brentq(f, lo, hi, xtol=1e-15 * hi, rtol=4 * np.finfo(float).eps, maxiter=200)
+    return brentq(f, lo, hi, xtol=rtol * lo, rtol=rtol, maxiter=200)
 
 
-def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None) -> tuple[np.ndarray, list]:
+def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
+               n_coarse: int = 0) -> tuple[np.ndarray, list]:
     """The lowest n_total natural frequencies of the full model (near-zero ones included).
+
+    The lowest ``n_coarse`` (the near-zero modes, whose conditioning limits them
+    to about 1e-6 relative anyway) are refined to 1e-9 relative only.
 
     Returns
     -------
@@ -132,7 +136,8 @@ def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None) -> tupl
     below_floor = min(max(c_lo[0], 3 if fm.free else 0), n_total)
     for b_lo, b_hi, idx, s_lo, single in brackets:
         if idx >= below_floor:
-            omega[idx] = _refine(fm, b_lo, b_hi, s_lo) if single else 0.5 * (b_lo + b_hi)
+            rtol = 1e-9 if idx < n_coarse else 4 * np.finfo(float).eps
+            omega[idx] = _refine(fm, b_lo, b_hi, s_lo, rtol) if single else 0.5 * (b_lo + b_hi)
     return omega, brackets
 
 
@@ -158,7 +163,7 @@ def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full") -> Spectru
         from .paper_model import paper_frequencies
         omega, nz = paper_frequencies(arm, n_modes=n_modes)
         return Spectrum(np.asarray(omega), np.asarray(nz), "paper", False, _separation_warning(nz, omega))
-    roots, _ = full_roots(arm, k + n_modes)
+    roots, _ = full_roots(arm, k + n_modes, n_coarse=k)
     nz, omega = roots[:k], roots[k:]
     return Spectrum(omega, nz, "full", True, _separation_warning(nz, omega))
 

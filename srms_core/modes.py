@@ -264,7 +264,7 @@ def compute_modes(arm: ArmModel, n_modes: int = 3) -> ModeSet:
     n_modes = _check_n(n_modes)
     fm = FullModel(arm)
     k = n_near_zero(arm)
-    roots, _ = full_roots(arm, k + n_modes, fm)
+    roots, _ = full_roots(arm, k + n_modes, fm, n_coarse=k)
     modes = [_null_mode(fm, w) for w in roots[k:]]
     return ModeSet(arm, modes, roots[:k], fm)
 
