@@ -80,3 +80,12 @@ def test_effective_joint_properties(arm):
 def test_model_is_immutable_and_validated_on_construction():
     with pytest.raises(ValueError, match="missing parameter"):
         ArmModel({"link1.length": 1.0})
+
+
+def test_parameter_doc_lists_every_schema_entry_with_unit_and_range():
+    import pathlib
+    doc = (pathlib.Path(__file__).parents[1] / "msg_docs" / "parameters.md").read_text()
+    for spec in SCHEMA:
+        row = next((line for line in doc.splitlines() if line.startswith(f"| `{spec.name}` |")), None)
+        assert row is not None, spec.name
+        assert spec.range_text() in row and (spec.unit or "-") in row
