@@ -80,6 +80,12 @@ def _cmd_table1(args):
     return "\n".join(lines)
 
 
+def _cmd_report(args):
+    from .report import write_report
+    path = write_report(args.output, load_params(args.params))
+    return f"wrote {path}"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="srms", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -96,6 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", choices=MODELS, default="full")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_table1)
+    p = sub.add_parser("report", help="write the reproduction report (Markdown) into a folder")
+    p.add_argument("--params", metavar="FILE")
+    p.add_argument("--output", required=True, metavar="DIR")
+    p.set_defaults(func=_cmd_report)
     return parser
 
 

@@ -1,0 +1,34 @@
+"""The reproduction report: numbers computed at generation, equal to the CLI's JSON,
+and the committed docs/reproduction.md is the current output."""
+import pathlib
+import re
+
+from srms_core.api import table1_report
+from srms_core.report import reproduction_markdown, evidence
+
+DOCS = pathlib.Path(__file__).parents[1] / "docs" / "reproduction.md"
+
+
+def _rows(md, first_cell_pattern):
+    return [[c.strip() for c in line.strip("|").split("|")]
+            for line in md.splitlines() if re.match(r"\| " + first_cell_pattern + r" \|", line)]
+
+
+def test_report_tables_match_json_and_committed_doc(arm):
+    md = reproduction_markdown(arm)
+    full, paper = table1_report("full", arm), table1_report("paper", arm)
+    rows = _rows(md, r"[01]-[01]-[01] \| (free|fixed)")
+    assert len(rows) == 16
+    for row, rf, rp in zip(rows, full["table1"], paper["table1"]):
+        assert row[:2] == [rf["joints"], rf["base"]]
+        assert float(row[3]) == round(rf["omega_rad_s"], 4)
+        assert float(row[6]) == round(rp["omega_rad_s"], 4)
+    sweeps = _rows(md, r"\d+ \| \d\.\d\d \| \d\.\d\d")
+    expected = full["table2"] + full["table3"]
+    assert [float(r[3]) for r in sweeps] == [round(e["omega_det_rad_s"], 4) for e in expected]
+    assert DOCS.read_text() == md, "docs/reproduction.md is stale: run python -m srms_core report --output docs"
+
+
+def test_interlacing_evidence_holds(arm):
+    for joints, (free, fixed) in evidence(arm)["free_minus_fixed"].items():
+        assert free >= fixed, joints
