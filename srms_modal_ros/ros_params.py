@@ -45,6 +45,7 @@ class NodeParam:
     high: float | None = None
     choices: tuple[str, ...] = ()
     read_only: bool = False
+    length: int | None = None  # lists only: required number of entries
 
     def range_text(self) -> str:
         if self.choices:
@@ -52,7 +53,9 @@ class NodeParam:
         if isinstance(self.default, bool):
             return "a boolean"
         if isinstance(self.default, list):
-            return "a list of distinct non-empty strings"
+            return f"{self.length or 'a list of'} distinct non-empty strings"
+        if isinstance(self.default, str):
+            return "a non-empty string"
         lo = "-inf" if self.low is None else f"{self.low:g}"
         hi = "inf" if self.high is None else f"{self.high:g}"
         what = "an integer" if isinstance(self.default, int) else "a finite number"
@@ -67,14 +70,15 @@ class NodeParam:
                 raise bad
             return value
         if isinstance(d, str):
-            if not isinstance(value, str) or (self.choices and value not in self.choices):
+            if not isinstance(value, str) or not value or (self.choices and value not in self.choices):
                 raise bad
             return value
         if isinstance(d, list):
             if isinstance(value, str) or not hasattr(value, "__len__"):
                 raise bad
             out = list(value)
-            if not all(isinstance(v, str) and v for v in out) or len(set(out)) != len(out):
+            if not all(isinstance(v, str) and v for v in out) or len(set(out)) != len(out) or \
+                    (self.length is not None and len(out) != self.length):
                 raise bad
             return out
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -276,3 +280,20 @@ class ParameterGuard:
         self.arm, self.values = arm, values
         if changed and self._on_change is not None:
             self._on_change(arm, dict(values), changed)
+
+
+def markdown_table(params: Sequence[NodeParam]) -> str:
+    """The documentation table of node parameters (msg_docs/ros.md embeds it verbatim; tested)."""
+    def fmt(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, list):
+            return "[" + ", ".join(str(x) for x in v) + "]"
+        return f"{v:g}" if isinstance(v, float) else str(v)
+    rows = ["| name | type | unit | allowed | default | meaning |", "|---|---|---|---|---|---|"]
+    for p in params:
+        kind = ("bool" if isinstance(p.default, bool) else "integer" if isinstance(p.default, int) else
+                "double" if isinstance(p.default, float) else "string[]" if isinstance(p.default, list) else "string")
+        allowed = p.range_text() + (" (read-only)" if p.read_only else "")
+        rows.append(f"| `{p.name}` | {kind} | {p.unit or '-'} | {allowed} | {fmt(p.default)} | {p.description} |")
+    return "\n".join(rows)

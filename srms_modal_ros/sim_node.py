@@ -1,0 +1,307 @@
+"""srms_sim: the core's reduced flexible dynamics as a ROS node (see msg_docs/ros.md).
+
+Commands in on joint_commands / ~/commands; joint_states, tip_deflection,
+~/modal_state, /clock and /diagnostics out; fixed integration step paced by
+real_time_factor; ~/reset, ~/pause, ~/step for deterministic use.
+"""
+import json
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from . import sim_messages as msgs
+from .ros_params import ParameterGuard, declare_arm, declare_node_params
+from .sim_support import SIM_PARAMS, CommandError, Pacer, array_command, joint_state_command, \
+    substeps_per_period
+
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+COMMANDS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+REBUILD = ("damping_ratio", "modes_per_link")  # besides the arm parameters (but brakes act at once)
+
+
+def _default_factory(arm, modes_per_link, damping_ratio):
+    from srms_core.simulate import Simulator
+    return Simulator(arm, modes_per_link=modes_per_link, damping_ratio=damping_ratio)
+
+
+def _build_key(arm, values):
+    return (tuple(v for k, v in arm.values.items() if k != "configuration.locked"),
+            tuple(values[k] for k in REBUILD))
+
+
+class SimNode(Node):
+
+    def __init__(self, simulator_factory=_default_factory, **kwargs):
+        super().__init__("srms_sim", **kwargs)
+        try:
+            arm = declare_arm(self)
+            values = declare_node_params(self, SIM_PARAMS)
+            self._check(arm, values)
+        except (ParameterException, ValueError) as e:
+            raise ValueError(f"invalid parameter override: {e}") from None
+        self._factory = simulator_factory
+        self.sim = simulator_factory(arm, values["modes_per_link"], values["damping_ratio"])
+        self._built = _build_key(arm, values)
+        self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="srms_sim_rebuild")
+        self._rebuild = None  # future of a Simulator while ~/reset rebuilds the model
+        self.guard = ParameterGuard(self, arm, values, SIM_PARAMS, self._on_change, self._check)
+        self.t_ns, self._since_pub, self.paused = 0, 0, values["start_paused"]
+        self._stats = {"commands_received": 0, "commands_rejected": 0, "steps": 0, "step_wall_s": 0.0}
+        self._window = (time.monotonic(), 0)
+        self._energy_ref, self._passive = None, True
+        self._js_pub = self.create_publisher(JointState, "joint_states", RELIABLE)
+        self._tip_pub = self.create_publisher(Vector3Stamped, "tip_deflection", RELIABLE)
+        self._modal_pub = self.create_publisher(Float64MultiArray, "~/modal_state", RELIABLE)
+        self._clock_pub = self.create_publisher(Clock, "/clock", RELIABLE)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE)
+        self.create_subscription(JointState, "joint_commands", self._on_joint_commands, COMMANDS)
+        self.create_subscription(Float64MultiArray, "~/commands", self._on_array_commands, COMMANDS)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(SetBool, "~/pause", self._on_pause)
+        self.create_service(Trigger, "~/step", self._on_step)
+        self._tick_timer = None
+        self._diag_timer = self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
+        self._configure_timing()
+        self._publish()
+
+    # -- parameters ---------------------------------------------------------------------------
+    @staticmethod
+    def _check(arm, values):
+        substeps_per_period(values["publish_rate"], values["integration_step"])
+
+    def _on_change(self, arm, values, changed):
+        if "configuration.locked" in changed:  # brakes act at once; other model changes at ~/reset
+            for j, locked in enumerate(arm.locked):
+                self.sim.set_locked(j, locked)
+            self._energy_ref = None
+        if changed & {"publish_rate", "integration_step", "real_time_factor"}:
+            self._configure_timing()
+        if "diagnostics_period" in changed:
+            self._diag_timer.cancel()
+            self._diag_timer = self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
+
+    def _configure_timing(self):
+        v = self.guard.values
+        self._step = v["integration_step"]
+        self._step_ns = round(self._step * 1e9)
+        self._substeps = substeps_per_period(v["publish_rate"], self._step)
+        self._since_pub %= self._substeps
+        rtf = v["real_time_factor"]
+        self._pacer = Pacer(self._step, rtf) if rtf > 0 else None
+        period = 0.0 if rtf == 0 else min(max(1.0 / (v["publish_rate"] * rtf), 1e-3), 0.1)
+        if self._tick_timer is not None:
+            self.destroy_timer(self._tick_timer)
+        self._tick_timer = self.create_timer(period, self._tick)
+        self._set_running(not self.paused)
+
+    def _set_running(self, running):
+        self.paused = not running
+        if running:
+            self._tick_timer.reset()
+            if self._pacer is not None:
+                self._pacer.restart(time.monotonic())
+        else:
+            self._tick_timer.cancel()
+
+    # -- stepping -----------------------------------------------------------------------------
+    def _advance(self, n):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            self.sim.advance(self._step)
+            self.t_ns += self._step_ns
+            self._since_pub += 1
+            if self._since_pub >= self._substeps:
+                self._since_pub = 0
+                self._publish()
+        self._stats["steps"] += n
+        self._stats["step_wall_s"] += time.perf_counter() - t0
+
+    def _tick(self):
+        if self._rebuild is not None:
+            return
+        if self._pacer is None:  # as fast as possible: one publish period per executor turn
+            self._advance(self._substeps - self._since_pub)
+            return
+        n = self._pacer.due(time.monotonic())
+        self._pacer.took(n)
+        self._advance(n)
+
+    def _publish(self):
+        st = self.sim.state()
+        v = self.guard.values
+        if self._energy_ref is None:
+            self._energy_ref = float(msgs.get(st, "energy"))
+        self._js_pub.publish(msgs.joint_state(st, v["joints"], self.t_ns))
+        self._tip_pub.publish(msgs.tip_deflection(st, v["frame_id"], self.t_ns))
+        self._modal_pub.publish(msgs.modal_state(st))
+        if v["publish_clock"] and not self.get_parameter("use_sim_time").value:
+            self._clock_pub.publish(msgs.clock(self.t_ns))
+
+    # -- commands -----------------------------------------------------------------------------
+    def _apply(self, commands):
+        mode = self.guard.values["command_interface"]
+        for j, value in commands:
+            self.sim.set_command(j, mode, value)
+        self._stats["commands_received"] += 1
+        self._passive, self._energy_ref = False, None
+
+    def _reject(self, reason):
+        self._stats["commands_rejected"] += 1
+        self.get_logger().warning(f"command rejected: {reason}", throttle_duration_sec=1.0)
+
+    def _on_joint_commands(self, msg):
+        if self._rebuild is not None:
+            return self._reject("reset in progress")
+        v = self.guard.values
+        try:
+            fields = {"effort": msg.effort, "velocity": msg.velocity, "position": msg.position}
+            self._apply(joint_state_command(v["joints"], v["command_interface"], msg.name, fields))
+        except CommandError as e:
+            self._reject(str(e))
+
+    def _on_array_commands(self, msg):
+        if self._rebuild is not None:
+            return self._reject("reset in progress")
+        try:
+            self._apply(array_command(self.guard.values["joints"], msg.data))
+        except CommandError as e:
+            self._reject(str(e))
+
+    # -- services -----------------------------------------------------------------------------
+    def _busy(self, response):
+        if self._rebuild is None:
+            return False
+        if not self._rebuild.done():
+            response.success, response.message = False, "reset in progress (rebuilding the reduced model)"
+            return True
+        self._finish_rebuild()
+        return False
+
+    def _finish_rebuild(self):
+        fut, self._rebuild = self._rebuild, None
+        self.destroy_timer(self._rebuild_timer)
+        try:
+            self.sim = fut.result()
+        except Exception as e:  # noqa: BLE001 -- keep the previous simulator, say why
+            self.get_logger().error(f"rebuild failed, previous model kept: {type(e).__name__}: {e}")
+            self.sim.reset()
+        self._restart_time()
+
+    def _restart_time(self):
+        self.t_ns, self._since_pub, self._passive, self._energy_ref = 0, 0, True, None
+        for j, locked in enumerate(self.guard.arm.locked):
+            self.sim.set_locked(j, locked)
+        if self._pacer is not None:
+            self._pacer.restart(time.monotonic())
+        self._publish()
+
+    def _poll_rebuild(self):
+        if self._rebuild is not None and self._rebuild.done():
+            self._finish_rebuild()
+
+    def _on_reset(self, request, response):
+        if self._busy(response):
+            return response
+        g = self.guard
+        key = _build_key(g.arm, g.values)
+        if key == self._built:
+            self.sim.reset()
+            self._restart_time()
+            response.success, response.message = True, json.dumps({"sim_time_s": 0.0, "rebuilt": False})
+            return response
+        self._built = key
+        self._rebuild = self._worker.submit(self._factory, g.arm, g.values["modes_per_link"],
+                                            g.values["damping_ratio"])
+        self._rebuild_timer = self.create_timer(0.02, self._poll_rebuild)
+        response.success = True
+        response.message = json.dumps({"sim_time_s": 0.0, "rebuilt": True,
+                                       "note": "rebuilding the reduced model for changed parameters; "
+                                               "other calls fail until it is done"})
+        return response
+
+    def _on_pause(self, request, response):
+        if self._busy(response):
+            return response
+        self._set_running(not request.data)
+        response.success, response.message = True, "paused" if self.paused else "running"
+        return response
+
+    def _on_step(self, request, response):
+        if self._busy(response):
+            return response
+        if not self.paused:
+            response.success, response.message = False, "not paused: call ~/pause true first"
+            return response
+        self._advance(self._substeps - self._since_pub)
+        response.success = True
+        response.message = json.dumps({"sim_time_s": self.t_ns * 1e-9, "sim_time_ns": self.t_ns})
+        return response
+
+    # -- diagnostics --------------------------------------------------------------------------
+    def _publish_diagnostics(self):
+        wall, t_ns = time.monotonic(), self.t_ns
+        w0, s0 = self._window
+        self._window = (wall, t_ns)
+        st = self.sim.state()
+        energy = float(msgs.get(st, "energy"))
+        ref = self._energy_ref if self._energy_ref is not None else energy
+        drift = (energy - ref) / max(abs(ref), 1e-12)
+        s, v = self._stats, self.guard.values
+        level, message = DiagnosticStatus.OK, "running"
+        if self._rebuild is not None:
+            level, message = DiagnosticStatus.WARN, "reset in progress"
+        elif self.paused:
+            message = "paused"
+        elif v["real_time_factor"] > 0 and wall > w0 and (t_ns - s0) * 1e-9 / (wall - w0) < 0.9 * v["real_time_factor"]:
+            level, message = DiagnosticStatus.WARN, "slower than real_time_factor"
+        if self._passive and v["damping_ratio"] == 0.0 and abs(drift) > 1e-3:
+            level, message = DiagnosticStatus.WARN, "energy drift above 1e-3 without commands or damping"
+        values = {
+            "sim_time_s": t_ns * 1e-9, "paused": self.paused,
+            "integration_step_s": self._step, "steps_per_publish": self._substeps,
+            "step_wall_time_us": 1e6 * s["step_wall_s"] / s["steps"] if s["steps"] else 0.0,
+            "real_time_factor_requested": v["real_time_factor"],
+            "real_time_factor_achieved": (t_ns - s0) * 1e-9 / (wall - w0) if wall > w0 else 0.0,
+            "overruns": self._pacer.overruns if self._pacer else 0,
+            "energy_J": energy, "energy_drift_relative": drift, "passive_since_reference": self._passive,
+            "commands_received": s["commands_received"], "commands_rejected": s["commands_rejected"],
+            "pending_reset": _build_key(self.guard.arm, v) != self._built,
+        }
+        s["steps"], s["step_wall_s"] = 0, 0.0
+        self._diag_pub.publish(msgs.diagnostics(t_ns, level, message, values))
+
+    def destroy_node(self):
+        self._worker.shutdown(wait=False, cancel_futures=True)
+        return super().destroy_node()
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as e:  # invalid --params-file / -p overrides: say which and exit non-zero
+        print(f"srms_sim: {e}", flush=True)
+        raise SystemExit(2)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

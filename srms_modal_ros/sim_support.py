@@ -1,0 +1,124 @@
+"""The simulator node's pure part (no rclpy): its parameters, command checking and
+wall-clock pacing of a fixed integration step."""
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+from .ros_params import NodeParam
+
+__all__ = ["SIM_PARAMS", "INTERFACES", "CommandError", "joint_state_command", "array_command",
+           "substeps_per_period", "Pacer"]
+
+INTERFACES = ("effort", "velocity", "position")
+DEFAULT_JOINTS = ["shoulder_pitch", "elbow_pitch", "wrist_pitch"]
+
+SIM_PARAMS = (
+    NodeParam("joints", DEFAULT_JOINTS, "names of joints 1-3 (shoulder, elbow, wrist): joint_states "
+              "order, joint_commands matching, ~/commands order", length=3),
+    NodeParam("command_interface", "velocity", "field of joint_commands / meaning of ~/commands that "
+              "drives the joints: effort [N m], velocity [rad/s] (rate servo) or position [rad]",
+              choices=INTERFACES),
+    NodeParam("publish_rate", 100.0, "joint_states, tip_deflection, ~/modal_state and /clock per "
+              "second of simulated time; ~/step advances 1/publish_rate", unit="Hz", low=1.0, high=1000.0),
+    NodeParam("integration_step", 0.001, "fixed internal integration step; 1/publish_rate must be a "
+              "whole number of steps", unit="s", low=1e-5, high=0.1),
+    NodeParam("real_time_factor", 1.0, "simulated seconds per wall second; 0 = as fast as possible",
+              low=0.0, high=1000.0),
+    NodeParam("damping_ratio", 0.0, "modal damping ratio of the flexible modes (applied at ~/reset)",
+              low=0.0, high=1.0),
+    NodeParam("modes_per_link", 1, "assumed modes per link in the reduced model (applied at ~/reset)",
+              low=1, high=4),
+    NodeParam("start_paused", False, "start paused (advance with ~/step or unpause with ~/pause false)",
+              read_only=True),
+    NodeParam("publish_clock", True, "publish rosgraph_msgs/Clock on /clock (only while this node's "
+              "use_sim_time is false: it then owns time)"),
+    NodeParam("frame_id", "srms_base", "frame of tip_deflection: the model's inertial frame (origin at "
+              "the shoulder O1, x along the Shuttle axis, y in the arm plane)"),
+    NodeParam("diagnostics_period", 1.0, "wall seconds between /diagnostics messages", unit="s",
+              low=0.05, high=60.0),
+)
+
+
+class CommandError(ValueError):
+    """A rejected command message; the text says why."""
+
+
+def _finite(values, what) -> list:
+    out = [float(v) for v in values]
+    bad = [i for i, v in enumerate(out) if not math.isfinite(v)]
+    if bad:
+        raise CommandError(f"{what}: non-finite value(s) at index {bad}")
+    return out
+
+
+def joint_state_command(joints: Sequence[str], interface: str, names: Sequence[str],
+                        fields: Mapping[str, Sequence[float]]) -> list[tuple[int, float]]:
+    """A sensor_msgs/JointState command -> [(joint index, value)].
+
+    Matched by name; the array named ``interface`` must have one entry per name.
+    Names of other joints are ignored (a robot-wide command topic); a message that
+    drives none of ours, a wrong length or a non-finite value rejects the message."""
+    values = fields.get(interface, ())
+    if len(values) != len(names):
+        raise CommandError(f"joint_commands: '{interface}' has {len(values)} entries for {len(names)} "
+                           f"names (command_interface is '{interface}')")
+    if len(set(names)) != len(names):
+        raise CommandError(f"joint_commands: duplicate joint names {list(names)}")
+    index = {n: j for j, n in enumerate(joints)}
+    picked = [(index[n], v) for n, v in zip(names, values) if n in index]
+    if not picked:
+        raise CommandError(f"joint_commands: none of {list(names)} is one of ours {list(joints)}")
+    vals = _finite([v for _, v in picked], f"joint_commands '{interface}'")
+    return [(j, v) for (j, _), v in zip(picked, vals)]
+
+
+def array_command(joints: Sequence[str], data: Sequence[float]) -> list[tuple[int, float]]:
+    """A std_msgs/Float64MultiArray on ~/commands: one value per joint, ``joints`` order."""
+    if len(data) != len(joints):
+        raise CommandError(f"~/commands: {len(data)} values, expected {len(joints)} (order {list(joints)})")
+    return list(enumerate(_finite(data, "~/commands")))
+
+
+def substeps_per_period(publish_rate: float, step: float) -> int:
+    """Integration steps per publish period; ValueError unless a whole number."""
+    n = (1.0 / publish_rate) / step
+    k = round(n)
+    if k < 1 or abs(n - k) > 1e-9 * max(1.0, n):
+        raise ValueError(f"1/publish_rate = {1.0 / publish_rate:g} s must be a whole number of "
+                         f"integration_step = {step:g} s (got {n:.6g} steps)")
+    return k
+
+
+class Pacer:
+    """How many fixed steps are due at a wall time for a real-time factor.
+
+    Simulated time is advanced only in whole steps; timer jitter changes how many
+    are taken per tick, never their size.  When more than ``max_lag`` wall seconds
+    behind, the lag is dropped (counted in ``overruns``) instead of bursting."""
+
+    def __init__(self, step: float, rtf: float, max_lag: float = 0.25):
+        self.step, self.rtf, self.max_lag = step, rtf, max_lag
+        self.overruns = 0
+        self._wall0 = None
+        self._done = 0
+
+    def restart(self, wall: float) -> None:
+        self._wall0, self._done = wall, 0
+
+    def due(self, wall: float) -> int:
+        if self.rtf <= 0.0:
+            raise ValueError("as fast as possible: no pacing")
+        if self._wall0 is None:
+            self.restart(wall)
+        target = int(math.floor((wall - self._wall0) * self.rtf / self.step + 1e-9))
+        n = target - self._done
+        cap = max(1, int(self.max_lag * self.rtf / self.step))
+        if n > cap:  # far behind (a stall): take max_lag worth now, drop the rest
+            self.overruns += 1
+            self._done = target - cap
+            n = cap
+        return max(n, 0)
+
+    def took(self, n: int) -> None:
+        self._done += n
