@@ -133,6 +133,14 @@ class ModeSet:
         """(u_G x, u_G y, phi_P): payload centre displacement [m] and rotation [rad] in mode m."""
         return self._fm.maps.payload @ self._mode(m).q
 
+    def axial_translation(self, m: int) -> np.ndarray:
+        """(s1, s2): rigid translation of each inextensible link along its axis [m] in mode m."""
+        return self._fm.maps.axial @ self._mode(m).q
+
+    def o3_translation(self, m: int) -> np.ndarray:
+        """Displacement (x, y) of the wrist joint O3 [m] in mode m."""
+        return self._fm.maps.o3 @ self._mode(m).q
+
     def link1_corrected(self, m: int, x, deriv: int = 0) -> np.ndarray:
         """Section 6.4: link 1's deflection relative to the Shuttle,
         W1_corr(x) = W1(x) - W1(0) - phi_S x, with phi_S = W1'(0) - Delta_theta1 the

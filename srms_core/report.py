@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import pathlib
 
+import numpy as np
+
 from . import paper_data
 from .api import table1_report
 from .eigen import frequencies
@@ -15,6 +17,8 @@ from .params import ArmModel, default_model, parse_joints
 
 __all__ = ["reproduction_markdown", "write_report", "evidence"]
 
+#: Figures of the report, relative to its folder
+FIGURES = {"mode_shapes": "figures/mode_shapes.png", "sweeps": "figures/frequency_sweeps.png"}
 HIGH = ("0-0-0", "0-0-1", "0-1-0", "1-0-0")
 LOW = ("0-1-1", "1-0-1", "1-1-0", "1-1-1")
 
@@ -55,8 +59,10 @@ def _table(header, rows):
     return "\n".join(out)
 
 
-def reproduction_markdown(arm: ArmModel | None = None) -> str:
-    """The report as Markdown text."""
+def reproduction_markdown(arm: ArmModel | None = None, figures: dict | None = None) -> str:
+    """The report as Markdown text; ``figures`` maps figure keys to relative paths
+    (``mode_shapes``, ``sweeps``, ``slew``) of images written beside it."""
+    figures = figures or {}
     arm = arm or default_model()
     full = table1_report("full", arm)
     paper = table1_report("paper", arm)
@@ -89,6 +95,18 @@ def reproduction_markdown(arm: ArmModel | None = None) -> str:
         md.append(_table(["angle [deg]", "paper det", "paper Lag", "full", "diff vs det", "paper model",
                           "diff vs det"], rows))
 
+    if "sweeps" in figures:
+        md += ["", f"![fundamental frequency vs joint angle]({figures['sweeps']})"]
+    md += ["", "## Table 4: orthogonality of the exact modes", "",
+           "Normalised generalised mass |M_mn| / sqrt(M_mm M_nn), free base, joints 1-1-1, three exact modes",
+           "(Section 4). The paper's values come from its determinant's mode shapes; ours from the",
+           "full model's null vectors, integrated with 160-point Gauss-Legendre quadrature per link.", ""]
+    M = _table4(arm)
+    rows = [[f"mode {i + 1}"] + [f"{paper_data.TABLE4[i][j]:.0e}" for j in range(3)]
+            + [f"{M[i, j]:.1e}" for j in range(3)] for i in range(3)]
+    md.append(_table(["", "paper 1", "paper 2", "paper 3", "ours 1", "ours 2", "ours 3"], rows))
+    if "mode_shapes" in figures:
+        md += ["", "## Mode shapes (the paper's Figs. 2-9)", "", f"![first mode shapes]({figures['mode_shapes']})"]
     md += ["", "## Why the other entries differ", "",
            "### High-frequency entries 0-0-0, 0-0-1, 0-1-0, 1-0-0: the printed free-base value is below the fixed-base one",
            "",
@@ -144,11 +162,27 @@ def reproduction_markdown(arm: ArmModel | None = None) -> str:
     return "\n".join(md)
 
 
-def write_report(output: str | pathlib.Path, arm: ArmModel | None = None) -> pathlib.Path:
-    """Write ``reproduction.md`` into the folder ``output``; returns its path."""
+def _table4(arm: ArmModel) -> np.ndarray:
+    from .modes import compute_modes
+    M, _ = compute_modes(arm.with_configuration(locked=(True, True, True), base="free"), 3).generalized_matrices()
+    d = np.sqrt(np.diag(M))
+    return np.abs(M) / np.outer(d, d)
+
+
+def write_report(output: str | pathlib.Path, arm: ArmModel | None = None, with_figures: bool = True) -> pathlib.Path:
+    """Write ``reproduction.md`` (and, with matplotlib, ``figures/*.png``) into the
+    folder ``output``; returns the Markdown file's path."""
+    from . import figures as fig
+    arm = arm or default_model()
     out = pathlib.Path(output)
     out.mkdir(parents=True, exist_ok=True)
+    made = {}
+    if with_figures and fig.available():
+        (out / "figures").mkdir(exist_ok=True)
+        fig.mode_shapes(arm, out / FIGURES["mode_shapes"])
+        fig.frequency_sweeps(arm, out / FIGURES["sweeps"])
+        made = dict(FIGURES)
     path = out / "reproduction.md"
-    path.write_text(reproduction_markdown(arm))
+    path.write_text(reproduction_markdown(arm, made))
     return path
 

@@ -4,7 +4,7 @@ import pathlib
 import re
 
 from srms_core.api import table1_report
-from srms_core.report import reproduction_markdown, evidence
+from srms_core.report import reproduction_markdown, evidence, write_report, FIGURES
 
 DOCS = pathlib.Path(__file__).parents[1] / "docs" / "reproduction.md"
 
@@ -15,7 +15,7 @@ def _rows(md, first_cell_pattern):
 
 
 def test_report_tables_match_json_and_committed_doc(arm):
-    md = reproduction_markdown(arm)
+    md = reproduction_markdown(arm, FIGURES)
     full, paper = table1_report("full", arm), table1_report("paper", arm)
     rows = _rows(md, r"[01]-[01]-[01] \| (free|fixed)")
     assert len(rows) == 16
@@ -32,3 +32,14 @@ def test_report_tables_match_json_and_committed_doc(arm):
 def test_interlacing_evidence_holds(arm):
     for joints, (free, fixed) in evidence(arm)["free_minus_fixed"].items():
         assert free >= fixed, joints
+
+
+def test_report_writes_figures(tmp_path, arm):
+    """Generated as CI runs it; the figures need the `plots` extra (matplotlib)."""
+    import pytest
+    pytest.importorskip("matplotlib")
+    path = write_report(tmp_path, arm)
+    assert path.read_text() == reproduction_markdown(arm, FIGURES)
+    for rel in FIGURES.values():
+        png = tmp_path / rel
+        assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

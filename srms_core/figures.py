@@ -1,0 +1,137 @@
+"""Figures of the reproduction report (matplotlib, optional extra ``plots``).
+
+Each function computes its data from the core and writes one PNG; the report
+works without them when matplotlib is absent (:func:`available`).
+"""
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+
+from . import paper_data
+from .eigen import frequencies
+from .modes import compute_modes
+from .params import ArmModel, parse_joints
+
+__all__ = ["available", "mode_shapes", "frequency_sweeps", "arm_outline"]
+
+#: Configurations of the paper's Figs. 2-9 (first mode, free and fixed base)
+FIGURE_CONFIGS = ("0-1-1", "1-0-1", "1-1-0", "1-1-1")
+
+
+def available() -> bool:
+    """True when matplotlib can be imported."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def arm_outline(arm: ArmModel, ms=None, mode: int = 0, scale: float = 0.0, n: int = 41) -> np.ndarray:
+    """Points (p, 2) [m] of the arm centreline O1 -> O2 -> O3 -> G, undeformed
+    (``scale = 0``) or with mode ``mode`` of ``ms`` added ``scale`` times
+    (absolute link displacements along the link normals, Shuttle motion of O1 included)."""
+    th = arm.theta
+    alpha = np.cumsum(th)
+    e = [np.array([np.cos(a), np.sin(a)]) for a in alpha]
+    nrm = [np.array([-np.sin(a), np.cos(a)]) for a in alpha]
+    pts = []
+    origin = np.zeros(2)
+    tip_disp = np.zeros(2)
+    for link, L in ((1, arm.L1), (2, arm.L2)):
+        x = np.linspace(0.0, L, n)
+        base = origin + np.outer(x, e[link - 1])
+        if ms is not None and scale:
+            v = ms.link_shape(mode, link, x)
+            axial = ms.axial_translation(mode)[link - 1]
+            base = base + scale * (np.outer(v, nrm[link - 1]) + axial * e[link - 1])
+        pts.append(base)
+        origin = origin + L * e[link - 1]
+    g = origin + (arm.L3 + arm.a) * e[2]
+    if ms is not None and scale:
+        o3 = ms.o3_translation(mode)
+        tip_disp = ms.payload_motion(mode)[:2]
+        pts.append(np.vstack([origin + scale * o3, g + scale * tip_disp]))
+    else:
+        pts.append(np.vstack([origin, g]))
+    return np.vstack(pts)
+
+
+def mode_shapes(arm: ArmModel, path: pathlib.Path) -> pathlib.Path:
+    """First mode of the configurations of the paper's Figs. 2-9, free and fixed base."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 4, figsize=(14, 8), sharex=True, sharey=True)
+    for col, joints in enumerate(FIGURE_CONFIGS):
+        for row, base in enumerate(("free", "fixed")):
+            case = arm.with_configuration(locked=parse_joints(joints), base=base)
+            ms = compute_modes(case, 1)
+            rigid = arm_outline(case)
+            span = np.ptp(rigid, axis=0).max()
+            peak = np.abs(arm_outline(case, ms, 0, 1.0) - rigid).max()
+            scale = 0.15 * span / peak
+            bent = arm_outline(case, ms, 0, scale)
+            ax = axes[row, col]
+            ax.plot(rigid[:, 0], rigid[:, 1], "k--", lw=1, label="undeformed")
+            ax.plot(bent[:, 0], bent[:, 1], "C0-", lw=2, label=f"mode 1 (x{scale:.3g})")
+            ax.plot([0], [0], "ks")
+            ax.set_title(f"{joints} {base} base: {ms.omega[0]:.4f} rad/s")
+            ax.set_aspect("equal")
+            ax.set_xlim(-0.35 * span, 0.35 * span)
+            ax.grid(alpha=0.3)
+            if row == 1:
+                ax.set_xlabel("x along Shuttle axis [m]")
+            if col == 0:
+                ax.set_ylabel("y [m]")
+            ax.legend(loc="lower left", fontsize=8)
+    fig.suptitle("First mode shape, theta = (90, 0, 0) deg (paper's Figs. 2-9); "
+                 "deflection scaled for visibility")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def frequency_sweeps(arm: ArmModel, path: pathlib.Path, lagrange=None) -> pathlib.Path:
+    """Fundamental vs theta2 (1-0-1) and theta3 (1-1-0), fixed base: exact full model,
+    paper model, the paper's printed omega_det / omega_Lag, and optionally the
+    reduced Lagrange model (``lagrange(case, theta_deg) -> omega``)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    for ax, joints, which, table in ((axes[0], "1-0-1", 1, paper_data.TABLE2),
+                                     (axes[1], "1-1-0", 2, paper_data.TABLE3)):
+        angles = np.linspace(0.0, 90.0, 19)
+        curves = {"exact, full model": [], "exact, paper model": []}
+        lag = []
+        for ang in angles:
+            theta = [90.0, 0.0, 0.0]
+            theta[which] = ang
+            case = arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=theta)
+            curves["exact, full model"].append(frequencies(case, 1).omega[0])
+            curves["exact, paper model"].append(frequencies(case, 1, "paper").omega[0])
+            if lagrange is not None:
+                lag.append(lagrange(case, theta))
+        for (label, vals), style in zip(curves.items(), ("C0-", "C1--")):
+            ax.plot(angles, vals, style, label=label)
+        if lagrange is not None:
+            ax.plot(angles, lag, "C2-.", label="Lagrange, modes at 0 deg")
+        pts = sorted(table)
+        ax.plot(pts, [table[p][0] for p in pts], "ko", label="paper omega_det")
+        ax.plot(pts, [table[p][1] for p in pts], "k^", mfc="none", label="paper omega_Lag")
+        ax.set_xlabel(f"theta{which + 1} [deg]")
+        ax.set_ylabel("fundamental frequency [rad/s]")
+        ax.set_title(f"joints {joints}, fixed base (Table {which + 1})")
+        ax.grid(alpha=0.3)
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
