@@ -80,6 +80,12 @@ def _cmd_table1(args):
     return "\n".join(lines)
 
 
+def _cmd_calibrate(args):
+    from .calibrate import run_calibration, calibration_text
+    rep = run_calibration(args.params, args.measured, args.fit, args.model, args.output)
+    return rep if args.json else calibration_text(rep)
+
+
 def _cmd_report(args):
     from .report import write_report
     path = write_report(args.output, load_params(args.params))
@@ -102,6 +108,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", choices=MODELS, default="full")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_table1)
+    p = sub.add_parser("calibrate", help="fit named parameters to measured frequencies")
+    p.add_argument("--params", metavar="FILE", help="starting parameters (default: shipped data set)")
+    p.add_argument("--measured", required=True, metavar="MEASURED.yaml",
+                   help="measured cases (format: msg_docs/calibration.md)")
+    p.add_argument("--fit", required=True, nargs="+", metavar="NAME",
+                   help="parameters to fit, by YAML name (e.g. link1.flexural_rigidity)")
+    p.add_argument("--model", choices=MODELS, default="full")
+    p.add_argument("--output", metavar="FITTED.yaml", help="write the fitted parameter file")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_calibrate)
     p = sub.add_parser("report", help="write the reproduction report (Markdown) into a folder")
     p.add_argument("--params", metavar="FILE")
     p.add_argument("--output", required=True, metavar="DIR")

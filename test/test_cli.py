@@ -79,3 +79,17 @@ def test_bad_parameter_in_file(tmp_path):
     p.write_text("/**:\n  ros__parameters:\n    link1: {mass_per_length: -2.7}\n")
     rc, _, err = run("frequencies", "--params", str(p))
     assert rc == 2 and "link1.mass_per_length" in err
+
+
+def test_calibrate_cli_writes_fitted_params(tmp_path):
+    out = tmp_path / "fitted.yaml"
+    rc, text, err = run("calibrate", "--measured", "srms_core/data/measured_table1.yaml",
+                        "--fit", "end_effector.length", "--output", str(out), "--json")
+    assert rc == 0, err
+    rep = json.loads(text)
+    assert rep["schema"] == "srms.calibration/1"
+    from srms_core import load_params
+    fitted = load_params(out)
+    assert abs(fitted.L3 - 2.0) < 0.2
+    rc, _, err = run("calibrate", "--measured", "srms_core/data/measured_table1.yaml", "--fit", "configuration.base")
+    assert rc == 2 and "configuration.base" in err
