@@ -7,6 +7,9 @@ import sys
 import pytest
 
 from srms_core.api import frequencies_report
+from srms_core.calibrate import example_measurements_path
+
+MEASURED = str(example_measurements_path())
 
 
 def run(*args):
@@ -83,7 +86,7 @@ def test_bad_parameter_in_file(tmp_path):
 
 def test_calibrate_cli_writes_fitted_params(tmp_path):
     out = tmp_path / "fitted.yaml"
-    rc, text, err = run("calibrate", "--measured", "srms_core/data/measured_table1.yaml",
+    rc, text, err = run("calibrate", "--measured", MEASURED,
                         "--fit", "end_effector.length", "--output", str(out), "--json")
     assert rc == 0, err
     rep = json.loads(text)
@@ -91,5 +94,5 @@ def test_calibrate_cli_writes_fitted_params(tmp_path):
     from srms_core import load_params
     fitted = load_params(out)
     assert abs(fitted.L3 - 2.0) < 0.2
-    rc, _, err = run("calibrate", "--measured", "srms_core/data/measured_table1.yaml", "--fit", "configuration.base")
+    rc, _, err = run("calibrate", "--measured", MEASURED, "--fit", "configuration.base")
     assert rc == 2 and "configuration.base" in err
