@@ -11,6 +11,7 @@ from concurrent.futures import ThreadPoolExecutor
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
+from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -27,6 +28,7 @@ from .sim_support import SIM_PARAMS, CommandError, Pacer, array_command, joint_s
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 COMMANDS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+WALL = RclpyClock(clock_type=ClockType.STEADY_TIME)  # pacing timers: wall time even with use_sim_time
 REBUILD = ("damping_ratio", "modes_per_link")  # besides the arm parameters (but brakes act at once)
 
 
@@ -71,7 +73,8 @@ class SimNode(Node):
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/step", self._on_step)
         self._tick_timer = None
-        self._diag_timer = self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
+        self._diag_timer = self.create_timer(values["diagnostics_period"], self._publish_diagnostics,
+                                             clock=WALL)
         self._configure_timing()
         self._publish()
 
@@ -88,8 +91,9 @@ class SimNode(Node):
         if changed & {"publish_rate", "integration_step", "real_time_factor"}:
             self._configure_timing()
         if "diagnostics_period" in changed:
-            self._diag_timer.cancel()
-            self._diag_timer = self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
+            self.destroy_timer(self._diag_timer)
+            self._diag_timer = self.create_timer(values["diagnostics_period"], self._publish_diagnostics,
+                                             clock=WALL)
 
     def _configure_timing(self):
         v = self.guard.values
@@ -102,7 +106,7 @@ class SimNode(Node):
         period = 0.0 if rtf == 0 else min(max(1.0 / (v["publish_rate"] * rtf), 1e-3), 0.1)
         if self._tick_timer is not None:
             self.destroy_timer(self._tick_timer)
-        self._tick_timer = self.create_timer(period, self._tick)
+        self._tick_timer = self.create_timer(period, self._tick, clock=WALL)
         self._set_running(not self.paused)
 
     def _set_running(self, running):
@@ -223,7 +227,7 @@ class SimNode(Node):
         self._built = key
         self._rebuild = self._worker.submit(self._factory, g.arm, g.values["modes_per_link"],
                                             g.values["damping_ratio"])
-        self._rebuild_timer = self.create_timer(0.02, self._poll_rebuild)
+        self._rebuild_timer = self.create_timer(0.02, self._poll_rebuild, clock=WALL)
         response.success = True
         response.message = json.dumps({"sim_time_s": 0.0, "rebuilt": True,
                                        "note": "rebuilding the reduced model for changed parameters; "

@@ -1,0 +1,202 @@
+"""In-process tests of the srms_sim node (fresh context per test; deterministic via ~/step)."""
+import json
+import threading
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import SetBool, Trigger
+
+from .ros_helpers import call, spin_until, trigger
+
+pytest.importorskip("srms_core.simulate")
+from srms_modal_ros.sim_node import SimNode, _default_factory  # noqa: E402
+
+JOINTS = ["shoulder_pitch", "elbow_pitch", "wrist_pitch"]
+
+
+def _ns(stamp):
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class Rig:
+    """A paused sim node and a client in one executor, with recorders."""
+
+    def __init__(self, context, executor, client_node, extra=(), factory=_default_factory):
+        args = ["--ros-args", "-p", "start_paused:=true"] + [a for kv in extra for a in ("-p", kv)]
+        self.node = SimNode(simulator_factory=factory, context=context, cli_args=args)
+        executor.add_node(self.node)
+        self.ex, self.c = executor, client_node
+        self.states, self.tips, self.modal, self.clock, self.diags = [], [], [], [], []
+        c = client_node
+        c.create_subscription(JointState, "/joint_states", self.states.append, 100)
+        c.create_subscription(Vector3Stamped, "/tip_deflection", self.tips.append, 100)
+        c.create_subscription(Float64MultiArray, "/srms_sim/modal_state", self.modal.append, 100)
+        c.create_subscription(Clock, "/clock", self.clock.append, 100)
+        c.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 10)
+        self.cmd = c.create_publisher(JointState, "/joint_commands", 10)
+        self.arr = c.create_publisher(Float64MultiArray, "/srms_sim/commands", 10)
+        self.step_cli = c.create_client(Trigger, "/srms_sim/step")
+        self.reset_cli = c.create_client(Trigger, "/srms_sim/reset")
+        self.pause_cli = c.create_client(SetBool, "/srms_sim/pause")
+        self.param_cli = c.create_client(SetParameters, "/srms_sim/set_parameters")
+        spin_until(executor, lambda: self.cmd.get_subscription_count() and self.arr.get_subscription_count() and
+                   self.step_cli.service_is_ready(), what="sim node matched")
+
+    def step(self, n=1):
+        for _ in range(n):
+            res = trigger(self.ex, self.step_cli)
+            assert res.success, res.message
+        return json.loads(res.message)
+
+    def set(self, name, value):
+        req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+        return call(self.ex, self.param_cli, req).results[0]
+
+    def deliver(self, publish, counter="commands_received"):
+        """Publish until the node has taken the message (counted), with a deadline."""
+        before = self.node._stats[counter]
+        publish()
+        spin_until(self.ex, lambda: self.node._stats[counter] > before, what=f"{counter} to increase")
+
+
+@pytest.fixture
+def rig(context, executor, client_node):
+    r = Rig(context, executor, client_node, extra=["configuration.locked:=[false,false,false]",
+                                                    "damping_ratio:=0.05"])
+    yield r
+    executor.remove_node(r.node)
+    r.node.destroy_node()
+
+
+def test_step_advances_exactly_one_period_and_refuses_while_running(rig):
+    rig.step()
+    spin_until(rig.ex, lambda: rig.states, what="joint_states")
+    t0 = _ns(rig.states[-1].header.stamp)
+    out = rig.step()
+    spin_until(rig.ex, lambda: _ns(rig.states[-1].header.stamp) > t0, what="next joint_states")
+    assert _ns(rig.states[-1].header.stamp) - t0 == 10_000_000
+    assert out["sim_time_ns"] == t0 + 10_000_000
+    spin_until(rig.ex, lambda: rig.clock and _ns(rig.clock[-1].clock) == out["sim_time_ns"], what="/clock")
+    assert rig.states[-1].name == JOINTS and len(rig.states[-1].effort) == 3
+    res = call(rig.ex, rig.pause_cli, SetBool.Request(data=False))
+    assert res.success and res.message == "running"
+    res = trigger(rig.ex, rig.step_cli)
+    assert not res.success and "not paused" in res.message
+    assert call(rig.ex, rig.pause_cli, SetBool.Request(data=True)).message == "paused"
+
+
+def test_velocity_command_moves_joint_and_bends_the_arm(rig):
+    rig.deliver(lambda: rig.cmd.publish(JointState(name=["elbow_pitch", "shoulder_pitch"], velocity=[0.0, 0.02])))
+    rig.step(100)  # 1 s
+    spin_until(rig.ex, lambda: len(rig.states) >= 100 and len(rig.tips) >= 100, what="states")
+    th0 = rig.states[0].position[0]
+    moved = rig.states[-1].position[0] - th0
+    assert 0.005 < moved < 0.025  # about 0.02 rad/s for 1 s, less the servo's lag
+    assert rig.states[-1].velocity[0] == pytest.approx(0.02, rel=0.3)
+    assert abs(rig.states[-1].position[1] - rig.states[0].position[1]) < 0.2 * moved
+    assert max(abs(t.vector.x) + abs(t.vector.y) for t in rig.tips) > 0.0
+    m = rig.modal[-1]
+    k = m.layout.dim[1].size
+    assert m.layout.dim[0].label == "eta,eta_dot" and len(m.data) == 2 * k
+    assert len(m.layout.dim[1].label.split(",")) == k
+
+
+def test_array_commands_in_joints_order(rig):
+    rig.deliver(lambda: rig.arr.publish(Float64MultiArray(data=[0.0, 0.0, -0.03])))
+    rig.step(50)
+    spin_until(rig.ex, lambda: len(rig.states) >= 50, what="states")
+    assert rig.states[-1].position[2] < rig.states[0].position[2] - 0.003
+
+
+def test_bad_commands_rejected_node_keeps_running(rig):
+    bad_joint_states = [
+        JointState(name=["shoulder_pitch"], velocity=[float("nan")]),
+        JointState(name=["shoulder_pitch"], velocity=[float("inf")]),
+        JointState(name=["shoulder_pitch", "elbow_pitch"], velocity=[0.1]),
+        JointState(name=["shoulder_pitch"], effort=[5.0]),  # velocity interface: no velocity field
+        JointState(name=["no_such_joint"], velocity=[0.1]),
+        JointState(name=["shoulder_pitch", "shoulder_pitch"], velocity=[0.1, 0.2]),
+    ]
+    for msg in bad_joint_states:
+        rig.deliver(lambda m=msg: rig.cmd.publish(m), counter="commands_rejected")
+    for data in ([0.1, 0.2], [0.1, 0.2, 0.3, 0.4], [float("nan"), 0.0, 0.0], []):
+        rig.deliver(lambda d=data: rig.arr.publish(Float64MultiArray(data=d)), counter="commands_rejected")
+    assert rig.node._stats["commands_received"] == 0
+    rig.step(5)
+    spin_until(rig.ex, lambda: len(rig.states) >= 5, what="states")
+    assert rig.states[-1].position == pytest.approx(rig.states[0].position, abs=1e-9)
+    # a mixed message: ours is applied, a foreign joint is ignored
+    rig.deliver(lambda: rig.cmd.publish(JointState(name=["gripper", "wrist_pitch"], velocity=[1.0, 0.01])))
+
+
+def test_invalid_parameters_rejected_and_brakes_act_at_once(rig):
+    for name, value, word in [("publish_rate", 300.0, "whole number"), ("joints", ["a", "b"], "joints"),
+                              ("real_time_factor", -1.0, "real_time_factor"), ("command_interface", "torque", "one of"),
+                              ("integration_step", 0.003, "whole number"), ("payload.mass", 0.0, "payload.mass"),
+                              ("configuration.locked", [True, False], "configuration.locked")]:
+        res = rig.set(name, value)
+        assert not res.successful and word in res.reason, (name, res.reason)
+    rig.deliver(lambda: rig.cmd.publish(JointState(name=JOINTS, velocity=[0.03, 0.0, 0.0])))
+    assert rig.set("configuration.locked", [True, False, False]).successful  # brake on joint 1 now
+    rig.step(30)
+    spin_until(rig.ex, lambda: len(rig.states) >= 30, what="states")
+    assert abs(rig.states[-1].velocity[0]) < 0.1 * 0.03
+    assert rig.set("publish_rate", 50.0).successful
+    t0 = rig.step()["sim_time_ns"]
+    assert rig.step()["sim_time_ns"] - t0 == 20_000_000
+
+
+def test_reset_rebuild_calls_during_reset_fail_then_work(context, executor, client_node):
+    gate = threading.Event()
+
+    def slow_factory(arm, modes_per_link, damping_ratio):
+        sim = _default_factory(arm, modes_per_link, damping_ratio)
+        if damping_ratio == 0.1:
+            gate.wait(20)
+        return sim
+    r = Rig(context, executor, client_node, factory=slow_factory,
+            extra=["configuration.locked:=[false,false,false]"])
+    try:
+        r.deliver(lambda: r.cmd.publish(JointState(name=JOINTS, velocity=[0.02, 0.0, 0.0])))
+        r.step(20)
+        res = trigger(executor, r.reset_cli)
+        assert res.success and json.loads(res.message) == {"sim_time_s": 0.0, "rebuilt": False}
+        assert r.set("damping_ratio", 0.1).successful
+        res = trigger(executor, r.reset_cli)
+        assert res.success and json.loads(res.message)["rebuilt"] is True
+        for cli, req in ((r.step_cli, Trigger.Request()), (r.reset_cli, Trigger.Request()),
+                         (r.pause_cli, SetBool.Request(data=False))):
+            res = call(executor, cli, req)
+            assert not res.success and "reset in progress" in res.message
+        r.deliver(lambda: r.cmd.publish(JointState(name=JOINTS, velocity=[0.02, 0.0, 0.0])),
+                  counter="commands_rejected")
+        gate.set()
+        spin_until(executor, lambda: r.node._rebuild is None, what="rebuild to finish")
+        out = r.step()
+        assert out["sim_time_ns"] == 10_000_000
+    finally:
+        gate.set()
+        executor.remove_node(r.node)
+        r.node.destroy_node()
+
+
+def test_diagnostics_and_clock_ownership(context, executor, client_node):
+    r = Rig(context, executor, client_node, extra=["diagnostics_period:=0.1", "use_sim_time:=true"])
+    try:
+        spin_until(executor, lambda: r.diags, what="/diagnostics")
+        values = {v.key: v.value for v in r.diags[-1].status[0].values}
+        for key in ("sim_time_s", "step_wall_time_us", "real_time_factor_achieved", "energy_J",
+                    "energy_drift_relative", "commands_rejected", "pending_reset"):
+            assert key in values
+        r.step(3)
+        spin_until(executor, lambda: len(r.states) >= 3, what="states")
+        assert not r.clock  # use_sim_time true: another node owns /clock
+    finally:
+        executor.remove_node(r.node)
+        r.node.destroy_node()
