@@ -23,6 +23,7 @@ import time
 import yaml
 
 USAGE_ERROR, FAILED = 2, 1
+_ARRAY_TYPES = (6, 7, 8, 9)  # rcl_interfaces ParameterType: bool[], integer[], double[], string[]
 
 
 class QueryError(Exception):
@@ -105,6 +106,9 @@ class Session:
             elif t == T.PARAMETER_STRING and not isinstance(value, str) and value is not None:
                 value = str(value)
             try:
+                if isinstance(value, list) and not value and t in _ARRAY_TYPES:
+                    msgs.append(Parameter(name, Parameter.Type(t), []).to_parameter_msg())
+                    continue
                 msgs.append(Parameter(name, value=value).to_parameter_msg())
             except (TypeError, ValueError) as e:
                 raise QueryError(f"{name}: cannot send {value!r} as a ROS parameter ({e})") from None
@@ -133,7 +137,12 @@ class Session:
         return out, missing
 
     def set(self, assignments):
+        from rcl_interfaces.msg import ParameterType as T
         from rcl_interfaces.srv import SetParametersAtomically
+        types = self.parameter_types([n for n, _ in assignments])
+        undeclared = [n for n, _ in assignments if types.get(n, T.PARAMETER_NOT_SET) == T.PARAMETER_NOT_SET]
+        if undeclared:
+            return {"successful": False, "reason": f"not declared on {self.target}: {', '.join(undeclared)}"}
         req = SetParametersAtomically.Request(parameters=self.parameter_msgs(assignments))
         res = self.call(SetParametersAtomically, f"{self.target}/set_parameters_atomically", req).result
         return {"successful": res.successful, "reason": res.reason}
