@@ -37,6 +37,12 @@ def _default_factory(arm, modes_per_link, damping_ratio):
     return Simulator(arm, modes_per_link=modes_per_link, damping_ratio=damping_ratio)
 
 
+def _limits_of(sim):
+    """A scratch copy of the simulator's drives: validates commands against its limits."""
+    from srms_core.joints import Drives
+    return Drives(getattr(getattr(sim, "drives", None), "params", None))
+
+
 def _build_key(arm, values):
     return (tuple(v for k, v in arm.values.items() if k != "configuration.locked"),
             tuple(values[k] for k in REBUILD))
@@ -54,6 +60,7 @@ class SimNode(Node):
             raise ValueError(f"invalid parameter override: {e}") from None
         self._factory = simulator_factory
         self.sim = simulator_factory(arm, values["modes_per_link"], values["damping_ratio"])
+        self._limits = _limits_of(self.sim)
         self._built = _build_key(arm, values)
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="srms_sim_rebuild")
         self._rebuild = None  # future of a Simulator while ~/reset rebuilds the model
@@ -154,9 +161,15 @@ class SimNode(Node):
 
     # -- commands -----------------------------------------------------------------------------
     def _apply(self, commands):
+        """All or nothing: the core's limits (torque, rate, position) are checked first."""
         mode = self.guard.values["command_interface"]
-        for j, value in commands:
-            self.sim.set_command(j, mode, value)
+        try:
+            for j, value in commands:
+                self._limits.set_command(j, mode, value)
+            for j, value in commands:
+                self.sim.set_command(j, mode, value)
+        except ValueError as e:
+            raise CommandError(str(e)) from None
         self._stats["commands_received"] += 1
         self._passive, self._energy_ref = False, None
 
@@ -197,6 +210,7 @@ class SimNode(Node):
         self.destroy_timer(self._rebuild_timer)
         try:
             self.sim = fut.result()
+            self._limits = _limits_of(self.sim)
         except Exception as e:  # noqa: BLE001 -- keep the previous simulator, say why
             self.get_logger().error(f"rebuild failed, previous model kept: {type(e).__name__}: {e}")
             self.sim.reset()

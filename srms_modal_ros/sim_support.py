@@ -26,7 +26,7 @@ SIM_PARAMS = (
     NodeParam("real_time_factor", 1.0, "simulated seconds per wall second; 0 = as fast as possible",
               low=0.0, high=1000.0),
     NodeParam("damping_ratio", 0.0, "modal damping ratio of the flexible modes (applied at ~/reset)",
-              low=0.0, high=1.0),
+              low=0.0, high=1.0, high_inclusive=False),
     NodeParam("modes_per_link", 1, "assumed modes per link in the reduced model (applied at ~/reset)",
               low=1, high=4),
     NodeParam("start_paused", False, "start paused (advance with ~/step or unpause with ~/pause false)",
