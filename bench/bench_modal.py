@@ -9,6 +9,10 @@ import os
 import sys
 import time
 
+# one BLAS thread: the FEM's dense eigensolver otherwise spins against other load on
+# these 2-core machines and its timings vary 50x between runs
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "test"))

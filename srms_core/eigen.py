@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg import eigh
 from scipy.optimize import brentq
 
 from .assembly import FullModel
@@ -103,24 +104,53 @@ def _refine(fm: FullModel, lo, hi, s_lo, rtol=4 * np.finfo(float).eps) -> float:
     return brentq(f, lo, hi, xtol=rtol * lo, rtol=rtol, maxiter=200)
 
 
+def _near_zero_ritz(fm: FullModel, k: int) -> tuple[np.ndarray, float]:
+    """Near-zero frequencies from the quasi-static Rayleigh-Ritz model (static member
+    stiffness, consistent mass: exact to O(nu^4), nu ~ 1e-3 for these modes), solved
+    shift-inverted; and the Ritz estimate (an upper bound) of the next frequency."""
+    K, M = fm.static_matrices()
+    s = fm.scale
+    K, M = s[:, None] * K * s[None, :], s[:, None] * M * s[None, :]
+    shift = 1e-6 * np.trace(K) / np.trace(M)
+    mu = eigh(M, K + shift * M, eigvals_only=True)[::-1]  # mu = 1 / (lambda + shift)
+    lam = 1.0 / mu - shift
+    w = np.sqrt(np.clip(lam, 0.0, None))
+    nz = np.where(w[:k] < OMEGA_FLOOR, 0.0, w[:k])
+    if fm.free:
+        nz[:3] = 0.0  # the planar rigid-body modes, exactly
+    return nz, float(w[k]) if k < len(w) else np.inf
+
+
 def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
                n_coarse: int = 0) -> tuple[np.ndarray, list]:
     """The lowest n_total natural frequencies of the full model (near-zero ones included).
 
-    The lowest ``n_coarse`` (the near-zero modes, whose conditioning limits them
-    to about 1e-6 relative anyway) are refined to 1e-9 relative only.
+    The lowest ``n_coarse`` (the near-zero modes, whose conditioning limits them to
+    about 1e-6 relative anyway) come from the quasi-static Ritz model when the mode
+    count confirms that exactly n_coarse frequencies lie below the first flexible one;
+    otherwise every root is bracketed from the floor.
 
     Returns
     -------
     omega : ndarray, shape (n_total,)
         Ascending [rad/s].
     brackets : list of (lo, hi, index, s_lo, single)
-        The isolating brackets (index 0-based).
+        The isolating brackets of the roots found by counting (index 0-based).
     """
     fm = fm or FullModel(arm)
-    lo = OMEGA_FLOOR
-    c_lo = fm.count(lo)
-    hi = 1.0
+    omega = np.zeros(n_total)
+    lo, c_lo, start = OMEGA_FLOOR, None, 0
+    if n_coarse:
+        nz, next_ritz = _near_zero_ritz(fm, n_coarse)
+        split = np.sqrt(max(nz[-1], OMEGA_FLOOR) * next_ritz)
+        if np.isfinite(split) and split > 100 * max(nz[-1], OMEGA_FLOOR):
+            c_split = fm.count(split)
+            if c_split[0] == n_coarse:
+                lo, c_lo, start = split, c_split, n_coarse
+                omega[:n_coarse] = nz
+    if c_lo is None:
+        c_lo = fm.count(lo)
+    hi = 1.0 if lo < 1.0 else 2.0 * lo
     c_hi = fm.count(hi)
     while c_hi[0] < n_total:
         hi *= 4.0
@@ -130,10 +160,9 @@ def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
     brackets: list = []
     _isolate(fm, lo, hi, c_lo, c_hi, n_total, brackets)
     brackets.sort(key=lambda b: b[2])
-    omega = np.zeros(n_total)
     # rigid-body modes of a free base are exactly 0 (their count at the floor can
     # be lost in rounding), and so are reported any other modes below the floor
-    below_floor = min(max(c_lo[0], 3 if fm.free else 0), n_total)
+    below_floor = max(start, min(max(c_lo[0], 3 if fm.free else 0), n_total))
     for b_lo, b_hi, idx, s_lo, single in brackets:
         if idx >= below_floor:
             rtol = 1e-9 if idx < n_coarse else 4 * np.finfo(float).eps
