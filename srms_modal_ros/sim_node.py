@@ -66,6 +66,7 @@ class SimNode(Node):
         self._rebuild = None  # future of a Simulator while ~/reset rebuilds the model
         self.guard = ParameterGuard(self, arm, values, SIM_PARAMS, self._on_change, self._check)
         self.t_ns, self._since_pub, self.paused = 0, 0, values["start_paused"]
+        self.fault = None  # reason of an integration failure, until ~/reset
         self._stats = {"commands_received": 0, "commands_rejected": 0, "steps": 0, "step_wall_s": 0.0}
         self._window = (time.monotonic(), 0)
         self._energy_ref, self._passive = None, True
@@ -127,9 +128,16 @@ class SimNode(Node):
 
     # -- stepping -----------------------------------------------------------------------------
     def _advance(self, n):
+        """n fixed steps; False (and paused, with the reason kept) if the core fails."""
         t0 = time.perf_counter()
         for _ in range(n):
-            self.sim.advance(self._step)
+            try:
+                self.sim.advance(self._step)
+            except Exception as e:  # noqa: BLE001 -- integration failure: stop, say why, keep serving
+                self.fault = f"integration failed at t = {self.t_ns * 1e-9:.6g} s: {type(e).__name__}: {e}"
+                self.get_logger().error(self.fault + " (paused; ~/reset to recover)")
+                self._set_running(False)
+                return False
             self.t_ns += self._step_ns
             self._since_pub += 1
             if self._since_pub >= self._substeps:
@@ -137,6 +145,7 @@ class SimNode(Node):
                 self._publish()
         self._stats["steps"] += n
         self._stats["step_wall_s"] += time.perf_counter() - t0
+        return True
 
     def _tick(self):
         if self._rebuild is not None:
@@ -218,6 +227,7 @@ class SimNode(Node):
 
     def _restart_time(self):
         self.t_ns, self._since_pub, self._passive, self._energy_ref = 0, 0, True, None
+        self.fault = None
         for j, locked in enumerate(self.guard.arm.locked):
             self.sim.set_locked(j, locked)
         if self._pacer is not None:
@@ -251,6 +261,9 @@ class SimNode(Node):
     def _on_pause(self, request, response):
         if self._busy(response):
             return response
+        if self.fault and not request.data:
+            response.success, response.message = False, self.fault + " (~/reset to recover)"
+            return response
         self._set_running(not request.data)
         response.success, response.message = True, "paused" if self.paused else "running"
         return response
@@ -258,10 +271,15 @@ class SimNode(Node):
     def _on_step(self, request, response):
         if self._busy(response):
             return response
+        if self.fault:
+            response.success, response.message = False, self.fault + " (~/reset to recover)"
+            return response
         if not self.paused:
             response.success, response.message = False, "not paused: call ~/pause true first"
             return response
-        self._advance(self._substeps - self._since_pub)
+        if not self._advance(self._substeps - self._since_pub):
+            response.success, response.message = False, self.fault
+            return response
         response.success = True
         response.message = json.dumps({"sim_time_s": self.t_ns * 1e-9, "sim_time_ns": self.t_ns})
         return response
@@ -277,7 +295,9 @@ class SimNode(Node):
         drift = (energy - ref) / max(abs(ref), 1e-12)
         s, v = self._stats, self.guard.values
         level, message = DiagnosticStatus.OK, "running"
-        if self._rebuild is not None:
+        if self.fault:
+            level, message = DiagnosticStatus.ERROR, self.fault
+        elif self._rebuild is not None:
             level, message = DiagnosticStatus.WARN, "reset in progress"
         elif self.paused:
             message = "paused"

@@ -21,8 +21,9 @@ SIM_PARAMS = (
               choices=INTERFACES),
     NodeParam("publish_rate", 100.0, "joint_states, tip_deflection, ~/modal_state and /clock per "
               "second of simulated time; ~/step advances 1/publish_rate", unit="Hz", low=1.0, high=1000.0),
-    NodeParam("integration_step", 0.001, "fixed internal integration step; 1/publish_rate must be a "
-              "whole number of steps", unit="s", low=1e-5, high=0.1),
+    NodeParam("integration_step", 0.01, "fixed step of the simulation: commands are sampled and held "
+              "over each step, which the core integrates adaptively (DOP853, rtol 1e-9); 1/publish_rate "
+              "must be a whole number of steps", unit="s", low=1e-4, high=0.1),
     NodeParam("real_time_factor", 1.0, "simulated seconds per wall second; 0 = as fast as possible",
               low=0.0, high=1000.0),
     NodeParam("damping_ratio", 0.0, "modal damping ratio of the flexible modes (applied at ~/reset)",

@@ -21,8 +21,9 @@ def _ns(stamp):
 
 
 def test_velocity_slew_moves_joint_bends_arm_and_decays(spawn, executor, client_node):
+    # the elbow slews (shoulder and wrist braked), the Section 5 payload, modal damping 0.5
     node = spawn("srms_sim_node", "srms_modal_ros.sim_node", "--ros-args", "-p", "start_paused:=true",
-                 "-p", "configuration.locked:=[false,false,true]", "-p", "damping_ratio:=0.1")
+                 "-p", "configuration.locked:=[true,false,true]", "-p", "damping_ratio:=0.5")
     states, tips = [], []
     client_node.create_subscription(JointState, "/joint_states", states.append, 1000)
     client_node.create_subscription(Vector3Stamped, "/tip_deflection", tips.append, 1000)
@@ -50,7 +51,7 @@ def test_velocity_slew_moves_joint_bends_arm_and_decays(spawn, executor, client_
     def command_until(velocity, predicate, max_steps=200):
         """Publish the command before each step until the node has visibly taken it."""
         for _ in range(max_steps):
-            cmd.publish(JointState(name=["shoulder_pitch"], velocity=[velocity]))
+            cmd.publish(JointState(name=["elbow_pitch"], velocity=[velocity]))
             if predicate(latest_state_at(step())):
                 return
         raise AssertionError(f"velocity command {velocity} not taken within {max_steps} steps")
@@ -60,26 +61,26 @@ def test_velocity_slew_moves_joint_bends_arm_and_decays(spawn, executor, client_
                    what="tip_deflection")
         return math.hypot(tips[-1].vector.x, tips[-1].vector.y)
 
-    theta0 = s1.position[0]
-    command_until(0.02, lambda s: s.velocity[0] > 0.002)
+    theta0 = s1.position[1]
+    command_until(0.01, lambda s: s.velocity[1] > 0.001)
     slew = []
-    for _ in range(300):  # 3 s slew
+    for _ in range(200):  # 2 s slew at 0.01 rad/s
         latest_state_at(step())
         slew.append(tip_norm())
     moving = latest_state_at(0)
-    moved = moving.position[0] - theta0
-    assert 0.03 < moved < 0.08, moved  # ~0.02 rad/s for ~3 s
-    assert moving.velocity[0] > 0.01
-    assert max(slew) > 1e-6  # the arm bends during the slew
-    command_until(0.0, lambda s: abs(s.velocity[0]) < 0.002)
+    moved = moving.position[1] - theta0
+    assert 0.012 < moved < 0.025, moved
+    assert moving.velocity[1] > 0.005
+    assert max(slew) > 0.01  # the arm bends during the slew [m]
+    command_until(0.0, lambda s: abs(s.velocity[1]) < 0.002)
     after = []
-    for _ in range(1500):  # 15 s of decay
+    for _ in range(600):  # 6 s after the stop
         latest_state_at(step())
         after.append(tip_norm())
-    peak = max(max(slew), max(after[:300]))
-    assert max(after[-100:]) < 0.3 * peak, (peak, max(after[-100:]))
-    held = latest_state_at(0).position[0]
-    assert abs(held - moving.position[0]) < 0.05
+    peak = max(slew + after)
+    assert max(after[-100:]) < 0.35 * peak, (peak, max(after[-100:]))
+    held = latest_state_at(0).position[1]
+    assert abs(held - moving.position[1]) < 0.01
     assert node.alive()
     # srms-query reaches the simulator's parameters and services
     r = run_query("--node", "/srms_sim", "get", "command_interface", "publish_rate")

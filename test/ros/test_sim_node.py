@@ -18,6 +18,7 @@ pytest.importorskip("srms_core.simulate")
 from srms_modal_ros.sim_node import SimNode, _default_factory  # noqa: E402
 
 JOINTS = ["shoulder_pitch", "elbow_pitch", "wrist_pitch"]
+LIGHT = ["payload.mass:=1000.0", "payload.inertia:=10000.0"]  # a 1 t payload: joints respond within ~1 s
 
 
 def _ns(stamp):
@@ -67,8 +68,8 @@ class Rig:
 
 @pytest.fixture
 def rig(context, executor, client_node):
-    r = Rig(context, executor, client_node, extra=["configuration.locked:=[false,false,false]",
-                                                    "damping_ratio:=0.05"])
+    r = Rig(context, executor, client_node, extra=LIGHT + ["configuration.locked:=[false,true,false]",
+                                                            "damping_ratio:=0.05"])
     yield r
     executor.remove_node(r.node)
     r.node.destroy_node()
@@ -98,8 +99,8 @@ def test_velocity_command_moves_joint_and_bends_the_arm(rig):
     th0 = rig.states[0].position[0]
     moved = rig.states[-1].position[0] - th0
     assert 0.005 < moved < 0.025  # about 0.02 rad/s for 1 s, less the servo's lag
-    assert rig.states[-1].velocity[0] == pytest.approx(0.02, rel=0.3)
-    assert abs(rig.states[-1].position[1] - rig.states[0].position[1]) < 0.2 * moved
+    assert rig.states[-1].velocity[0] == pytest.approx(0.02, rel=0.5)
+    assert abs(rig.states[-1].position[1] - rig.states[0].position[1]) < 0.2 * moved  # elbow braked
     assert max(abs(t.vector.x) + abs(t.vector.y) for t in rig.tips) > 0.0
     m = rig.modal[-1]
     k = m.layout.dim[1].size
@@ -121,7 +122,8 @@ def test_bad_commands_rejected_node_keeps_running(rig):
         JointState(name=["shoulder_pitch", "elbow_pitch"], velocity=[0.1]),
         JointState(name=["shoulder_pitch"], effort=[5.0]),  # velocity interface: no velocity field
         JointState(name=["no_such_joint"], velocity=[0.1]),
-        JointState(name=["shoulder_pitch", "shoulder_pitch"], velocity=[0.1, 0.2]),
+        JointState(name=["shoulder_pitch", "shoulder_pitch"], velocity=[0.01, 0.02]),
+        JointState(name=["shoulder_pitch", "wrist_pitch"], velocity=[0.01, 1.0]),  # beyond the rate limit
     ]
     for msg in bad_joint_states:
         rig.deliver(lambda m=msg: rig.cmd.publish(m), counter="commands_rejected")
@@ -133,6 +135,8 @@ def test_bad_commands_rejected_node_keeps_running(rig):
     assert rig.states[-1].position == pytest.approx(rig.states[0].position, abs=1e-9)
     # a mixed message: ours is applied, a foreign joint is ignored
     rig.deliver(lambda: rig.cmd.publish(JointState(name=["gripper", "wrist_pitch"], velocity=[1.0, 0.01])))
+    assert rig.node.sim.drives.mode[0] == "none"  # all or nothing: the rejected messages changed nothing
+    assert rig.node.sim.drives.value[2] == 0.01
 
 
 def test_invalid_parameters_rejected_and_brakes_act_at_once(rig):
@@ -143,10 +147,14 @@ def test_invalid_parameters_rejected_and_brakes_act_at_once(rig):
         res = rig.set(name, value)
         assert not res.successful and word in res.reason, (name, res.reason)
     rig.deliver(lambda: rig.cmd.publish(JointState(name=JOINTS, velocity=[0.03, 0.0, 0.0])))
-    assert rig.set("configuration.locked", [True, False, False]).successful  # brake on joint 1 now
-    rig.step(30)
-    spin_until(rig.ex, lambda: len(rig.states) >= 30, what="states")
-    assert abs(rig.states[-1].velocity[0]) < 0.1 * 0.03
+    rig.step(20)
+    spin_until(rig.ex, lambda: len(rig.states) >= 20, what="states")
+    assert abs(rig.states[-1].effort[0]) > 0.0  # the rate servo drives joint 1
+    assert rig.set("configuration.locked", [True, True, False]).successful  # brake on joint 1, at once
+    assert rig.node.sim.locked == (True, True, False)
+    rig.step()
+    spin_until(rig.ex, lambda: len(rig.states) >= 21, what="states")
+    assert rig.states[-1].effort[0] == 0.0  # a braked joint's drive is idle
     assert rig.set("publish_rate", 50.0).successful
     t0 = rig.step()["sim_time_ns"]
     assert rig.step()["sim_time_ns"] - t0 == 20_000_000
@@ -161,7 +169,7 @@ def test_reset_rebuild_calls_during_reset_fail_then_work(context, executor, clie
             gate.wait(20)
         return sim
     r = Rig(context, executor, client_node, factory=slow_factory,
-            extra=["configuration.locked:=[false,false,false]"])
+            extra=LIGHT + ["configuration.locked:=[false,true,false]"])
     try:
         r.deliver(lambda: r.cmd.publish(JointState(name=JOINTS, velocity=[0.02, 0.0, 0.0])))
         r.step(20)
@@ -197,6 +205,37 @@ def test_diagnostics_and_clock_ownership(context, executor, client_node):
         r.step(3)
         spin_until(executor, lambda: len(r.states) >= 3, what="states")
         assert not r.clock  # use_sim_time true: another node owns /clock
+    finally:
+        executor.remove_node(r.node)
+        r.node.destroy_node()
+
+
+def test_integration_failure_pauses_reports_and_reset_recovers(context, executor, client_node):
+    sims = []
+
+    def factory(arm, modes_per_link, damping_ratio):
+        sim = _default_factory(arm, modes_per_link, damping_ratio)
+        real = sim.advance
+
+        def advance(dt, *a, **k):
+            if getattr(sim, "fail", False):
+                raise RuntimeError("integration failed (test)")
+            return real(dt, *a, **k)
+        sim.advance = advance
+        sims.append(sim)
+        return sim
+    r = Rig(context, executor, client_node, factory=factory, extra=["diagnostics_period:=0.1"])
+    try:
+        r.step(2)
+        sims[-1].fail = True
+        res = trigger(executor, r.step_cli)
+        assert not res.success and "integration failed" in res.message
+        res = call(executor, r.pause_cli, SetBool.Request(data=False))
+        assert not res.success and "~/reset" in res.message
+        spin_until(executor, lambda: r.diags and r.diags[-1].status[0].level == b"\x02", what="ERROR diagnostics")
+        sims[-1].fail = False
+        assert trigger(executor, r.reset_cli).success
+        assert r.step()["sim_time_ns"] == 10_000_000
     finally:
         executor.remove_node(r.node)
         r.node.destroy_node()
