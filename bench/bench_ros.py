@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import random
 import shutil
@@ -134,88 +135,101 @@ def bench_services(node, executor, n_calls):
         _stop(empty)
 
 
+def _sim_argv(rtf):
+    return _script("srms_sim_node", "srms_modal_ros.sim_node") + [
+        "--ros-args", "-p", f"real_time_factor:={rtf}", "-p", "publish_rate:=100.0",
+        "-p", "command_interface:=velocity", "-p", "damping_ratio:=0.05",
+        "-p", "configuration.locked:=[true,false,true]"]  # elbow free, Section 5 payload
+
+
+def _diag_value(diags, key):
+    for d in reversed(diags):
+        for st in d.status:
+            kv = {v.key: v.value for v in st.values}
+            if key in kv:
+                return kv[key]
+    return None
+
+
 def bench_sim(node, executor, measure_s, stream_s):
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    sim = _start(_script("srms_sim_node", "srms_modal_ros.sim_node") +
-                 ["--ros-args", "-p", "real_time_factor:=0.0", "-p", "publish_rate:=100.0",
-                  "-p", "command_interface:=velocity", "-p", "damping_ratio:=0.02"])
-    try:
-        states, diags = [], []
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        node.create_subscription(JointState, "/joint_states",
-                                 lambda m: states.append((time.monotonic(), m.header.stamp.sec +
-                                                          1e-9 * m.header.stamp.nanosec, list(m.position))), qos)
-        node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
-        _until(executor, lambda: len(states) > 10, "joint_states")
-        states.clear()
-        t_end = time.monotonic() + measure_s
-        while time.monotonic() < t_end:
-            executor.spin_once(timeout_sec=0.05)
-        (w0, s0, _), (w1, s1, _) = states[0], states[-1]
-        rtf = (s1 - s0) / (w1 - w0)
-        rate = (len(states) - 1) / (w1 - w0)
-        diag_rtf = None
-        for d in reversed(diags):
-            for st in d.status:
-                kv = {v.key: v.value for v in st.values}
-                if "real_time_factor_achieved" in kv:
-                    diag_rtf = kv["real_time_factor_achieved"]
-                    break
-            if diag_rtf:
-                break
-        print(f"[sim] real_time_factor 0 (as fast as possible), 100 Hz publication of sim time:")
-        print(f"  achieved RTF {rtf:.1f} (sim s / wall s over {w1 - w0:.1f} s), /diagnostics says {diag_rtf}; "
-              f"joint_states received {rate:.0f} msg/s wall", flush=True)
-        out = {"rtf_as_fast_as_possible": rtf, "joint_states_per_wall_s": rate}
-        _stop(sim)
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    states, diags = [], []
+    node.create_subscription(JointState, "/joint_states", lambda m: states.append(
+        (time.monotonic(), m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, list(m.position))), qos)
+    node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 10)
+    pub = node.create_publisher(JointState, "/joint_commands", qos)
+    out = {}
 
-        # 1 kHz command stream at real time
-        sim2 = _start(_script("srms_sim_node", "srms_modal_ros.sim_node") +
-                      ["--ros-args", "-p", "real_time_factor:=1.0", "-p", "publish_rate:=100.0",
-                       "-p", "command_interface:=velocity", "-p", "damping_ratio:=0.02"])
-        try:
-            pub = node.create_publisher(JointState, "/joint_commands", qos)
+    # 1. real_time_factor 0: at rest (brakes idle the arm), then slewing the elbow at 0.01 rad/s
+    sim = _start(_sim_argv(0.0))
+    try:
+        _until(executor, lambda: len(states) > 10 and pub.get_subscription_count() > 0, "sim node")
+        for label, velocity in (("at rest", 0.0), ("elbow slewing 0.01 rad/s", 0.01)):
+            pub.publish(JointState(name=["elbow_pitch"], velocity=[velocity]))
+            t_end = time.monotonic() + 1.0
+            while time.monotonic() < t_end:
+                executor.spin_once(timeout_sec=0.05)
             states.clear()
-            _until(executor, lambda: len(states) > 10 and pub.get_subscription_count() > 0, "sim node")
-            rss0 = _rss_kib(sim2.pid)
-            cmd = JointState(name=["shoulder_pitch", "elbow_pitch", "wrist_pitch"], velocity=[0.01, -0.01, 0.0])
-            n_sent = 0
-            t0 = time.monotonic()
-            next_t = t0
-            states.clear()
-            while time.monotonic() - t0 < stream_s:
-                now = time.monotonic()
-                if now >= next_t:
-                    cmd.header.stamp = node.get_clock().now().to_msg()
-                    pub.publish(cmd)
-                    n_sent += 1
-                    next_t += 0.001
-                    if next_t < now - 0.05:  # do not burst after a stall
-                        next_t = now
-                executor.spin_once(timeout_sec=0.0)
-                if time.monotonic() < next_t:
-                    time.sleep(max(0.0, next_t - time.monotonic() - 0.0002))
-            wall = time.monotonic() - t0
-            rss1 = _rss_kib(sim2.pid)
-            _until(executor, lambda: states and time.monotonic() - states[-1][0] < 0.5, "joint_states after")
-            rate = len(states) / wall
-            p_first, p_last = states[0][2], states[-1][2]
-            moved = [b - a for a, b in zip(p_first, p_last)]
-            print(f"[sim] 1 kHz velocity command stream for {wall:.0f} s at real_time_factor 1: "
-                  f"{n_sent / wall:.0f} commands/s sent")
-            print(f"  node RSS before {rss0 / 1024:.1f} MiB, after {rss1 / 1024:.1f} MiB "
-                  f"(delta {(rss1 - rss0) / 1024:+.1f} MiB); joint_states {rate:.0f} msg/s; "
-                  f"joint motion over the stream {[round(m, 4) for m in moved]} rad "
-                  f"(commanded {[round(0.01 * wall, 4), round(-0.01 * wall, 4), 0.0]})", flush=True)
-            out.update({"stream_commands_per_s": n_sent / wall, "rss_before_kib": rss0, "rss_after_kib": rss1,
-                        "joint_states_per_s_during_stream": rate})
-        finally:
-            _stop(sim2)
-        return out
+            diags.clear()
+            t_end = time.monotonic() + measure_s
+            while time.monotonic() < t_end:
+                executor.spin_once(timeout_sec=0.05)
+            (w0, s0, _), (w1, s1, _) = states[0], states[-1]
+            rtf = (s1 - s0) / (w1 - w0)
+            print(f"[sim] real_time_factor 0, 100 Hz publication, {label}: achieved RTF {rtf:.2f} "
+                  f"(sim s / wall s over {w1 - w0:.1f} s; /diagnostics {_diag_value(diags, 'real_time_factor_achieved')}, "
+                  f"step {_diag_value(diags, 'step_wall_time_us')} us per 10 ms step); joint_states "
+                  f"{(len(states) - 1) / (w1 - w0):.0f} msg/s wall", flush=True)
+            out[f"rtf0_{'rest' if velocity == 0 else 'slewing'}"] = rtf
     finally:
         _stop(sim)
+
+    # 2. a 1 kHz velocity command stream at real_time_factor 1
+    sim = _start(_sim_argv(1.0))
+    try:
+        states.clear()
+        _until(executor, lambda: len(states) > 10, "joint_states")
+        _until(executor, lambda: pub.get_subscription_count() > 0, "joint_commands subscription")
+        rss0 = _rss_kib(sim.pid)
+        cmd = JointState(name=["shoulder_pitch", "elbow_pitch", "wrist_pitch"], velocity=[0.0, 0.0, 0.0])
+        n_sent, t0 = 0, time.monotonic()
+        next_t = t0
+        states.clear()
+        diags.clear()
+        while time.monotonic() - t0 < stream_s:
+            now = time.monotonic()
+            if now >= next_t:
+                cmd.header.stamp = node.get_clock().now().to_msg()
+                cmd.velocity = [0.0, 0.01 * math.sin(2 * math.pi * (now - t0) / 20.0), 0.0]
+                pub.publish(cmd)
+                n_sent += 1
+                next_t += 0.001
+                if next_t < now - 0.05:  # no burst after a stall
+                    next_t = now
+            executor.spin_once(timeout_sec=0.0)
+            pause = next_t - time.monotonic() - 0.0002
+            if pause > 0:
+                time.sleep(pause)
+        wall = time.monotonic() - t0
+        rss1 = _rss_kib(sim.pid)
+        _until(executor, lambda: states and time.monotonic() - states[-1][0] < 0.5, "joint_states after")
+        sim_span = states[-1][1] - states[0][1]
+        elbow = [p[1] for _, _, p in states]
+        print(f"[sim] 1 kHz joint_commands stream (elbow velocity 0.01 sin(2 pi t / 20 s) rad/s) for {wall:.0f} s "
+              f"at real_time_factor 1: {n_sent / wall:.0f} commands/s sent; {len(states) / wall:.0f} joint_states/s; "
+              f"sim time advanced {sim_span:.1f} s (RTF {sim_span / wall:.2f}); elbow range "
+              f"{min(elbow):.4f}..{max(elbow):.4f} rad (commanded amplitude {0.01 * 20 / math.pi:.4f} rad about the start)")
+        print(f"  node VmRSS before {rss0 / 1024:.1f} MiB, after {rss1 / 1024:.1f} MiB ({(rss1 - rss0) / 1024:+.1f} MiB); "
+              f"/diagnostics: commands_received {_diag_value(diags, 'commands_received')}, "
+              f"rejected {_diag_value(diags, 'commands_rejected')}, overruns {_diag_value(diags, 'overruns')}", flush=True)
+        out.update({"stream_commands_per_s": n_sent / wall, "stream_rtf": sim_span / wall,
+                    "rss_before_kib": rss0, "rss_after_kib": rss1})
+    finally:
+        _stop(sim)
+    return out
 
 
 def main(argv=None):

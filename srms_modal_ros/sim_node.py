@@ -27,14 +27,17 @@ from .sim_support import SIM_PARAMS, CommandError, Pacer, array_command, joint_s
     substeps_per_period
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-COMMANDS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # setpoints: the newest win
 WALL = RclpyClock(clock_type=ClockType.STEADY_TIME)  # pacing timers: wall time even with use_sim_time
-REBUILD = ("damping_ratio", "modes_per_link")  # besides the arm parameters (but brakes act at once)
+# besides the arm parameters (but brakes act at once), these take effect at ~/reset
+REBUILD = ("damping_ratio", "modes_per_link", "integrator.method", "integrator.rtol", "integrator.atol")
 
 
-def _default_factory(arm, modes_per_link, damping_ratio):
+def _default_factory(arm, values):
     from srms_core.simulate import Simulator
-    return Simulator(arm, modes_per_link=modes_per_link, damping_ratio=damping_ratio)
+    return Simulator(arm, modes_per_link=values["modes_per_link"], damping_ratio=values["damping_ratio"],
+                     rtol=values["integrator.rtol"], atol=values["integrator.atol"],
+                     method=values["integrator.method"])
 
 
 def _limits_of(sim):
@@ -59,7 +62,7 @@ class SimNode(Node):
         except (ParameterException, ValueError) as e:
             raise ValueError(f"invalid parameter override: {e}") from None
         self._factory = simulator_factory
-        self.sim = simulator_factory(arm, values["modes_per_link"], values["damping_ratio"])
+        self.sim = simulator_factory(arm, values)
         self._limits = _limits_of(self.sim)
         self._built = _build_key(arm, values)
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="srms_sim_rebuild")
@@ -153,7 +156,9 @@ class SimNode(Node):
         if self._pacer is None:  # as fast as possible: one publish period per executor turn
             self._advance(self._substeps - self._since_pub)
             return
-        n = self._pacer.due(time.monotonic())
+        # at most up to the next publish boundary per turn, so that commands and calls are
+        # served between periods even when the simulation runs behind
+        n = min(self._pacer.due(time.monotonic()), self._substeps - self._since_pub)
         self._pacer.took(n)
         self._advance(n)
 
@@ -249,8 +254,7 @@ class SimNode(Node):
             response.success, response.message = True, json.dumps({"sim_time_s": 0.0, "rebuilt": False})
             return response
         self._built = key
-        self._rebuild = self._worker.submit(self._factory, g.arm, g.values["modes_per_link"],
-                                            g.values["damping_ratio"])
+        self._rebuild = self._worker.submit(self._factory, g.arm, dict(g.values))
         self._rebuild_timer = self.create_timer(0.02, self._poll_rebuild, clock=WALL)
         response.success = True
         response.message = json.dumps({"sim_time_s": 0.0, "rebuilt": True,

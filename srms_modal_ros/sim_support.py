@@ -30,6 +30,13 @@ SIM_PARAMS = (
               low=0.0, high=1.0, high_inclusive=False),
     NodeParam("modes_per_link", 1, "assumed modes per link in the reduced model (applied at ~/reset)",
               low=1, high=4),
+    NodeParam("integrator.method", "DOP853", "scipy integrator of the core (applied at ~/reset); the "
+              "explicit DOP853 has no numerical damping; RK45 or LSODA at rtol 1e-6 run about twice as fast",
+              choices=("DOP853", "RK45", "Radau", "BDF", "LSODA")),
+    NodeParam("integrator.rtol", 1e-9, "relative tolerance of the integrator (applied at ~/reset)",
+              low=1e-13, high=0.1),
+    NodeParam("integrator.atol", 1e-12, "absolute tolerance of the integrator, in state units "
+              "(applied at ~/reset)", low=1e-15, high=1.0),
     NodeParam("start_paused", False, "start paused (advance with ~/step or unpause with ~/pause false)",
               read_only=True),
     NodeParam("publish_clock", True, "publish rosgraph_msgs/Clock on /clock (only while this node's "
@@ -96,7 +103,8 @@ class Pacer:
 
     Simulated time is advanced only in whole steps; timer jitter changes how many
     are taken per tick, never their size.  When more than ``max_lag`` wall seconds
-    behind, the lag is dropped (counted in ``overruns``) instead of bursting."""
+    behind (a stall, or a simulation slower than asked), the lag is dropped and
+    counted in ``overruns`` instead of bursting."""
 
     def __init__(self, step: float, rtf: float, max_lag: float = 0.25):
         self.step, self.rtf, self.max_lag = step, rtf, max_lag
@@ -114,11 +122,10 @@ class Pacer:
             self.restart(wall)
         target = int(math.floor((wall - self._wall0) * self.rtf / self.step + 1e-9))
         n = target - self._done
-        cap = max(1, int(self.max_lag * self.rtf / self.step))
-        if n > cap:  # far behind (a stall): take max_lag worth now, drop the rest
+        if n * self.step > self.max_lag * self.rtf:  # more than max_lag behind: drop the lag
             self.overruns += 1
-            self._done = target - cap
-            n = cap
+            self.restart(wall)
+            return 0
         return max(n, 0)
 
     def took(self, n: int) -> None:

@@ -163,9 +163,9 @@ def test_invalid_parameters_rejected_and_brakes_act_at_once(rig):
 def test_reset_rebuild_calls_during_reset_fail_then_work(context, executor, client_node):
     gate = threading.Event()
 
-    def slow_factory(arm, modes_per_link, damping_ratio):
-        sim = _default_factory(arm, modes_per_link, damping_ratio)
-        if damping_ratio == 0.1:
+    def slow_factory(arm, values):
+        sim = _default_factory(arm, values)
+        if values["damping_ratio"] == 0.1:
             gate.wait(20)
         return sim
     r = Rig(context, executor, client_node, factory=slow_factory,
@@ -213,8 +213,8 @@ def test_diagnostics_and_clock_ownership(context, executor, client_node):
 def test_integration_failure_pauses_reports_and_reset_recovers(context, executor, client_node):
     sims = []
 
-    def factory(arm, modes_per_link, damping_ratio):
-        sim = _default_factory(arm, modes_per_link, damping_ratio)
+    def factory(arm, values):
+        sim = _default_factory(arm, values)
         real = sim.advance
 
         def advance(dt, *a, **k):
