@@ -41,8 +41,8 @@ SIM_PARAMS = (
               read_only=True),
     NodeParam("publish_clock", True, "publish rosgraph_msgs/Clock on /clock (only while this node's "
               "use_sim_time is false: it then owns time)"),
-    NodeParam("frame_id", "srms_base", "frame of tip_deflection: the model's inertial frame (origin at "
-              "the shoulder O1, x along the Shuttle axis, y in the arm plane)"),
+    NodeParam("frame_id", "srms_base", "frame of tip_deflection: the Shuttle body frame (x along the "
+              "Shuttle axis, y in the arm plane; with a fixed base the model's inertial frame)"),
     NodeParam("diagnostics_period", 1.0, "wall seconds between /diagnostics messages", unit="s",
               low=0.05, high=60.0),
 )
