@@ -1,0 +1,228 @@
+"""Joints of the reduced model: brakes, drives, modal damping, mode-set switching.
+
+Brakes
+------
+A locked joint is a torsional spring lambda_j (``joints.locked_stiffness``) about
+the *held* angle, the joint angle at the moment the brake was applied; an
+unlocked joint keeps its small residual stiffness (``joints.unlocked_stiffness``)
+about the last held angle and carries the reflected gear inertia Ig_j on its
+relative rotation rate (``joints.gear_inertia``), see :mod:`srms_core.reduced`.
+
+Switching a brake changes the mode set (the exact modes of 1-0-1 are not those
+of 1-1-1).  :func:`carry_over` keeps the state continuous: joint angles, Shuttle
+pose and all their rates are unchanged, and each link's deflection shape
+w_i(x) = sum_k eta_ik phi_ik(x) (and its rate) is carried onto the new shapes by
+mass-weighted least squares,
+
+    eta_new = G_new^{-1} B eta,   G_new = int m phi_new phi_new^T dx,
+                                  B     = int m phi_new phi_old^T dx,
+
+exact when the new shapes span the old deflection, otherwise the closest
+representable deflection (the elastic energy then changes by the residual).
+
+Drives (act only while the joint is unlocked; a locked joint's drive is idle and
+its command is kept for the release)
+-----------------------------------------------------------------------------
+- ``'effort'``: constant torque tau [N m]; |tau| above the torque limit is a ValueError.
+- ``'velocity'``: rate servo tau = clip(Kv (rate_cmd - theta_dot), +-tau_max)
+  (the SRMS flies rate modes); |rate_cmd| above the rate limit is a ValueError.
+- ``'position'``: PD tau = clip(Kp (theta_cmd - theta) - Kd theta_dot, +-tau_max).
+- ``'none'``: no torque (back-driven joint).
+Servo outputs are clamped to the torque limit (documented clamping, not an error).
+
+Modal damping (optional, default 0)
+-----------------------------------
+:func:`modal_damping_matrix`: C = M Phi diag(2 zeta omega_r) Phi^T M over the
+flexible modes of the linearised reduced model (Eq. 28) at the mode set's
+configuration: every such mode gets the damping ratio zeta there (approximately
+elsewhere); rigid-body and mechanism modes are not damped and the damping forces
+are internal (no force on the Shuttle pose), so momentum is conserved.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+__all__ = ["DRIVE_MODES", "DriveParams", "Drives", "modal_damping_matrix", "carry_over",
+           "check_joint", "check_damping_ratio"]
+
+#: Drive modes of :meth:`Drives.set_command`.
+DRIVE_MODES = ("effort", "velocity", "position", "none")
+
+
+def check_joint(j) -> int:
+    """Validate a joint index (0-based, 0..2)."""
+    if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 0 <= j <= 2:
+        raise ValueError(f"joint index must be an integer in 0..2 (0 = shoulder O1), got {j!r}")
+    return int(j)
+
+
+def check_damping_ratio(zeta) -> float:
+    """Validate a modal damping ratio, [0, 1)."""
+    if isinstance(zeta, bool) or not isinstance(zeta, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(zeta) or not 0.0 <= zeta < 1.0:
+        raise ValueError(f"damping_ratio must be a number in [0, 1), got {zeta!r}")
+    return float(zeta)
+
+
+def _vec3(name, value, unit, positive=True):
+    a = np.asarray(value, dtype=float) if not isinstance(value, (str, bytes)) else None
+    if a is None or a.shape != (3,) or not np.all(np.isfinite(a)) or (positive and np.any(a <= 0)):
+        raise ValueError(f"{name} must be 3 finite numbers {'> 0 ' if positive else ''}[{unit}], got {value!r}")
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class DriveParams:
+    """Drive limits and servo gains, one entry per joint (shoulder O1, elbow O2, wrist O3).
+
+    The defaults are placeholders sized for the Section 5 payload (output-side
+    inertias of about 9.5e6, 4.1e6, 8.8e5 kg m^2 about O1, O2, O3 with the arm
+    straight): rate-servo time constants of about 2 s, position loops of about
+    0.3 rad/s; they are not SRMS data.
+
+    Attributes
+    ----------
+    torque_limit : (3,) [N m]
+    rate_limit : (3,) [rad/s]   largest accepted rate command
+    rate_gain : (3,) [N m s/rad]   Kv
+    position_kp : (3,) [N m/rad]
+    position_kd : (3,) [N m s/rad]
+    """
+
+    torque_limit: np.ndarray = field(default_factory=lambda: np.array([1.0e4, 1.0e4, 1.0e4]))
+    rate_limit: np.ndarray = field(default_factory=lambda: np.array([0.05, 0.05, 0.05]))
+    rate_gain: np.ndarray = field(default_factory=lambda: np.array([5.0e6, 2.0e6, 5.0e5]))
+    position_kp: np.ndarray = field(default_factory=lambda: np.array([1.0e6, 4.0e5, 8.0e4]))
+    position_kd: np.ndarray = field(default_factory=lambda: np.array([4.0e6, 2.0e6, 4.0e5]))
+
+    def __post_init__(self):
+        units = {"torque_limit": "N m", "rate_limit": "rad/s", "rate_gain": "N m s/rad",
+                 "position_kp": "N m/rad", "position_kd": "N m s/rad"}
+        for name, unit in units.items():
+            object.__setattr__(self, name, _vec3(name, getattr(self, name), unit))
+
+
+class Drives:
+    """Commands of the three joint drives and the torques they produce.
+
+    Parameters
+    ----------
+    params : DriveParams, optional
+    """
+
+    def __init__(self, params: DriveParams | None = None):
+        self.params = params or DriveParams()
+        self.mode = ["none"] * 3
+        self.value = np.zeros(3)
+
+    def set_command(self, j, mode: str, value: float = 0.0) -> None:
+        """Set joint ``j``'s drive: ``mode`` in DRIVE_MODES, ``value`` in N m (effort),
+        rad/s (velocity), rad (position), ignored for 'none'."""
+        j = check_joint(j)
+        if mode not in DRIVE_MODES:
+            raise ValueError(f"drive mode must be one of {DRIVE_MODES}, got {mode!r}")
+        if mode == "none":
+            value = 0.0
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(value):
+            raise ValueError(f"command value for joint {j} must be a finite number, got {value!r}")
+        value = float(value)
+        p = self.params
+        if mode == "effort" and abs(value) > p.torque_limit[j]:
+            raise ValueError(f"effort command for joint {j} must be within +-{p.torque_limit[j]:g} N m "
+                             f"(torque_limit), got {value!r}")
+        if mode == "velocity" and abs(value) > p.rate_limit[j]:
+            raise ValueError(f"velocity command for joint {j} must be within +-{p.rate_limit[j]:g} rad/s "
+                             f"(rate_limit), got {value!r}")
+        if mode == "position" and abs(value) > 2.0 * math.pi:
+            raise ValueError(f"position command for joint {j} must be within +-2 pi rad, got {value!r}")
+        self.mode[j] = mode
+        self.value[j] = value
+
+    def torque(self, theta, theta_dot, unlocked) -> np.ndarray:
+        """Drive torques (3,) [N m] at joint angles ``theta`` (3,) [rad] and rates
+        ``theta_dot`` (3,) [rad/s]; zero on locked joints (``unlocked`` (3,) bool)."""
+        p = self.params
+        tau = np.zeros(3)
+        for j in range(3):
+            m = self.mode[j]
+            if not unlocked[j] or m == "none":
+                continue
+            if m == "effort":
+                tau[j] = self.value[j]
+            elif m == "velocity":
+                tau[j] = p.rate_gain[j] * (self.value[j] - theta_dot[j])
+            else:
+                tau[j] = p.position_kp[j] * (self.value[j] - theta[j]) - p.position_kd[j] * theta_dot[j]
+            lim = p.torque_limit[j]
+            tau[j] = min(max(tau[j], -lim), lim)
+        return tau
+
+    def is_feedback(self) -> bool:
+        """True when some drive depends on the state (servo modes)."""
+        return any(m in ("velocity", "position") for m in self.mode)
+
+
+def modal_damping_matrix(model, zeta: float, theta=None, truncation=None):
+    """Damping matrix C giving every flexible mode of the linearised model (Eq. 28,
+    at joint angles ``theta`` [rad], default the mode set's configuration) the ratio
+    ``zeta``; None for zeta = 0.
+
+    Rows/columns of the Shuttle pose are zero (internal damping: momentum is
+    conserved). With ``truncation`` (:class:`srms_core.reduced.ElasticTruncation`)
+    C acts on its coordinates x, shape (nx, nx); else on q, shape (nq, nq).
+    """
+    zeta = check_damping_ratio(zeta)
+    if zeta == 0.0:
+        return None
+    if theta is None:
+        theta = np.radians(model.basis.modes_at_deg)
+    K, M = (truncation or model).linearise(theta)
+    lam, V = scipy.linalg.eigh(K, M)
+    k = model.n_near_zero()
+    w = np.sqrt(np.clip(lam[k:], 0.0, None))
+    B = M @ V[:, k:]
+    C = (B * (2.0 * zeta * w)) @ B.T
+    nb = model.layout.nb
+    C[:nb, :] = 0.0
+    C[:, :nb] = 0.0
+    return 0.5 * (C + C.T)
+
+
+def _cross_gram(new_shapes, old_shapes, L, m, n_gauss=96):
+    xg, wg = np.polynomial.legendre.leggauss(n_gauss)
+    x, w = 0.5 * L * (xg + 1.0), 0.5 * L * wg
+    A = np.vstack([s(x) for s in new_shapes])
+    B = np.vstack([s(x) for s in old_shapes])
+    return m * (A * w) @ A.T, m * (A * w) @ B.T
+
+
+def carry_over(old_model, new_model, q, qd) -> tuple[np.ndarray, np.ndarray]:
+    """Map the state (q, q') of ``old_model`` onto ``new_model`` (another brake
+    configuration, same base): pose, joint angles and rates unchanged, each link's
+    deflection and deflection rate projected by mass-weighted least squares onto the
+    new shapes (see the module docstring).
+
+    Returns
+    -------
+    (q_new (nq_new,), qd_new (nq_new,))
+    """
+    if old_model.free != new_model.free:
+        raise ValueError("carry_over: both models need the same base")
+    lo, ln = old_model.layout, new_model.layout
+    qn, qdn = np.zeros(new_model.nq), np.zeros(new_model.nq)
+    qn[:ln.nb + 3] = q[:lo.nb + 3]
+    qdn[:ln.nb + 3] = qd[:lo.nb + 3]
+    arm = new_model.arm
+    links = ((0, lo.eta1, ln.eta1, arm.L1, arm.m1), (1, lo.eta2, ln.eta2, arm.L2, arm.m2))
+    for i, io, inew, L, m in links:
+        G, B = _cross_gram(new_model.basis.shapes[i], old_model.basis.shapes[i], L, m)
+        P = np.linalg.solve(G, B)
+        qn[inew] = P @ q[io]
+        qdn[inew] = P @ qd[io]
+    return qn, qdn

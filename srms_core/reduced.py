@@ -1,0 +1,924 @@
+"""Reduced flexible dynamics in the tangent frame: Lagrange's equations (Eq. 27)
+with a few mode shapes per link (Section 6), and their linearisation (Eq. 28).
+
+Generalised coordinates (``q``, SI units, radians)::
+
+    free base : q = [X, Y, phi, theta1, theta2, theta3, eta1 (n1), eta2 (n2)]
+    fixed base: q = [           theta1, theta2, theta3, eta1 (n1), eta2 (n2)]
+
+``(X, Y, phi)`` is the Shuttle pose (its centre of mass CM_S and attitude) in the
+inertial frame of ``msg_docs/model.md`` (fixed base: CM_S at (dy, 0), phi = 0,
+O1 at the origin).  ``theta_j`` are the joint angles (relative rotations across
+the joints, so a locked joint's spring deflection lives in theta_j) and
+``eta_i`` the modal coordinates of link i.
+
+Kinematics (Section 6.3, tangent frame: every body relative to the previous one)
+------------------------------------------------------------------------------
+With E(a) = (cos a, sin a), N(a) = (-sin a, cos a) and the link deflection
+w_i(x) = sum_k eta_ik phi_ik(x) measured in the frame of the link's root joint
+output (phi(0) = phi'(0) = 0, the *tangent shapes*)::
+
+    alpha1 = phi + theta1                         (link-1 root tangent)
+    alpha2 = alpha1 + w1'(L1) + theta2            (link-2 root tangent)
+    alpha3 = alpha2 + w2'(L2) + theta3            (end effector and payload)
+    O1 = (X, Y) - dy E(phi)
+    r1(x) = O1 + x E(alpha1) + w1(x) N(alpha1),   O2 = r1(L1)
+    r2(x) = O2 + x E(alpha2) + w2(x) N(alpha2),   O3 = r2(L2)
+    G = O3 + (L3 + a) E(alpha3),   end-effector tip = O3 + L3 E(alpha3)
+
+Kept: large rotations of every frame, the elastic deflection and the elastic tip
+rotation w_i'(L_i) that turns the downstream bodies (exactly, the alpha_i are
+linear in q).  Neglected: the axial foreshortening of the links,
+-1/2 int w'^2 dx (second order in the deflection; it would add geometric
+stiffening proportional to the slew rate squared), and the rotary inertia of the
+beam cross-sections (Euler-Bernoulli).  Within these kinematics T and V below are
+exact, so the equations of motion conserve energy and momentum exactly; about a
+configuration at rest they reduce to the linear ``full`` model of
+``msg_docs/model.md`` (the Ritz subspace contains the exact mode when the shapes
+are its tangent shapes).
+
+Energies (Eq. 27)
+-----------------
+T = 1/2 sum_i int m_i |r_i'|^2 dx + 1/2 Mp |G'|^2 + 1/2 Ip alpha3'^2
+    + 1/2 Ms |(X', Y')|^2 + 1/2 Is phi'^2 + 1/2 sum_j Ig_j theta_j'^2 (unlocked joints)
+V = 1/2 sum_i EI_i int w_i''^2 dx + 1/2 sum_j lambda_j (theta_j - theta_held_j)^2
+
+Every velocity is linear in q' with a configuration-dependent Jacobian; a link
+point's velocity is ``sum_a c_a(x) u_a`` with the basis c = [1, x, phi_1..phi_n],
+so T needs only the shape integrals S_ab = m int c_a c_b dx, precomputed once
+per mode set (exactly, by numpy.polynomial, for polynomial shapes).  The
+equations of motion are Lagrange's, written in the equivalent Jacobian (Kane)
+form
+
+    M(q) q'' + h(q, q') + K (q - q_held) = Q,    M = J^T J,    h = J^T (J' q'),
+
+where the rows of J are the mass-weighted (Cholesky factor of S) body-point
+Jacobians and J' q' their velocity-product accelerations, obtained analytically.
+(``test/test_reduced.py`` checks h against the Christoffel form built from
+finite-difference dM/dq.)  Joint torques act equal and opposite on the two
+bodies a joint connects: their generalised force is tau_j on theta_j, internal
+for the free base.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from numpy.polynomial import Polynomial
+
+from .params import ArmModel
+
+__all__ = [
+    "Shape", "ModeBasis", "LinkIntegrals", "ReducedModel", "InertiaExpansion", "ElasticTruncation",
+    "mode_basis", "clamped_free_basis", "clamped_free_beta",
+    "omega_lag", "lagrange_report", "SHAPE_SOURCES",
+]
+
+#: How the mode shapes of a basis are represented (see :func:`mode_basis`).
+SHAPE_SOURCES = ("poly", "exact", "clamped-free")
+
+_GL_N = 96  # Gauss-Legendre points for non-polynomial shapes (exact for degree <= 191)
+
+
+# ---------------------------------------------------------------------------
+# Shapes and shape integrals
+# ---------------------------------------------------------------------------
+class Shape:
+    """One tangent shape phi(x) of a link, w(0) = w'(0) = 0 [m per unit modal coordinate].
+
+    Parameters
+    ----------
+    func : callable ``func(x, deriv) -> ndarray``, optional
+        Evaluates d^deriv phi / dx^deriv at positions x (p,) [m].
+    poly : numpy.polynomial.Polynomial, optional
+        The shape as a polynomial in x [m] (then integrals are exact).
+    label : str
+    """
+
+    def __init__(self, func=None, poly: Polynomial | None = None, label: str = ""):
+        if (func is None) == (poly is None):
+            raise ValueError("Shape needs exactly one of func or poly")
+        self.poly = poly
+        self._func = func
+        self.label = label
+
+    def __call__(self, x, deriv: int = 0) -> np.ndarray:
+        x = np.asarray(x, dtype=float)
+        if self.poly is not None:
+            return self.poly.deriv(deriv)(x) if deriv else self.poly(x)
+        return np.asarray(self._func(x, deriv), dtype=float)
+
+
+@dataclass(frozen=True)
+class ModeBasis:
+    """The assumed shapes of both links for one mode set.
+
+    Attributes
+    ----------
+    shapes : (tuple[Shape, ...], tuple[Shape, ...])
+        Tangent shapes of link 1 and link 2 (n1 and n2 of them).
+    labels : tuple[str, ...]
+        One label per modal coordinate, link 1 first (``'link1.mode1'``...).
+    omega_ref : ndarray, shape (k,)
+        Frequencies [rad/s] of the system modes the shapes were taken from (exact
+        modes) or of the shapes themselves (clamped-free); informative.
+    source : str
+        ``'poly'``, ``'exact'`` or ``'clamped-free'``.
+    modes_at_deg : tuple of 3 floats
+        Joint angles [deg] at which the mode set was computed.
+    locked, base
+        Brake states and base of the mode set's configuration.
+    max_deviation : float
+        Largest relative deviation of the polynomial fits (0 for exact shapes).
+    """
+
+    shapes: tuple
+    labels: tuple
+    omega_ref: np.ndarray
+    source: str
+    modes_at_deg: tuple = (90.0, 0.0, 0.0)
+    locked: tuple = (True, True, True)
+    base: str = "fixed"
+    max_deviation: float = 0.0
+
+    @property
+    def n_per_link(self) -> tuple[int, int]:
+        """Number of shapes on link 1 and link 2."""
+        return len(self.shapes[0]), len(self.shapes[1])
+
+
+def _check_count(name: str, value, high: int = 40) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= high:
+        raise ValueError(f"{name} must be an integer in [1, {high}], got {value!r}")
+    return int(value)
+
+
+def mode_basis(arm: ArmModel, modes_per_link: int = 1, source: str = "poly", tol: float = 1e-3,
+               mode_set=None) -> ModeBasis:
+    """Mode shapes of the exact modal analysis at the arm's configuration.
+
+    Link i gets the tangent shapes (relative to its root joint output, Section 6.3)
+    of the first ``modes_per_link`` exact modes of the full model.
+
+    Parameters
+    ----------
+    arm : ArmModel
+        Parameters and the configuration (angles, brakes, base) of the mode set.
+    modes_per_link : int, 1..40
+    source : {'poly', 'exact', 'clamped-free'}
+        ``'poly'``: polynomial fits of the exact shapes with max relative deviation
+        ``tol`` (Section 6.2); ``'exact'``: the trigonometric/hyperbolic shapes
+        themselves; ``'clamped-free'``: clamped-free beam functions (assumed modes,
+        independent of the configuration; ``tol`` unused).
+    tol : float in (0, 1)
+        Polynomial tolerance.
+    mode_set : srms_core.modes.ModeSet, optional
+        Precomputed exact modes at ``arm`` (at least ``modes_per_link`` of them).
+
+    Returns
+    -------
+    ModeBasis
+    """
+    n = _check_count("modes_per_link", modes_per_link)
+    if source not in SHAPE_SOURCES:
+        raise ValueError(f"source must be one of {SHAPE_SOURCES}, got {source!r}")
+    if source == "clamped-free":
+        return clamped_free_basis(arm, n)
+    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and 0.0 < tol < 1.0):
+        raise ValueError(f"tol must be a number in (0, 1), got {tol!r}")
+    if mode_set is None:
+        from .modes import compute_modes
+        mode_set = compute_modes(arm, n)
+    if len(mode_set.omega) < n:
+        raise ValueError(f"mode_set holds {len(mode_set.omega)} modes, modes_per_link={n} needs {n}")
+    shapes, labels, dev = ([], []), [], 0.0
+    for link in (1, 2):
+        for m in range(n):
+            label = f"link{link}.mode{m + 1}"
+            if source == "poly":
+                p, d = mode_set.poly(m, link, tol)
+                dev = max(dev, float(d))
+                shapes[link - 1].append(Shape(poly=p, label=label))
+            else:
+                shapes[link - 1].append(Shape(func=_tangent_func(mode_set, m, link), label=label))
+            labels.append(label)
+    return ModeBasis(tuple(map(tuple, shapes)), tuple(labels), np.array(mode_set.omega[:n], dtype=float),
+                     source, tuple(arm.theta_deg), tuple(arm.locked), arm.base, dev)
+
+
+def _tangent_func(ms, m, link):
+    return lambda x, deriv=0: ms.tangent_shape(m, link, np.atleast_1d(x), deriv)
+
+
+def clamped_free_beta(n: int) -> np.ndarray:
+    """First n roots beta_r of cos(beta) cosh(beta) = -1 (clamped-free beam), shape (n,)."""
+    from scipy.optimize import brentq
+    f = lambda b: math.cos(b) + 1.0 / math.cosh(b)  # same roots, bounded
+    out = []
+    for r in range(1, n + 1):
+        guess = (r - 0.5) * math.pi
+        out.append(brentq(f, guess - 1.0, guess + 1.0, xtol=1e-15, rtol=1e-15))
+    return np.array(out)
+
+
+def _clamped_free_func(L: float, beta: float):
+    """Clamped-free beam function phi(x) = cosh - cos - sigma (sinh - sin) of beta x / L,
+    normalised to phi(L) = 2 (its classical value), in the overflow-free form
+    ((1 - sigma)/2) e^{b xi} + ((1 + sigma)/2) e^{-b xi} - cos(b xi) + sigma sin(b xi)."""
+    b = beta
+    den = math.sinh(b) + math.sin(b)
+    one_minus_sigma = (math.sin(b) - math.cos(b) - math.exp(-b)) / den
+    sigma = 1.0 - one_minus_sigma
+    # e^{b xi} / den evaluated as e^{b (xi - 1)} * (e^b / den) without overflow
+    eb_over_den = 2.0 / (1.0 - math.exp(-2.0 * b) + 2.0 * math.sin(b) * math.exp(-b))
+
+    def func(x, deriv=0):
+        xi = np.asarray(x, dtype=float) / L
+        k = (b / L) ** deriv
+        grow = 0.5 * math.sin(b) - 0.5 * math.cos(b) - 0.5 * math.exp(-b)
+        # (1 - sigma)/2 e^{b xi} = grow * e^{b(xi-1)} * eb_over_den
+        t1 = grow * eb_over_den * np.exp(b * (xi - 1.0))
+        t2 = 0.5 * (1.0 + sigma) * np.exp(-b * xi) * (-1.0) ** deriv
+        c, s = np.cos(b * xi), np.sin(b * xi)
+        # derivatives of -cos and +sigma sin cycle with period 4
+        trig = [(-c + sigma * s), (s + sigma * c), (c - sigma * s), (-s - sigma * c)][deriv % 4]
+        return k * (t1 + t2 + trig)
+
+    return func
+
+
+def clamped_free_basis(arm: ArmModel, n_per_link: int) -> ModeBasis:
+    """Assumed-modes basis: the first n clamped-free beam functions of each link
+    (the classical choice the paper contrasts with, Section 6.1), phi(L) = 2.
+
+    Parameters
+    ----------
+    arm : ArmModel
+    n_per_link : int, 1..40
+
+    Returns
+    -------
+    ModeBasis (source ``'clamped-free'``); ``omega_ref`` holds the clamped-free
+    frequencies of link 1 then link 2 [rad/s].
+    """
+    n = _check_count("n_per_link", n_per_link)
+    beta = clamped_free_beta(n)
+    shapes, labels, om = ([], []), [], []
+    for link, (L, m, EI) in ((1, (arm.L1, arm.m1, arm.EI1)), (2, (arm.L2, arm.m2, arm.EI2))):
+        for r in range(n):
+            label = f"link{link}.cf{r + 1}"
+            shapes[link - 1].append(Shape(func=_clamped_free_func(L, float(beta[r])), label=label))
+            labels.append(label)
+            om.append((beta[r] / L) ** 2 * math.sqrt(EI / m))
+    return ModeBasis(tuple(map(tuple, shapes)), tuple(labels), np.array(om), "clamped-free",
+                     tuple(arm.theta_deg), tuple(arm.locked), arm.base, 0.0)
+
+
+@dataclass(frozen=True)
+class LinkIntegrals:
+    """Shape integrals of one link (basis c = [1, x, phi_1..phi_n]), computed once.
+
+    Attributes
+    ----------
+    S : ndarray, shape (n+2, n+2)
+        m int_0^L c_a c_b dx [kg, kg m, ...]: the link's mass distribution.
+    R : ndarray, shape (n+2, n+2)
+        Upper Cholesky factor, S = R^T R.
+    first : ndarray, shape (n+2,)
+        m int_0^L c_a dx (momentum).
+    tip : ndarray, shape (n+2,)
+        c_a(L) = [1, L, phi_k(L)] (the tip point).
+    tip_slope : ndarray, shape (n,)
+        phi_k'(L) (elastic rotation of the tip frame).
+    K : ndarray, shape (n, n)
+        EI int_0^L phi_k'' phi_l'' dx [N m per unit^2]: modal stiffness.
+    """
+
+    S: np.ndarray
+    R: np.ndarray
+    first: np.ndarray
+    tip: np.ndarray
+    tip_slope: np.ndarray
+    K: np.ndarray
+
+    @classmethod
+    def compute(cls, shapes, L: float, m: float, EI: float, quadrature: int | None = None) -> "LinkIntegrals":
+        """Integrals of ``shapes`` on [0, L]: exact (numpy.polynomial) when every shape is a
+        polynomial and ``quadrature`` is None, else Gauss-Legendre with ``quadrature``
+        (default 96) points."""
+        n = len(shapes)
+        if quadrature is None and all(s.poly is not None for s in shapes):
+            basis = [Polynomial([1.0]), Polynomial([0.0, 1.0])] + [s.poly for s in shapes]
+            S = np.empty((n + 2, n + 2))
+            for a in range(n + 2):
+                for b in range(a, n + 2):
+                    S[a, b] = S[b, a] = m * _pint(basis[a] * basis[b], L)
+            first = np.array([m * _pint(p, L) for p in basis])
+            d2 = [s.poly.deriv(2) for s in shapes]
+            K = np.array([[EI * _pint(d2[k] * d2[l], L) for l in range(n)] for k in range(n)])
+        else:
+            xg, wg = np.polynomial.legendre.leggauss(quadrature or _GL_N)
+            x, w = 0.5 * L * (xg + 1.0), 0.5 * L * wg
+            C = np.vstack([np.ones_like(x), x] + [s(x) for s in shapes])
+            D2 = np.vstack([s(x, 2) for s in shapes])
+            S = m * (C * w) @ C.T
+            first = m * C @ w
+            K = EI * (D2 * w) @ D2.T
+        tip = np.concatenate([[1.0, L], [float(s(np.array([L]))[0]) for s in shapes]])
+        slope = np.array([float(s(np.array([L]), 1)[0]) for s in shapes])
+        R = scipy.linalg.cholesky(S, lower=False)
+        return cls(S, R, first, tip, slope, 0.5 * (K + K.T))
+
+
+def _pint(p: Polynomial, L: float) -> float:
+    """int_0^L p(x) dx, exactly."""
+    P = p.integ()
+    return float(P(L) - P(0.0))
+
+
+# ---------------------------------------------------------------------------
+# Exact expansion of the mass matrix (the fast path)
+# ---------------------------------------------------------------------------
+class InertiaExpansion:
+    """M(q) = M_const + sum_t f_t(q) M_t, exactly, with f_t = trig_t * mono_t.
+
+    Every body-point velocity is a sum of terms ``(unit vector E or N of one of the
+    angles [0, phi, alpha1, alpha2, alpha3]) x (a row of q') x (1 or one eta)``, so
+    |v|^2 needs only 1, cos and sin of angle differences times 1, eta_k or
+    eta_k eta_l.  This class enumerates those terms once (symbolically, with the
+    shape integrals S as weights) and stores one constant matrix M_t per feature.
+    Then (Christoffel form of Eq. 27, with dM/dq = sum_t M_t grad f_t)
+
+        h = sum_t (grad f_t . q') M_t q' - 1/2 sum_t (q'^T M_t q') grad f_t.
+
+    Parameters
+    ----------
+    model : ReducedModel
+    """
+
+    def __init__(self, model: "ReducedModel"):
+        lay, arm, nq = model.layout, model.arm, model.nq
+        I = np.eye(nq)
+        G = np.zeros((5, nq))                       # angle rows: 0 (inertial x axis), phi, alpha1..3
+        if model.free:
+            G[1, 2] = 1.0
+        G[2], G[3], G[4] = model.g1, model.g2, model.g3
+        zq = np.concatenate([lay.eta1, lay.eta2])   # q index of z[1:]
+        zof = {int(j): r + 1 for r, j in enumerate(zq)}
+        acc: dict = {}
+
+        def add(w, p, q):
+            (ap, kp, rp, zp), (aq, kq, rq, zq_) = p, q
+            if ap == aq:
+                if kp != kq:
+                    return                           # E . N of one angle = 0
+                key, sgn = ("1",), 1.0
+            else:
+                lo, hi = min(ap, aq), max(ap, aq)
+                if kp == kq:
+                    key, sgn = ("c", lo, hi), 1.0    # E_p.E_q = N_p.N_q = cos(a_p - a_q)
+                else:                                # E_p.N_q = sin(a_p - a_q) = -N_p.E_q
+                    sgn = (1.0 if kp == "E" else -1.0) * (1.0 if ap == lo else -1.0)
+                    key = ("s", lo, hi)
+            k = (key, tuple(sorted((zp, zq_))))
+            acc[k] = acc.get(k, 0.0) + (w * sgn) * np.outer(rp, rq)
+
+        def scaled(terms, s):
+            return [(a, k, s * r, z) for (a, k, r, z) in terms]
+
+        def merge(terms):
+            out: dict = {}
+            for a, k, r, z in terms:
+                out[(a, k, z)] = out.get((a, k, z), 0.0) + r
+            return [(a, k, r, z) for (a, k, z), r in out.items() if np.any(r)]
+
+        if model.free:
+            O = [(0, "E", I[0], 0), (0, "N", I[1], 0), (1, "N", -arm.dy * I[2], 0)]
+        else:
+            O = []
+        for ang, g, idx, ints in ((2, model.g1, lay.eta1, model.i1), (3, model.g2, lay.eta2, model.i2)):
+            u = [O, [(ang, "N", g, 0)]]
+            for j in idx:
+                u.append([(ang, "N", I[j], 0), (ang, "E", -g, zof[int(j)])])
+            for a in range(len(u)):
+                for b in range(len(u)):
+                    if ints.S[a, b] != 0.0:
+                        for p in u[a]:
+                            for q in u[b]:
+                                add(ints.S[a, b], p, q)
+            O = merge([t for a in range(len(u)) for t in scaled(u[a], ints.tip[a])])
+        Gp = merge(O + [(4, "N", model.c * model.g3, 0)])
+        for p in Gp:
+            for q in Gp:
+                add(arm.Mp, p, q)
+
+        keys = [k for k, v in acc.items() if np.max(np.abs(v)) > 0.0]
+        pairs = sorted({k[0][1:] for k in keys if k[0][0] != "1"})
+        npair = len(pairs)
+
+        def trig_index(tk):               # layout of the trig vector: [1, cos(pairs), sin(pairs)]
+            if tk[0] == "1":
+                return 0
+            return 1 + pairs.index(tk[1:]) + (npair if tk[0] == "s" else 0)
+
+        mono_keys = sorted({k[1] for k in keys})
+        self.n_features = len(keys)
+        self.Mt = np.array([0.5 * (acc[k] + acc[k].T) for k in keys])          # (nt, nq, nq)
+        self.Mflat = self.Mt.reshape(len(keys), -1)
+        self.ti = np.array([trig_index(k[0]) for k in keys], dtype=int)
+        self.mi = np.array([mono_keys.index(k[1]) for k in keys], dtype=int)
+        lo = np.array([p[0] for p in pairs], dtype=int).reshape(-1)
+        hi = np.array([p[1] for p in pairs], dtype=int).reshape(-1)
+        self.Gpair = (G[lo] - G[hi]).reshape(npair, nq)     # d(a_lo - a_hi)/dq
+        self.Gtrig = np.vstack([np.zeros((1, nq)), self.Gpair, self.Gpair])
+        # monomials z_r z_s with z = [1, eta...]
+        zr = np.array([k[0] for k in mono_keys], dtype=int)
+        zs = np.array([k[1] for k in mono_keys], dtype=int)
+        qz = np.concatenate([[-1], zq]).astype(int)
+        self._zr, self._zs = zr, zs
+        self.Er = np.where((zr > 0)[:, None], I[np.maximum(qz[zr], 0)], 0.0)    # d z_r / dq
+        self.Es = np.where((zs > 0)[:, None], I[np.maximum(qz[zs], 0)], 0.0)
+        self._zq = zq.astype(int)
+        self._one = np.ones(1)
+        self._zero = np.zeros(1)
+        self.M_const = model.M_const
+        self._n = nq
+
+    def features(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """(f (nt,), grad f (nt, nq)) at q."""
+        d = self.Gpair @ q
+        c, s = np.cos(d), np.sin(d)
+        trig = np.concatenate((self._one, c, s))
+        dtrig = np.concatenate((self._zero, -s, c))[:, None] * self.Gtrig
+        z = np.concatenate((self._one, q[self._zq]))
+        zr, zs = z[self._zr], z[self._zs]
+        mono = zr * zs
+        dmono = zs[:, None] * self.Er + zr[:, None] * self.Es
+        ti, mi = self.ti, self.mi
+        tt, mm = trig[ti], mono[mi]
+        return tt * mm, dtrig[ti] * mm[:, None] + tt[:, None] * dmono[mi]
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q), shape (nq, nq)."""
+        f, _ = self.features(q)
+        n = self.M_const.shape[0]
+        return self.M_const + (f @ self.Mflat).reshape(n, n)
+
+    def mass_and_bias(self, q, qd):
+        """(M (nq, nq), h (nq,), Mq (nt, nq), F (nt, nq)) at (q, q'); Mq_t = M_t q'."""
+        f, F = self.features(q)
+        n = self.M_const.shape[0]
+        M = self.M_const + (f @ self.Mflat).reshape(n, n)
+        Mq = self.Mt @ qd
+        h = (F @ qd) @ Mq - 0.5 * (Mq @ qd) @ F
+        return M, h, Mq, F
+
+
+# ---------------------------------------------------------------------------
+# The model
+# ---------------------------------------------------------------------------
+def _E(a):
+    return np.array([math.cos(a), math.sin(a)])
+
+
+def _N(a):
+    return np.array([-math.sin(a), math.cos(a)])
+
+
+@dataclass(frozen=True)
+class _Layout:
+    nq: int
+    nb: int                 # 3 for the free base, else 0
+    theta: np.ndarray       # (3,) indices of the joint angles in q
+    eta1: np.ndarray        # (n1,)
+    eta2: np.ndarray        # (n2,)
+
+
+class ReducedModel:
+    """Tangent-frame Lagrange model (Eq. 27) of one arm configuration and mode set.
+
+    The brake states, the base and all parameters come from ``arm``; the joint
+    angles of ``arm`` are only the default linearisation point.  Immutable: a
+    change of the brakes builds a new model (see :mod:`srms_core.joints`).
+
+    Parameters
+    ----------
+    arm : ArmModel
+    basis : ModeBasis
+        Tangent shapes of both links (from :func:`mode_basis` or
+        :func:`clamped_free_basis`).
+    quadrature : int, optional
+        Force Gauss quadrature with this many points for the shape integrals even
+        for polynomial shapes (default: exact polynomial integrals).
+
+    Attributes
+    ----------
+    nq : int
+        Number of generalised coordinates (fixed base 3 + n1 + n2, free base 6 + n1 + n2).
+    layout : indices of theta / eta in q
+    K : ndarray, shape (nq, nq)
+        Constant stiffness (joint springs on theta, modal stiffness on eta).
+    """
+
+    def __init__(self, arm: ArmModel, basis: ModeBasis, quadrature: int | None = None):
+        self.arm = arm
+        self.basis = basis
+        self.free = arm.base == "free"
+        n1, n2 = basis.n_per_link
+        nb = 3 if self.free else 0
+        nq = nb + 3 + n1 + n2
+        th = nb + np.arange(3)
+        e1 = nb + 3 + np.arange(n1)
+        e2 = nb + 3 + n1 + np.arange(n2)
+        self.layout = _Layout(nq, nb, th, e1, e2)
+        self.nq = nq
+        self.n_modal = n1 + n2
+        self.c = arm.L3 + arm.a
+        self.quadrature = quadrature
+        self.set_integrals(
+            LinkIntegrals.compute(basis.shapes[0], arm.L1, arm.m1, arm.EI1, quadrature),
+            LinkIntegrals.compute(basis.shapes[1], arm.L2, arm.m2, arm.EI2, quadrature))
+        self.lam = np.asarray(arm.joint_stiffness, dtype=float)
+        self.Ig = np.asarray(arm.joint_inertia, dtype=float)
+        # constant mass: Shuttle, gear inertias on relative joint rates, payload rotation
+        Mc = np.zeros((nq, nq))
+        if self.free:
+            Mc[0, 0] = Mc[1, 1] = arm.Ms
+            Mc[2, 2] = arm.Is
+        Mc[th, th] += self.Ig
+        Mc += arm.Ip * np.outer(self.g3, self.g3)
+        self.M_const = Mc
+        K = np.zeros((nq, nq))
+        K[th, th] = self.lam
+        K[np.ix_(e1, e1)] = self.i1.K
+        K[np.ix_(e2, e2)] = self.i2.K
+        self.K = K
+        self.expansion = InertiaExpansion(self)
+
+    def set_integrals(self, i1: LinkIntegrals, i2: LinkIntegrals) -> None:
+        """Install shape integrals (and the angle gradients that depend on the tip slopes)."""
+        lay = self.layout
+        self.i1, self.i2 = i1, i2
+        g1 = np.zeros(lay.nq)
+        if self.free:
+            g1[2] = 1.0
+        g1[lay.theta[0]] = 1.0
+        g2 = g1.copy()
+        g2[lay.theta[1]] = 1.0
+        g2[lay.eta1] = i1.tip_slope
+        g3 = g2.copy()
+        g3[lay.theta[2]] = 1.0
+        g3[lay.eta2] = i2.tip_slope
+        # alpha_i = g_i . q exactly (absolute angles are linear in q)
+        self.g1, self.g2, self.g3 = g1, g2, g3
+
+    # -- state helpers ---------------------------------------------------------
+    def q_reference(self, theta=None) -> np.ndarray:
+        """Coordinates at rest: joint angles ``theta`` (3,) [rad] (default the arm's),
+        no deflection, Shuttle CM at (dy, 0) with attitude 0. Shape (nq,)."""
+        q = np.zeros(self.nq)
+        if self.free:
+            q[0] = self.arm.dy
+        q[self.layout.theta] = self.arm.theta if theta is None else theta
+        return q
+
+    # -- kinematics --------------------------------------------------------------
+    def _link(self, A0, b0, p0, alpha, omega, g, eta, etad, idx, ints):
+        """Jacobian rows of one link's velocity basis vectors u_a (basis [1, x, phi_k])."""
+        nq = self.nq
+        E, N = _E(alpha), _N(alpha)
+        n = len(eta)
+        A = np.zeros((n + 2, 2, nq))
+        A[0] = A0
+        A[1] = np.outer(N, g)
+        A[2:] = -eta[:, None, None] * np.outer(E, g)[None]
+        A[2 + np.arange(n), :, idx] += N  # fancy index: (n, 2)
+        b = np.empty((n + 2, 2))
+        b[0] = b0
+        b[1] = -omega * omega * E
+        b[2:] = -(omega * omega) * eta[:, None] * N - (2.0 * omega) * etad[:, None] * E
+        P = np.empty((n + 2, 2))       # position vectors: r(x) = sum_a c_a(x) P_a
+        P[0] = p0
+        P[1] = E
+        P[2:] = eta[:, None] * N
+        return A, b, P
+
+    def _chain(self, q, qd):
+        """All body-point Jacobians at (q, q')."""
+        lay, arm = self.layout, self.arm
+        nq = self.nq
+        A0 = np.zeros((2, nq))
+        if self.free:
+            phi, phid = q[2], qd[2]
+            Ep, Np = _E(phi), _N(phi)
+            A0[0, 0] = A0[1, 1] = 1.0
+            A0[:, 2] = -arm.dy * Np
+            b0 = arm.dy * phid * phid * Ep
+            p0 = q[:2] - arm.dy * Ep
+        else:
+            b0 = np.zeros(2)
+            p0 = np.zeros(2)
+        e1, e2 = q[lay.eta1], q[lay.eta2]
+        e1d, e2d = qd[lay.eta1], qd[lay.eta2]
+        a1, a2, a3 = self.g1 @ q, self.g2 @ q, self.g3 @ q
+        w1, w2, w3 = self.g1 @ qd, self.g2 @ qd, self.g3 @ qd
+        A1, b1, P1 = self._link(A0, b0, p0, a1, w1, self.g1, e1, e1d, lay.eta1, self.i1)
+        t1 = self.i1.tip
+        A02, b02, p02 = np.tensordot(t1, A1, 1), t1 @ b1, t1 @ P1
+        A2, b2, P2 = self._link(A02, b02, p02, a2, w2, self.g2, e2, e2d, lay.eta2, self.i2)
+        t2 = self.i2.tip
+        A03, b03, p03 = np.tensordot(t2, A2, 1), t2 @ b2, t2 @ P2
+        E3, N3 = _E(a3), _N(a3)
+        AG = A03 + self.c * np.outer(N3, self.g3)
+        bG = b03 - self.c * w3 * w3 * E3
+        pG = p03 + self.c * E3
+        return (A1, b1, P1), (A2, b2, P2), (AG, bG, pG), (A03, p03, E3)
+
+    def _rows(self, q, qd):
+        """Mass-weighted Jacobian J (r, nq) and velocity-product accelerations (r,)."""
+        (A1, b1, _), (A2, b2, _), (AG, bG, _), _ = self._chain(q, qd)
+        R1, R2 = self.i1.R, self.i2.R
+        n1, n2 = len(b1), len(b2)
+        sq = math.sqrt(self.arm.Mp)
+        J = np.concatenate([(R1 @ A1.reshape(n1, -1)).reshape(2 * n1, -1),
+                            (R2 @ A2.reshape(n2, -1)).reshape(2 * n2, -1), sq * AG])
+        bJ = np.concatenate([(R1 @ b1).ravel(), (R2 @ b2).ravel(), sq * bG])
+        return J, bJ
+
+    # -- dynamics ----------------------------------------------------------------
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q), shape (nq, nq) [kg, kg m, kg m^2 ...]: T = 1/2 q'^T M q'."""
+        return self.expansion.mass_matrix(np.asarray(q, dtype=float))
+
+    def mass_and_bias(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+        """(M(q) (nq, nq), h(q, q') (nq,)): h holds the velocity-dependent generalised
+        inertia forces (centrifugal, Coriolis) of Eq. 27, d/dt dT/dq' - dT/dq = M q'' + h."""
+        M, h, _, _ = self.expansion.mass_and_bias(q, qd)
+        return M, h
+
+    def mass_and_bias_direct(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+        """Reference evaluation of (M, h) from the body-point Jacobians,
+        M = J^T J + M_const, h = J^T (J' q') (slower; used to check the expansion)."""
+        J, bJ = self._rows(np.asarray(q, float), np.asarray(qd, float))
+        return J.T @ J + self.M_const, J.T @ bJ
+
+    def spring_force(self, q, theta_held) -> np.ndarray:
+        """dV/dq (nq,): joint springs about ``theta_held`` (3,) [rad] and link strain."""
+        lay = self.layout
+        f = self.K @ q
+        f[lay.theta] -= self.lam * np.asarray(theta_held, dtype=float)
+        return f
+
+    def accelerations(self, q, qd, tau, theta_held, C=None) -> np.ndarray:
+        """q'' (nq,) from M q'' = Q - h - dV/dq - C q'.
+
+        Parameters
+        ----------
+        q, qd : ndarray, shape (nq,)
+        tau : ndarray, shape (3,)
+            Joint torques [N m], positive in the sense of theta_j, acting equal and
+            opposite on the two bodies of joint j.
+        theta_held : ndarray, shape (3,)
+            Spring reference angles [rad].
+        C : ndarray, shape (nq, nq), optional
+            Damping matrix [N m s per unit].
+        """
+        M, h = self.mass_and_bias(q, qd)
+        f = -h - self.spring_force(q, theta_held)
+        f[self.layout.theta] += tau
+        if C is not None:
+            f -= C @ qd
+        return scipy.linalg.solve(M, f, assume_a="pos", check_finite=False)
+
+    # -- observables ----------------------------------------------------------------
+    def energy(self, q, qd, theta_held) -> tuple[float, float]:
+        """(kinetic, potential) energy [J]."""
+        M = self.mass_matrix(q)
+        lay = self.layout
+        T = 0.5 * qd @ M @ qd
+        dth = q[lay.theta] - np.asarray(theta_held)
+        V = 0.5 * dth @ (self.lam * dth)
+        V += 0.5 * q[lay.eta1] @ self.i1.K @ q[lay.eta1] + 0.5 * q[lay.eta2] @ self.i2.K @ q[lay.eta2]
+        return float(T), float(V)
+
+    def momentum(self, q, qd) -> tuple[np.ndarray, float]:
+        """Linear momentum (2,) [kg m/s] and angular momentum [kg m^2/s] about the
+        inertial origin (O1's reference position), summed body by body (Shuttle,
+        links, payload; the gear inertias act on relative rotations and carry none)."""
+        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        (A1, _, P1), (A2, _, P2), (AG, _, pG), _ = self._chain(q, qd)
+        arm = self.arm
+        P = np.zeros(2)
+        H = 0.0
+        for A, Pp, ints in ((A1, P1, self.i1), (A2, P2, self.i2)):
+            u = A @ qd                       # (na, 2)
+            P += ints.first @ u
+            H += float(np.sum(ints.S * _cross(Pp[:, None, :], u[None, :, :])))
+        vG = AG @ qd
+        P += arm.Mp * vG
+        H += arm.Mp * _cross(pG, vG) + arm.Ip * (self.g3 @ qd)
+        if self.free:
+            vS = qd[:2]
+            P += arm.Ms * vS
+            H += arm.Ms * _cross(q[:2], vS) + arm.Is * qd[2]
+        return P, float(H)
+
+    def points(self, q) -> dict:
+        """Positions (2,) [m] of O1, O2, O3, the end-effector tip ('ee') and G, and the
+        absolute angles alpha1..3 [rad], at q."""
+        q = np.asarray(q, float)
+        (_, _, P1), (_, _, P2), (_, _, pG), (_, p03, E3) = self._chain(q, np.zeros(self.nq))
+        return {"O1": P1[0], "O2": self.i1.tip @ P1, "O3": p03, "ee": p03 + self.arm.L3 * E3, "G": pG,
+                "alpha": np.array([self.g1 @ q, self.g2 @ q, self.g3 @ q])}
+
+    # -- linearisation (Eq. 28) --------------------------------------------------
+    def linearise(self, theta=None) -> tuple[np.ndarray, np.ndarray]:
+        """(K, M) about rest at joint angles ``theta`` (3,) [rad], each (nq, nq).
+
+        At rest the velocity terms vanish and the held angles equal theta, so the
+        linear equations are M(q0) q'' + K q = 0.
+        """
+        return self.K.copy(), self.mass_matrix(self.q_reference(theta))
+
+    def n_near_zero(self) -> int:
+        """Rigid-body (3 for the free base) plus mechanism modes (one per unlocked joint)."""
+        return (3 if self.free else 0) + int(np.count_nonzero(~np.asarray(self.arm.locked)))
+
+    def eigen(self, theta=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Solve |K - omega^2 M| = 0 (Eq. 28) at joint angles ``theta`` (3,) [rad].
+
+        Returns
+        -------
+        omega : ndarray, shape (nq - k,)  flexible frequencies [rad/s], ascending
+        near_zero : ndarray, shape (k,)   rigid-body / mechanism frequencies [rad/s]
+        vectors : ndarray, shape (nq, nq) M-normalised eigenvectors, columns, ascending
+        """
+        K, M = self.linearise(theta)
+        lam, vec = scipy.linalg.eigh(K, M)
+        w = np.sqrt(np.clip(lam, 0.0, None))
+        k = self.n_near_zero()
+        return w[k:], w[:k], vec
+
+
+class ElasticTruncation:
+    """Optional second reduction: the elastic subspace cut to its low modes.
+
+    With one mode per link the tangent-frame model carries stiff modes (Section
+    6.3's "artificial" ones and link modes far above the slew dynamics, e.g. 73
+    and 301 rad/s for 1-1-1) that an adaptive integrator must resolve once they
+    are excited.  This keeps the large-motion coordinates r (Shuttle pose,
+    unlocked joint angles) as they are and replaces the elastic ones e (the
+    locked joints' deflections and all link modal coordinates) by the amplitudes
+    xi of the fixed-interface modes (r held) below ``max_frequency``, computed at
+    the mode set's configuration (a Craig-Bampton reduction: r moves the arm
+    rigidly, so its constraint modes are the unit vectors):
+
+        q = q0 + T x,   x = [r, xi],   q0 = held angles of the locked joints.
+
+    T is constant, so the reduced Lagrangian is the exact restriction of Eq. 27
+    (energy and momentum are still conserved); what is lost are the truncated
+    modes and their quasi-static share of the deflection.
+
+    Parameters
+    ----------
+    model : ReducedModel
+    max_frequency : float > 0 [rad/s]
+        Keep fixed-interface modes below this frequency (at least one).
+    theta : (3,) [rad], optional
+        Joint angles of the eigen-analysis (default: the mode set's).
+
+    Attributes
+    ----------
+    T : ndarray, shape (nq, nx)
+    nr, ns : int  number of large-motion and elastic coordinates in x
+    omega : ndarray, shape (ns,)  kept fixed-interface frequencies [rad/s]
+    omega_cut : ndarray  the truncated ones [rad/s]
+    labels : list[str]  names of x
+    """
+
+    def __init__(self, model: "ReducedModel", max_frequency: float, theta=None):
+        if isinstance(max_frequency, bool) or not isinstance(max_frequency, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(max_frequency) or max_frequency <= 0:
+            raise ValueError(f"max_frequency must be a finite number > 0 [rad/s], got {max_frequency!r}")
+        lay = model.layout
+        locked = np.asarray(model.arm.locked)
+        if theta is None:
+            theta = np.radians(model.basis.modes_at_deg)
+        r = np.concatenate([np.arange(lay.nb), lay.theta[~locked]]).astype(int)
+        e = np.concatenate([lay.theta[locked], lay.eta1, lay.eta2]).astype(int)
+        K, M = model.linearise(theta)
+        w2, psi = scipy.linalg.eigh(K[np.ix_(e, e)], M[np.ix_(e, e)])
+        w = np.sqrt(np.clip(w2, 0.0, None))
+        ns = max(1, int(np.count_nonzero(w < max_frequency)))
+        T = np.zeros((model.nq, len(r) + ns))
+        T[r, np.arange(len(r))] = 1.0
+        T[np.ix_(e, len(r) + np.arange(ns))] = psi[:, :ns]
+        self.model = model
+        self.max_frequency = float(max_frequency)
+        self.T = T
+        self.nr, self.ns, self.nx = len(r), ns, len(r) + ns
+        self.omega, self.omega_cut = w[:ns], w[ns:]
+        names = (["X", "Y", "phi"] if model.free else []) + [f"theta{j + 1}" for j in np.flatnonzero(~locked)]
+        self.labels = names + [f"fixed_interface_mode{k + 1}" for k in range(ns)]
+        self._locked_theta = lay.theta[locked]
+        self._locked = locked
+
+    def q0(self, held) -> np.ndarray:
+        """Offset (nq,): the held angles (3,) [rad] on the locked joints."""
+        q0 = np.zeros(self.model.nq)
+        q0[self._locked_theta] = np.asarray(held, dtype=float)[self._locked]
+        return q0
+
+    def project(self, q, qd, held) -> tuple[np.ndarray, np.ndarray]:
+        """(x, x') closest to (q, q') in the kinetic-energy metric M(q)."""
+        M = self.model.mass_matrix(q)
+        A = self.T.T @ M
+        G = A @ self.T
+        return np.linalg.solve(G, A @ (q - self.q0(held))), np.linalg.solve(G, A @ qd)
+
+    def linearise(self, theta=None) -> tuple[np.ndarray, np.ndarray]:
+        """(K_x, M_x) (nx, nx) at rest at joint angles ``theta`` [rad]."""
+        K, M = self.model.linearise(theta)
+        return self.T.T @ K @ self.T, self.T.T @ M @ self.T
+
+
+def _cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+# ---------------------------------------------------------------------------
+# Reports
+# ---------------------------------------------------------------------------
+def _theta3(value, name) -> tuple:
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
+        raise ValueError(f"{name} must be 3 finite angles in [-360, 360] deg, got {value!r}")
+    out = []
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(v) or abs(v) > 360.0:
+            raise ValueError(f"{name}[{i}] must be a finite angle in [-360, 360] deg, got {v!r}")
+        out.append(float(v))
+    return tuple(out)
+
+
+def omega_lag(arm: ArmModel, modes_at_deg=(90.0, 0.0, 0.0), theta_deg=None, modes_per_link: int = 1,
+              source: str = "poly", tol: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """Frequencies of the linearised reduced model (Eq. 28).
+
+    The mode set is computed at ``arm`` with joint angles ``modes_at_deg`` (3,) [deg]
+    and the model is linearised at ``theta_deg`` (3,) [deg] (default: the arm's).
+
+    Returns
+    -------
+    (omega (nq - k,), near_zero (k,)) [rad/s]
+    """
+    modes_at = _theta3(modes_at_deg, "modes_at_deg")
+    theta = _theta3(arm.theta_deg if theta_deg is None else theta_deg, "theta_deg")
+    basis = mode_basis(arm.with_configuration(theta_deg=modes_at), modes_per_link, source, tol)
+    model = ReducedModel(arm, basis)
+    w, nz, _ = model.eigen(np.radians(theta))
+    return w, nz
+
+
+def lagrange_report(arm: ArmModel, modes_at_deg=(90.0, 0.0, 0.0), theta_deg=None,
+                    modes_per_link: int = 1, source: str = "poly", tol: float = 1e-3) -> dict:
+    """JSON-ready frequencies of the linearised tangent-frame model (Eq. 28), schema
+    ``srms.lagrange/1``.
+
+    Parameters
+    ----------
+    arm : ArmModel
+        Parameters, brakes and base (its angles are the default ``theta_deg``).
+    modes_at_deg : 3 floats [deg]
+        Joint angles at which the exact mode set is computed (default 90 0 0).
+    theta_deg : 3 floats [deg], optional
+        Joint angles of the linearisation.
+    modes_per_link : int, 1..40
+    source : {'poly', 'exact', 'clamped-free'}
+    tol : float in (0, 1)
+        Polynomial tolerance (Section 6.2).
+
+    Returns
+    -------
+    dict with ``omega_rad_s`` (flexible frequencies, ascending), ``near_zero_rad_s``,
+    ``modal_labels``, ``polynomial_max_deviation``, ``mode_set_omega_rad_s`` and
+    ``inputs``.
+    """
+    modes_at = _theta3(modes_at_deg, "modes_at_deg")
+    theta = _theta3(arm.theta_deg if theta_deg is None else theta_deg, "theta_deg")
+    basis = mode_basis(arm.with_configuration(theta_deg=modes_at), modes_per_link, source, tol)
+    model = ReducedModel(arm, basis)
+    w, nz, _ = model.eigen(np.radians(theta))
+    return {
+        "schema": "srms.lagrange/1",
+        "inputs": {"joints": arm.joints_label, "base": arm.base, "theta_deg": list(theta),
+                   "modes_at_deg": list(modes_at), "modes_per_link": int(modes_per_link),
+                   "source": source, "tolerance": float(tol), "params": arm.to_nested()},
+        "omega_rad_s": [float(v) for v in w],
+        "near_zero_rad_s": [float(v) for v in nz],
+        "modal_labels": list(basis.labels),
+        "mode_set_omega_rad_s": [float(v) for v in basis.omega_ref],
+        "polynomial_max_deviation": float(basis.max_deviation),
+    }
