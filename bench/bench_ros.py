@@ -135,11 +135,14 @@ def bench_services(node, executor, n_calls):
         _stop(empty)
 
 
+INTEGRATOR = []  # extra -p arguments for the simulator (--integrator, --rtol)
+
+
 def _sim_argv(rtf):
     return _script("srms_sim_node", "srms_modal_ros.sim_node") + [
         "--ros-args", "-p", f"real_time_factor:={rtf}", "-p", "publish_rate:=100.0",
         "-p", "command_interface:=velocity", "-p", "damping_ratio:=0.05",
-        "-p", "configuration.locked:=[true,false,true]"]  # elbow free, Section 5 payload
+        "-p", "configuration.locked:=[true,false,true]"] + INTEGRATOR  # elbow free, Section 5 payload
 
 
 def _diag_value(diags, key):
@@ -199,8 +202,12 @@ def bench_sim(node, executor, measure_s, stream_s):
         next_t = t0
         states.clear()
         diags.clear()
+        rss_trace, next_rss = [], t0 + 10.0
         while time.monotonic() - t0 < stream_s:
             now = time.monotonic()
+            if now >= next_rss:
+                rss_trace.append(_rss_kib(sim.pid) / 1024)
+                next_rss += 10.0
             if now >= next_t:
                 cmd.header.stamp = node.get_clock().now().to_msg()
                 cmd.velocity = [0.0, 0.01 * math.sin(2 * math.pi * (now - t0) / 20.0), 0.0]
@@ -222,7 +229,8 @@ def bench_sim(node, executor, measure_s, stream_s):
               f"at real_time_factor 1: {n_sent / wall:.0f} commands/s sent; {len(states) / wall:.0f} joint_states/s; "
               f"sim time advanced {sim_span:.1f} s (RTF {sim_span / wall:.2f}); elbow range "
               f"{min(elbow):.4f}..{max(elbow):.4f} rad (commanded amplitude {0.01 * 20 / math.pi:.4f} rad about the start)")
-        print(f"  node VmRSS before {rss0 / 1024:.1f} MiB, after {rss1 / 1024:.1f} MiB ({(rss1 - rss0) / 1024:+.1f} MiB); "
+        print(f"  node VmRSS before {rss0 / 1024:.1f} MiB, after {rss1 / 1024:.1f} MiB ({(rss1 - rss0) / 1024:+.1f} MiB; "
+              f"every 10 s: {', '.join(f'{r:.1f}' for r in rss_trace)}); "
               f"/diagnostics: commands_received {_diag_value(diags, 'commands_received')}, "
               f"rejected {_diag_value(diags, 'commands_rejected')}, overruns {_diag_value(diags, 'overruns')}", flush=True)
         out.update({"stream_commands_per_s": n_sent / wall, "stream_rtf": sim_span / wall,
@@ -238,11 +246,19 @@ def main(argv=None):
     ap.add_argument("--measure-seconds", type=float, default=10.0)
     ap.add_argument("--stream-seconds", type=float, default=60.0)
     ap.add_argument("--skip-sim", action="store_true")
+    ap.add_argument("--skip-services", action="store_true")
+    ap.add_argument("--integrator", choices=("DOP853", "RK45", "Radau", "BDF", "LSODA"),
+                    help="simulator integrator.method (default: the node's, DOP853)")
+    ap.add_argument("--rtol", type=float, help="simulator integrator.rtol (default: the node's, 1e-9)")
     ap.add_argument("--serve-empty", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--json", action="store_true", help="also print the figures as JSON")
     args = ap.parse_args(argv)
     if args.serve_empty:
         return serve_empty()
+    if args.integrator:
+        INTEGRATOR.extend(["-p", f"integrator.method:={args.integrator}"])
+    if args.rtol:
+        INTEGRATOR.extend(["-p", f"integrator.rtol:={args.rtol}"])
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     rclpy.init()
@@ -250,7 +266,9 @@ def main(argv=None):
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        figures = {"services": bench_services(node, executor, args.calls)}
+        figures = {} if args.skip_services else {"services": bench_services(node, executor, args.calls)}
+        if INTEGRATOR:
+            print(f"[sim] simulator options: {' '.join(INTEGRATOR[1::2])}")
         if not args.skip_sim:
             figures["sim"] = bench_sim(node, executor, args.measure_seconds, args.stream_seconds)
         if args.json:

@@ -180,8 +180,10 @@ class SimNode(Node):
         try:
             for j, value in commands:
                 self._limits.set_command(j, mode, value)
+            drives = getattr(self.sim, "drives", None)
             for j, value in commands:
-                self.sim.set_command(j, mode, value)
+                if drives is None or drives.mode[j] != mode or drives.value[j] != value:
+                    self.sim.set_command(j, mode, value)  # unchanged setpoints: the integrator goes on
         except ValueError as e:
             raise CommandError(str(e)) from None
         self._stats["commands_received"] += 1

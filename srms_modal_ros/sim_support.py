@@ -31,7 +31,8 @@ SIM_PARAMS = (
     NodeParam("modes_per_link", 1, "assumed modes per link in the reduced model (applied at ~/reset)",
               low=1, high=4),
     NodeParam("integrator.method", "DOP853", "scipy integrator of the core (applied at ~/reset); the "
-              "explicit DOP853 has no numerical damping; RK45 or LSODA at rtol 1e-6 run about twice as fast",
+              "default DOP853 at rtol 1e-9 conserves energy to the diagnostics' 1e-3; RK45 at rtol 1e-6 "
+              "runs about twice as fast (for real time under fast-changing commands)",
               choices=("DOP853", "RK45", "Radau", "BDF", "LSODA")),
     NodeParam("integrator.rtol", 1e-9, "relative tolerance of the integrator (applied at ~/reset)",
               low=1e-13, high=0.1),
