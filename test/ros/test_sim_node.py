@@ -55,6 +55,17 @@ class Rig:
             assert res.success, res.message
         return json.loads(res.message)
 
+    def settle(self, t_ns):
+        """Wait for joint_states and tip_deflection stamped ``t_ns``."""
+        spin_until(self.ex, lambda: self.states and _ns(self.states[-1].header.stamp) == t_ns and
+                   self.tips and _ns(self.tips[-1].header.stamp) == t_ns, what=f"messages stamped {t_ns} ns")
+
+    def run(self, n):
+        """n steps, then wait for their messages; returns the sim time [ns]."""
+        t = self.step(n)["sim_time_ns"]
+        self.settle(t)
+        return t
+
     def set(self, name, value):
         req = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
         return call(self.ex, self.param_cli, req).results[0]
@@ -76,13 +87,11 @@ def rig(context, executor, client_node):
 
 
 def test_step_advances_exactly_one_period_and_refuses_while_running(rig):
-    rig.step()
-    spin_until(rig.ex, lambda: rig.states, what="joint_states")
-    t0 = _ns(rig.states[-1].header.stamp)
+    t0 = rig.run(1)
     out = rig.step()
-    spin_until(rig.ex, lambda: _ns(rig.states[-1].header.stamp) > t0, what="next joint_states")
-    assert _ns(rig.states[-1].header.stamp) - t0 == 10_000_000
     assert out["sim_time_ns"] == t0 + 10_000_000
+    rig.settle(out["sim_time_ns"])
+    assert [_ns(m.header.stamp) for m in rig.states][-2:] == [t0, t0 + 10_000_000]
     spin_until(rig.ex, lambda: rig.clock and _ns(rig.clock[-1].clock) == out["sim_time_ns"], what="/clock")
     assert rig.states[-1].name == JOINTS and len(rig.states[-1].effort) == 3
     res = call(rig.ex, rig.pause_cli, SetBool.Request(data=False))
@@ -94,8 +103,7 @@ def test_step_advances_exactly_one_period_and_refuses_while_running(rig):
 
 def test_velocity_command_moves_joint_and_bends_the_arm(rig):
     rig.deliver(lambda: rig.cmd.publish(JointState(name=["elbow_pitch", "shoulder_pitch"], velocity=[0.0, 0.02])))
-    rig.step(100)  # 1 s
-    spin_until(rig.ex, lambda: len(rig.states) >= 100 and len(rig.tips) >= 100, what="states")
+    rig.run(100)  # 1 s
     th0 = rig.states[0].position[0]
     moved = rig.states[-1].position[0] - th0
     assert 0.005 < moved < 0.025  # about 0.02 rad/s for 1 s, less the servo's lag
@@ -110,8 +118,7 @@ def test_velocity_command_moves_joint_and_bends_the_arm(rig):
 
 def test_array_commands_in_joints_order(rig):
     rig.deliver(lambda: rig.arr.publish(Float64MultiArray(data=[0.0, 0.0, -0.03])))
-    rig.step(50)
-    spin_until(rig.ex, lambda: len(rig.states) >= 50, what="states")
+    rig.run(50)
     assert rig.states[-1].position[2] < rig.states[0].position[2] - 0.003
 
 
@@ -130,8 +137,7 @@ def test_bad_commands_rejected_node_keeps_running(rig):
     for data in ([0.1, 0.2], [0.1, 0.2, 0.3, 0.4], [float("nan"), 0.0, 0.0], []):
         rig.deliver(lambda d=data: rig.arr.publish(Float64MultiArray(data=d)), counter="commands_rejected")
     assert rig.node._stats["commands_received"] == 0
-    rig.step(5)
-    spin_until(rig.ex, lambda: len(rig.states) >= 5, what="states")
+    rig.run(5)
     assert rig.states[-1].position == pytest.approx(rig.states[0].position, abs=1e-9)
     # a mixed message: ours is applied, a foreign joint is ignored
     rig.deliver(lambda: rig.cmd.publish(JointState(name=["gripper", "wrist_pitch"], velocity=[1.0, 0.01])))
@@ -147,14 +153,16 @@ def test_invalid_parameters_rejected_and_brakes_act_at_once(rig):
         res = rig.set(name, value)
         assert not res.successful and word in res.reason, (name, res.reason)
     rig.deliver(lambda: rig.cmd.publish(JointState(name=JOINTS, velocity=[0.03, 0.0, 0.0])))
-    rig.step(20)
-    spin_until(rig.ex, lambda: len(rig.states) >= 20, what="states")
+    rig.run(20)
     assert abs(rig.states[-1].effort[0]) > 0.0  # the rate servo drives joint 1
     assert rig.set("configuration.locked", [True, True, False]).successful  # brake on joint 1, at once
     assert rig.node.sim.locked == (True, True, False)
-    rig.step()
-    spin_until(rig.ex, lambda: len(rig.states) >= 21, what="states")
-    assert rig.states[-1].effort[0] == 0.0  # a braked joint's drive is idle
+    n = len(rig.states)
+    rig.run(10)
+    # a braked joint's drive is idle: its effort is the brake spring's -lambda (theta - theta_held) only
+    lam = rig.node.guard.arm.values["joints.locked_stiffness"][0]
+    held = [m.effort[0] / lam + m.position[0] for m in rig.states[n:]]
+    assert max(held) - min(held) < 1e-9 * max(1.0, abs(held[0]))
     assert rig.set("publish_rate", 50.0).successful
     t0 = rig.step()["sim_time_ns"]
     assert rig.step()["sim_time_ns"] - t0 == 20_000_000
@@ -202,8 +210,7 @@ def test_diagnostics_and_clock_ownership(context, executor, client_node):
         for key in ("sim_time_s", "step_wall_time_us", "real_time_factor_achieved", "energy_J",
                     "energy_drift_relative", "commands_rejected", "pending_reset"):
             assert key in values
-        r.step(3)
-        spin_until(executor, lambda: len(r.states) >= 3, what="states")
+        r.run(3)
         assert not r.clock  # use_sim_time true: another node owns /clock
     finally:
         executor.remove_node(r.node)
