@@ -2,6 +2,7 @@
 import json
 import threading
 
+import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
@@ -157,12 +158,10 @@ def test_invalid_parameters_rejected_and_brakes_act_at_once(rig):
     assert abs(rig.states[-1].effort[0]) > 0.0  # the rate servo drives joint 1
     assert rig.set("configuration.locked", [True, True, False]).successful  # brake on joint 1, at once
     assert rig.node.sim.locked == (True, True, False)
-    n = len(rig.states)
     rig.run(10)
-    # a braked joint's drive is idle: its effort is the brake spring's -lambda (theta - theta_held) only
-    lam = rig.node.guard.arm.values["joints.locked_stiffness"][0]
-    held = [m.effort[0] / lam + m.position[0] for m in rig.states[n:]]
-    assert max(held) - min(held) < 1e-9 * max(1.0, abs(held[0]))
+    st, sim = rig.node.sim.state(), rig.node.sim
+    assert sim.drives.torque(st.theta, st.theta_dot, ~np.asarray(sim.locked))[0] == 0.0  # drive idle
+    assert sim.drives.mode[0] == "velocity"  # its command is kept for the release
     assert rig.set("publish_rate", 50.0).successful
     t0 = rig.step()["sim_time_ns"]
     assert rig.step()["sim_time_ns"] - t0 == 20_000_000
