@@ -124,6 +124,9 @@ def test_array_commands_in_joints_order(rig):
 
 
 def test_bad_commands_rejected_node_keeps_running(rig):
+    from rcl_interfaces.msg import Log
+    logs = []
+    rig.c.create_subscription(Log, "/rosout", lambda m: logs.append(m) if m.name == "srms_sim" else None, 100)
     bad_joint_states = [
         JointState(name=["shoulder_pitch"], velocity=[float("nan")]),
         JointState(name=["shoulder_pitch"], velocity=[float("inf")]),
@@ -138,6 +141,10 @@ def test_bad_commands_rejected_node_keeps_running(rig):
     for data in ([0.1, 0.2], [0.1, 0.2, 0.3, 0.4], [float("nan"), 0.0, 0.0], []):
         rig.deliver(lambda d=data: rig.arr.publish(Float64MultiArray(data=d)), counter="commands_rejected")
     assert rig.node._stats["commands_received"] == 0
+    assert rig.node._stats["commands_rejected"] == 11
+    spin_until(rig.ex, lambda: any("command rejected" in m.msg for m in logs), what="a warning on /rosout")
+    warnings = [m for m in logs if "command rejected" in m.msg]
+    assert warnings[0].level == Log.WARN and len(warnings) <= 3  # throttled: at most one a second
     rig.run(5)
     assert rig.states[-1].position == pytest.approx(rig.states[0].position, abs=1e-9)
     # a mixed message: ours is applied, a foreign joint is ignored
