@@ -80,6 +80,47 @@ def _cmd_table1(args):
     return "\n".join(lines)
 
 
+def _cmd_lagrange(args):
+    from .reduced import lagrange_report
+    arm = load_params(args.params).with_configuration(
+        locked=parse_joints(args.joints) if args.joints else None, base=args.base)
+    rep = lagrange_report(arm, modes_at_deg=tuple(args.modes_at_deg), theta_deg=args.theta_deg,
+                          modes_per_link=args.modes_per_link)
+    if args.json:
+        return rep
+    i = rep["inputs"]
+    return "\n".join([f"Lagrange (Eq. 28), joints {i['joints']}, {i['base']} base, modes at {i['modes_at_deg']} deg, "
+                      f"theta = {i['theta_deg']} deg, {i['modes_per_link']} mode(s) per link"]
+                     + [f"omega_{k + 1:<3d} {w:14.8f} rad/s" for k, w in enumerate(rep["omega_rad_s"])])
+
+
+def _progress_bar():
+    def show(fraction):
+        n = int(40 * fraction)
+        sys.stderr.write(f"\r[{'#' * n}{'.' * (40 - n)}] {100 * fraction:5.1f} %")
+        if fraction >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return show if sys.stderr.isatty() else None
+
+
+def _cmd_simulate(args):
+    from .simulate import simulate_report, series_to_csv
+    rep = simulate_report(arm_from_args(args), args.duration, bang_bang=args.bang_bang, rate=args.rate,
+                          initial_modal=args.initial_modal, progress=_progress_bar(),
+                          damping_ratio=args.damping_ratio, modes_per_link=args.modes_per_link)
+    if args.output:
+        text = series_to_csv(rep) if args.output.endswith(".csv") else json.dumps(rep)
+        with open(args.output, "w") as f:
+            f.write(text)
+    if args.json:
+        return rep
+    summary = rep.get("summary", {})
+    lines = [f"simulated {args.duration:g} s" + (f", written to {args.output}" if args.output else "")]
+    lines += [f"  {k}: {v}" for k, v in summary.items()]
+    return "\n".join(lines)
+
+
 def _cmd_calibrate(args):
     from .calibrate import run_calibration, calibration_text
     rep = run_calibration(args.params, args.measured, args.fit, args.model, args.output)
@@ -108,6 +149,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", choices=MODELS, default="full")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_table1)
+    p = sub.add_parser("lagrange", help="frequencies of the linearised reduced model (Eq. 28)")
+    p.add_argument("--params", metavar="FILE")
+    p.add_argument("--joints", metavar="J1-J2-J3")
+    p.add_argument("--base", choices=BASES)
+    p.add_argument("--modes-at-deg", nargs=3, type=float, default=(90.0, 0.0, 0.0), metavar=("T1", "T2", "T3"),
+                   help="configuration where the mode set is computed [deg]")
+    p.add_argument("--theta-deg", nargs=3, type=float, metavar=("T1", "T2", "T3"),
+                   help="configuration of the linearisation [deg] (default: --modes-at-deg)")
+    p.add_argument("--modes-per-link", type=int, default=1)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_lagrange)
+    p = sub.add_parser("simulate", help="time simulation of the reduced flexible dynamics")
+    _add_model_options(p, modes_default=None)
+    p.add_argument("--duration", type=float, required=True, metavar="S", help="simulated time [s]")
+    p.add_argument("--bang-bang", metavar="JOINT:TORQUE_NM:T_HALF_S",
+                   help="torque +T for T_HALF_S, then -T for T_HALF_S (joint brake released)")
+    p.add_argument("--rate", metavar="JOINT:RAD_S:T_S[:T_BRAKE_S]",
+                   help="rate command for T_S, then 0 (brake on again at T_BRAKE_S)")
+    p.add_argument("--initial-modal", nargs="+", type=float, metavar="Q", help="initial modal coordinates")
+    p.add_argument("--modes-per-link", type=int, default=1)
+    p.add_argument("--damping-ratio", type=float, default=0.0)
+    p.add_argument("--output", metavar="FILE.json|FILE.csv", help="write the time series")
+    p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("calibrate", help="fit named parameters to measured frequencies")
     p.add_argument("--params", metavar="FILE", help="starting parameters (default: shipped data set)")
     p.add_argument("--measured", required=True, metavar="MEASURED.yaml",

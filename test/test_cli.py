@@ -96,3 +96,25 @@ def test_calibrate_cli_writes_fitted_params(tmp_path):
     assert abs(fitted.L3 - 2.0) < 0.2
     rc, _, err = run("calibrate", "--measured", MEASURED, "--fit", "configuration.base")
     assert rc == 2 and "configuration.base" in err
+
+
+def test_lagrange_cli_matches_exact_at_reference():
+    rc, out, err = run("lagrange", "--joints", "1-0-1", "--json")
+    assert rc == 0, err
+    rep = json.loads(out)
+    rc, out2, _ = run("frequencies", "--joints", "1-0-1", "--modes", "1", "--json")
+    exact = json.loads(out2)["omega_rad_s"][0]
+    lag = min(w for w in rep["omega_rad_s"] if w > 1e-2)
+    assert abs(lag / exact - 1) < 1e-5  # polynomial modes (1e-3 fit) perturb the Ritz value at second order
+
+
+def test_simulate_cli_csv_and_bad_joint(tmp_path):
+    out = tmp_path / "run.csv"
+    rc, _, err = run("simulate", "--duration", "2", "--rate", "1:0.001:1", "--output", str(out))
+    assert rc == 0, err
+    header, *rows = out.read_text().strip().splitlines()
+    assert header.startswith("t,theta_1") and len(rows) > 10
+    rc, _, err = run("simulate", "--duration", "2", "--rate", "4:0.001:1")
+    assert rc == 2 and "JOINT" in err
+    rc, _, err = run("simulate", "--duration", "-1")
+    assert rc == 2 and "duration" in err
