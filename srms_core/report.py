@@ -23,6 +23,12 @@ HIGH = ("0-0-0", "0-0-1", "0-1-0", "1-0-0")
 LOW = ("0-1-1", "1-0-1", "1-1-0", "1-1-1")
 
 
+def lagrange_fundamental(arm: ArmModel, theta_deg) -> float:
+    """First flexible omega_Lag [rad/s] of the reduced model, modes at (90, 0, 0) deg."""
+    from .reduced import omega_lag
+    return float(omega_lag(arm, (90.0, 0.0, 0.0), theta_deg)[0][0])
+
+
 def _ok(model, printed, rel=0.01):
     return abs(model - printed) <= rel * printed + paper_data.ROUNDING
 
@@ -84,16 +90,23 @@ def reproduction_markdown(arm: ArmModel | None = None, figures: dict | None = No
                      f"{rp['omega_rad_s']:.4f}", pct(rp["relative_difference"]),
                      "yes" if _ok(rp["omega_rad_s"], rp["paper_rad_s"]) else "no"])
     md.append(_table(["joints", "base", "paper", "full", "diff", "agrees", "paper model", "diff", "agrees"], rows))
-    for key, angle, title in (("table2", "theta2_deg", "Table 2: fixed base, joints 1-0-1, theta = (90, theta2, 0)"),
-                              ("table3", "theta3_deg", "Table 3: fixed base, joints 1-1-0, theta = (90, 0, theta3)")):
-        md += ["", f"## {title}", ""]
+    for key, angle, joints, title in (
+            ("table2", "theta2_deg", "1-0-1", "Table 2: fixed base, joints 1-0-1, theta = (90, theta2, 0)"),
+            ("table3", "theta3_deg", "1-1-0", "Table 3: fixed base, joints 1-1-0, theta = (90, 0, theta3)")):
+        md += ["", f"## {title}", "",
+               "omega_Lag: the reduced tangent-frame model (Eq. 28), one polynomial mode per link computed",
+               "at theta = (90, 0, 0) and kept while the angle changes (`python -m srms_core lagrange`).", ""]
         rows = []
         for rf, rp in zip(full[key], paper[key]):
+            theta = [90.0, 0.0, 0.0]
+            theta[int(angle[5]) - 1] = rf[angle]
+            lag = lagrange_fundamental(arm.with_configuration(locked=parse_joints(joints), base="fixed"), theta)
             rows.append([f"{rf[angle]:.0f}", f"{rf['paper_det_rad_s']:.2f}", f"{rf['paper_lag_rad_s']:.2f}",
                          f"{rf['omega_det_rad_s']:.4f}", pct(rf["relative_difference"]),
-                         f"{rp['omega_det_rad_s']:.4f}", pct(rp["relative_difference"])])
-        md.append(_table(["angle [deg]", "paper det", "paper Lag", "full", "diff vs det", "paper model",
-                          "diff vs det"], rows))
+                         f"{rp['omega_det_rad_s']:.4f}", pct(rp["relative_difference"]),
+                         f"{lag:.4f}", pct(lag / rf["paper_lag_rad_s"] - 1)])
+        md.append(_table(["angle [deg]", "paper det", "paper Lag", "full det", "vs paper det", "paper model",
+                          "vs paper det", "our Lag", "vs paper Lag"], rows))
 
     if "sweeps" in figures:
         md += ["", f"![fundamental frequency vs joint angle]({figures['sweeps']})"]
@@ -151,9 +164,11 @@ def reproduction_markdown(arm: ArmModel | None = None, figures: dict | None = No
            "acceleration components perpendicular to the links (Eqs. 12, 17): the component of the",
            "payload's motion along link 2 that a rotation at O3 causes when theta3 != 0 (proportional to",
            "(L3 + a) sin theta3) is dropped. The paper model reproduces the printed omega_det; the full model",
-           "instead agrees with the paper's own omega_Lag row (Lagrange's equations carry the complete",
-           "kinematics), which is the evidence that the determinant's simplification, not the data, makes",
-           "the printed omega_det low.", "",
+           "lies at or near the paper's own omega_Lag row (Lagrange's equations carry the complete",
+           "kinematics; see the omega_Lag columns of Table 3), which is the evidence that the determinant's",
+           "simplification, not the data, makes the printed omega_det low. Our reduced model, with the",
+           "modes of theta = (90, 0, 0), equals our exact full-model frequency at every angle of Tables 2",
+           "and 3 to the printed digits: the tangent-frame mode set stays valid, as the paper claims.", "",
            "### The Shuttle mass",
            "",
            "The paper prints Ms = 7e5 kg; 7e4 kg fits the free-base entries and is the orbiter's order of",
@@ -180,7 +195,7 @@ def write_report(output: str | pathlib.Path, arm: ArmModel | None = None, with_f
     if with_figures and fig.available():
         (out / "figures").mkdir(exist_ok=True)
         fig.mode_shapes(arm, out / FIGURES["mode_shapes"])
-        fig.frequency_sweeps(arm, out / FIGURES["sweeps"])
+        fig.frequency_sweeps(arm, out / FIGURES["sweeps"], lagrange=lagrange_fundamental)
         made = dict(FIGURES)
     path = out / "reproduction.md"
     path.write_text(reproduction_markdown(arm, made))

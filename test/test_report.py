@@ -26,6 +26,13 @@ def test_report_tables_match_json_and_committed_doc(arm):
     sweeps = _rows(md, r"\d+ \| \d\.\d\d \| \d\.\d\d")
     expected = full["table2"] + full["table3"]
     assert [float(r[3]) for r in sweeps] == [round(e["omega_det_rad_s"], 4) for e in expected]
+    from srms_core.reduced import lagrange_report
+    for r, e, joints, which in zip(sweeps, expected, ["1-0-1"] * 4 + ["1-1-0"] * 4, [1] * 4 + [2] * 4):
+        theta = [90.0, 0.0, 0.0]
+        theta[which] = float(r[0])
+        lag = lagrange_report(arm.with_configuration(locked=tuple(c == "1" for c in joints.split("-"))),
+                              theta_deg=theta)["omega_rad_s"][0]
+        assert float(r[7]) == round(lag, 4)
     assert DOCS.read_text() == md, "docs/reproduction.md is stale: run python -m srms_core report --output docs"
 
 
