@@ -32,7 +32,7 @@ SIM_PARAMS = (
               low=1, high=4),
     NodeParam("integrator.method", "DOP853", "scipy integrator of the core (applied at ~/reset); the "
               "default DOP853 at rtol 1e-9 conserves energy to the diagnostics' 1e-3; RK45 at rtol 1e-6 "
-              "runs about twice as fast (for real time under fast-changing commands)",
+              "is faster under commands that change every step (see msg_docs/ros.md)",
               choices=("DOP853", "RK45", "Radau", "BDF", "LSODA")),
     NodeParam("integrator.rtol", 1e-9, "relative tolerance of the integrator (applied at ~/reset)",
               low=1e-13, high=0.1),
