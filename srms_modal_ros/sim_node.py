@@ -70,6 +70,7 @@ class SimNode(Node):
         self.guard = ParameterGuard(self, arm, values, SIM_PARAMS, self._on_change, self._check)
         self.t_ns, self._since_pub, self.paused = 0, 0, values["start_paused"]
         self.fault = None  # reason of an integration failure, until ~/reset
+        self.rebuild_error = None  # reason the last rebuild failed, until one succeeds
         self._stats = {"commands_received": 0, "commands_rejected": 0, "steps": 0, "step_wall_s": 0.0}
         self._window = (time.monotonic(), 0)
         self._energy_ref, self._passive = None, True
@@ -227,8 +228,10 @@ class SimNode(Node):
         try:
             self.sim = fut.result()
             self._limits = _limits_of(self.sim)
+            self._built, self.rebuild_error = self._rebuild_key, None
         except Exception as e:  # noqa: BLE001 -- keep the previous simulator, say why
-            self.get_logger().error(f"rebuild failed, previous model kept: {type(e).__name__}: {e}")
+            self.rebuild_error = f"rebuild failed, previous model kept: {type(e).__name__}: {e}"
+            self.get_logger().error(self.rebuild_error)
             self.sim.reset()
         self._restart_time()
 
@@ -255,7 +258,7 @@ class SimNode(Node):
             self._restart_time()
             response.success, response.message = True, json.dumps({"sim_time_s": 0.0, "rebuilt": False})
             return response
-        self._built = key
+        self._rebuild_key = key
         self._rebuild = self._worker.submit(self._factory, g.arm, dict(g.values))
         self._rebuild_timer = self.create_timer(0.02, self._poll_rebuild, clock=WALL)
         response.success = True
@@ -305,6 +308,8 @@ class SimNode(Node):
             level, message = DiagnosticStatus.ERROR, self.fault
         elif self._rebuild is not None:
             level, message = DiagnosticStatus.WARN, "reset in progress"
+        elif self.rebuild_error:
+            level, message = DiagnosticStatus.WARN, self.rebuild_error
         elif self.paused:
             message = "paused"
         elif v["real_time_factor"] > 0 and wall > w0 and (t_ns - s0) * 1e-9 / (wall - w0) < 0.9 * v["real_time_factor"]:
