@@ -92,13 +92,14 @@ def test_velocity_slew_moves_joint_bends_arm_and_decays(spawn, executor, client_
 
 def test_sim_runs_in_real_time_with_clock(spawn, executor, client_node):
     from rosgraph_msgs.msg import Clock
-    node = spawn("srms_sim_node", "srms_modal_ros.sim_node", "--ros-args", "-p", "real_time_factor:=5.0")
+    # slow motion (0.5): paced by wall time whatever the machine's speed
+    node = spawn("srms_sim_node", "srms_modal_ros.sim_node", "--ros-args", "-p", "real_time_factor:=0.5")
     clocks = []
     client_node.create_subscription(Clock, "/clock", clocks.append, 100)
     spin_until(executor, lambda: len(clocks) > 20, what="/clock")
     w0, c0 = time.monotonic(), _ns(clocks[-1].clock)
-    spin_until(executor, lambda: _ns(clocks[-1].clock) - c0 >= 2_000_000_000, what="2 s of simulated time")
+    spin_until(executor, lambda: _ns(clocks[-1].clock) - c0 >= 1_000_000_000, what="1 s of simulated time")
     rtf = (_ns(clocks[-1].clock) - c0) * 1e-9 / (time.monotonic() - w0)
-    assert 2.0 < rtf < 6.0, rtf
+    assert 0.35 < rtf < 0.65, rtf
     assert all((_ns(b.clock) - _ns(a.clock)) % PERIOD_NS == 0 for a, b in zip(clocks[:-1], clocks[1:]))
     assert node.stop() == 0, node.output()
