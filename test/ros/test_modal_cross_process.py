@@ -6,7 +6,7 @@ import sys
 import yaml
 from std_srvs.srv import Trigger
 
-from .ros_helpers import run_query, spin_until, trigger_json
+from .ros_helpers import run_query, trigger_json
 
 
 def _params_file(path, changes):
