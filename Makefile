@@ -16,6 +16,7 @@ $(STAMP): setup.py package.xml
 
 demo: $(STAMP)
 	$(PY) -m srms_core table1
+	$(PY) examples/slew_demo.py
 
 test: $(STAMP)
 	bash test/run_tests.sh $(PY)
