@@ -33,7 +33,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .eigen import MODELS, frequencies
-from .params import (BASES, SCHEMA, SPEC_BY_NAME, ArmModel, format_joints, parse_joints,
+from .params import (BASES, read_yaml, SCHEMA, SPEC_BY_NAME, ArmModel, format_joints, parse_joints,
                      validate_value)
 
 __all__ = [
@@ -218,14 +218,7 @@ def load_measurements(path) -> list[Measurement]:
     ValueError
         Unreadable file, invalid YAML, empty set or an invalid case.
     """
-    import yaml
-    try:
-        with open(path) as f:
-            doc = yaml.safe_load(f)
-    except OSError as e:
-        raise ValueError(f"measurement file {path!s}: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise ValueError(f"measurement file {path!s}: not valid YAML ({e})") from None
+    doc = read_yaml(path, "measurement file")
     return parse_measurements(doc, f"measurement file {path!s}")
 
 

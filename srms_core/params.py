@@ -317,6 +317,19 @@ def default_model() -> ArmModel:
     return _DEFAULT
 
 
+def read_yaml(path, what: str = "params file"):
+    """Parsed YAML of ``path``; unreadable files and invalid YAML raise ValueError
+    starting with ``what`` and the path."""
+    import yaml
+    try:
+        with open(path) as f:
+            return yaml.safe_load(f)
+    except OSError as e:
+        raise ValueError(f"{what} {path!s}: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise ValueError(f"{what} {path!s}: not valid YAML ({e})") from None
+
+
 def load_params(path=None) -> ArmModel:
     """Load a ROS-style parameter YAML file (``/**: ros__parameters: ...``).
 
@@ -326,13 +339,5 @@ def load_params(path=None) -> ArmModel:
     """
     if path is None:
         return default_model()
-    import yaml
-    try:
-        with open(path) as f:
-            doc = yaml.safe_load(f)
-    except OSError as e:
-        raise ValueError(f"params file {path!s}: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise ValueError(f"params file {path!s}: not valid YAML ({e})") from None
-    return ArmModel.from_dict(_ros_parameters(doc or {}, str(path)))
+    return ArmModel.from_dict(_ros_parameters(read_yaml(path) or {}, str(path)))
 

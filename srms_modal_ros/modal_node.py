@@ -5,16 +5,15 @@ the query defaults ``query.*``; see msg_docs/ros.md.
 """
 import json
 
-import rclpy
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from .node_main import spin_node
 from .markers import mode_shape_markers
 from .reports import KINDS, MARKER_PARAMS, QUERY_PARAMS, ReportCache, query_key
 from .ros_params import ARM_NAMES, ParameterGuard, apply_changes, declare_arm, declare_node_params, \
@@ -93,20 +92,7 @@ class ModalNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = ModalNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as e:  # invalid --params-file / -p overrides: say which and exit non-zero
-        print(f"srms_modal: {e}", flush=True)
-        raise SystemExit(2)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(ModalNode, "srms_modal", args)
 
 
 if __name__ == "__main__":

@@ -8,12 +8,10 @@ import json
 import time
 from concurrent.futures import ThreadPoolExecutor
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.clock import Clock as RclpyClock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
@@ -21,6 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from .node_main import spin_node
 from . import sim_messages as msgs
 from .ros_params import ParameterGuard, declare_arm, declare_node_params
 from .sim_support import SIM_PARAMS, CommandError, Pacer, array_command, joint_state_command, \
@@ -336,20 +335,7 @@ class SimNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as e:  # invalid --params-file / -p overrides: say which and exit non-zero
-        print(f"srms_sim: {e}", flush=True)
-        raise SystemExit(2)
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(SimNode, "srms_sim", args)
 
 
 if __name__ == "__main__":
