@@ -10,15 +10,24 @@ relative rotation rate (``joints.gear_inertia``), see :mod:`srms_core.reduced`.
 
 Switching a brake changes the mode set (the exact modes of 1-0-1 are not those
 of 1-1-1).  :func:`carry_over` keeps the state continuous: joint angles, Shuttle
-pose and all their rates are unchanged, and each link's deflection shape
-w_i(x) = sum_k eta_ik phi_ik(x) (and its rate) is carried onto the new shapes by
-mass-weighted least squares,
+pose and all their rates are unchanged, and the elastic state is carried onto the
+new shapes by least squares: with A_old, A_new the displacements of the arm's
+mass points per unit modal coordinate (link elements, payload centre G, payload
+rotation; :meth:`srms_core.reduced.ReducedModel.deflection_jacobian`) and W their
+masses / inertia,
 
-    eta_new = G_new^{-1} B eta,   G_new = int m phi_new phi_new^T dx,
-                                  B     = int m phi_new phi_old^T dx,
+    eta_new = argmin || W^1/2 (A_new eta_new - A_old eta_old) ||^2,  same for the rates,
 
-exact when the new shapes span the old deflection, otherwise the closest
-representable deflection (the elastic energy then changes by the residual).
+i.e. the deflection shape is projected in the kinetic-energy metric, so that the
+payload (which moves with the link tips and dominates the kinetic energy) keeps
+its elastic displacement and rotation as closely as the new shapes allow.  It is
+exact when the new shapes span the old deflection; otherwise the elastic and
+kinetic energies change by the projection residual (with one mode per link,
+typically a few per cent at a brake change; less with more modes).  For the free
+base the Shuttle's velocity is then corrected so that the linear and angular
+momentum are exactly those before the switch (a brake is internal).  Applying a
+brake releases the gear inertia of that joint (Ig acts only while unlocked), so
+the kinetic energy also changes by 1/2 Ig theta_dot^2.
 
 Drives (act only while the joint is unlocked; a locked joint's drive is idle and
 its command is kept for the release)
@@ -46,7 +55,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-__all__ = ["DRIVE_MODES", "DriveParams", "Drives", "modal_damping_matrix", "carry_over",
+__all__ = ["DRIVE_MODES", "DriveParams", "Drives", "modal_damping_matrix", "carry_over", "projection_matrix",
            "check_joint", "check_damping_ratio"]
 
 #: Drive modes of :meth:`Drives.set_command`.
@@ -83,7 +92,8 @@ class DriveParams:
     The defaults are placeholders sized for the Section 5 payload (output-side
     inertias of about 9.5e6, 4.1e6, 8.8e5 kg m^2 about O1, O2, O3 with the arm
     straight): rate-servo time constants of about 2 s, position loops of about
-    0.3 rad/s; they are not SRMS data.
+    0.1 rad/s with damping ratio 0.9 (well below the arm's lowest flexible modes,
+    0.17-1 rad/s, with which a faster loop couples); they are not SRMS data.
 
     Attributes
     ----------
@@ -97,8 +107,8 @@ class DriveParams:
     torque_limit: np.ndarray = field(default_factory=lambda: np.array([1.0e4, 1.0e4, 1.0e4]))
     rate_limit: np.ndarray = field(default_factory=lambda: np.array([0.05, 0.05, 0.05]))
     rate_gain: np.ndarray = field(default_factory=lambda: np.array([5.0e6, 2.0e6, 5.0e5]))
-    position_kp: np.ndarray = field(default_factory=lambda: np.array([1.0e6, 4.0e5, 8.0e4]))
-    position_kd: np.ndarray = field(default_factory=lambda: np.array([4.0e6, 2.0e6, 4.0e5]))
+    position_kp: np.ndarray = field(default_factory=lambda: np.array([1.0e5, 4.0e4, 9.0e3]))
+    position_kd: np.ndarray = field(default_factory=lambda: np.array([1.7e6, 7.4e5, 1.6e5]))
 
     def __post_init__(self):
         units = {"torque_limit": "N m", "rate_limit": "rad/s", "rate_gain": "N m s/rad",
@@ -194,19 +204,12 @@ def modal_damping_matrix(model, zeta: float, theta=None, truncation=None):
     return 0.5 * (C + C.T)
 
 
-def _cross_gram(new_shapes, old_shapes, L, m, n_gauss=96):
-    xg, wg = np.polynomial.legendre.leggauss(n_gauss)
-    x, w = 0.5 * L * (xg + 1.0), 0.5 * L * wg
-    A = np.vstack([s(x) for s in new_shapes])
-    B = np.vstack([s(x) for s in old_shapes])
-    return m * (A * w) @ A.T, m * (A * w) @ B.T
-
-
 def carry_over(old_model, new_model, q, qd) -> tuple[np.ndarray, np.ndarray]:
     """Map the state (q, q') of ``old_model`` onto ``new_model`` (another brake
-    configuration, same base): pose, joint angles and rates unchanged, each link's
-    deflection and deflection rate projected by mass-weighted least squares onto the
-    new shapes (see the module docstring).
+    configuration, same base): pose, joint angles and their rates unchanged; the
+    modal coordinates and rates by the least-squares projection of the current
+    deflection onto the new shapes in the kinetic-energy metric (see the module
+    docstring).
 
     Returns
     -------
@@ -218,11 +221,33 @@ def carry_over(old_model, new_model, q, qd) -> tuple[np.ndarray, np.ndarray]:
     qn, qdn = np.zeros(new_model.nq), np.zeros(new_model.nq)
     qn[:ln.nb + 3] = q[:lo.nb + 3]
     qdn[:ln.nb + 3] = qd[:lo.nb + 3]
-    arm = new_model.arm
-    links = ((0, lo.eta1, ln.eta1, arm.L1, arm.m1), (1, lo.eta2, ln.eta2, arm.L2, arm.m2))
-    for i, io, inew, L, m in links:
-        G, B = _cross_gram(new_model.basis.shapes[i], old_model.basis.shapes[i], L, m)
-        P = np.linalg.solve(G, B)
-        qn[inew] = P @ q[io]
-        qdn[inew] = P @ qd[io]
+    P = projection_matrix(old_model, new_model, qn)
+    io = np.concatenate([lo.eta1, lo.eta2])
+    inew = np.concatenate([ln.eta1, ln.eta2])
+    qn[inew] = P @ q[io]
+    qdn[inew] = P @ qd[io]
+    if new_model.free:
+        # a brake is internal: restore the linear and angular momentum exactly by a
+        # correction of the Shuttle's velocity (the projection changes them slightly)
+        Cn = new_model.charge_matrix(qn)
+        qdn[:3] += np.linalg.solve(Cn[:, :3], old_model.charge_matrix(q) @ qd - Cn @ qdn)
     return qn, qdn
+
+
+def projection_matrix(old_model, new_model, q_rigid) -> np.ndarray:
+    """P (k_new, k_old): eta_new = P eta_old minimises the kinetic-energy-weighted
+    distance sum_points m |d_new - d_old|^2 (+ Ip dphi^2) between the elastic
+    displacements of the arm's mass points (link elements, payload centre and
+    rotation), with the Jacobians of both models at the undeformed configuration
+    ``q_rigid`` (joint angles and pose kept, deflection zero)."""
+    q0 = np.array(q_rigid, dtype=float)
+    lay = new_model.layout
+    q0[lay.eta1] = 0.0
+    q0[lay.eta2] = 0.0
+    An, w = new_model.deflection_jacobian(q0)
+    qo = np.zeros(old_model.nq)
+    qo[:old_model.layout.nb + 3] = q0[:lay.nb + 3]
+    Ao, _ = old_model.deflection_jacobian(qo)
+    sw = np.sqrt(w)[:, None]
+    P, *_ = np.linalg.lstsq(sw * An, sw * Ao, rcond=None)
+    return P

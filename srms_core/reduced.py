@@ -432,47 +432,97 @@ class InertiaExpansion:
         lo = np.array([p[0] for p in pairs], dtype=int).reshape(-1)
         hi = np.array([p[1] for p in pairs], dtype=int).reshape(-1)
         self.Gpair = (G[lo] - G[hi]).reshape(npair, nq)     # d(a_lo - a_hi)/dq
-        self.Gtrig = np.vstack([np.zeros((1, nq)), self.Gpair, self.Gpair])
+        self._trig_kind = np.array([0] + [1] * npair + [2] * npair)       # 1, cos, sin
         # monomials z_r z_s with z = [1, eta...]
         zr = np.array([k[0] for k in mono_keys], dtype=int)
         zs = np.array([k[1] for k in mono_keys], dtype=int)
-        qz = np.concatenate([[-1], zq]).astype(int)
         self._zr, self._zs = zr, zs
-        self.Er = np.where((zr > 0)[:, None], I[np.maximum(qz[zr], 0)], 0.0)    # d z_r / dq
-        self.Es = np.where((zs > 0)[:, None], I[np.maximum(qz[zs], 0)], 0.0)
         self._zq = zq.astype(int)
-        self._one = np.ones(1)
-        self._zero = np.zeros(1)
         self.M_const = model.M_const
-        self._n = nq
+        self.view = self.restrict(None, None)
 
-    def features(self, q) -> tuple[np.ndarray, np.ndarray]:
-        """(f (nt,), grad f (nt, nq)) at q."""
-        d = self.Gpair @ q
-        c, s = np.cos(d), np.sin(d)
-        trig = np.concatenate((self._one, c, s))
-        dtrig = np.concatenate((self._zero, -s, c))[:, None] * self.Gtrig
-        z = np.concatenate((self._one, q[self._zq]))
-        zr, zs = z[self._zr], z[self._zs]
-        mono = zr * zs
-        dmono = zs[:, None] * self.Er + zr[:, None] * self.Es
-        ti, mi = self.ti, self.mi
-        tt, mm = trig[ti], mono[mi]
-        return tt * mm, dtrig[ti] * mm[:, None] + tt[:, None] * dmono[mi]
+    def restrict(self, T=None, q0=None) -> "ExpansionView":
+        """The expansion in coordinates x with q = q0 + T x (T (nq, nx), q0 (nq,));
+        None: x = q."""
+        return ExpansionView(self, T, q0)
 
     def mass_matrix(self, q) -> np.ndarray:
         """M(q), shape (nq, nq)."""
-        f, _ = self.features(q)
-        n = self.M_const.shape[0]
-        return self.M_const + (f @ self.Mflat).reshape(n, n)
+        return self.view.mass_matrix(q)
 
     def mass_and_bias(self, q, qd):
-        """(M (nq, nq), h (nq,), Mq (nt, nq), F (nt, nq)) at (q, q'); Mq_t = M_t q'."""
-        f, F = self.features(q)
-        n = self.M_const.shape[0]
-        M = self.M_const + (f @ self.Mflat).reshape(n, n)
-        Mq = self.Mt @ qd
-        h = (F @ qd) @ Mq - 0.5 * (Mq @ qd) @ F
+        """(M (nq, nq), h (nq,), Mq (nt, nq), F (nt, nq)) at (q, q'): Mq_t = M_t q',
+        F = grad f."""
+        return self.view.mass_and_bias(q, qd)
+
+
+class ExpansionView:
+    """:class:`InertiaExpansion` in affine coordinates q = q0 + T x (precomputed once,
+    so that one evaluation costs a few small numpy operations).
+
+    Attributes
+    ----------
+    Mt : ndarray (nt, nx, nx)  T^T M_t T
+    Mflat : ndarray (nt, nx*nx)
+    M_const : ndarray (nx, nx)
+    """
+
+    def __init__(self, ex: InertiaExpansion, T=None, q0=None):
+        nq = ex.M_const.shape[0]
+        T = np.eye(nq) if T is None else np.asarray(T, dtype=float)
+        q0 = np.zeros(nq) if q0 is None else np.asarray(q0, dtype=float)
+        nx = T.shape[1]
+        self.nx = nx
+        self.T = T
+        self.Mt = np.einsum("ia,tij,jb->tab", T, ex.Mt, T)
+        self.Mflat = self.Mt.reshape(len(self.Mt), -1)
+        self.M_const = T.T @ ex.M_const @ T
+        self.d0 = ex.Gpair @ q0                       # angle differences at x = 0
+        self.Gp = ex.Gpair @ T
+        self.Tz = T[ex._zq]                           # eta = Tz x (q0 has no eta part)
+        self.e0 = q0[ex._zq]
+        Dz = np.vstack([np.zeros((1, nx)), self.Tz])  # d z / dx, z = [1, eta]
+        z0 = np.concatenate([[1.0], self.e0])
+        ti, mi = ex.ti, ex.mi
+        nt = len(ti)
+        R_t, S_t = ex._zr[mi], ex._zs[mi]
+        # per feature t: trig_t = cos(A_t . x + b_t) (cos, sin = cos(. - pi/2), 1 = cos 0),
+        # d trig_t / dx = cos(A_t . x + b_t + pi/2) A_t;  z_r, z_s affine in x
+        kind = ex._trig_kind[ti]
+        GT = np.vstack([np.zeros((1, nx)), self.Gp, self.Gp])[ti]           # (nt, nx)
+        b = np.concatenate([[0.0], self.d0, self.d0])[ti] - np.where(kind == 2, 0.5 * np.pi, 0.0)
+        self._Ac = np.vstack([GT, GT, GT])                                  # phases [d/dx, value, value]
+        self._bc = np.concatenate([b + 0.5 * np.pi, b, b])
+        self._Az = np.vstack([Dz[R_t], Dz[S_t]])
+        self._bz = np.concatenate([z0[R_t], z0[S_t]])
+        self._stack = np.ascontiguousarray(np.stack([GT, Dz[R_t], Dz[S_t]], axis=1))  # (nt, 3, nx)
+        self._Mt2 = self.Mt.reshape(-1, nx)
+        self._nt = nt
+
+    def features(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(f (nt,), df/dx (nt, nx)) at x."""
+        nt = self._nt
+        c = np.cos(self._bc + self._Ac @ x)           # [d trig, trig, trig]
+        z = self._bz + self._Az @ x                   # [z_r, z_s]
+        zr, zs = z[:nt], z[nt:]
+        mm = zr * zs
+        # F = d trig * mono * GT + trig * z_s * dz_r + trig * z_r * dz_s
+        W = (c * np.concatenate((mm, zs, zr))).reshape(3, nt).T
+        F = np.matmul(W[:, None, :], self._stack)[:, 0, :]
+        return c[nt:2 * nt] * mm, F
+
+    def mass_matrix(self, x) -> np.ndarray:
+        """M_x(x) = T^T M(q) T, shape (nx, nx)."""
+        f, _ = self.features(np.asarray(x, dtype=float))
+        return self.M_const + (f @ self.Mflat).reshape(self.nx, self.nx)
+
+    def mass_and_bias(self, x, xd):
+        """(M (nx, nx), h (nx,), Mq (nt, nx), F (nt, nx)) at (x, x'): h = T^T h(q, q'),
+        Mq_t = M_t x', F = df/dx (Christoffel form, see InertiaExpansion)."""
+        f, F = self.features(x)
+        M = self.M_const + (f @ self.Mflat).reshape(self.nx, self.nx)
+        Mq = (self._Mt2 @ xd).reshape(-1, self.nx)
+        h = (F @ xd) @ Mq - 0.5 * (Mq @ xd) @ F
         return M, h, Mq, F
 
 
@@ -725,6 +775,15 @@ class ReducedModel:
             H += arm.Ms * _cross(q[:2], vS) + arm.Is * qd[2]
         return P, float(H)
 
+    def charge_matrix(self, q) -> np.ndarray:
+        """C (3, nq) with [P_x, P_y, H] = C q' (free base): the Noether charges of the
+        translations and of the rotation about the inertial origin,
+        P = p_(X, Y), H = p_phi + X p_Y - Y p_X with p = M(q) q'."""
+        if not self.free:
+            raise ValueError("charge_matrix needs the free base")
+        M = self.mass_matrix(q)
+        return np.vstack([M[0], M[1], M[2] + q[0] * M[1] - q[1] * M[0]])
+
     def points(self, q) -> dict:
         """Positions (2,) [m] of O1, O2, O3, the end-effector tip ('ee') and G, and the
         absolute angles alpha1..3 [rad], at q."""
@@ -732,6 +791,35 @@ class ReducedModel:
         (_, _, P1), (_, _, P2), (_, _, pG), (_, p03, E3) = self._chain(q, np.zeros(self.nq))
         return {"O1": P1[0], "O2": self.i1.tip @ P1, "O3": p03, "ee": p03 + self.arm.L3 * E3, "G": pG,
                 "alpha": np.array([self.g1 @ q, self.g2 @ q, self.g3 @ q])}
+
+    def deflection_jacobian(self, q, n_gauss: int = 24) -> tuple[np.ndarray, np.ndarray]:
+        """Velocity of the arm's mass points per unit modal rate, and their weights.
+
+        Rows: Gauss points of link 1 and link 2 (x and y), the payload centre G
+        (x, y) and the payload rotation; columns: the modal coordinates (link 1
+        first). Weights: the mass of each Gauss segment, Mp, Ip. Evaluated at q
+        (joint angles and base pose as given).
+
+        Returns
+        -------
+        (A (r, k), w (r,))
+        """
+        q = np.asarray(q, dtype=float)
+        qd = np.zeros(self.nq)
+        (A1, _, _), (A2, _, _), (AG, _, _), _ = self._chain(q, qd)
+        xg, wg = np.polynomial.legendre.leggauss(n_gauss)
+        idx = np.concatenate([self.layout.eta1, self.layout.eta2])
+        rows, wts = [], []
+        for A, shapes, L, m in ((A1, self.basis.shapes[0], self.arm.L1, self.arm.m1),
+                                (A2, self.basis.shapes[1], self.arm.L2, self.arm.m2)):
+            x, w = 0.5 * L * (xg + 1.0), 0.5 * L * wg
+            Cx = np.vstack([np.ones_like(x), x] + [sh(x) for sh in shapes])      # (na, p)
+            V = np.einsum("ap,aiq->piq", Cx, A[:, :, idx])                       # (p, 2, k)
+            rows.append(V.reshape(-1, len(idx)))
+            wts.append(np.repeat(m * w, 2))
+        rows += [AG[:, idx], self.g3[idx][None, :]]
+        wts += [np.full(2, self.arm.Mp), np.array([self.arm.Ip])]
+        return np.vstack(rows), np.concatenate(wts)
 
     # -- linearisation (Eq. 28) --------------------------------------------------
     def linearise(self, theta=None) -> tuple[np.ndarray, np.ndarray]:

@@ -59,7 +59,10 @@ class SimState:
     theta, theta_dot : ndarray (3,) [rad], [rad/s]
         Joint angles (relative rotations across the joints, incl. spring deflection).
     effort : ndarray (3,) [N m]
-        Drive torques applied (0 on locked joints, whose brake spring holds them).
+        Torque transmitted by each joint: drive torque (unlocked joints; the drive of a
+        locked joint is idle) plus the joint spring's torque -lambda_j (theta_j -
+        theta_held_j) (the brake on a locked joint, the small residual stiffness on an
+        unlocked one).
     modal, modal_dot : ndarray (k,)
         Modal coordinates and rates, link 1 first (see ``modal_labels``).
     modal_labels : list[str]
@@ -180,23 +183,52 @@ class Simulator:
         return self._cache[locked]
 
     def _install(self, locked, q, qd):
+        """Make ``locked`` current with the full state (q, q'): the integration
+        coordinates x are q = q0 + T x with q0 the configuration at this moment,
+        T = T0 D, T0 the identity or the truncation's basis and D the Jacobi (mass)
+        scaling 1/sqrt(diag(T0^T M T0)), so that x is in sqrt(kg) m: M(q) spans about
+        14 decades in SI coordinates (payload against the light links), about 7
+        after scaling."""
         self._locked = locked
-        self._model, self._tr, self._C = self._config(locked)
-        if self._tr is None:
-            x, xd = q, qd
-        else:
-            x, xd = self._tr.project(q, qd, self._held)
+        self._model, self._tr, C = self._config(locked)
+        m, tr = self._model, self._tr
+        T0 = np.eye(m.nq) if tr is None else tr.T
+        self._q0 = np.zeros(m.nq) if tr is None else tr.q0(self._held)
+        # modal coordinates of the linearisation at this configuration (M-orthonormal):
+        # every mode is its own component, so the error control (rtol |x_i| + atol) holds
+        # each mode to its own amplitude and no stiff mode hides under a slow one
+        M0 = T0.T @ m.mass_matrix(q) @ T0
+        _, Phi = scipy.linalg.eigh(T0.T @ m.K @ T0, M0)
+        self._T = T0 @ Phi
+        self._C = None if C is None else Phi.T @ C @ Phi
+        x, xd = self._project(q, qd)
+        # integrate deviations from this configuration: the error control is relative
+        # to |x|, which must not be dominated by constant offsets (theta ~ pi/2, X ~ dy)
+        self._q0 = np.array(q, dtype=float) if tr is None else self._q0 + self._T @ x
+        self._view = m.expansion.restrict(self._T, self._q0)
         self._nx = len(x)
-        self._y = np.concatenate([x, xd])
+        if m.free and tr is not None:
+            # the projection onto the truncated subspace changes the momentum slightly:
+            # restore it with the Shuttle's velocity (in span(T): the pose is kept in x)
+            qn = self._q0
+            Cn = m.charge_matrix(qn)
+            dv = np.linalg.solve(Cn[:, :3], m.charge_matrix(q) @ qd - Cn @ (self._T @ xd))
+            E = np.zeros((m.nq, 3))
+            E[:3, :3] = np.eye(3)
+            xd = xd + np.linalg.lstsq(self._T, E @ dv, rcond=None)[0]
+        self._y = np.concatenate([np.zeros_like(x), xd])
         self._h = None
+
+    def _project(self, q, qd):
+        """(x, x') closest to (q, q') in the kinetic-energy metric (exact without truncation)."""
+        A = self._T.T @ self._model.mass_matrix(q)
+        G = A @ self._T
+        return np.linalg.solve(G, A @ (q - self._q0)), np.linalg.solve(G, A @ qd)
 
     def _full(self, y):
         """(q, q') of a state vector y = [x, x']."""
         nx = self._nx
-        if self._tr is None:
-            return y[:nx], y[nx:]
-        T = self._tr.T
-        return self._tr.q0(self._held) + T @ y[:nx], T @ y[nx:]
+        return self._q0 + self._T @ y[:nx], self._T @ y[nx:]
 
     @property
     def model(self) -> ReducedModel:
@@ -282,9 +314,9 @@ class Simulator:
             raise ValueError(f"amplitude must be a finite number, got {amplitude!r}")
         m = self._model
         q, _ = self._full(self._y)
-        theta = q[m.layout.theta]
-        K, M = (self._tr or m).linearise(theta)
-        lam, V = scipy.linalg.eigh(K, M)
+        K, M = m.linearise(q[m.layout.theta])
+        T = self._T
+        lam, V = scipy.linalg.eigh(T.T @ K @ T, T.T @ M @ T)
         k = m.n_near_zero()
         if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode < len(lam) - k:
             raise ValueError(f"mode must be an integer in [0, {len(lam) - k - 1}], got {mode!r}")
@@ -295,72 +327,63 @@ class Simulator:
 
     # -- integration ----------------------------------------------------------------
     def _functions(self):
-        m, C, tr = self._model, self._C, self._tr
+        """(fun, jac) of the first-order system y = [x, x'] for the current inputs."""
+        m, C, tr, view = self._model, self._C, self._tr, self._view
         nq, nb, nx = m.nq, m.layout.nb, self._nx
         sl = slice(nb, nb + 3)
-        exp, K = m.expansion, m.K
-        unlocked = ~np.asarray(self._locked)
         lamheld = np.zeros(nq)
         lamheld[sl] = m.lam * self._held
+        T, q0 = self._T, self._q0
+        Kx = T.T @ m.K @ T                        # stiffness in x
+        cx = T.T @ (lamheld - m.K @ q0)           # spring preload about the held angles
+        Tth = np.ascontiguousarray(T[sl])         # joint angles: theta = th0 + Tth x
+        th0 = q0[sl]
+        TthT = np.ascontiguousarray(Tth.T)
+        unlocked = ~np.asarray(self._locked)
         drives = self.drives
         feedback = drives.is_feedback()
-        tau0 = drives.torque(np.zeros(3), np.zeros(3), unlocked)
+        fconst = cx + TthT @ drives.torque(np.zeros(3), np.zeros(3), unlocked)
         solve = np.linalg.solve
+        mab = view.mass_and_bias
         sim = self
-        if tr is None:
-            T = TT = None
-            q0 = None
-        else:
-            T, TT, q0 = tr.T, tr.T.T.copy(), tr.q0(self._held)
 
         def fun(t, y):
             sim.n_rhs += 1
-            if T is None:
-                q, qd = y[:nq], y[nq:]
+            x, xd = y[:nx], y[nx:]
+            M, h, _, _ = mab(x, xd)
+            if feedback:
+                f = cx + TthT @ drives.torque(th0 + Tth @ x, Tth @ xd, unlocked) - h - Kx @ x
             else:
-                q, qd = q0 + T @ y[:nx], T @ y[nx:]
-            M, h, _, _ = exp.mass_and_bias(q, qd)
-            f = lamheld - h - K @ q
-            f[sl] += drives.torque(q[sl], qd[sl], unlocked) if feedback else tau0
-            if T is not None:
-                M = TT @ M @ T
-                f = TT @ f
+                f = fconst - h - Kx @ x
             if C is not None:
-                f -= C @ y[nx:]
-            return np.concatenate((y[nx:], solve(M, f)))
+                f -= C @ xd
+            return np.concatenate((xd, solve(M, f)))
 
         p = drives.params
+        eye = np.eye(nx)
 
         def jac(t, y):
-            if T is None:
-                q, qd = y[:nq], y[nq:]
-            else:
-                q, qd = q0 + T @ y[:nx], T @ y[nx:]
-            M, h, Mq, F = exp.mass_and_bias(q, qd)
-            Kq = K.copy()
-            Cq = Mq.T @ F - F.T @ Mq + ((F @ qd) @ exp.Mflat).reshape(nq, nq)
-            tau = drives.torque(q[sl], qd[sl], unlocked)
+            x, xd = y[:nx], y[nx:]
+            M, h, Mq, F = mab(x, xd)
+            tau = drives.torque(th0 + Tth @ x, Tth @ xd, unlocked)
+            f = cx + TthT @ tau - h - Kx @ x
+            Cq = Mq.T @ F - F.T @ Mq + ((F @ xd) @ view.Mflat).reshape(nx, nx)   # d h / d x'
+            kj, cj = np.zeros(3), np.zeros(3)
             for j in range(3):
                 if unlocked[j] and abs(tau[j]) < p.torque_limit[j]:
-                    i = nb + j
                     if drives.mode[j] == "velocity":
-                        Cq[i, i] += p.rate_gain[j]
+                        cj[j] = p.rate_gain[j]
                     elif drives.mode[j] == "position":
-                        Kq[i, i] += p.position_kp[j]
-                        Cq[i, i] += p.position_kd[j]
-            f = lamheld - h - K @ q
-            f[sl] += tau
-            if T is not None:
-                M, f, Kq, Cq = TT @ M @ T, TT @ f, TT @ Kq @ T, TT @ Cq @ T
+                        kj[j], cj[j] = p.position_kp[j], p.position_kd[j]
+            Cq += TthT @ (cj[:, None] * Tth)
             if C is not None:
-                f = f - C @ y[nx:]
-                Cq = Cq + C
+                f = f - C @ xd
+                Cq += C
             Minv = np.linalg.inv(M)
-            qdd = Minv @ f
-            dM = (exp.Mt @ (qdd if T is None else T @ qdd)).T @ F   # dM/dq q'' (nq, nq)
-            Kq = Kq + (dM if T is None else TT @ dM @ T)
+            xdd = Minv @ f
+            Kq = Kx + TthT @ (kj[:, None] * Tth) + (view._Mt2 @ xdd).reshape(-1, nx).T @ F  # + dM/dx x''
             J = np.zeros((2 * nx, 2 * nx))
-            J[:nx, nx:] = np.eye(nx)
+            J[:nx, nx:] = eye
             J[nx:, :nx] = -Minv @ Kq
             J[nx:, nx:] = -Minv @ Cq
             return J
@@ -435,7 +458,7 @@ class Simulator:
         q, qd = self._full(np.asarray(y, dtype=float))
         th, thd = q[lay.theta], qd[lay.theta]
         unlocked = ~np.asarray(self._locked)
-        tau = self.drives.torque(th, thd, unlocked)
+        tau = self.drives.torque(th, thd, unlocked) - m.lam * (th - self._held)
         T, V = m.energy(q, qd, self._held)
         P, H = m.momentum(q, qd)
         pts = m.points(q)
@@ -659,7 +682,7 @@ def parse_rate(text) -> tuple[int, float, float, float | None]:
 def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, initial_modal=None,
                     progress=None, *, sample_dt: float | None = None, modes_per_link: int = 1,
                     damping_ratio: float = 0.0, rtol: float = 1e-9, atol: float = 1e-12,
-                    method: str = "DOP853") -> dict:
+                    method: str = "DOP853", max_frequency: float | None = None) -> dict:
     """JSON-ready time series of a simulation (schema ``srms.simulate/1``).
 
     Parameters
@@ -676,7 +699,8 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     progress : callable(fraction in [0, 1]), optional
     sample_dt : float [s], optional
         Output interval (default duration / 1000, at most 0.5 s).
-    modes_per_link, damping_ratio, rtol, atol, method : see :class:`Simulator`.
+    modes_per_link, damping_ratio, rtol, atol, method, max_frequency : see :class:`Simulator`
+        (``max_frequency`` [rad/s]: truncate the elastic subspace, much faster).
 
     Returns
     -------
@@ -693,7 +717,8 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     if bb and rt and bb[0] == rt[0]:
         raise ValueError(f"bang_bang and rate act on the same joint {bb[0]}; use one scenario per joint")
     released = [x[0] - 1 for x in (bb, rt) if x]
-    sim = Simulator(_released(arm, released), modes_per_link, damping_ratio, rtol, atol, method=method)
+    sim = Simulator(_released(arm, released), modes_per_link, damping_ratio, rtol, atol, method=method,
+                    max_frequency=max_frequency)
     events = []
     if bb:
         j, tq, th = bb[0] - 1, bb[1], bb[2]
@@ -723,7 +748,7 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
                    "bang_bang": list(bb) if bb else None, "rate": list(rt) if rt else None,
                    "initial_modal": None if initial_modal is None else [float(v) for v in initial_modal],
                    "modes_per_link": int(modes_per_link), "damping_ratio": float(damping_ratio),
-                   "rtol": rtol, "atol": atol, "method": method,
+                   "rtol": rtol, "atol": atol, "method": method, "max_frequency_rad_s": max_frequency,
                    "joints_during_run": "-".join("1" if b else "0" for b in locked0),
                    "modes_at_deg": list(sim.modes_at_deg), "params": arm.to_nested()},
         "frames": {"tip_deflection": "Shuttle body frame (x along the Shuttle axis, y in the arm plane), m",

@@ -1,0 +1,193 @@
+"""Reduced tangent-frame model (srms_core.reduced): shapes, integrals, mass matrix and
+velocity terms, linearisation (Eq. 28) against the exact modal analysis, Tables 2-3,
+convergence, truncation, bad inputs."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+import srms_core
+from srms_core.eigen import frequencies
+from srms_core.reduced import (ElasticTruncation, LinkIntegrals, ReducedModel, clamped_free_basis,
+                               clamped_free_beta, lagrange_report, mode_basis, omega_lag)
+
+ARM = srms_core.default_model()
+CONFIGS = [((True, True, True), "fixed"), ((True, True, True), "free"), ((True, False, True), "fixed"),
+           ((True, False, True), "free"), ((True, True, False), "fixed"), ((False, True, True), "free")]
+
+
+def _model(locked=(True, False, True), base="free", n=1, source="poly", theta_deg=None):
+    arm = ARM.with_configuration(locked=locked, base=base, theta_deg=theta_deg)
+    return ReducedModel(arm, mode_basis(arm, n, source))
+
+
+# -- shapes and integrals ------------------------------------------------------------
+def test_clamped_free_functions_satisfy_their_boundary_conditions():
+    beta = clamped_free_beta(6)
+    assert np.allclose(np.cos(beta) * np.cosh(beta), -1.0, atol=1e-9 * np.cosh(beta))
+    b = clamped_free_basis(ARM, 6)
+    L = ARM.L1
+    for sh in b.shapes[0]:
+        assert abs(sh(np.array([0.0]))[0]) < 1e-12 and abs(sh(np.array([0.0]), 1)[0]) < 1e-12
+        scale = np.max(np.abs(sh(np.linspace(0, L, 200), 2)))
+        assert abs(sh(np.array([L]), 2)[0]) < 1e-9 * scale          # no moment at the free end
+        assert abs(sh(np.array([L]), 3)[0]) < 1e-8 * scale * 50 / L  # no shear
+        assert abs(abs(sh(np.array([L]))[0]) - 2.0) < 1e-9
+    ints = LinkIntegrals.compute(b.shapes[0], L, ARM.m1, ARM.EI1)
+    G = ints.S[2:, 2:]
+    off = G - np.diag(np.diag(G))
+    assert np.max(np.abs(off)) < 1e-9 * np.max(np.diag(G))           # orthogonal
+    # generalised stiffness / mass = clamped-free frequencies squared
+    assert np.allclose(np.sqrt(np.diag(ints.K) / np.diag(G)), b.omega_ref[:6], rtol=1e-9)
+
+
+def test_polynomial_integrals_are_exact():
+    b = mode_basis(ARM, 2, "poly")
+    exact = LinkIntegrals.compute(b.shapes[1], ARM.L2, ARM.m2, ARM.EI2)
+    gauss = LinkIntegrals.compute(b.shapes[1], ARM.L2, ARM.m2, ARM.EI2, quadrature=40)
+    for a, g in ((exact.S, gauss.S), (exact.K, gauss.K), (exact.first, gauss.first)):
+        assert np.allclose(a, g, rtol=1e-12, atol=1e-12 * np.max(np.abs(a)))
+    for sh in b.shapes[0] + b.shapes[1]:
+        c = sh.poly.coef
+        assert abs(c[0]) < 1e-15 and abs(c[1]) < 1e-15                 # w(0) = w'(0) = 0
+
+
+# -- mass matrix, velocity terms, momentum ---------------------------------------------
+@pytest.mark.parametrize("base,n", [("fixed", 1), ("free", 1), ("free", 2)])
+def test_expansion_equals_jacobian_form_and_christoffel(base, n):
+    m = _model(base=base, n=n)
+    rng = np.random.default_rng(7)
+    q = m.q_reference() + 0.4 * rng.normal(size=m.nq)
+    qd = rng.normal(size=m.nq)
+    M, h = m.mass_and_bias(q, qd)
+    Md, hd = m.mass_and_bias_direct(q, qd)
+    assert np.allclose(M, Md, rtol=0, atol=1e-13 * np.abs(Md).max())
+    assert np.allclose(h, hd, rtol=0, atol=1e-12 * np.abs(hd).max())
+    assert np.allclose(M, M.T) and np.all(np.linalg.eigvalsh(M) > 0)
+    # Christoffel form from finite-difference dM/dq (Eq. 27: d/dt dT/dq' - dT/dq)
+    eps = 1e-6
+    dM = np.empty((m.nq, m.nq, m.nq))
+    for k in range(m.nq):
+        e = np.zeros(m.nq)
+        e[k] = eps
+        dM[:, :, k] = (m.mass_matrix(q + e) - m.mass_matrix(q - e)) / (2 * eps)
+    hc = np.einsum("ijk,j,k->i", dM, qd, qd) - 0.5 * np.einsum("jki,j,k->i", dM, qd, qd)
+    assert np.max(np.abs(hc - h)) < 1e-7 * np.max(np.abs(h))
+
+
+def test_momentum_matches_the_noether_charges():
+    m = _model(base="free", n=2)
+    rng = np.random.default_rng(3)
+    q = m.q_reference() + 0.3 * rng.normal(size=m.nq)
+    qd = rng.normal(size=m.nq)
+    P, H = m.momentum(q, qd)
+    p = m.mass_matrix(q) @ qd                      # generalised momenta
+    assert np.allclose(P, p[:2], rtol=1e-12)
+    assert math.isclose(H, p[2] + q[0] * p[1] - q[1] * p[0], rel_tol=1e-12)
+
+
+def test_kinetic_energy_of_a_rigid_rotation_about_the_shoulder():
+    m = _model(locked=(True, True, True), base="fixed")
+    q = m.q_reference()
+    qd = np.zeros(m.nq)
+    qd[m.layout.theta[0]] = 1.0
+    a = ARM
+    L, c = a.L1 + a.L2, a.L3 + a.a
+    I = a.m1 * a.L1**3 / 3 + a.m2 * (a.L2**3 / 3 + a.L2**2 * a.L1 + a.L2 * a.L1**2) + a.Mp * (L + c)**2 + a.Ip
+    assert math.isclose(0.5 * qd @ m.mass_matrix(q) @ qd, 0.5 * I, rel_tol=1e-12)
+
+
+# -- linearisation (Eq. 28) ------------------------------------------------------------
+@pytest.mark.parametrize("locked,base", CONFIGS)
+def test_omega_lag_equals_exact_fundamental_at_reference(locked, base):
+    arm = ARM.with_configuration(locked=locked, base=base)
+    exact = frequencies(arm, 1).omega[0]
+    w_exact_shapes, _, _ = ReducedModel(arm, mode_basis(arm, 1, "exact")).eigen()
+    w_tight_poly, _, _ = ReducedModel(arm, mode_basis(arm, 1, "poly", tol=1e-9)).eigen()
+    assert abs(w_exact_shapes[0] / exact - 1) <= 1e-6
+    assert abs(w_tight_poly[0] / exact - 1) <= 1e-6
+
+
+def test_near_zero_modes_are_reported_apart():
+    w, nz = omega_lag(ARM.with_configuration(locked=(True, False, True), base="free"))
+    assert len(nz) == 4 and np.all(nz < 1e-3) and w[0] > 0.5
+
+
+# paper Table 2 (fixed base, 1-0-1, theta3 = 0) and Table 3 (1-1-0, theta2 = 0); mode
+# sets at theta2 = theta3 = 0
+TABLE2 = {0: 1.02, 30: 0.98, 60: 0.82, 90: 0.73}
+TABLE3 = {0: 0.40, 30: 0.34, 60: 0.29, 90: 0.27}
+
+
+@pytest.mark.parametrize("table,locked,axis,rel", [(TABLE2, (True, False, True), 1, 0.01),
+                                                   (TABLE3, (True, True, False), 2, 0.035)])
+def test_tables_2_and_3(table, locked, axis, rel):
+    arm = ARM.with_configuration(locked=locked, base="fixed")
+    for ang, paper in table.items():
+        th = [90.0, 0.0, 0.0]
+        th[axis] = ang
+        w, _ = omega_lag(arm, (90, 0, 0), th, 1)
+        det = frequencies(arm.with_configuration(theta_deg=th), 1).omega[0]
+        # the tangent-frame claim: one mode set serves all angles (omega_Lag = omega_det)
+        assert abs(w[0] / det - 1) < 2e-3, (ang, w[0], det)
+        # against the paper's printed omega_Lag (two decimals; Table 3 at 30 deg: the
+        # data set's known 3 % gap, shared by omega_det, shared/notes/dataset.md)
+        assert abs(w[0] / paper - 1) < rel + 0.005 / paper, (ang, w[0], paper)
+
+
+def test_more_modes_per_link_converge_to_exact_frequencies():
+    arm = ARM.with_configuration(locked=(True, True, True), theta_deg=(90, 60, 30))
+    exact = frequencies(arm, 2).omega
+    errs = []
+    for n in (1, 2, 3):
+        w, _ = omega_lag(arm, (90, 0, 0), None, n, source="exact")
+        errs.append(np.abs(w[:2] / exact - 1))
+    errs = np.array(errs)
+    assert errs[0, 0] > 1e-4 and errs[0, 1] > 1e-2          # one mode set from another configuration
+    assert np.all(errs[1:] < 1e-7)                           # two modes per link: converged
+    assert np.all(errs[1] <= errs[0])
+    # assumed clamped-free modes converge too, slowly and from above (Ritz)
+    cf = [ReducedModel(arm, clamped_free_basis(arm, n)).eigen(arm.theta)[0][0] for n in (1, 2, 4, 8)]
+    assert np.all(np.diff(cf) < 0) and cf[-1] > exact[0] and cf[-1] / exact[0] - 1 < 0.01
+
+
+def test_truncation_keeps_the_low_modes():
+    m = _model(locked=(True, True, True), base="free")
+    tr = ElasticTruncation(m, 10.0)
+    assert tr.nx == 5 and np.all(tr.omega < 10) and np.all(tr.omega_cut > 10)
+    K, M = tr.linearise()
+    import scipy.linalg
+    wt = np.sqrt(np.clip(scipy.linalg.eigh(K, M, eigvals_only=True), 0, None))[3:]
+    w, _, _ = m.eigen()
+    assert np.allclose(wt, w[:2], rtol=1e-6)
+
+
+# -- report and bad inputs ---------------------------------------------------------------
+def test_lagrange_report_is_json_ready():
+    rep = lagrange_report(ARM.with_configuration(locked=(True, False, True)), (90, 0, 0), (90, 60, 0))
+    json.dumps(rep)
+    assert rep["schema"] == "srms.lagrange/1"
+    assert abs(rep["omega_rad_s"][0] - 0.8177) < 1e-3
+    assert rep["inputs"]["theta_deg"] == [90.0, 60.0, 0.0] and rep["inputs"]["modes_at_deg"] == [90.0, 0.0, 0.0]
+    assert rep["modal_labels"] == ["link1.mode1", "link2.mode1"]
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"modes_per_link": 0}, "modes_per_link"), ({"modes_per_link": 2.5}, "modes_per_link"),
+    ({"theta_deg": (90, 0)}, "theta_deg"), ({"theta_deg": (90, float("nan"), 0)}, r"theta_deg\[1\]"),
+    ({"modes_at_deg": (90, 0, 400)}, r"modes_at_deg\[2\]"), ({"source": "fem"}, "source"),
+    ({"tol": 0.0}, "tol"), ({"theta_deg": "90 0 0"}, "theta_deg"),
+])
+def test_bad_inputs_name_the_parameter(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        lagrange_report(ARM, **kwargs)
+
+
+def test_bad_truncation_and_basis_inputs():
+    m = _model()
+    for bad in (0.0, -1.0, float("inf"), float("nan"), "10"):
+        with pytest.raises(ValueError, match="max_frequency"):
+            ElasticTruncation(m, bad)
+    with pytest.raises(ValueError, match="n_per_link"):
+        clamped_free_basis(ARM, 0)
