@@ -135,3 +135,34 @@ def frequency_sweeps(arm: ArmModel, path: pathlib.Path, lagrange=None) -> pathli
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
+
+
+def slew_response(report: dict, path: pathlib.Path) -> pathlib.Path:
+    """Joint angle and tip deflection of a simulated slew (``simulate_report`` output)."""
+    plt = _pyplot()
+    t = np.asarray(report["t"])
+    theta = np.degrees(np.asarray(report["theta"]))
+    tip = 1e3 * np.asarray(report["tip_deflection"])
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for j in range(3):
+        axes[0].plot(t, theta[:, j] - theta[0, j], label=f"joint {j + 1}")
+    axes[0].set_ylabel("joint angle change [deg]")
+    axes[0].legend()
+    axes[0].grid(alpha=0.3)
+    axes[1].plot(t, tip[:, 0], label="x (Shuttle axis)")
+    axes[1].plot(t, tip[:, 1], label="y")
+    axes[1].plot(t, np.hypot(tip[:, 0], tip[:, 1]), "k", lw=0.8, label="magnitude")
+    axes[1].set_ylabel("payload-centre deflection [mm]")
+    axes[1].set_xlabel("time [s]")
+    axes[1].legend()
+    axes[1].grid(alpha=0.3)
+    inputs = report.get("inputs", {})
+    bb, rate = inputs.get("bang_bang"), inputs.get("rate")
+    what = (f"bang-bang joint {bb[0]}: +-{bb[1]:g} N m, {bb[2]:g} s each" if bb else
+            f"rate command joint {rate[0]}: {rate[1]:g} rad/s for {rate[2]:g} s" if rate else "free vibration")
+    fig.suptitle(f"{what}; joints {inputs.get('joints_during_run', inputs.get('joints', ''))} during the run, "
+                 f"{inputs.get('base', '')} base, damping {inputs.get('damping_ratio', 0):g}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path

@@ -18,7 +18,10 @@ from .params import ArmModel, default_model, parse_joints
 __all__ = ["reproduction_markdown", "write_report", "evidence"]
 
 #: Figures of the report, relative to its folder
-FIGURES = {"mode_shapes": "figures/mode_shapes.png", "sweeps": "figures/frequency_sweeps.png"}
+FIGURES = {"mode_shapes": "figures/mode_shapes.png", "sweeps": "figures/frequency_sweeps.png",
+           "slew": "figures/bang_bang_slew.png"}
+#: The report's slew: shoulder released, +-2000 N m for 10 s each, loaded arm, fixed base
+SLEW = {"duration": 40.0, "bang_bang": "1:2000:10"}
 HIGH = ("0-0-0", "0-0-1", "0-1-0", "1-0-0")
 LOW = ("0-1-1", "1-0-1", "1-1-0", "1-1-1")
 
@@ -118,6 +121,13 @@ def reproduction_markdown(arm: ArmModel | None = None, figures: dict | None = No
     rows = [[f"mode {i + 1}"] + [f"{paper_data.TABLE4[i][j]:.0e}" for j in range(3)]
             + [f"{M[i, j]:.1e}" for j in range(3)] for i in range(3)]
     md.append(_table(["", "paper 1", "paper 2", "paper 3", "ours 1", "ours 2", "ours 3"], rows))
+    if "slew" in figures:
+        md += ["", "## A bang-bang slew of the loaded arm", "",
+               f"Shoulder brake released, torque +-{SLEW['bang_bang'].split(':')[1]} N m for "
+               f"{SLEW['bang_bang'].split(':')[2]} s each, then coasting (`python -m srms_core simulate "
+               f"--duration {SLEW['duration']:g} --bang-bang {SLEW['bang_bang']}`); one polynomial mode per",
+               "link, no damping. Joint angles and the payload centre's elastic deflection:", "",
+               f"![bang-bang slew]({figures['slew']})"]
     if "mode_shapes" in figures:
         md += ["", "## Mode shapes (the paper's Figs. 2-9)", "", f"![first mode shapes]({figures['mode_shapes']})"]
     md += ["", "## Why the other entries differ", "",
@@ -196,6 +206,8 @@ def write_report(output: str | pathlib.Path, arm: ArmModel | None = None, with_f
         (out / "figures").mkdir(exist_ok=True)
         fig.mode_shapes(arm, out / FIGURES["mode_shapes"])
         fig.frequency_sweeps(arm, out / FIGURES["sweeps"], lagrange=lagrange_fundamental)
+        from .simulate import simulate_report
+        fig.slew_response(simulate_report(arm, SLEW["duration"], bang_bang=SLEW["bang_bang"]), out / FIGURES["slew"])
         made = dict(FIGURES)
     path = out / "reproduction.md"
     path.write_text(reproduction_markdown(arm, made))
