@@ -41,9 +41,11 @@ from .joints import (DriveParams, Drives, carry_over, check_damping_ratio, check
 from .params import ArmModel
 from .reduced import ElasticTruncation, ReducedModel, mode_basis, SHAPE_SOURCES, _theta3
 
-__all__ = ["SimState", "Simulator", "METHODS", "bang_bang_slew", "rate_slew", "residual_vibration",
+__all__ = ["SimState", "Simulator", "METHODS", "MODE_SETS", "bang_bang_slew", "rate_slew", "residual_vibration",
            "parse_bang_bang", "parse_rate", "simulate_report", "series_to_csv", "Series"]
 
+#: Which configuration's exact modes a joint's state selects (see :class:`Simulator`).
+MODE_SETS = ("held", "brakes")
 #: Integration methods (scipy.integrate OdeSolver classes) accepted by :class:`Simulator`.
 METHODS = ("DOP853", "RK45", "Radau", "BDF", "LSODA")
 _IMPLICIT = ("Radau", "BDF", "LSODA")
@@ -128,6 +130,15 @@ class Simulator:
         Joint angles at which every mode set is computed (default: the arm's
         initial angles). One mode set serves all joint angles (Section 6.3,
         Tables 2-3); a new one is computed (and cached) per brake configuration.
+    mode_set : {'held', 'brakes'}
+        Which exact modes supply the shapes. 'brakes': those of the brake
+        configuration. 'held' (default): a joint whose rate or position servo is
+        active counts as held, as for vibration a stiff servo holds the joint (the
+        default rate servo's damping, 5e6 N m s/rad at the shoulder, is several
+        times the arm's modal impedance): for a servo slew of the loaded arm this
+        cuts the error of the payload deflection with one mode per link from ~30 %
+        to ~7 % (bench/bench_simulate.py). Springs and gear inertias always follow
+        the brakes.
     max_frequency : float [rad/s], optional
         If given, truncate the elastic coordinates to the fixed-interface modes
         below this frequency (:class:`srms_core.reduced.ElasticTruncation`): much
@@ -141,7 +152,7 @@ class Simulator:
     def __init__(self, arm: ArmModel, modes_per_link: int = 1, damping_ratio: float = 0.0,
                  rtol: float = 1e-9, atol: float = 1e-12, *, method: str = "DOP853",
                  drive_params: DriveParams | None = None, modes_at_deg=None, max_frequency=None,
-                 source: str = "poly", tol: float = 1e-3):
+                 mode_set: str = "held", source: str = "poly", tol: float = 1e-3):
         if not isinstance(arm, ArmModel):
             raise ValueError(f"arm must be an srms_core.ArmModel, got {type(arm).__name__}")
         if isinstance(modes_per_link, bool) or not isinstance(modes_per_link, (int, np.integer)) \
@@ -153,6 +164,9 @@ class Simulator:
             raise ValueError(f"source must be one of {SHAPE_SOURCES}, got {source!r}")
         if max_frequency is not None:
             _check_pos("max_frequency", max_frequency, 0.0, math.inf, "rad/s")
+        if mode_set not in MODE_SETS:
+            raise ValueError(f"mode_set must be one of {MODE_SETS}, got {mode_set!r}")
+        self.mode_set = mode_set
         self.arm = arm
         self.modes_per_link = int(modes_per_link)
         self.damping_ratio = check_damping_ratio(damping_ratio)
@@ -165,53 +179,74 @@ class Simulator:
         self.modes_at_deg = _theta3(arm.theta_deg if modes_at_deg is None else modes_at_deg, "modes_at_deg")
         self.drives = Drives(drive_params)
         self._cache: dict = {}
+        self._bases: dict = {}
+        self._key = None
         self.n_rhs = 0
         self.reset()
 
     # -- configuration ------------------------------------------------------------
-    def _config(self, locked: tuple):
-        """(ReducedModel, ElasticTruncation or None, damping matrix or None) of a brake
-        configuration (cached)."""
-        if locked not in self._cache:
-            arm = self.arm.with_configuration(locked=locked)
-            basis = mode_basis(arm.with_configuration(theta_deg=self.modes_at_deg), self.modes_per_link,
-                               self.source, self.tol)
-            model = ReducedModel(arm, basis)
+    def _mode_set_locked(self, locked) -> tuple:
+        """Brake states of the configuration whose exact modes serve as shapes: with
+        ``mode_set='held'`` a joint under a rate or position servo counts as held."""
+        if self.mode_set == "brakes":
+            return tuple(locked)
+        return tuple(bool(b) or self.drives.mode[j] in ("velocity", "position") for j, b in enumerate(locked))
+
+    def _config(self, key: tuple):
+        """(ReducedModel, ElasticTruncation or None, damping matrix or None) of a key
+        (brake states, mode-set brake states), cached; mode sets cached apart."""
+        if key not in self._cache:
+            locked, ms_locked = key
+            if ms_locked not in self._bases:
+                ms_arm = self.arm.with_configuration(locked=ms_locked, theta_deg=self.modes_at_deg)
+                self._bases[ms_locked] = mode_basis(ms_arm, self.modes_per_link, self.source, self.tol)
+            model = ReducedModel(self.arm.with_configuration(locked=locked), self._bases[ms_locked])
             tr = None if self.max_frequency is None else ElasticTruncation(model, self.max_frequency)
             C = modal_damping_matrix(model, self.damping_ratio, np.radians(self.modes_at_deg), tr)
-            self._cache[locked] = (model, tr, C)
-        return self._cache[locked]
+            self._cache[key] = (model, tr, C)
+        return self._cache[key]
 
-    def _install(self, locked, q, qd):
-        """Make ``locked`` current with the full state (q, q'): the integration
-        coordinates x are q = q0 + T x with q0 the configuration at this moment,
-        T = T0 D, T0 the identity or the truncation's basis and D the Jacobi (mass)
-        scaling 1/sqrt(diag(T0^T M T0)), so that x is in sqrt(kg) m: M(q) spans about
-        14 decades in SI coordinates (payload against the light links), about 7
-        after scaling."""
-        self._locked = locked
-        self._model, self._tr, C = self._config(locked)
+    def _switch(self, locked: tuple) -> None:
+        """Go to brake states ``locked`` (and the mode set the drives imply), carrying
+        the state over when the model changes."""
+        key = (tuple(locked), self._mode_set_locked(locked))
+        if key == self._key:
+            return
+        old_model = self._model
+        q, qd = self._full(self._y)
+        model = self._config(key)[0]
+        qn, qdn = carry_over(old_model, model, q, qd)
+        self._install(key, qn, qdn)
+
+    def _install(self, key, q, qd):
+        """Make configuration ``key`` current with the full state (q, q').
+
+        Integration coordinates x: q = q0 + T x with q0 the configuration at this
+        moment (the error control is relative to |x|, which must not be dominated by
+        constant offsets such as theta1 = pi/2) and T = T0 Phi, T0 the identity or the
+        truncation's basis and Phi the M-orthonormal modes of the linearisation here:
+        every mode is its own component of x, so the error control holds each mode
+        to its own amplitude (in SI coordinates M(q) spans ~14 decades, the payload
+        against the light links, and a stiff mode's error would hide under a slow
+        coordinate's magnitude)."""
+        self._key = key
+        self._locked = key[0]
+        self._model, self._tr, C = self._config(key)
         m, tr = self._model, self._tr
         T0 = np.eye(m.nq) if tr is None else tr.T
         self._q0 = np.zeros(m.nq) if tr is None else tr.q0(self._held)
-        # modal coordinates of the linearisation at this configuration (M-orthonormal):
-        # every mode is its own component, so the error control (rtol |x_i| + atol) holds
-        # each mode to its own amplitude and no stiff mode hides under a slow one
         M0 = T0.T @ m.mass_matrix(q) @ T0
         _, Phi = scipy.linalg.eigh(T0.T @ m.K @ T0, M0)
         self._T = T0 @ Phi
         self._C = None if C is None else Phi.T @ C @ Phi
         x, xd = self._project(q, qd)
-        # integrate deviations from this configuration: the error control is relative
-        # to |x|, which must not be dominated by constant offsets (theta ~ pi/2, X ~ dy)
         self._q0 = np.array(q, dtype=float) if tr is None else self._q0 + self._T @ x
         self._view = m.expansion.restrict(self._T, self._q0)
         self._nx = len(x)
         if m.free and tr is not None:
             # the projection onto the truncated subspace changes the momentum slightly:
             # restore it with the Shuttle's velocity (in span(T): the pose is kept in x)
-            qn = self._q0
-            Cn = m.charge_matrix(qn)
+            Cn = m.charge_matrix(self._q0)
             dv = np.linalg.solve(Cn[:, :3], m.charge_matrix(q) @ qd - Cn @ (self._T @ xd))
             E = np.zeros((m.nq, 3))
             E[:3, :3] = np.eye(3)
@@ -245,16 +280,22 @@ class Simulator:
         """Current brake states (3 bool, True = locked)."""
         return self._locked
 
+    @property
+    def mode_set_locked(self) -> tuple:
+        """Brake states of the configuration whose exact modes are in use."""
+        return self._key[1]
+
     def reset(self) -> None:
         """Back to t = 0: the arm's brakes and joint angles, at rest, undeformed,
         drives off ('none')."""
-        locked = tuple(bool(b) for b in self.arm.locked)
-        model = self._config(locked)[0]
-        self._held = np.array(self.arm.theta, dtype=float)
-        self._install(locked, model.q_reference(self.arm.theta), np.zeros(model.nq))
-        self.time = 0.0
         for j in range(3):
             self.drives.set_command(j, "none")
+        locked = tuple(bool(b) for b in self.arm.locked)
+        key = (locked, self._mode_set_locked(locked))
+        model = self._config(key)[0]
+        self._held = np.array(self.arm.theta, dtype=float)
+        self._install(key, model.q_reference(self.arm.theta), np.zeros(model.nq))
+        self.time = 0.0
 
     def set_locked(self, j, locked) -> None:
         """Apply (``locked=True``) or release joint ``j``'s brake (j in 0..2).
@@ -268,24 +309,23 @@ class Simulator:
             raise ValueError(f"locked must be a boolean (True = brake on), got {locked!r}")
         new = list(self._locked)
         new[j] = bool(locked)
-        new = tuple(new)
-        if new == self._locked:
+        if tuple(new) == self._locked:
             return
-        old_model = self._model
-        q, qd = self._full(self._y)
         if locked:
-            self._held[j] = q[old_model.layout.theta[j]]
-        model = self._config(new)[0]
-        qn, qdn = carry_over(old_model, model, q, qd)
-        self._install(new, qn, qdn)
+            q, _ = self._full(self._y)
+            self._held[j] = q[self._model.layout.theta[j]]
+        self._switch(tuple(new))
 
     def set_command(self, j, mode: str, value: float = 0.0) -> None:
         """Drive command of joint ``j`` (0..2): ``mode`` 'effort' [N m], 'velocity'
         [rad/s], 'position' [rad] or 'none'. Raises ValueError beyond the limits of
         :class:`srms_core.joints.DriveParams`. A locked joint's drive is idle until
-        its brake is released."""
+        its brake is released. With ``mode_set='held'``, switching an unlocked joint
+        between a servo mode and a torque mode changes the mode set (state carried
+        over as for a brake)."""
         self.drives.set_command(j, mode, value)
         self._h = None
+        self._switch(self._locked)
 
     def set_modal(self, values, rates=None) -> None:
         """Set the modal coordinates (k,) (and rates (k,), default unchanged), link 1
@@ -304,7 +344,7 @@ class Simulator:
         q[idx] = np.asarray(values, dtype=float)
         if rates is not None:
             qd[idx] = np.asarray(rates, dtype=float)
-        self._install(self._locked, q, qd)
+        self._install(self._key, q, qd)
 
     def excite_mode(self, amplitude: float, mode: int = 0) -> None:
         """Displace the arm (at rest) along flexible mode ``mode`` (0-based) of the
