@@ -2,9 +2,9 @@
 and JSON-ready time series.
 
 :class:`Simulator` integrates the equations of motion of
-:class:`srms_core.reduced.ReducedModel` with the adaptive solvers of scipy.integrate
-(the OdeSolver classes behind solve_ivp, ``rtol``/``atol``) over intervals with held inputs, which is what the
-ROS simulator node needs::
+:class:`srms_core.reduced.ReducedModel` with the adaptive solvers of
+scipy.integrate (the OdeSolver classes behind solve_ivp, ``rtol``/``atol``) over
+intervals with held inputs, which is what the ROS simulator node needs::
 
     sim = Simulator(arm, modes_per_link=1, damping_ratio=0.0, rtol=1e-9, atol=1e-12)
     sim.set_locked(1, False)              # release the elbow brake (joint index 0..2)
@@ -12,7 +12,7 @@ ROS simulator node needs::
     sim.advance(0.05)                     # s
     st = sim.state()
 
-State readout (:class:`SimState`): joint angles and rates, drive torques, modal
+State readout (:class:`SimState`): joint angles and rates, joint torques, modal
 coordinates, the elastic deflection of the payload centre G and of the
 end-effector tip relative to the rigid arm at the same joint angles (a vector
 (x, y, 0) [m] in the **Shuttle body frame**: x along the Shuttle axis, y in the
@@ -23,9 +23,26 @@ reference position of the shoulder O1).
 The integration method is selectable: ``'DOP853'`` (default; explicit, no
 numerical damping, for verification and conservation checks), ``'RK45'``,
 ``'Radau'``, ``'BDF'``, ``'LSODA'`` (implicit ones get an analytic Jacobian).
-The reduced model keeps stiff "artificial" modes (Section 6.3: e.g. 133 and 377
-rad/s for 1-0-1 with one mode per link); undamped, every adaptive method must
-resolve them once excited, so the step size is set by the highest excited mode.
+
+Speed.  The tangent-frame model with one mode per link keeps stiff modes: link
+modes far above the slew dynamics and Section 6.3's "artificial" ones (e.g. 73,
+301 and 759 rad/s for 1-1-1 on the free base).  Undamped, every adaptive method
+must resolve them once excited (Radau and BDF too: their error control will not
+step over an accurately resolved undamped oscillation), which limits the full
+model to a few times real time.  ``max_frequency`` (e.g. 10 rad/s) truncates the
+elastic subspace to its fixed-interface modes below that frequency
+(:class:`srms_core.reduced.ElasticTruncation`, exact restriction of the
+Lagrangian: conservation laws still hold); with ``method='LSODA'`` (a stiff
+servo becomes a fast real pole it handles implicitly) and rtol 1e-6 a 600 s
+loaded slew runs at about 1200x real time (``bench/bench_simulate.py``).
+
+Integration coordinates: deviations from the configuration at the last model
+change, in the M-orthonormal modes of the linearisation there (every mode its
+own component, so each is held to its own amplitude by the error control).
+
+Mode sets: one per brake configuration, computed at ``modes_at_deg`` (cached);
+with ``mode_set='held'`` (default) a joint under a rate/position servo takes the
+locked configuration's modes (a stiff servo holds the joint for vibration).
 """
 from __future__ import annotations
 

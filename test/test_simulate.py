@@ -138,6 +138,23 @@ def test_brake_switch_conserves_momentum_on_the_free_base():
     assert abs(a.angular_momentum - b.angular_momentum) <= 1e-9 * scale * ARM.dy
 
 
+def test_servo_selects_the_held_mode_set():
+    sim = Simulator(_arm(locked=(True, False, True)), method="LSODA", rtol=1e-9, atol=1e-12)
+    assert sim.mode_set_locked == (True, False, True)
+    sim.set_command(1, "velocity", 1e-3)                              # servo holds joint 2
+    assert sim.mode_set_locked == (True, True, True) and sim.locked == (True, False, True)
+    sim.advance(2.0)
+    a = sim.state()
+    sim.set_command(1, "effort", 0.0)                                 # back-driven again
+    b = sim.state()
+    assert sim.mode_set_locked == (True, False, True)
+    assert np.allclose(a.theta, b.theta, rtol=1e-12) and np.allclose(a.theta_dot, b.theta_dot, rtol=1e-6)
+    assert np.allclose(a.tip_deflection, b.tip_deflection, atol=0.05 * np.linalg.norm(a.tip_deflection))
+    other = Simulator(_arm(locked=(True, False, True)), mode_set="brakes", **FAST)
+    other.set_command(1, "velocity", 1e-3)
+    assert other.mode_set_locked == (True, False, True)
+
+
 def test_locked_joint_holds_its_angle_and_drive_is_idle():
     sim = Simulator(_arm(), **FAST)
     sim.set_command(0, "effort", 5000.0)                               # joint 1 locked: no effect
@@ -218,7 +235,7 @@ def test_simulator_bad_inputs(call, match):
     ({"modes_per_link": 0}, "modes_per_link"), ({"damping_ratio": 1.0}, "damping_ratio"),
     ({"damping_ratio": -0.1}, "damping_ratio"), ({"rtol": 0.0}, "rtol"), ({"atol": float("nan")}, "atol"),
     ({"method": "Euler"}, "method"), ({"max_frequency": -1.0}, "max_frequency"),
-    ({"modes_at_deg": (0, 0)}, "modes_at_deg"),
+    ({"modes_at_deg": (0, 0)}, "modes_at_deg"), ({"mode_set": "exact"}, "mode_set"),
 ])
 def test_simulator_bad_construction(kwargs, match):
     with pytest.raises(ValueError, match=match):
