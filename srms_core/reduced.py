@@ -46,23 +46,30 @@ V = 1/2 sum_i EI_i int w_i''^2 dx + 1/2 sum_j lambda_j (theta_j - theta_held_j)^
 Every velocity is linear in q' with a configuration-dependent Jacobian; a link
 point's velocity is ``sum_a c_a(x) u_a`` with the basis c = [1, x, phi_1..phi_n],
 so T needs only the shape integrals S_ab = m int c_a c_b dx, precomputed once
-per mode set (exactly, by numpy.polynomial, for polynomial shapes).  The
-equations of motion are Lagrange's, written in the equivalent Jacobian (Kane)
-form
+per mode set (exactly, by numpy.polynomial, for polynomial shapes).  Lagrange's
+equations (Eq. 27) read
 
-    M(q) q'' + h(q, q') + K (q - q_held) = Q,    M = J^T J,    h = J^T (J' q'),
+    M(q) q'' + h(q, q') + K (q - q_held) = Q.
 
-where the rows of J are the mass-weighted (Cholesky factor of S) body-point
-Jacobians and J' q' their velocity-product accelerations, obtained analytically.
-(``test/test_reduced.py`` checks h against the Christoffel form built from
-finite-difference dM/dq.)  Joint torques act equal and opposite on the two
-bodies a joint connects: their generalised force is tau_j on theta_j, internal
-for the free base.
+Two evaluations, equal to rounding (``test/test_reduced.py``):
+
+* the fast path, :class:`InertiaExpansion`: M(q) = M_c + sum_t f_t(q) M_t exactly,
+  f_t = 1, cos or sin of an angle difference times 1, eta_k or eta_k eta_l, with
+  constant matrices M_t enumerated once per mode set; h from the Christoffel form
+  with the analytic dM/dq = sum_t M_t grad f_t.  One right-hand side is a few
+  small numpy operations (no shape evaluation, no quadrature);
+* the reference, the Jacobian (Kane) form M = J^T J, h = J^T (J' q'), the rows of J
+  being the mass-weighted (Cholesky factor of S) body-point Jacobians and J' q'
+  their velocity-product accelerations, derived by hand
+  (:meth:`ReducedModel.mass_and_bias_direct`).
+
+Joint torques act equal and opposite on the two bodies a joint connects: their
+generalised force is tau_j on theta_j, internal for the free base.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg

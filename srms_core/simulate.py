@@ -385,7 +385,7 @@ class Simulator:
     # -- integration ----------------------------------------------------------------
     def _functions(self):
         """(fun, jac) of the first-order system y = [x, x'] for the current inputs."""
-        m, C, tr, view = self._model, self._C, self._tr, self._view
+        m, C, view = self._model, self._C, self._view
         nq, nb, nx = m.nq, m.layout.nb, self._nx
         sl = slice(nb, nb + 3)
         lamheld = np.zeros(nq)
