@@ -198,6 +198,7 @@ class Simulator:
         self._cache: dict = {}
         self._bases: dict = {}
         self._key = None
+        self._solver = None
         self.n_rhs = 0
         self.reset()
 
@@ -270,6 +271,7 @@ class Simulator:
             xd = xd + np.linalg.lstsq(self._T, E @ dv, rcond=None)[0]
         self._y = np.concatenate([np.zeros_like(x), xd])
         self._h = None
+        self._solver = None
 
     def _project(self, q, qd):
         """(x, x') closest to (q, q') in the kinetic-energy metric (exact without truncation)."""
@@ -341,7 +343,7 @@ class Simulator:
         between a servo mode and a torque mode changes the mode set (state carried
         over as for a brake)."""
         self.drives.set_command(j, mode, value)
-        self._h = None
+        self._solver = None
         self._switch(self._locked)
 
     def set_modal(self, values, rates=None) -> None:
@@ -381,6 +383,7 @@ class Simulator:
         self._y[:nx] += amplitude * V[:, k + mode]
         self._y[nx:] = 0.0
         self._h = None
+        self._solver = None
 
     # -- integration ----------------------------------------------------------------
     def _functions(self):
@@ -476,33 +479,45 @@ class Simulator:
             te = np.clip(te, t0, t1)
         if dt == 0:
             return None if te is None else [self.state() for _ in te]
-        fun, jac = self._functions()
-        kw = {"jac": jac} if self.method in _IMPLICIT else {}
-        if self._h is not None:
-            kw["first_step"] = min(self._h, float(dt))
-        solver = getattr(scipy.integrate, self.method)(fun, t0, self._y, t1, rtol=self.rtol, atol=self.atol, **kw)
+        solver = self._solver
+        if solver is None:
+            fun, jac = self._functions()
+            kw = {"jac": jac} if self.method in _IMPLICIT else {}
+            if self._h is not None:
+                kw["first_step"] = min(self._h, float(dt))
+            # a far bound: the solver lives on across advance() calls while the inputs
+            # stay the same (no restart, no order/step-size ramp-up every call)
+            horizon = t0 + max(1e6, 1e3 * float(dt))
+            solver = getattr(scipy.integrate, self.method)(fun, t0, self._y, horizon, rtol=self.rtol,
+                                                           atol=self.atol, **kw)
+            self._solver = solver
         out, k = [], 0
-        h_full = None
-        while solver.status == "running":
+        if te is not None:                      # samples inside the step already taken
+            k = self._emit(solver, te, 0, out)
+        while solver.t < t1:
             t_prev = solver.t
             solver.step()
             if solver.status == "failed":
+                self._solver = None
                 raise RuntimeError(f"integration failed at t = {solver.t:.6g} s: {solver.message}")
-            if solver.t < t1:
-                h_full = solver.step_size
-            if te is not None and k < len(te) and te[k] <= solver.t:
-                sol = solver.dense_output()
-                while k < len(te) and te[k] <= solver.t:
-                    y = solver.y if te[k] == solver.t else sol(te[k])
-                    out.append(self._state_of(te[k], y))
-                    k += 1
             if solver.t == t_prev:
+                self._solver = None
                 raise RuntimeError(f"integration stalled at t = {solver.t:.6g} s")
-        self._y = np.array(solver.y, dtype=float)
+            self._h = solver.step_size
+            if te is not None:
+                k = self._emit(solver, te, k, out)
+        self._y = np.array(solver.y if solver.t == t1 else solver.dense_output()(t1), dtype=float)
         self.time = t1
-        if h_full is not None or self._h is None:
-            self._h = h_full if h_full is not None else solver.step_size
         return out if te is not None else None
+
+    def _emit(self, solver, te, k, out) -> int:
+        """Append the states at the sample times te[k:] covered by the solver's last step."""
+        if k < len(te) and te[k] <= solver.t and solver.t_old is not None:
+            sol = solver.dense_output()
+            while k < len(te) and te[k] <= solver.t:
+                out.append(self._state_of(te[k], solver.y if te[k] == solver.t else sol(te[k])))
+                k += 1
+        return k
 
     # -- readout ----------------------------------------------------------------------
     def state(self) -> SimState:
