@@ -1,0 +1,20 @@
+"""Architecture: the core never imports ROS (checked in a fresh interpreter)."""
+import os
+import pkgutil
+import subprocess
+import sys
+
+import srms_core
+
+
+def test_core_imports_no_ros():
+    mods = [f"srms_core.{m.name}" for m in pkgutil.iter_modules(srms_core.__path__) if m.name != "__main__"]
+    code = ("import importlib, sys\n"
+            f"for m in {mods!r}: importlib.import_module(m)\n"
+            "bad = sorted(k for k in sys.modules if k.split('.')[0] in ('rclpy', 'rcl_interfaces', 'std_msgs'))\n"
+            "print(','.join(bad))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=os.environ.copy(),
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == ""
+    assert len(mods) >= 10
