@@ -11,7 +11,7 @@ import pytest
 
 from .ros_helpers import Proc, console_script  # also sets the isolation environment
 
-rclpy = pytest.importorskip("rclpy")
+import rclpy  # noqa: E402 -- ROS wheels are part of the test install (no skip)
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402

@@ -41,7 +41,6 @@ def test_modal_node_interfaces_documented(context):
 
 
 def test_sim_node_interfaces_documented(context):
-    pytest.importorskip("srms_core.simulate")
     from srms_modal_ros.sim_node import SimNode
     node = SimNode(context=context)
     try:

@@ -3,14 +3,12 @@ import json
 import math
 import time
 
-import pytest
 from geometry_msgs.msg import Vector3Stamped
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from .ros_helpers import run_query, spin_until, trigger
 
-pytest.importorskip("srms_core.simulate")
 
 JOINTS = ["shoulder_pitch", "elbow_pitch", "wrist_pitch"]
 PERIOD_NS = 10_000_000

@@ -15,7 +15,6 @@ from std_srvs.srv import SetBool, Trigger
 
 from .ros_helpers import call, spin_until, trigger
 
-pytest.importorskip("srms_core.simulate")
 from srms_modal_ros.sim_node import SimNode, _default_factory  # noqa: E402
 
 JOINTS = ["shoulder_pitch", "elbow_pitch", "wrist_pitch"]
