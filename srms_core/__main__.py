@@ -197,6 +197,9 @@ def main(argv=None) -> int:
     except ValueError as e:
         print(f"srms {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # e.g. an --output folder that cannot be written
+        print(f"srms {args.command}: error: {e.filename or ''}: {e.strerror}", file=sys.stderr)
+        return 2
     print(json.dumps(out, indent=1) if isinstance(out, dict) else out)
     return 0
 

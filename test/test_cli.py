@@ -69,6 +69,7 @@ def test_table1_text_and_json():
     (("frequencies", "--params", "/nonexistent.yaml"), "params file"),
     (("modes", "--tolerance", "2"), "tolerance"),
     (("modes", "--samples", "1"), "n_samples"),
+    (("report", "--output", "/proc/srms_no_such_dir"), "/proc/srms_no_such_dir"),
 ])
 def test_bad_input_exit_2_one_line(args, fragment):
     rc, out, err = run(*args)
