@@ -52,6 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.integrate
 import scipy.linalg
+import scipy.linalg.lapack
 
 from .joints import (DriveParams, Drives, carry_over, check_damping_ratio, check_joint,
                      modal_damping_matrix)
@@ -404,6 +405,7 @@ class Simulator:
         feedback = drives.is_feedback()
         fconst = cx + TthT @ drives.torque(np.zeros(3), np.zeros(3), unlocked)
         solve = np.linalg.solve
+        dposv = scipy.linalg.lapack.dposv
         mab = view.mass_and_bias
         sim = self
 
@@ -417,7 +419,8 @@ class Simulator:
                 f = fconst - h - Kx @ x
             if C is not None:
                 f -= C @ xd
-            return np.concatenate((xd, solve(M, f)))
+            _, a, info = dposv(M, f)            # M is symmetric positive definite
+            return np.concatenate((xd, a if info == 0 else solve(M, f)))
 
         p = drives.params
         eye = np.eye(nx)
