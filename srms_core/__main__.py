@@ -108,7 +108,8 @@ def _cmd_simulate(args):
     from .simulate import simulate_report, series_to_csv
     rep = simulate_report(arm_from_args(args), args.duration, bang_bang=args.bang_bang, rate=args.rate,
                           initial_modal=args.initial_modal, progress=_progress_bar(),
-                          damping_ratio=args.damping_ratio, modes_per_link=args.modes_per_link)
+                          damping_ratio=args.damping_ratio, modes_per_link=args.modes_per_link,
+                          method=args.method, max_frequency=args.max_frequency)
     if args.output:
         text = series_to_csv(rep) if args.output.endswith(".csv") else json.dumps(rep)
         with open(args.output, "w") as f:
@@ -156,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--modes-at-deg", nargs=3, type=float, default=(90.0, 0.0, 0.0), metavar=("T1", "T2", "T3"),
                    help="configuration where the mode set is computed [deg]")
     p.add_argument("--theta-deg", nargs=3, type=float, metavar=("T1", "T2", "T3"),
-                   help="configuration of the linearisation [deg] (default: --modes-at-deg)")
+                   help="configuration of the linearisation [deg] (default: the params file's configuration.theta_deg)")
     p.add_argument("--modes-per-link", type=int, default=1)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_lagrange)
@@ -170,6 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--initial-modal", nargs="+", type=float, metavar="Q", help="initial modal coordinates")
     p.add_argument("--modes-per-link", type=int, default=1)
     p.add_argument("--damping-ratio", type=float, default=0.0)
+    p.add_argument("--method", default="DOP853", help="scipy.integrate method (DOP853, RK45, LSODA, Radau, BDF)")
+    p.add_argument("--max-frequency", type=float, metavar="RAD_S",
+                   help="truncate the elastic subspace above this frequency (e.g. 10 with --method LSODA: "
+                        "about 1000x real time)")
     p.add_argument("--output", metavar="FILE.json|FILE.csv", help="write the time series")
     p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("calibrate", help="fit named parameters to measured frequencies")

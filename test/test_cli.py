@@ -115,6 +115,9 @@ def test_simulate_cli_csv_and_bad_joint(tmp_path):
     assert rc == 0, err
     header, *rows = out.read_text().strip().splitlines()
     assert header.startswith("t,theta_1") and len(rows) > 10
+    rc, _, err = run("simulate", "--duration", "60", "--rate", "1:0.001:30", "--method", "LSODA",
+                     "--max-frequency", "10", "--json")
+    assert rc == 0, err
     rc, _, err = run("simulate", "--duration", "2", "--rate", "4:0.001:1")
     assert rc == 2 and "JOINT" in err
     rc, _, err = run("simulate", "--duration", "-1")
