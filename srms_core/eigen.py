@@ -74,7 +74,9 @@ def mode_count(arm: ArmModel, omega: float) -> int:
 def _isolate(fm: FullModel, lo, hi, c_lo, c_hi, want, out):
     """Split (lo, hi] until every root with index <= want sits alone in a pole-free bracket.
 
-    c_lo, c_hi are (J, J0) at the ends; appends (lo, hi, J(lo), s(lo)) per root.
+    c_lo, c_hi are (J, J0) at the ends; appends (lo, hi, index, s(lo), single) per root,
+    index 0-based, s(lo) the negative-eigenvalue count of D at lo, single False for a
+    bracket that collapsed on a multiple root (or a root at a member pole).
     """
     stack = [(lo, hi, c_lo, c_hi)]
     while stack:

@@ -30,21 +30,13 @@ def _interfaces(node):
                                               r"|_parameters_atomically$|get_parameter_types$", n)]
 
 
-def test_modal_node_interfaces_documented(context):
-    from srms_modal_ros.modal_node import ModalNode
-    node = ModalNode(context=context)
+@pytest.mark.parametrize("module, cls, name", [("srms_modal_ros.modal_node", "ModalNode", "srms_modal"),
+                                                ("srms_modal_ros.sim_node", "SimNode", "srms_sim")])
+def test_node_interfaces_documented(context, module, cls, name):
+    import importlib
+    node = getattr(importlib.import_module(module), cls)(context=context)
     try:
-        missing = [n for n in _interfaces(node) if not _documented(n, "srms_modal")]
-        assert not missing
-    finally:
-        node.destroy_node()
-
-
-def test_sim_node_interfaces_documented(context):
-    from srms_modal_ros.sim_node import SimNode
-    node = SimNode(context=context)
-    try:
-        missing = [n for n in _interfaces(node) if not _documented(n, "srms_sim")]
+        missing = [n for n in _interfaces(node) if not _documented(n, name)]
         assert not missing
     finally:
         node.destroy_node()
