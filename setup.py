@@ -28,6 +28,9 @@ setup(
         "ros-wheels": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
         "test": ["pytest", "hypothesis"],
         "plots": ["matplotlib"],
+        # compiled inertia kernel and Newton loop of the simulator (optional: the numpy
+        # path gives the same results, bench/bench_simulate.py measures the gain)
+        "fast": ["numba"],
     },
     zip_safe=True,
     maintainer="srms developers",

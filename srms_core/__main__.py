@@ -106,10 +106,19 @@ def _progress_bar():
 
 def _cmd_simulate(args):
     from .simulate import simulate_report, series_to_csv
+    kw = {}
+    for name in ("basis", "max_frequency", "modes_per_link", "damping_ratio", "high_mode_damping", "method",
+                 "step", "rho_inf",
+                 "rtol", "atol", "max_step"):
+        v = getattr(args, name)
+        if v is not None:
+            kw[name] = v
+    if args.no_foreshortening:
+        kw["foreshortening"] = False
     rep = simulate_report(arm_from_args(args), args.duration, bang_bang=args.bang_bang, rate=args.rate,
-                          initial_modal=args.initial_modal, progress=_progress_bar(),
-                          damping_ratio=args.damping_ratio, modes_per_link=args.modes_per_link,
-                          method=args.method, max_frequency=args.max_frequency)
+                          smooth_bang_bang=args.smooth_bang_bang, command_file=args.command_file,
+                          initial_modal=args.initial_modal, initial_static_load=args.initial_static_load,
+                          sample_dt=args.sample_dt, progress=_progress_bar(), **kw)
     if args.output:
         text = series_to_csv(rep) if args.output.endswith(".csv") else json.dumps(rep)
         with open(args.output, "w") as f:
@@ -165,16 +174,35 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_options(p, modes_default=None)
     p.add_argument("--duration", type=float, required=True, metavar="S", help="simulated time [s]")
     p.add_argument("--bang-bang", metavar="JOINT:TORQUE_NM:T_HALF_S",
-                   help="torque +T for T_HALF_S, then -T for T_HALF_S (joint brake released)")
+                   help="step torque +T for T_HALF_S, then -T for T_HALF_S (joint brake released)")
+    p.add_argument("--smooth-bang-bang", metavar="JOINT:TMAX_NM:T_HALF_S",
+                   help="torque TMAX/2 (1 - cos(2 pi t/T_HALF_S)) for T_HALF_S, then its negative (brake released)")
     p.add_argument("--rate", metavar="JOINT:RAD_S:T_S[:T_BRAKE_S]",
                    help="rate command for T_S, then 0 (brake on again at T_BRAKE_S)")
-    p.add_argument("--initial-modal", nargs="+", type=float, metavar="Q", help="initial modal coordinates")
-    p.add_argument("--modes-per-link", type=int, default=1)
-    p.add_argument("--damping-ratio", type=float, default=0.0)
-    p.add_argument("--method", default="DOP853", help="scipy.integrate method (DOP853, RK45, LSODA, Radau, BDF)")
+    p.add_argument("--command-file", metavar="FILE.csv",
+                   help="time-varying commands: a t column and <joint>.<effort|velocity|position> columns, "
+                        "linear between rows (msg_docs/json.md)")
+    p.add_argument("--initial-modal", nargs="+", type=float, metavar="Q", help="initial elastic coordinates")
+    p.add_argument("--initial-static-load", nargs=2, type=float, metavar=("FX", "FY"),
+                   help="start from the static deflection under this force at the payload centre "
+                        "[N, Shuttle frame], all joints locked")
+    p.add_argument("--sample-dt", type=float, metavar="S", help="output interval [s] (default duration/1000, <= 0.5)")
+    p.add_argument("--basis", choices=("craig-bampton", "modes", "clamped-free"),
+                   help="link shapes (default craig-bampton)")
+    p.add_argument("--modes-per-link", type=int, help="shapes per link of the modes/clamped-free bases (default 1)")
     p.add_argument("--max-frequency", type=float, metavar="RAD_S",
-                   help="truncate the elastic subspace above this frequency (e.g. 10 with --method LSODA: "
-                        "about 1000x real time)")
+                   help="cut-off: modes below are resolved, above quasi-static (default 30)")
+    p.add_argument("--no-foreshortening", action="store_true", help="drop the links' axial shortening")
+    p.add_argument("--damping-ratio", type=float, help="modal damping ratio (default 0)")
+    p.add_argument("--high-mode-damping", type=float,
+                   help="damping ratio of the modes above the cut-off (default 0.01)")
+    p.add_argument("--method", help="generalized-alpha (default), reference, or a scipy solver "
+                                    "(DOP853, RK45, Radau, BDF, LSODA) for the reference method")
+    p.add_argument("--step", type=float, metavar="S", help="fixed generalised-alpha step [s] (default: adaptive)")
+    p.add_argument("--rho-inf", type=float, help="generalised-alpha spectral radius at infinity (default 0.98)")
+    p.add_argument("--rtol", type=float, help="relative tolerance (default 1e-6; reference 1e-9)")
+    p.add_argument("--atol", type=float, help="absolute tolerance (default 1e-9 m of payload motion)")
+    p.add_argument("--max-step", type=float, metavar="S", help="largest adaptive step [s] (default 0.1)")
     p.add_argument("--output", metavar="FILE.json|FILE.csv", help="write the time series")
     p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("calibrate", help="fit named parameters to measured frequencies")

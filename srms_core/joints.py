@@ -33,11 +33,12 @@ Drives (act only while the joint is unlocked; a locked joint's drive is idle and
 its command is kept for the release)
 -----------------------------------------------------------------------------
 - ``'effort'``: constant torque tau [N m]; |tau| above the torque limit is a ValueError.
-- ``'velocity'``: rate servo tau = clip(Kv (rate_cmd - theta_dot), +-tau_max)
-  (the SRMS flies rate modes); |rate_cmd| above the rate limit is a ValueError.
-- ``'position'``: PD tau = clip(Kp (theta_cmd - theta) - Kd theta_dot, +-tau_max).
+- ``'velocity'``: rate servo tau = sat(Kv (rate_cmd - theta_dot)) (the SRMS flies
+  rate modes); |rate_cmd| above the rate limit is a ValueError.
+- ``'position'``: PD tau = sat(Kp (theta_cmd - theta) - Kd theta_dot).
 - ``'none'``: no torque (back-driven joint).
-Servo outputs are clamped to the torque limit (documented clamping, not an error).
+Servo outputs saturate at the torque limit (documented, not an error), smoothly
+between 90 and 100 % of it (:func:`saturate`).
 
 Modal damping (optional, default 0)
 -----------------------------------
@@ -55,7 +56,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
-__all__ = ["DRIVE_MODES", "DriveParams", "Drives", "modal_damping_matrix", "carry_over", "projection_matrix",
+from .inputs import Constant, Profile
+
+__all__ = ["DRIVE_MODES", "DriveParams", "Drives", "saturate", "SATURATION_KNEE", "modal_damping_matrix", "carry_over", "projection_matrix",
            "check_joint", "check_damping_ratio"]
 
 #: Drive modes of :meth:`Drives.set_command`.
@@ -117,8 +120,30 @@ class DriveParams:
             object.__setattr__(self, name, _vec3(name, getattr(self, name), unit))
 
 
+#: Servo outputs are linear up to this fraction of the torque limit, then saturate smoothly.
+SATURATION_KNEE = 0.9
+
+
+def saturate(x: float, limit: float) -> tuple[float, float]:
+    """(torque, d torque / d x) of a servo output x [N m] clamped to +-limit, with a
+    smooth (C1) knee: linear up to SATURATION_KNEE * limit, then limit - (1 - knee)
+    limit (1 - tanh(u)), u the excess in units of the last (1 - knee) limit.  The
+    continuous slope lets Newton's method converge where a hard clamp would cycle."""
+    knee = SATURATION_KNEE * limit
+    ax = abs(x)
+    if ax <= knee:
+        return x, 1.0
+    w = limit - knee
+    th = math.tanh((ax - knee) / w)
+    return math.copysign(knee + w * th, x), 1.0 - th * th
+
+
 class Drives:
     """Commands of the three joint drives and the torques they produce.
+
+    Each joint has a mode (:data:`DRIVE_MODES`) and a setpoint profile of time
+    (:mod:`srms_core.inputs`: constant, ramp, table, bang-bang); the torque is
+    evaluated at the time and state the integrator asks for.
 
     Parameters
     ----------
@@ -128,11 +153,15 @@ class Drives:
     def __init__(self, params: DriveParams | None = None):
         self.params = params or DriveParams()
         self.mode = ["none"] * 3
-        self.value = np.zeros(3)
+        self.profile = [Constant(0.0) for _ in range(3)]
 
-    def set_command(self, j, mode: str, value: float = 0.0) -> None:
-        """Set joint ``j``'s drive: ``mode`` in DRIVE_MODES, ``value`` in N m (effort),
-        rad/s (velocity), rad (position), ignored for 'none'."""
+    @property
+    def value(self) -> np.ndarray:
+        """Setpoints (3,) at the profile's last definition time (the commanded target)."""
+        return np.array([p.target if hasattr(p, "target") else p(math.inf) for p in self.profile])
+
+    def check(self, j, mode: str, value: float = 0.0) -> tuple[int, str, float]:
+        """Validate one command without applying it; returns (j, mode, value)."""
         j = check_joint(j)
         if mode not in DRIVE_MODES:
             raise ValueError(f"drive mode must be one of {DRIVE_MODES}, got {mode!r}")
@@ -140,59 +169,91 @@ class Drives:
             value = 0.0
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
                 or not math.isfinite(value):
-            raise ValueError(f"command value for joint {j} must be a finite number, got {value!r}")
+            raise ValueError(f"command value for joint {j + 1} must be a finite number, got {value!r}")
         value = float(value)
         p = self.params
         if mode == "effort" and abs(value) > p.torque_limit[j]:
-            raise ValueError(f"effort command for joint {j} must be within +-{p.torque_limit[j]:g} N m "
+            raise ValueError(f"effort command for joint {j + 1} must be within +-{p.torque_limit[j]:g} N m "
                              f"(torque_limit), got {value!r}")
         if mode == "velocity" and abs(value) > p.rate_limit[j]:
-            raise ValueError(f"velocity command for joint {j} must be within +-{p.rate_limit[j]:g} rad/s "
+            raise ValueError(f"velocity command for joint {j + 1} must be within +-{p.rate_limit[j]:g} rad/s "
                              f"(rate_limit), got {value!r}")
         if mode == "position" and abs(value) > 2.0 * math.pi:
-            raise ValueError(f"position command for joint {j} must be within +-2 pi rad, got {value!r}")
-        self.mode[j] = mode
-        self.value[j] = value
+            raise ValueError(f"position command for joint {j + 1} must be within +-2 pi rad, got {value!r}")
+        return j, mode, value
 
-    def torque(self, theta, theta_dot, unlocked) -> np.ndarray:
-        """Drive torques (3,) [N m] at joint angles ``theta`` (3,) [rad] and rates
-        ``theta_dot`` (3,) [rad/s]; zero on locked joints (``unlocked`` (3,) bool)."""
+    def set_command(self, j, mode: str, value: float = 0.0) -> None:
+        """Set joint ``j``'s drive (0..2): ``mode`` in DRIVE_MODES, constant ``value`` in
+        N m (effort), rad/s (velocity), rad (position), ignored for 'none'."""
+        j, mode, value = self.check(j, mode, value)
+        self.mode[j] = mode
+        self.profile[j] = Constant(value)
+
+    def set_profile(self, j, mode: str, profile: Profile) -> None:
+        """Set joint ``j``'s drive to a time-varying setpoint ``profile``; every value
+        it takes must be within the limits of ``mode``."""
+        if not isinstance(profile, Profile):
+            raise ValueError(f"profile must be an srms_core.inputs.Profile, got {type(profile).__name__}")
+        j, mode, _ = self.check(j, mode, 0.0)
+        self.check(j, mode, profile.extreme())
+        self.mode[j] = mode
+        self.profile[j] = profile
+
+    def breaks(self) -> tuple[list, list]:
+        """(times where an active profile is not smooth, times where it jumps)."""
+        br, jp = set(), set()
+        for j in range(3):
+            if self.mode[j] != "none":
+                br.update(self.profile[j].breaks)
+                jp.update(self.profile[j].jumps)
+        return sorted(br), sorted(jp)
+
+    def torque(self, t, theta, theta_dot, unlocked) -> np.ndarray:
+        """Drive torques (3,) [N m] at time ``t`` [s], joint angles ``theta`` (3,) [rad]
+        and rates ``theta_dot`` (3,) [rad/s]; zero on locked joints (``unlocked`` (3,) bool)."""
+        return self.torque_and_gains(t, theta, theta_dot, unlocked)[0]
+
+    def torque_and_gains(self, t, theta, theta_dot, unlocked):
+        """(tau (3,) [N m], d tau / d theta (3,) [N m/rad], d tau / d theta_dot (3,)
+        [N m s/rad]); the gains are zero where the output is clamped."""
         p = self.params
-        tau = np.zeros(3)
+        tau, kth, kd = np.zeros(3), np.zeros(3), np.zeros(3)
         for j in range(3):
             m = self.mode[j]
             if not unlocked[j] or m == "none":
                 continue
+            v = self.profile[j](t)
             if m == "effort":
-                tau[j] = self.value[j]
-            elif m == "velocity":
-                tau[j] = p.rate_gain[j] * (self.value[j] - theta_dot[j])
+                tau[j] = v
+                continue
+            if m == "velocity":
+                tj, kj, dj = p.rate_gain[j] * (v - theta_dot[j]), 0.0, -p.rate_gain[j]
             else:
-                tau[j] = p.position_kp[j] * (self.value[j] - theta[j]) - p.position_kd[j] * theta_dot[j]
-            lim = p.torque_limit[j]
-            tau[j] = min(max(tau[j], -lim), lim)
-        return tau
+                tj = p.position_kp[j] * (v - theta[j]) - p.position_kd[j] * theta_dot[j]
+                kj, dj = -p.position_kp[j], -p.position_kd[j]
+            tau[j], slope = saturate(tj, p.torque_limit[j])
+            kth[j], kd[j] = slope * kj, slope * dj
+        return tau, kth, kd
 
     def is_feedback(self) -> bool:
         """True when some drive depends on the state (servo modes)."""
         return any(m in ("velocity", "position") for m in self.mode)
 
 
-def modal_damping_matrix(model, zeta: float, theta=None, truncation=None):
+def modal_damping_matrix(model, zeta: float, theta=None):
     """Damping matrix C giving every flexible mode of the linearised model (Eq. 28,
     at joint angles ``theta`` [rad], default the mode set's configuration) the ratio
     ``zeta``; None for zeta = 0.
 
     Rows/columns of the Shuttle pose are zero (internal damping: momentum is
-    conserved). With ``truncation`` (:class:`srms_core.reduced.ElasticTruncation`)
-    C acts on its coordinates x, shape (nx, nx); else on q, shape (nq, nq).
+    conserved). Shape (nq, nq).
     """
     zeta = check_damping_ratio(zeta)
     if zeta == 0.0:
         return None
     if theta is None:
         theta = np.radians(model.basis.modes_at_deg)
-    K, M = (truncation or model).linearise(theta)
+    K, M = model.linearise(theta)
     lam, V = scipy.linalg.eigh(K, M)
     k = model.n_near_zero()
     w = np.sqrt(np.clip(lam[k:], 0.0, None))

@@ -75,10 +75,11 @@ import numpy as np
 import scipy.linalg
 from numpy.polynomial import Polynomial
 
+from . import kernels
 from .params import ArmModel
 
 __all__ = [
-    "Shape", "ModeBasis", "LinkIntegrals", "ReducedModel", "InertiaExpansion", "ElasticTruncation",
+    "Shape", "ModeBasis", "LinkIntegrals", "ReducedModel", "InertiaExpansion",
     "mode_basis", "clamped_free_basis", "clamped_free_beta",
     "omega_lag", "lagrange_report", "SHAPE_SOURCES",
 ]
@@ -301,6 +302,9 @@ class LinkIntegrals:
         phi_k'(L) (elastic rotation of the tip frame).
     K : ndarray, shape (n, n)
         EI int_0^L phi_k'' phi_l'' dx [N m per unit^2]: modal stiffness.
+    D : ndarray, shape (n, n)
+        int_0^L phi_k' phi_l' dx [1]: the tip's axial shortening is
+        s(L) = 1/2 eta^T D eta (foreshortening of an inextensible link).
     """
 
     S: np.ndarray
@@ -309,6 +313,7 @@ class LinkIntegrals:
     tip: np.ndarray
     tip_slope: np.ndarray
     K: np.ndarray
+    D: np.ndarray
 
     @classmethod
     def compute(cls, shapes, L: float, m: float, EI: float, quadrature: int | None = None) -> "LinkIntegrals":
@@ -325,18 +330,22 @@ class LinkIntegrals:
             first = np.array([m * _pint(p, L) for p in basis])
             d2 = [s.poly.deriv(2) for s in shapes]
             K = np.array([[EI * _pint(d2[k] * d2[l], L) for l in range(n)] for k in range(n)])
+            d1 = [s.poly.deriv(1) for s in shapes]
+            D = np.array([[_pint(d1[k] * d1[l], L) for l in range(n)] for k in range(n)])
         else:
             xg, wg = np.polynomial.legendre.leggauss(quadrature or _GL_N)
             x, w = 0.5 * L * (xg + 1.0), 0.5 * L * wg
             C = np.vstack([np.ones_like(x), x] + [s(x) for s in shapes])
             D2 = np.vstack([s(x, 2) for s in shapes])
+            D1 = np.vstack([s(x, 1) for s in shapes])
             S = m * (C * w) @ C.T
             first = m * C @ w
             K = EI * (D2 * w) @ D2.T
+            D = (D1 * w) @ D1.T
         tip = np.concatenate([[1.0, L], [float(s(np.array([L]))[0]) for s in shapes]])
         slope = np.array([float(s(np.array([L]), 1)[0]) for s in shapes])
         R = scipy.linalg.cholesky(S, lower=False)
-        return cls(S, R, first, tip, slope, 0.5 * (K + K.T))
+        return cls(S, R, first, tip, slope, 0.5 * (K + K.T), 0.5 * (D + D.T))
 
 
 def _pint(p: Polynomial, L: float) -> float:
@@ -367,12 +376,19 @@ class InertiaExpansion:
 
     def __init__(self, model: "ReducedModel"):
         lay, arm, nq = model.layout, model.arm, model.nq
-        I = np.eye(nq)
-        G = np.zeros((5, nq))                       # angle rows: 0 (inertial x axis), phi, alpha1..3
+        fs = model.foreshortening
+        nqe = nq + (2 if fs else 0)                 # + the tip shortenings u1, u2 (foreshortening)
+        I = np.eye(nqe)
+
+        def pad(r):
+            return np.concatenate([r, np.zeros(nqe - nq)])
+
+        g1, g2, g3 = pad(model.g1), pad(model.g2), pad(model.g3)
+        G = np.zeros((5, nqe))                      # angle rows: 0 (inertial x axis), phi, alpha1..3
         if model.free:
             G[1, 2] = 1.0
-        G[2], G[3], G[4] = model.g1, model.g2, model.g3
-        zq = np.concatenate([lay.eta1, lay.eta2])   # q index of z[1:]
+        G[2], G[3], G[4] = g1, g2, g3
+        zq = np.concatenate([lay.eta1, lay.eta2] + ([np.array([nq, nq + 1])] if fs else []))  # q index of z[1:]
         zof = {int(j): r + 1 for r, j in enumerate(zq)}
         acc: dict = {}
 
@@ -405,7 +421,7 @@ class InertiaExpansion:
             O = [(0, "E", I[0], 0), (0, "N", I[1], 0), (1, "N", -arm.dy * I[2], 0)]
         else:
             O = []
-        for ang, g, idx, ints in ((2, model.g1, lay.eta1, model.i1), (3, model.g2, lay.eta2, model.i2)):
+        for li, (ang, g, idx, ints) in enumerate(((2, g1, lay.eta1, model.i1), (3, g2, lay.eta2, model.i2))):
             u = [O, [(ang, "N", g, 0)]]
             for j in idx:
                 u.append([(ang, "N", I[j], 0), (ang, "E", -g, zof[int(j)])])
@@ -416,7 +432,12 @@ class InertiaExpansion:
                             for q in u[b]:
                                 add(ints.S[a, b], p, q)
             O = merge([t for a in range(len(u)) for t in scaled(u[a], ints.tip[a])])
-        Gp = merge(O + [(4, "N", model.c * model.g3, 0)])
+            if fs:
+                # tip at (L - u) E + w(L) N: velocity -u' E - u alpha' N (the link's own
+                # mass points are not shortened: see ReducedModel)
+                ui = nq + li
+                O = merge(O + [(ang, "E", -I[ui], 0), (ang, "N", -g, zof[ui])])
+        Gp = merge(O + [(4, "N", model.c * g3, 0)])
         for p in Gp:
             for q in Gp:
                 add(arm.Mp, p, q)
@@ -438,14 +459,17 @@ class InertiaExpansion:
         self.mi = np.array([mono_keys.index(k[1]) for k in keys], dtype=int)
         lo = np.array([p[0] for p in pairs], dtype=int).reshape(-1)
         hi = np.array([p[1] for p in pairs], dtype=int).reshape(-1)
-        self.Gpair = (G[lo] - G[hi]).reshape(npair, nq)     # d(a_lo - a_hi)/dq
+        self.Gpair = (G[lo] - G[hi]).reshape(npair, nqe)    # d(a_lo - a_hi)/dq
         self._trig_kind = np.array([0] + [1] * npair + [2] * npair)       # 1, cos, sin
         # monomials z_r z_s with z = [1, eta...]
         zr = np.array([k[0] for k in mono_keys], dtype=int)
         zs = np.array([k[1] for k in mono_keys], dtype=int)
         self._zr, self._zs = zr, zs
         self._zq = zq.astype(int)
-        self.M_const = model.M_const
+        Mc = np.zeros((nqe, nqe))
+        Mc[:nq, :nq] = model.M_const
+        self.M_const = Mc
+        self.nqe = nqe
         self.view = self.restrict(None, None)
 
     def restrict(self, T=None, q0=None) -> "ExpansionView":
@@ -503,6 +527,7 @@ class ExpansionView:
         self._Az = np.vstack([Dz[R_t], Dz[S_t]])
         self._bz = np.concatenate([z0[R_t], z0[S_t]])
         self._stack = np.ascontiguousarray(np.stack([GT, Dz[R_t], Dz[S_t]], axis=1))  # (nt, 3, nx)
+        self._GT, self._Ar, self._As = GT, np.ascontiguousarray(Dz[R_t]), np.ascontiguousarray(Dz[S_t])
         self._Mt2 = self.Mt.reshape(-1, nx)
         self._nt = nt
 
@@ -532,6 +557,52 @@ class ExpansionView:
         h = (F @ xd) @ Mq - 0.5 * (Mq @ xd) @ F
         return M, h, Mq, F
 
+
+    def inertia(self, x, xd, xdd, tangent: bool = True):
+        """Inertia forces and their exact derivatives at (x, x', x'').
+
+        Returns
+        -------
+        M : ndarray (nx, nx)
+        F : ndarray (nx,)
+            M x'' + h(x, x'): the left-hand side of Lagrange's equations (Eq. 27)
+            without the potential and applied forces.
+        dF_dx, dF_dxd : ndarray (nx, nx) or None
+            d F / d x (incl. dM/dx x'' and the velocity terms' configuration
+            dependence, from the analytic Hessians of the features) and d F / d x'.
+        """
+        nt, nx = self._nt, self.nx
+        c = np.cos(self._bc + self._Ac @ x)           # [d trig, trig, trig]
+        z = self._bz + self._Az @ x                   # [z_r, z_s]
+        dtrig, trig = c[:nt], c[nt:2 * nt]
+        zr, zs = z[:nt], z[nt:]
+        mm = zr * zs
+        W = (c * np.concatenate((mm, zs, zr))).reshape(3, nt).T
+        Fg = np.matmul(W[:, None, :], self._stack)[:, 0, :]            # grad f (nt, nx)
+        f = trig * mm
+        M = self.M_const + (f @ self.Mflat).reshape(nx, nx)
+        Mv = (self._Mt2 @ xd).reshape(nt, nx)                          # rows M_t x'
+        Fv = Fg @ xd
+        vMv = Mv @ xd
+        F = M @ xdd + Fv @ Mv - 0.5 * vMv @ Fg
+        if not tangent:
+            return M, F, None, None
+        A, Ar, As = self._GT, self._Ar, self._As
+        Ma = (self._Mt2 @ xdd).reshape(nt, nx)
+        dF_dxd = Mv.T @ Fg + (Fv @ self.Mflat).reshape(nx, nx) - Fg.T @ Mv
+        # Hessian of f_t = trig_t z_r z_s: -trig mm A A' + dtrig (A g' + g A') + trig (ar as' + as ar')
+        g = zs[:, None] * Ar + zr[:, None] * As
+        Av, arv, asv = A @ xd, Ar @ xd, As @ xd
+        gv = zs * arv + zr * asv
+        Hv = ((-trig * mm * Av)[:, None] * A + dtrig[:, None] * (A * gv[:, None] + g * Av[:, None])
+              + trig[:, None] * (Ar * asv[:, None] + As * arv[:, None]))
+        w = -0.5 * vMv
+        wd, wt = w * dtrig, w * trig
+        AwdG = (A * wd[:, None]).T @ g
+        ArwtAs = (Ar * wt[:, None]).T @ As
+        SH = (A * (-wt * mm)[:, None]).T @ A + AwdG + AwdG.T + ArwtAs + ArwtAs.T
+        dF_dx = Ma.T @ Fg + Mv.T @ Hv + SH
+        return M, F, dF_dx, dF_dxd
 
 # ---------------------------------------------------------------------------
 # The model
@@ -569,6 +640,15 @@ class ReducedModel:
     quadrature : int, optional
         Force Gauss quadrature with this many points for the shape integrals even
         for polynomial shapes (default: exact polynomial integrals).
+    foreshortening : bool
+        Include the second-order axial shortening of each bent link at its tip,
+        s_i = 1/2 int_0^L w_i'^2 dx = 1/2 eta_i^T D_i eta_i: the tip sits at
+        (L_i - s_i) E_i + w_i(L_i) N_i, so the bodies beyond it (the next link,
+        the payload) move closer as the link bends.  This is the geometric
+        nonlinearity of an inextensible link: it couples bending to the axial
+        motion of the payload (geometric stiffening).  The links' own mass points
+        are not shortened (their share of the kinetic energy, m_b L against the
+        payload, is about 1e-3 for the shipped data set).
 
     Attributes
     ----------
@@ -579,9 +659,11 @@ class ReducedModel:
         Constant stiffness (joint springs on theta, modal stiffness on eta).
     """
 
-    def __init__(self, arm: ArmModel, basis: ModeBasis, quadrature: int | None = None):
+    def __init__(self, arm: ArmModel, basis: ModeBasis, quadrature: int | None = None,
+                 foreshortening: bool = False):
         self.arm = arm
         self.basis = basis
+        self.foreshortening = bool(foreshortening)
         self.free = arm.base == "free"
         n1, n2 = basis.n_per_link
         nb = 3 if self.free else 0
@@ -613,6 +695,11 @@ class ReducedModel:
         K[np.ix_(e2, e2)] = self.i2.K
         self.K = K
         self.expansion = InertiaExpansion(self)
+        self._view = self.expansion.view
+        self._sparse = None
+        if kernels.AVAILABLE:
+            short = (e1, e2, self.i1.D, self.i2.D) if self.foreshortening else None
+            self._sparse = kernels.SparseExpansion(self._view, self.expansion, short)
 
     def set_integrals(self, i1: LinkIntegrals, i2: LinkIntegrals) -> None:
         """Install shape integrals (and the angle gradients that depend on the tip slopes)."""
@@ -662,6 +749,19 @@ class ReducedModel:
         P[2:] = eta[:, None] * N
         return A, b, P
 
+    def _shorten(self, A, b, p, alpha, omega, g, eta, etad, idx, D):
+        """The link tip moved by -s E (s = 1/2 eta^T D eta): position, velocity
+        Jacobian (-E (D eta)^T - s N g^T) and velocity-product acceleration
+        (-(eta'^T D eta') E - 2 s' alpha' N + s alpha'^2 E)."""
+        E, N = _E(alpha), _N(alpha)
+        De = D @ eta
+        sh, shd = 0.5 * eta @ De, De @ etad
+        Js = np.zeros(self.nq)
+        Js[idx] = De
+        A = A - np.outer(E, Js) - sh * np.outer(N, g)
+        b = b - (etad @ D @ etad) * E - 2.0 * shd * omega * N + sh * omega * omega * E
+        return A, b, p - sh * E
+
     def _chain(self, q, qd):
         """All body-point Jacobians at (q, q')."""
         lay, arm = self.layout, self.arm
@@ -684,9 +784,13 @@ class ReducedModel:
         A1, b1, P1 = self._link(A0, b0, p0, a1, w1, self.g1, e1, e1d, lay.eta1, self.i1)
         t1 = self.i1.tip
         A02, b02, p02 = np.tensordot(t1, A1, 1), t1 @ b1, t1 @ P1
+        if self.foreshortening:
+            A02, b02, p02 = self._shorten(A02, b02, p02, a1, w1, self.g1, e1, e1d, lay.eta1, self.i1.D)
         A2, b2, P2 = self._link(A02, b02, p02, a2, w2, self.g2, e2, e2d, lay.eta2, self.i2)
         t2 = self.i2.tip
         A03, b03, p03 = np.tensordot(t2, A2, 1), t2 @ b2, t2 @ P2
+        if self.foreshortening:
+            A03, b03, p03 = self._shorten(A03, b03, p03, a2, w2, self.g2, e2, e2d, lay.eta2, self.i2.D)
         E3, N3 = _E(a3), _N(a3)
         AG = A03 + self.c * np.outer(N3, self.g3)
         bG = b03 - self.c * w3 * w3 * E3
@@ -707,13 +811,75 @@ class ReducedModel:
     # -- dynamics ----------------------------------------------------------------
     def mass_matrix(self, q) -> np.ndarray:
         """M(q), shape (nq, nq) [kg, kg m, kg m^2 ...]: T = 1/2 q'^T M q'."""
-        return self.expansion.mass_matrix(np.asarray(q, dtype=float))
+        q = np.asarray(q, dtype=float)
+        return self.inertia(q, np.zeros(self.nq), np.zeros(self.nq), tangent=False)[0]
 
     def mass_and_bias(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
         """(M(q) (nq, nq), h(q, q') (nq,)): h holds the velocity-dependent generalised
         inertia forces (centrifugal, Coriolis) of Eq. 27, d/dt dT/dq' - dT/dq = M q'' + h."""
-        M, h, _, _ = self.expansion.mass_and_bias(q, qd)
-        return M, h
+        M, F, _, _ = self.inertia(np.asarray(q, float), np.asarray(qd, float), np.zeros(self.nq), tangent=False)
+        return M, F
+
+    def inertia(self, q, qd, qdd, tangent: bool = True):
+        """Inertia forces of Lagrange's equations (Eq. 27) and their exact derivatives.
+
+        Parameters
+        ----------
+        q, qd, qdd : ndarray, shape (nq,)
+
+        Returns
+        -------
+        M : ndarray (nq, nq)
+        F : ndarray (nq,)       M(q) q'' + h(q, q')
+        dF_dq, dF_dqd : ndarray (nq, nq) or None (``tangent=False``)
+
+        With foreshortening the expansion lives in the extended coordinates
+        [q, u1, u2] with u_i = s_i(eta_i) = 1/2 eta_i^T D_i eta_i; the forces in q
+        follow by the chain rule through J = d[q, u]/dq (linear in eta).
+        """
+        if self._sparse is not None:
+            return self._sparse.inertia(q, qd, qdd, tangent)
+        view = self._view
+        if not self.foreshortening:
+            return view.inertia(q, qd, qdd, tangent)
+        lay, nq = self.layout, self.nq
+        D1, D2 = self.i1.D, self.i2.D
+        i1, i2 = lay.eta1, lay.eta2
+        e1, e2 = q[i1], q[i2]
+        v1, v2 = qd[i1], qd[i2]
+        De1, De2 = D1 @ e1, D2 @ e2
+        Dv1, Dv2 = D1 @ v1, D2 @ v2
+        qe = np.concatenate([q, [0.5 * e1 @ De1, 0.5 * e2 @ De2]])
+        ve = np.concatenate([qd, [De1 @ v1, De2 @ v2]])
+        ae = np.concatenate([qdd, [De1 @ qdd[i1] + v1 @ Dv1, De2 @ qdd[i2] + v2 @ Dv2]])
+        Me, Fe, Ke, Ce = view.inertia(qe, ve, ae, tangent)
+        # J = d[q, u]/dq = [I; Ds], Ds (2, nq): rows D_i eta_i on the eta_i columns
+        Ds = np.zeros((2, nq))
+        Ds[0, i1], Ds[1, i2] = De1, De2
+        Mqu, Muu = Me[:nq, nq:], Me[nq:, nq:]
+        MquDs = Mqu @ Ds
+        M = Me[:nq, :nq] + MquDs + MquDs.T + Ds.T @ Muu @ Ds
+        F = Fe[:nq] + Ds.T @ Fe[nq:]
+        if not tangent:
+            return M, F, None, None
+
+        def rows(a, b):                               # (2, nq): rows a on eta1, b on eta2
+            r = np.zeros((2, nq))
+            r[0, i1], r[1, i2] = a, b
+            return r
+
+        Z = rows(Dv1, Dv2)                            # d(u')/dq
+        Y = rows(D1 @ qdd[i1], D2 @ qdd[i2])          # d(u'')/dq
+        X = 2.0 * Z                                   # d(u'')/dq'
+        KeJ = Ke[:, :nq] + Ke[:, nq:] @ Ds            # Ke J       (nq + 2, nq)
+        CeJ = Ce[:, :nq] + Ce[:, nq:] @ Ds
+        inner_q = KeJ + Ce[:, nq:] @ Z + Me[:, nq:] @ Y
+        inner_v = CeJ + Me[:, nq:] @ X
+        dF_dq = inner_q[:nq] + Ds.T @ inner_q[nq:]
+        dF_dq[np.ix_(i1, i1)] += Fe[nq] * D1
+        dF_dq[np.ix_(i2, i2)] += Fe[nq + 1] * D2
+        dF_dqd = inner_v[:nq] + Ds.T @ inner_v[nq:]
+        return M, F, dF_dq, dF_dqd
 
     def mass_and_bias_direct(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
         """Reference evaluation of (M, h) from the body-point Jacobians,
@@ -799,6 +965,63 @@ class ReducedModel:
         return {"O1": P1[0], "O2": self.i1.tip @ P1, "O3": p03, "ee": p03 + self.arm.L3 * E3, "G": pG,
                 "alpha": np.array([self.g1 @ q, self.g2 @ q, self.g3 @ q])}
 
+    def point_jacobian(self, q, point: str = "G") -> np.ndarray:
+        """Velocity Jacobian (2, nq) of the payload centre ``'G'`` at q."""
+        if point != "G":
+            raise ValueError(f"point must be 'G', got {point!r}")
+        q = np.asarray(q, float)
+        return self._chain(q, np.zeros(self.nq))[2][0]
+
+    def point_hessian_force(self, q, point: str, force) -> np.ndarray:
+        """d(J_P(q)^T F)/dq (nq, nq) for a constant force F (2,) [N] at the point
+        (central differences of the analytic Jacobian; used by statics only)."""
+        q = np.asarray(q, float)
+        H = np.empty((self.nq, self.nq))
+        for k in range(self.nq):
+            e = np.zeros(self.nq)
+            e[k] = 1e-7 * max(1.0, abs(q[k]))
+            H[:, k] = (self.point_jacobian(q + e, point).T @ force
+                       - self.point_jacobian(q - e, point).T @ force) / (2 * e[k])
+        return 0.5 * (H + H.T)
+
+    def kinematics(self, Q) -> dict:
+        """Positions (n, 2) [m] of the end-effector tip ('ee') and the payload centre
+        ('G'), and of the same points of the rigid arm at the same joint angles and
+        Shuttle pose ('ee_rigid', 'G_rigid'), for n coordinate vectors Q (n, nq)."""
+        Q = np.atleast_2d(np.asarray(Q, float))
+        lay, arm = self.layout, self.arm
+        al = Q @ np.vstack([self.g1, self.g2, self.g3]).T
+        n = len(Q)
+        if self.free:
+            phi = Q[:, 2]
+            O1 = Q[:, :2] - arm.dy * np.column_stack([np.cos(phi), np.sin(phi)])
+        else:
+            phi = np.zeros(n)
+            O1 = np.zeros((n, 2))
+
+        def E(a):
+            return np.column_stack([np.cos(a), np.sin(a)])
+
+        def N(a):
+            return np.column_stack([-np.sin(a), np.cos(a)])
+
+        e1, e2 = Q[:, lay.eta1], Q[:, lay.eta2]
+        w1, w2 = e1 @ self.i1.tip[2:], e2 @ self.i2.tip[2:]
+        if self.foreshortening:
+            s1 = 0.5 * np.einsum("ni,ij,nj->n", e1, self.i1.D, e1)
+            s2 = 0.5 * np.einsum("ni,ij,nj->n", e2, self.i2.D, e2)
+        else:
+            s1 = s2 = np.zeros(n)
+        O2 = O1 + (arm.L1 - s1)[:, None] * E(al[:, 0]) + w1[:, None] * N(al[:, 0])
+        O3 = O2 + (arm.L2 - s2)[:, None] * E(al[:, 1]) + w2[:, None] * N(al[:, 1])
+        th = Q[:, lay.theta]
+        r1 = phi + th[:, 0]
+        r2 = r1 + th[:, 1]
+        r3 = r2 + th[:, 2]
+        O3r = O1 + arm.L1 * E(r1) + arm.L2 * E(r2)
+        return {"ee": O3 + arm.L3 * E(al[:, 2]), "G": O3 + self.c * E(al[:, 2]),
+                "ee_rigid": O3r + arm.L3 * E(r3), "G_rigid": O3r + self.c * E(r3)}
+
     def deflection_jacobian(self, q, n_gauss: int = 24) -> tuple[np.ndarray, np.ndarray]:
         """Velocity of the arm's mass points per unit modal rate, and their weights.
 
@@ -855,88 +1078,6 @@ class ReducedModel:
         w = np.sqrt(np.clip(lam, 0.0, None))
         k = self.n_near_zero()
         return w[k:], w[:k], vec
-
-
-class ElasticTruncation:
-    """Optional second reduction: the elastic subspace cut to its low modes.
-
-    With one mode per link the tangent-frame model carries stiff modes (Section
-    6.3's "artificial" ones and link modes far above the slew dynamics, e.g. 73
-    and 301 rad/s for 1-1-1) that an adaptive integrator must resolve once they
-    are excited.  This keeps the large-motion coordinates r (Shuttle pose,
-    unlocked joint angles) as they are and replaces the elastic ones e (the
-    locked joints' deflections and all link modal coordinates) by the amplitudes
-    xi of the fixed-interface modes (r held) below ``max_frequency``, computed at
-    the mode set's configuration (a Craig-Bampton reduction: r moves the arm
-    rigidly, so its constraint modes are the unit vectors):
-
-        q = q0 + T x,   x = [r, xi],   q0 = held angles of the locked joints.
-
-    T is constant, so the reduced Lagrangian is the exact restriction of Eq. 27
-    (energy and momentum are still conserved); what is lost are the truncated
-    modes and their quasi-static share of the deflection.
-
-    Parameters
-    ----------
-    model : ReducedModel
-    max_frequency : float > 0 [rad/s]
-        Keep fixed-interface modes below this frequency (at least one).
-    theta : (3,) [rad], optional
-        Joint angles of the eigen-analysis (default: the mode set's).
-
-    Attributes
-    ----------
-    T : ndarray, shape (nq, nx)
-    nr, ns : int  number of large-motion and elastic coordinates in x
-    omega : ndarray, shape (ns,)  kept fixed-interface frequencies [rad/s]
-    omega_cut : ndarray  the truncated ones [rad/s]
-    labels : list[str]  names of x
-    """
-
-    def __init__(self, model: "ReducedModel", max_frequency: float, theta=None):
-        if isinstance(max_frequency, bool) or not isinstance(max_frequency, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(max_frequency) or max_frequency <= 0:
-            raise ValueError(f"max_frequency must be a finite number > 0 [rad/s], got {max_frequency!r}")
-        lay = model.layout
-        locked = np.asarray(model.arm.locked)
-        if theta is None:
-            theta = np.radians(model.basis.modes_at_deg)
-        r = np.concatenate([np.arange(lay.nb), lay.theta[~locked]]).astype(int)
-        e = np.concatenate([lay.theta[locked], lay.eta1, lay.eta2]).astype(int)
-        K, M = model.linearise(theta)
-        w2, psi = scipy.linalg.eigh(K[np.ix_(e, e)], M[np.ix_(e, e)])
-        w = np.sqrt(np.clip(w2, 0.0, None))
-        ns = max(1, int(np.count_nonzero(w < max_frequency)))
-        T = np.zeros((model.nq, len(r) + ns))
-        T[r, np.arange(len(r))] = 1.0
-        T[np.ix_(e, len(r) + np.arange(ns))] = psi[:, :ns]
-        self.model = model
-        self.max_frequency = float(max_frequency)
-        self.T = T
-        self.nr, self.ns, self.nx = len(r), ns, len(r) + ns
-        self.omega, self.omega_cut = w[:ns], w[ns:]
-        names = (["X", "Y", "phi"] if model.free else []) + [f"theta{j + 1}" for j in np.flatnonzero(~locked)]
-        self.labels = names + [f"fixed_interface_mode{k + 1}" for k in range(ns)]
-        self._locked_theta = lay.theta[locked]
-        self._locked = locked
-
-    def q0(self, held) -> np.ndarray:
-        """Offset (nq,): the held angles (3,) [rad] on the locked joints."""
-        q0 = np.zeros(self.model.nq)
-        q0[self._locked_theta] = np.asarray(held, dtype=float)[self._locked]
-        return q0
-
-    def project(self, q, qd, held) -> tuple[np.ndarray, np.ndarray]:
-        """(x, x') closest to (q, q') in the kinetic-energy metric M(q)."""
-        M = self.model.mass_matrix(q)
-        A = self.T.T @ M
-        G = A @ self.T
-        return np.linalg.solve(G, A @ (q - self.q0(held))), np.linalg.solve(G, A @ qd)
-
-    def linearise(self, theta=None) -> tuple[np.ndarray, np.ndarray]:
-        """(K_x, M_x) (nx, nx) at rest at joint angles ``theta`` [rad]."""
-        K, M = self.model.linearise(theta)
-        return self.T.T @ K @ self.T, self.T.T @ M @ self.T
 
 
 def _cross(a, b):

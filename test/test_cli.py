@@ -115,9 +115,19 @@ def test_simulate_cli_csv_and_bad_joint(tmp_path):
     assert rc == 0, err
     header, *rows = out.read_text().strip().splitlines()
     assert header.startswith("t,theta_1") and len(rows) > 10
-    rc, _, err = run("simulate", "--duration", "60", "--rate", "1:0.001:30", "--method", "LSODA",
-                     "--max-frequency", "10", "--json")
+    rc, js, err = run("simulate", "--duration", "3", "--rate", "1:0.001:2", "--method", "Radau", "--json")
     assert rc == 0, err
+    rep = json.loads(js)
+    assert rep["inputs"]["method"] == "reference" and rep["inputs"]["reference_solver"] == "Radau"
+    rc, js, err = run("simulate", "--duration", "4", "--smooth-bang-bang", "1:300:2", "--high-mode-damping", "0.05",
+                      "--rtol", "1e-5", "--json")
+    assert rc == 0, err
+    rep = json.loads(js)
+    assert rep["inputs"]["smooth_bang_bang"] == [1, 300.0, 2.0] and rep["inputs"]["high_mode_damping"] == 0.05
+    assert rep["inputs"]["rtol"] == 1e-5 and rep["summary"]["final_theta_deg"][0] > 90.0    # it slewed
+    rc, js, err = run("simulate", "--duration", "1", "--initial-static-load", "20", "20", "--json")
+    assert rc == 0, err
+    assert json.loads(js)["summary"]["max_tip_deflection_m"] > 0.01                        # about 1 cm
     rc, _, err = run("simulate", "--duration", "2", "--rate", "4:0.001:1")
     assert rc == 2 and "JOINT" in err
     rc, _, err = run("simulate", "--duration", "-1")

@@ -1,6 +1,6 @@
 """Reduced tangent-frame model (srms_core.reduced): shapes, integrals, mass matrix and
 velocity terms, linearisation (Eq. 28) against the exact modal analysis, Tables 2-3,
-convergence, truncation, bad inputs."""
+convergence, the foreshortened kinematics and the analytic Jacobian, bad inputs."""
 import json
 import math
 
@@ -9,7 +9,8 @@ import pytest
 
 import srms_core
 from srms_core.eigen import frequencies
-from srms_core.reduced import (ElasticTruncation, LinkIntegrals, ReducedModel, clamped_free_basis,
+from srms_core.link_basis import craig_bampton_basis
+from srms_core.reduced import (LinkIntegrals, ReducedModel, clamped_free_basis,
                                clamped_free_beta, lagrange_report, mode_basis, omega_lag)
 
 ARM = srms_core.default_model()
@@ -74,6 +75,50 @@ def test_expansion_equals_jacobian_form_and_christoffel(base, n):
         dM[:, :, k] = (m.mass_matrix(q + e) - m.mass_matrix(q - e)) / (2 * eps)
     hc = np.einsum("ijk,j,k->i", dM, qd, qd) - 0.5 * np.einsum("jki,j,k->i", dM, qd, qd)
     assert np.max(np.abs(hc - h)) < 1e-7 * np.max(np.abs(h))
+
+
+@pytest.mark.parametrize("base", ["fixed", "free"])
+@pytest.mark.parametrize("foreshortening", [False, True])
+def test_inertia_forces_and_their_jacobian(base, foreshortening):
+    """The expansion (with the extended coordinates of foreshortening) equals the
+    body-point Jacobian form, and its analytic derivatives equal central differences."""
+    arm = ARM.with_configuration(locked=(False, True, True), base=base)
+    m = ReducedModel(arm, craig_bampton_basis(arm), foreshortening=foreshortening)
+    rng = np.random.default_rng(11)
+    q = m.q_reference() + 0.3 * rng.normal(size=m.nq)
+    qd, qdd = rng.normal(size=m.nq), rng.normal(size=m.nq)
+    M, F, Kq, Cq = m.inertia(q, qd, qdd)
+    Md, hd = m.mass_and_bias_direct(q, qd)
+    assert np.allclose(M, Md, rtol=0, atol=1e-14 * np.abs(Md).max())          # achieved 4e-16
+    assert np.allclose(F, Md @ qdd + hd, rtol=0, atol=1e-14 * np.abs(F).max())
+    eps = 1e-6
+    I = np.eye(m.nq)
+    Kfd = np.array([(m.inertia(q + eps * I[k], qd, qdd, False)[1] - m.inertia(q - eps * I[k], qd, qdd, False)[1])
+                    / (2 * eps) for k in range(m.nq)]).T
+    Cfd = np.array([(m.inertia(q, qd + eps * I[k], qdd, False)[1] - m.inertia(q, qd - eps * I[k], qdd, False)[1])
+                    / (2 * eps) for k in range(m.nq)]).T
+    assert np.max(np.abs(Kq - Kfd)) < 1e-8 * np.abs(Kfd).max()                 # achieved <= 9e-10
+    assert np.max(np.abs(Cq - Cfd)) < 1e-8 * np.abs(Cfd).max()
+
+
+def test_foreshortening_moves_the_tip_inward_by_the_arc_length_it_takes():
+    """A bent link keeps its length: the tip's axial shortening is 1/2 int w'^2 dx,
+    computed here by quadrature of the deflected shape itself."""
+    arm = ARM.with_configuration(theta_deg=(0.0, 0.0, 0.0))
+    m = ReducedModel(arm, craig_bampton_basis(arm), foreshortening=True)
+    q = m.q_reference(np.zeros(3))
+    q[m.layout.eta1] = [0.3, -0.02, 0.05, 0.01]             # a visible bend of link 1 (m, rad)
+    x = np.linspace(0.0, arm.L1, 20001)
+    w1 = sum(c * sh(x, 1) for c, sh in zip(q[m.layout.eta1], m.basis.shapes[0]))
+    short = 0.5 * np.trapezoid(w1**2, x)
+    tipw = sum(c * sh(np.array([arm.L1]))[0] for c, sh in zip(q[m.layout.eta1], m.basis.shapes[0]))
+    O2 = m.kinematics(q)["G"][0] - (arm.L2 + arm.L3 + arm.a) * np.array([math.cos(q[4] * 0 + m.g2 @ q),
+                                                                      math.sin(m.g2 @ q)])
+    assert O2 == pytest.approx([arm.L1 - short, tipw], rel=0, abs=1e-9)
+    rigid = ReducedModel(arm, craig_bampton_basis(arm), foreshortening=False)
+    O2r = rigid.kinematics(q)["G"][0] - (arm.L2 + arm.L3 + arm.a) * np.array([math.cos(rigid.g2 @ q),
+                                                                            math.sin(rigid.g2 @ q)])
+    assert O2r == pytest.approx([arm.L1, tipw], rel=0, abs=1e-12)
 
 
 def test_momentum_matches_the_noether_charges():
@@ -152,17 +197,6 @@ def test_more_modes_per_link_converge_to_exact_frequencies():
     assert np.all(np.diff(cf) < 0) and cf[-1] > exact[0] and cf[-1] / exact[0] - 1 < 0.01
 
 
-def test_truncation_keeps_the_low_modes():
-    m = _model(locked=(True, True, True), base="free")
-    tr = ElasticTruncation(m, 10.0)
-    assert tr.nx == 5 and np.all(tr.omega < 10) and np.all(tr.omega_cut > 10)
-    K, M = tr.linearise()
-    import scipy.linalg
-    wt = np.sqrt(np.clip(scipy.linalg.eigh(K, M, eigvals_only=True), 0, None))[3:]
-    w, _, _ = m.eigen()
-    assert np.allclose(wt, w[:2], rtol=1e-6)
-
-
 # -- report and bad inputs ---------------------------------------------------------------
 def test_lagrange_report_is_json_ready():
     rep = lagrange_report(ARM.with_configuration(locked=(True, False, True)), (90, 0, 0), (90, 60, 0))
@@ -184,10 +218,6 @@ def test_bad_inputs_name_the_parameter(kwargs, match):
         lagrange_report(ARM, **kwargs)
 
 
-def test_bad_truncation_and_basis_inputs():
-    m = _model()
-    for bad in (0.0, -1.0, float("inf"), float("nan"), "10"):
-        with pytest.raises(ValueError, match="max_frequency"):
-            ElasticTruncation(m, bad)
+def test_bad_basis_inputs():
     with pytest.raises(ValueError, match="n_per_link"):
         clamped_free_basis(ARM, 0)

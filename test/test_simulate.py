@@ -1,102 +1,269 @@
-"""Simulator (srms_core.simulate): conservation laws, brakes, drives, slews, reports,
-bad inputs. No timing here (see bench/bench_simulate.py)."""
+"""Simulator (srms_core.engine, srms_core.simulate): conservation laws, the energy
+balance with the work of the drives, damping, the analytic Jacobian, signs,
+brakes, drives, time-varying inputs, statics, reports, bad inputs.  The
+comparison with the independent flexible-multibody reference is in
+test_dynamics_reference.py; no timing here (bench/bench_simulate.py)."""
 import json
 import math
 
 import numpy as np
 import pytest
+import scipy.integrate
+import scipy.optimize
 
 import srms_core
-from srms_core.joints import DriveParams
-from srms_core.simulate import (Simulator, bang_bang_slew, parse_bang_bang, parse_rate, rate_slew,
-                                residual_vibration, series_to_csv, simulate_report)
+from srms_core.engine import IntegrationError, Simulator, _Equations
+from srms_core.inputs import Ramp, SmoothBangBang, StepBangBang, Table, read_command_file
+from srms_core.joints import DriveParams, saturate
+from srms_core.simulate import (bang_bang_slew, parse_bang_bang, parse_rate, rate_slew, residual_vibration,
+                                series_to_csv, simulate_report, smooth_bang_bang_slew)
 
 ARM = srms_core.default_model()
-FAST = dict(max_frequency=10.0)            # truncated elastic subspace (fixed-interface modes < 10 rad/s)
+LOAD = (20.0, 20.0)          # N at the payload centre: about 1 cm of static deflection
 
 
 def _arm(locked=(True, True, True), base="fixed"):
     return ARM.with_configuration(locked=locked, base=base)
 
 
-# -- conservation ------------------------------------------------------------------------
+# -- conservation --------------------------------------------------------------------------
 @pytest.mark.parametrize("base", ["fixed", "free"])
-def test_energy_and_momentum_conserved_over_1000_s_of_free_vibration(base):
-    arm = _arm(base=base)
-    sim = Simulator(arm, **FAST)                               # DOP853, rtol 1e-9, atol 1e-12
-    sim.set_modal([50.0, 50.0])                                # initial modal displacement
+def test_energy_conserved_over_1000_s_of_free_vibration(base):
+    sim = Simulator(_arm(base=base))                          # the defaults
+    sim.set_static_load(LOAD)
     s0 = sim.state()
-    assert np.linalg.norm(s0.tip_deflection) > 0.05           # 7 cm at the payload
-    out = sim.advance(1000.0, np.linspace(10.0, 1000.0, 100))
+    assert np.linalg.norm(s0.tip_deflection) > 0.01
+    out = []
+    for _ in range(100):                                       # states at step ends (no interpolation)
+        sim.advance(10.0)
+        out.append(sim.state())
     E = np.array([s.energy for s in out])
+    # achieved: fixed 2.1e-7, free 6.5e-7 (generalised-alpha, rho_inf 0.98, rtol 1e-6)
     assert np.max(np.abs(E - s0.energy)) <= 1e-6 * s0.energy
+    # samples: a step lands on a lone sample; denser ones are interpolated (quintic Hermite)
+    Ei = np.array([s.energy for s in sim.advance(20.0, np.linspace(1000.5, 1020.0, 40))])
+    assert np.max(np.abs(Ei - s0.energy)) <= 1e-6 * s0.energy
     tip = np.array([np.linalg.norm(s.tip_deflection) for s in out])
     assert tip[-30:].max() > 0.5 * tip[:30].max()             # undamped: keeps vibrating
     if base == "free":
-        # the scale: momentum of the payload swinging at the tip-deflection rate
         P = np.array([s.linear_momentum for s in out])
         H = np.array([s.angular_momentum for s in out])
-        v_scale = ARM.Mp * np.max(tip) * 0.3                   # Mp * amplitude * omega_1
-        assert np.max(np.abs(P - s0.linear_momentum)) <= 1e-9 * v_scale
-        assert np.max(np.abs(H - s0.angular_momentum)) <= 1e-9 * v_scale * 17.0   # lever arm ~ 17 m
+        scale = ARM.Ms * np.max(np.abs([s.shuttle_velocity[:2] for s in out]))
+        assert np.max(np.abs(P)) <= 1e-9 * scale and np.max(np.abs(H)) <= 1e-9 * scale * ARM.dy
 
 
-def test_full_model_conserves_energy_too():
-    """Without truncation the stiff modes (up to 759 rad/s) are resolved: 4 s here; the
-    drift rate bound, 1e-9 per s, is <= 1e-6 over 1000 s."""
-    sim = Simulator(_arm(base="free"), rtol=1e-10, atol=1e-13)
-    sim.set_modal([20.0, 20.0])
-    s0 = sim.state()
-    out = sim.advance(4.0, [1.0, 2.0, 3.0, 4.0])
-    E = np.array([s.energy for s in out])
-    assert np.max(np.abs(E - s0.energy)) <= 4e-9 * s0.energy
-    assert np.max(np.abs([s.linear_momentum for s in out])) <= 1e-9 * ARM.Mp * 0.03 * 1.0
-
-
-@pytest.mark.parametrize("fast,duration", [(True, 120.0), (False, 4.0)])
-def test_momentum_conserved_during_a_torque_slew(fast, duration):
+@pytest.mark.parametrize("profile", [SmoothBangBang(3000.0, 10.0), StepBangBang(3000.0, 5.0)])
+def test_momentum_exact_on_the_free_base_during_a_slew(profile):
     """Joint torques are internal: the free-floating system keeps P = 0 and H = 0."""
-    kw = FAST if fast else {}
-    ser = bang_bang_slew(_arm(base="free"), 1, 3000.0, duration / 4, duration, sample_dt=duration / 40, **kw)
-    v = ser["shuttle_pose"]
-    moved = np.max(np.abs(v[:, :2] - v[0, :2]))
-    assert moved > 1e-5                                        # the Shuttle reacts
-    # scale: the Shuttle's own momentum, Ms times its largest velocity (from its displacement)
-    t = ser.t
-    vS = np.max(np.abs(np.gradient(v[:, :2], t, axis=0)))
-    scale_P = ARM.Ms * vS
-    wS = np.max(np.abs(np.gradient(v[:, 2], t)))
-    scale_H = ARM.Is * wS + ARM.Ms * vS * ARM.dy
-    assert np.max(np.abs(ser["linear_momentum"])) <= 1e-9 * scale_P
-    assert np.max(np.abs(ser["angular_momentum"])) <= 1e-9 * scale_H
-    assert np.max(np.abs(ser["theta"][:, 1] - ser["theta"][0, 1])) > 1e-3   # the joint slewed
+    sim = Simulator(_arm(locked=(False, True, True), base="free"))
+    sim.set_profile(0, "effort", profile)
+    out = sim.advance(25.0, np.arange(0.5, 25.01, 0.5))
+    v = np.array([s.shuttle_velocity for s in out])
+    scale_P = ARM.Ms * np.max(np.abs(v[:, :2]))
+    scale_H = ARM.Is * np.max(np.abs(v[:, 2])) + scale_P * ARM.dy
+    assert scale_P > 0 and np.max(np.abs([s.theta[0] - ARM.theta[0] for s in out])) > 1e-3   # it slewed
+    # achieved: 1e-11 (smooth) and 1e-10 (step) of the scales
+    assert np.max(np.abs([s.linear_momentum for s in out])) <= 1e-9 * scale_P
+    assert np.max(np.abs([s.angular_momentum for s in out])) <= 1e-9 * scale_H
 
 
-# -- slews and damping ---------------------------------------------------------------------
-@pytest.mark.parametrize("zeta", [0.0, 0.05])
-def test_slow_rate_slew_ends_at_commanded_angle_and_residual_vibration(zeta):
-    rate, t_slew, t_brake = 5e-4, 400.0, 440.0
-    ser = rate_slew(_arm(), 1, rate, t_slew, 800.0, t_brake=t_brake, sample_dt=0.5, damping_ratio=zeta,
-                    method="LSODA", rtol=1e-8, atol=1e-11, **FAST)
+def test_energy_balance_with_the_work_of_the_joint_torque():
+    """E(t) - E(0) = integral of tau theta' dt for a driven slew (tau from the reported
+    effort, which also carries the residual spring of the released joint)."""
+    arm = _arm(locked=(False, True, True))
+    sim = Simulator(arm)
+    sim.set_profile(0, "effort", SmoothBangBang(200.0, 50.0))
+    ts = np.arange(0.0, 150.01, 0.25)
+    out = [sim.state()] + sim.advance(150.0, ts[1:])
+    E = np.array([s.energy for s in out])
+    th = np.array([s.theta[0] for s in out])
+    tau = np.array([s.effort[0] for s in out]) + arm.values["joints.unlocked_stiffness"][0] * (th - arm.theta[0])
+    W = scipy.integrate.cumulative_simpson(tau * np.array([s.theta_dot[0] for s in out]), x=ts, initial=0.0)
+    assert E.max() > 1.0                                       # the slew put about 1.3 J in
+    assert np.max(np.abs(E - W)) <= 2e-5 * E.max()             # achieved 6.6e-6 (Simpson on 0.25 s samples)
+
+
+def test_damping_ratio_is_the_parameter():
+    """Free decay from a static load with damping_ratio 0.02: a fit of two damped
+    sinusoids to the payload deflection gives each mode's damping ratio."""
+    zeta = 0.02
+    sim = Simulator(_arm(), damping_ratio=zeta)
+    sim.set_static_load(LOAD)
+    ts = np.arange(0.1, 120.01, 0.1)
+    x = np.array([s.tip_deflection[0] for s in sim.advance(120.0, ts)])
+
+    def model(p):
+        out = np.zeros_like(ts)
+        for w, z, a, b in p.reshape(2, 4):
+            wd = w * math.sqrt(1.0 - z * z)
+            out += np.exp(-z * w * ts) * (a * np.cos(wd * ts) + b * np.sin(wd * ts))
+        return out - x
+
+    w1, w2 = srms_core.frequencies(_arm(), 2).omega                    # starting values
+    lo = [0.5 * w1, 0.0, -1, -1, 0.5 * w2, 0.0, -1, -1]
+    hi = [2.0 * w1, 0.5, 1, 1, 2.0 * w2, 0.5, 1, 1]
+    p = scipy.optimize.least_squares(model, [w1, 0.01, x[0], 0.0, w2, 0.01, 0.0, 0.0], bounds=(lo, hi),
+                                     x_scale=[0.01, 1e-3, 1e-2, 1e-2, 0.01, 1e-3, 1e-3, 1e-3]).x
+    assert np.max(np.abs(model(p))) < 3e-4 * np.max(np.abs(x))           # achieved 1.2e-4
+    assert p[1] == pytest.approx(zeta, rel=1e-3) and p[5] == pytest.approx(zeta, rel=1e-3)   # achieved 2e-4
+
+
+# -- equations and integrator ------------------------------------------------------------------
+@pytest.mark.parametrize("base,mode", [("fixed", "velocity"), ("free", "velocity"), ("free", "position"),
+                                       ("fixed", "effort")])
+def test_jacobian_equals_finite_differences(base, mode):
+    sim = Simulator(_arm(locked=(False, True, True), base=base), damping_ratio=0.03)
+    value = {"velocity": 1e-3, "position": 1.58, "effort": 500.0}[mode]
+    sim.set_command(0, mode, value)
+    sim.advance(3.0)
+    eq, t = sim._eq, sim.time
+    q, v, a = sim._q, sim._v, sim._qdd
+    Kq, Cq, Mq = eq.jacobian(t, q, v, a)
+    n, eps = len(q), 1e-7
+
+    def fd(arg):
+        cols = []
+        for k in range(n):
+            e = np.zeros(n)
+            e[k] = eps * max(1.0, abs((q, v, a)[arg][k]))
+            xs = [q, v, a]
+            lo, hi = [x.copy() for x in xs], [x.copy() for x in xs]
+            lo[arg] -= e
+            hi[arg] += e
+            cols.append((eq.residual(t, *hi) - eq.residual(t, *lo)) / (2 * e[k]))
+        return np.array(cols).T
+
+    for A, arg in ((Kq, 0), (Cq, 1), (Mq, 2)):
+        B = fd(arg)
+        assert np.max(np.abs(A - B)) <= 1e-6 * np.max(np.abs(B)), (arg, np.max(np.abs(A - B)))   # achieved 2e-11
+
+
+def test_fixed_step_converges_at_second_order_to_the_adaptive_solution():
+    arm = _arm(locked=(False, True, True))
+    ref = Simulator(arm, rtol=1e-10)
+    ref.set_profile(0, "effort", SmoothBangBang(200.0, 5.0))
+    target = ref.advance(12.0, [12.0])[0].tip_deflection
+    errs = []
+    ys = []
+    for h in (0.005, 0.0025, 0.00125, 0.000625):
+        sim = Simulator(arm, step=h)
+        sim.set_profile(0, "effort", SmoothBangBang(200.0, 5.0))
+        ys.append(sim.advance(12.0, [12.0])[0].tip_deflection)
+    errs = [np.linalg.norm(a - b) for a, b in zip(ys[:-1], ys[1:])]
+    order = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(order > 1.8), (errs, order)                  # achieved 1.9, 2.0
+    # and the fixed steps converge to the error-controlled solution (its own error: achieved 7e-7 m)
+    assert np.linalg.norm(ys[-1] - target) <= 2e-6
+
+
+def test_saturation_is_smooth_and_bounded():
+    lim = 1e4
+    for x in (0.0, 5e3, 8.99e3, 9.01e3, 1e4, 3e4, -2e4, 1e9):
+        tau, slope = saturate(x, lim)
+        assert abs(tau) <= lim and math.copysign(1.0, tau) == math.copysign(1.0, x)
+        eps = 1e-3
+        assert slope == pytest.approx((saturate(x + eps, lim)[0] - saturate(x - eps, lim)[0]) / (2 * eps), abs=1e-6)
+    assert saturate(5e3, lim) == (5e3, 1.0)                    # linear below the knee
+
+
+# -- signs ----------------------------------------------------------------------------------------
+def test_reported_effort_and_motion_follow_the_command_sign():
+    arm = _arm(locked=(False, True, True))
+    for torque in (500.0, -500.0):
+        sim = Simulator(arm)
+        sim.set_command(0, "effort", torque)
+        st = sim.advance(5.0, [5.0])[0]
+        assert math.copysign(1.0, st.theta_dot[0]) == math.copysign(1.0, torque)
+        assert st.effort[0] == pytest.approx(torque - 1e-3 * (st.theta[0] - arm.theta[0]), rel=1e-12)
+    sim = Simulator(arm)
+    sim.set_command(0, "velocity", 1e-3)                       # a positive rate needs a positive torque
+    assert sim.advance(1.0, [1.0])[0].effort[0] > 0.0
+
+
+def test_elastic_coordinates_have_their_documented_sense():
+    """link1.tip_deflection = +1 cm moves the payload 1 cm along the link-1 normal
+    (theta1 = 90 deg: -x of the Shuttle frame); the tip rotation of link 1 turns
+    everything beyond it counter-clockwise."""
+    sim = Simulator(_arm())
+    k = sim.modal_labels.index("link1.tip_deflection")
+    vals = np.zeros(len(sim.modal_labels))
+    vals[k] = 0.01
+    sim.set_modal(vals)
+    # along the link, the tip foreshortens by 1/2 q^T D q (D = int phi' phi'^T dx; here
+    # 6/5 q^2 / L1 for the cubic Hermite shape, 1.9e-5 m) towards the shoulder
+    short = 0.6 * 0.01 ** 2 / ARM.L1
+    assert sim._model.i1.D[k, k] == pytest.approx(1.2 / ARM.L1, rel=1e-12)
+    assert sim.state().tip_deflection[:2] == pytest.approx([-0.01, -short], rel=1e-9, abs=1e-12)
+    vals[k] = 0.0
+    vals[sim.modal_labels.index("link1.tip_rotation")] = 1e-3
+    sim.set_modal(vals)
+    d = sim.state().tip_deflection
+    lever = ARM.L2 + ARM.L3 + ARM.a
+    assert d[0] == pytest.approx(-1e-3 * lever, rel=1e-3)
+
+
+@pytest.mark.parametrize("locked", [(True, True, True), (False, True, True)])
+def test_excited_modes_are_the_exact_modes_with_their_sign(locked):
+    """excite_mode(+a, k) displaces the payload centre by a times the exact mode's
+    payload motion (srms_core.modes: mass-normalised, G along +n3), sign included."""
+    arm = _arm(locked=locked)
+    exact = srms_core.compute_modes(arm, 3)
+    a = 1e-4                                          # small: the rigid shift is nonlinear in theta
+    for k in range(2):
+        sim = Simulator(arm, foreshortening=False)    # linear kinematics: the shape itself
+        sim.excite_mode(a, k)
+        st = sim.state()
+        uG = st.tip_deflection[:2] + _rigid_shift(st)
+        ref = a * exact.payload_motion(k)[:2]
+        n3 = np.array([-math.sin(arm.theta.sum()), math.cos(arm.theta.sum())])
+        assert ref @ n3 > 0.0
+        assert np.linalg.norm(uG - ref) <= 1e-3 * np.linalg.norm(ref), (k, uG, ref)   # achieved 2e-8..4.9e-4
+
+
+# -- brakes, drives --------------------------------------------------------------------------------
+@pytest.mark.parametrize("base", ["fixed", "free"])
+def test_brake_switch_keeps_the_state_exactly(base):
+    sim = Simulator(_arm(locked=(True, False, True), base=base))
+    sim.set_command(1, "effort", 3000.0)
+    sim.advance(5.0)
+    a = sim.state()
+    sim.set_command(1, "none")
+    sim.set_locked(1, True)
+    b = sim.state()
+    assert b.locked == (True, True, True)
+    assert np.array_equal(a.theta, b.theta) and np.array_equal(a.modal, b.modal)
+    assert np.array_equal(a.theta_dot, b.theta_dot) and np.array_equal(a.tip_deflection, b.tip_deflection)
+    # the gear inertia of the released elbow leaves with the brake: 1/2 Ig theta'^2
+    assert a.kinetic_energy - b.kinetic_energy == pytest.approx(0.5 * 556.0 * a.theta_dot[1] ** 2, rel=1e-9)
+    if base == "free":
+        assert np.allclose(a.linear_momentum, b.linear_momentum, rtol=0, atol=1e-12)
+        assert abs(a.angular_momentum - b.angular_momentum) <= 1e-9
+
+
+def test_slow_rate_slew_ends_at_commanded_angle_and_its_residual_vibration():
+    rate, t_slew, t_brake = 1e-3, 200.0, 220.0
+    ser = rate_slew(_arm(), 1, rate, t_slew, 300.0, t_brake=t_brake, sample_dt=0.5)
     theta2 = ser["theta"][:, 1]
     after = ser.t > t_brake
-    assert abs(np.mean(theta2[after]) - rate * t_slew) < 2e-4          # 0.2 rad commanded
-    assert np.max(np.abs(ser["theta_dot"][after, 1])) < 1e-3
+    # a rate servo without integral action falls short by the drive's angular impulse
+    # over its gain (achieved: 0.7 % short, the arm still vibrating at the brake)
+    assert abs(np.mean(theta2[after]) - ARM.theta[1] - rate * t_slew) < 0.01 * rate * t_slew
+    # braked and undamped: conserved once the brake's transient of the modes above the
+    # cut-off has died out (high_mode_damping; achieved 4e-4 lost at the brake, then 6e-7)
+    E = ser["energy"]
+    E_b = E[ser.t > t_brake][0]                          # just after: the gear's 1/2 Ig theta'^2 has left
+    settled = E[ser.t > t_brake + 10.0]
+    assert 0.0 <= E_b - settled[0] <= 1e-3 * E_b
+    assert np.max(np.abs(settled - settled[0])) <= 2e-6 * settled[0]
+    assert np.max(np.abs(ser["theta_dot"][ser.t > t_brake + 5.0, 1])) < 1e-3
     rv = residual_vibration(ser, t_brake)
-    assert rv["peak_m"] > 1e-3                                          # the stop excites the arm
-    E = ser["energy"][after]
-    if zeta == 0.0:
-        assert rv["decay_ratio"] > 0.95                                 # persists
-        assert (E.max() - E.min()) <= 1e-6 * E[0]
-    else:
-        assert rv["decay_ratio"] < 0.3                                  # decays
-        assert E[-1] < 0.01 * E[0]
+    assert rv["peak_m"] > 1e-4 and rv["decay_ratio"] > 0.9              # undamped: persists
 
 
-def test_position_servo_reaches_its_target_and_clamps_torque():
-    sim = Simulator(_arm(locked=(True, True, False)), method="LSODA", rtol=1e-8, atol=1e-11, **FAST)
+def test_position_servo_reaches_its_target_and_saturates():
+    sim = Simulator(_arm(locked=(True, True, False)))
     sim.set_command(2, "velocity", 0.05)
-    assert sim.state().effort[2] == pytest.approx(1.0e4)              # Kv * 0.05 > limit: clamped
+    assert sim.state().effort[2] == pytest.approx(saturate(5e5 * 0.05, 1e4)[0])
     target = float(sim.state().theta[2]) + 0.2
     sim.set_command(2, "position", target)
     assert sim.state().effort[2] == pytest.approx(9.0e3 * 0.2)
@@ -105,73 +272,109 @@ def test_position_servo_reaches_its_target_and_clamps_torque():
     assert abs(st.theta[2] - target) < 1e-4 and abs(st.theta_dot[2]) < 1e-5
 
 
-# -- brakes ------------------------------------------------------------------------------------
-def test_brake_switch_keeps_the_state_continuous():
-    sim = Simulator(_arm(locked=(True, False, True)), method="LSODA", rtol=1e-9, atol=1e-12)
-    sim.set_command(1, "velocity", 2e-3)
-    sim.advance(10.0)
-    a = sim.state()
-    sim.set_locked(1, True)
-    b = sim.state()
-    assert b.locked == (True, True, True)
-    assert np.allclose(a.theta, b.theta, rtol=1e-13, atol=0) and np.allclose(a.theta_dot, b.theta_dot, rtol=1e-9)
-    assert np.allclose(a.tip_deflection, b.tip_deflection, rtol=0, atol=0.02 * np.linalg.norm(a.tip_deflection))
-    assert b.effort[1] == 0.0                                          # brake spring at zero deflection
-    assert math.isclose(a.kinetic_energy, b.kinetic_energy, rel_tol=0.02)
-    # same configuration again: the carry-over is the identity
-    sim.set_locked(1, False)
-    c = sim.state()
-    sim.set_locked(1, False)
-    assert np.allclose(c.modal, sim.state().modal, rtol=1e-12)
-
-
-def test_brake_switch_conserves_momentum_on_the_free_base():
-    sim = Simulator(_arm(locked=(True, False, True), base="free"), **FAST)
-    sim.set_command(1, "effort", 3000.0)
-    sim.advance(5.0)
-    a = sim.state()
-    sim.set_locked(1, True)
-    sim.set_locked(0, False)
-    b = sim.state()
-    scale = ARM.Ms * np.linalg.norm(a.shuttle_velocity[:2])
-    assert np.allclose(a.linear_momentum, b.linear_momentum, rtol=0, atol=1e-9 * scale)
-    assert abs(a.angular_momentum - b.angular_momentum) <= 1e-9 * scale * ARM.dy
-
-
-def test_servo_selects_the_held_mode_set():
-    sim = Simulator(_arm(locked=(True, False, True)), method="LSODA", rtol=1e-9, atol=1e-12)
-    assert sim.mode_set_locked == (True, False, True)
-    sim.set_command(1, "velocity", 1e-3)                              # servo holds joint 2
-    assert sim.mode_set_locked == (True, True, True) and sim.locked == (True, False, True)
-    sim.advance(2.0)
-    a = sim.state()
-    sim.set_command(1, "effort", 0.0)                                 # back-driven again
-    b = sim.state()
-    assert sim.mode_set_locked == (True, False, True)
-    assert np.allclose(a.theta, b.theta, rtol=1e-12) and np.allclose(a.theta_dot, b.theta_dot, rtol=1e-6)
-    assert np.allclose(a.tip_deflection, b.tip_deflection, atol=0.05 * np.linalg.norm(a.tip_deflection))
-    other = Simulator(_arm(locked=(True, False, True)), mode_set="brakes", **FAST)
-    other.set_command(1, "velocity", 1e-3)
-    assert other.mode_set_locked == (True, False, True)
-
-
 def test_locked_joint_holds_its_angle_and_drive_is_idle():
-    sim = Simulator(_arm(), **FAST)
+    sim = Simulator(_arm())
     sim.set_command(0, "effort", 5000.0)                               # joint 1 locked: no effect
     sim.advance(5.0)
     st = sim.state()
     assert np.allclose(st.theta, ARM.theta, atol=1e-12) and np.allclose(st.modal, 0.0, atol=1e-12)
 
 
-# -- API, reports -------------------------------------------------------------------------------
+def test_commands_are_all_or_nothing_and_ramps_are_continuous():
+    sim = Simulator(_arm(locked=(False, True, True)))
+    with pytest.raises(ValueError, match="joint 3"):
+        sim.set_commands([(0, "effort", 100.0), (2, "velocity", 9.0)])
+    assert sim.drives.mode == ["none", "none", "none"]
+    sim.set_commands([(0, "effort", 100.0)])
+    sim.set_commands([(0, "effort", 300.0)], ramp=0.5)                  # first-order hold
+    assert sim.drives.profile[0](sim.time + 0.25) == pytest.approx(200.0)
+    steps = sim.n_steps
+    sim.set_commands([(0, "effort", 300.0)], ramp=0.5)                  # unchanged: nothing happens
+    assert sim.n_steps == steps and sim.drives.profile[0](sim.time + 1.0) == 300.0
+
+
+# -- time-varying inputs and statics ---------------------------------------------------------------
+def test_command_file_is_linear_between_rows(tmp_path):
+    f = tmp_path / "cmd.csv"
+    f.write_text("t,shoulder_pitch.effort,3.velocity\n0,0,0\n10,400,0.001\n10,0,0.001\n30,0,0\n")
+    cmds = read_command_file(f, ("shoulder_pitch", "elbow_pitch", "wrist_pitch"))
+    iface, tab = cmds[0]
+    assert iface == "effort" and tab(5.0) == 200.0 and tab(10.0) == 0.0 and tab(9.999) == pytest.approx(399.96)
+    assert cmds[2][0] == "velocity" and cmds[2][1](20.0) == pytest.approx(0.0005)
+    assert tab.jumps == (10.0,)
+    # the run equals the same profile given directly
+    rep = simulate_report(_arm(), 30.0, command_file=f, sample_dt=1.0)
+    sim = Simulator(_arm(locked=(False, True, False)))
+    sim.set_profile(0, "effort", Table([0, 10, 10, 30], [0, 400, 0, 0]))
+    sim.set_profile(2, "velocity", Table([0, 10, 10, 30], [0, 0.001, 0.001, 0]))
+    out = sim.advance(30.0, np.arange(1.0, 30.01, 1.0))
+    assert np.allclose(rep["tip_deflection"][1:], [s.tip_deflection for s in out], rtol=0, atol=1e-12)
+    assert rep["inputs"]["joints_during_run"] == "0-1-0"
+
+
+@pytest.mark.parametrize("text,match", [
+    ("x,shoulder_pitch.effort\n0,1\n", "no 't' column"), ("t,hand.effort\n0,1\n", "joint must be one of"),
+    ("t,1.torque\n0,1\n", "interface"), ("t,1.effort,1.velocity\n0,1,2\n", "two columns"),
+    ("t,1.effort\n0,1\n1,abc\n", "row 3.*not a number"), ("t,1.effort\n0,1\n1,nan\n", "row 3.*finite"),
+    ("t,1.effort\n5,1\n1,2\n", "row 3.*before"), ("t,1.effort\n0,1,2\n", "row 2 has 3 fields"),
+    ("t,1.effort\n", "at least one row"), ("t\n0\n", "no joint columns"),
+])
+def test_bad_command_files(tmp_path, text, match):
+    f = tmp_path / "bad.csv"
+    f.write_text(text)
+    with pytest.raises(ValueError, match=match):
+        read_command_file(f, ("shoulder_pitch", "elbow_pitch", "wrist_pitch"))
+    g = tmp_path / "binary.csv"
+    g.write_bytes(b"\xff\xfe\x00\x01")
+    with pytest.raises(ValueError, match="UTF-8"):
+        read_command_file(g, ("a", "b", "c"))
+
+
+def test_profiles_are_what_they_say():
+    s = SmoothBangBang(100.0, 10.0)
+    assert s(5.0) == pytest.approx(100.0) and s(15.0) == pytest.approx(-100.0) and s(20.0) == 0.0
+    assert s(2.5) == pytest.approx(50.0) and s.breaks == (0.0, 10.0, 20.0) and s.jumps == ()
+    b = StepBangBang(100.0, 10.0)
+    assert b(9.99) == 100.0 and b(10.0) == -100.0 and b(20.0) == 0.0 and b.jumps == (0.0, 10.0, 20.0)
+    r = Ramp(1.0, 3.0, 2.0, 4.0)
+    assert r(0.0) == 1.0 and r(3.0) == 2.0 and r(9.0) == 3.0
+
+
+def test_static_load_is_the_equilibrium_of_the_reduced_model():
+    sim = Simulator(_arm())
+    sim.set_static_load(LOAD)
+    st = sim.state()
+    assert st.theta_dot == pytest.approx([0, 0, 0], abs=0) and st.kinetic_energy == 0.0
+    # work of the load = twice the stored energy (linear: 1/2 F.u = V); the joint springs
+    # deflect with the load's moment
+    assert st.potential_energy == pytest.approx(0.5 * np.dot(LOAD, st.tip_deflection[:2] +
+                                                             _rigid_shift(st)), rel=2e-3)
+    with pytest.raises(ValueError, match="joint"):
+        Simulator(_arm(locked=(False, True, True))).set_static_load(LOAD)
+    with pytest.raises(ValueError, match="static load"):
+        sim.set_static_load([1.0, float("nan")])
+
+
+def _rigid_shift(st):
+    """Displacement of G due to the spring deflection of the locked joints (rigid arm)."""
+    a = ARM
+    th0, th = a.theta, st.theta
+    def g(t):
+        al = np.cumsum(t)
+        return a.L1 * np.array([math.cos(al[0]), math.sin(al[0])]) + a.L2 * np.array([math.cos(al[1]), math.sin(al[1])]) \
+            + (a.L3 + a.a) * np.array([math.cos(al[2]), math.sin(al[2])])
+    return g(th) - g(th0)
+
+
+# -- API, reports -------------------------------------------------------------------------------------
 def test_state_fields_and_reset():
     sim = Simulator(_arm(base="free"))
     st = sim.state()
-    assert st.t == 0.0 and st.theta.shape == (3,) and st.effort.shape == (3,)
-    assert st.modal.shape == (2,) and st.modal_labels == ["link1.mode1", "link2.mode1"]
-    assert st.tip_deflection.shape == (3,) and st.ee_tip_deflection.shape == (3,)
+    k = len(sim.modal_labels)
+    assert k == 8 and sim.modal_labels[:2] == ["link1.tip_deflection", "link1.tip_rotation"]
+    assert st.t == 0.0 and st.theta.shape == (3,) and st.effort.shape == (3,) and st.modal.shape == (k,)
     assert np.allclose(st.shuttle_pose, [ARM.dy, 0, 0]) and st.linear_momentum.shape == (2,)
-    sim.set_modal([10.0, 10.0])
+    sim.excite_mode(1e-2)
     sim.advance(0.5)
     assert sim.time == 0.5 and sim.state().t == 0.5
     sim.reset()
@@ -180,21 +383,32 @@ def test_state_fields_and_reset():
 
 
 def test_simulate_report_is_json_ready():
-    rep = simulate_report(_arm(base="free"), 20.0, bang_bang="2:2000:5", sample_dt=1.0, **FAST)
+    rep = simulate_report(_arm(base="free"), 20.0, smooth_bang_bang="2:2000:5", sample_dt=1.0)
     json.dumps(rep)
     assert rep["schema"] == "srms.simulate/1" and len(rep["t"]) == 21
     for k in ("theta", "theta_dot", "modal", "tip_deflection", "energy", "linear_momentum", "angular_momentum"):
         assert len(rep[k]) == 21
-    assert rep["inputs"]["joints_during_run"] == "1-0-1" and rep["inputs"]["bang_bang"] == [2, 2000.0, 5.0]
-    assert rep["effort"][2][1] == pytest.approx(2000.0, rel=1e-6)   # +torque in the first half
-    rep2 = simulate_report(_arm(), 10.0, rate="3:0.001:5", initial_modal=[1.0, 2.0], sample_dt=1.0,
-                           method="LSODA", rtol=1e-6, atol=1e-9, **FAST)
+    assert rep["inputs"]["joints_during_run"] == "1-0-1" and rep["inputs"]["smooth_bang_bang"] == [2, 2000.0, 5.0]
+    assert rep["inputs"]["basis"] == "craig-bampton" and rep["inputs"]["foreshortening"] is True
+    assert rep["effort"][1][1] == pytest.approx(1000.0 * (1.0 - math.cos(2.0 * math.pi / 5.0)), rel=1e-6)
+    rep2 = simulate_report(_arm(), 10.0, rate="3:0.001:5", sample_dt=1.0)
     assert "linear_momentum" not in rep2 and rep2["inputs"]["rate"] == [3, 0.001, 5.0, None]
     lines = series_to_csv(rep2).splitlines()
     assert lines[0].startswith("t,theta_1,theta_2,theta_3,") and len(lines) == 12
     calls = []
-    simulate_report(_arm(), 2.0, sample_dt=0.5, progress=calls.append, **FAST)
+    simulate_report(_arm(), 2.0, sample_dt=0.5, progress=calls.append)
     assert calls and calls[-1] == pytest.approx(1.0)
+    rep3 = simulate_report(_arm(), 5.0, initial_static_load=LOAD, sample_dt=1.0)
+    assert rep3["tip_deflection"][0][0] > 0.005
+
+
+def test_scenario_helpers():
+    a = bang_bang_slew(_arm(), 0, 1000.0, 2.0, 5.0, sample_dt=1.0)
+    b = smooth_bang_bang_slew(_arm(), 0, 1000.0, 2.0, 5.0, sample_dt=1.0)
+    assert a["effort"][1, 0] == pytest.approx(1000.0, rel=1e-6) and abs(b["effort"][1, 0]) < 1000.0
+    assert parse_bang_bang("1:500:30") == (1, 500.0, 30.0)
+    assert parse_rate("2:-0.001:100") == (2, -0.001, 100.0, None)
+    assert parse_rate((3, 0.001, 10, 20)) == (3, 0.001, 10.0, 20.0)
 
 
 def test_drive_params_are_validated():
@@ -204,13 +418,7 @@ def test_drive_params_are_validated():
         DriveParams(rate_gain=[1.0, -2.0, 3.0])
 
 
-def test_parsers():
-    assert parse_bang_bang("1:500:30") == (1, 500.0, 30.0)
-    assert parse_rate("2:-0.001:100") == (2, -0.001, 100.0, None)
-    assert parse_rate((3, 0.001, 10, 20)) == (3, 0.001, 10.0, 20.0)
-
-
-# -- bad inputs ----------------------------------------------------------------------------------
+# -- bad inputs ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize("call,match", [
     (lambda s: s.advance(-1.0), "dt"), (lambda s: s.advance(float("nan")), "dt"),
     (lambda s: s.advance("1"), "dt"), (lambda s: s.advance(1.0, [2.0]), "sample_times"),
@@ -221,11 +429,14 @@ def test_parsers():
     (lambda s: s.set_command(0, "effort", float("nan")), "finite"),
     (lambda s: s.set_command(1, "velocity", 0.5), "rate_limit"),
     (lambda s: s.set_command(2, "position", 10.0), "position command"),
-    (lambda s: s.set_modal([1.0]), "modal values"), (lambda s: s.set_modal([1.0, float("inf")]), "modal values"),
+    (lambda s: s.set_command(0, "effort", 1.0, ramp=-1.0), "ramp"),
+    (lambda s: s.set_profile(0, "effort", 3.0), "profile"),
+    (lambda s: s.set_profile(0, "effort", Table([0, 1], [0, 2e4])), "torque_limit"),
+    (lambda s: s.set_modal([1.0]), "modal values"), (lambda s: s.set_modal([1.0] * 7 + [float("inf")]), "modal values"),
     (lambda s: s.excite_mode(1.0, mode=99), "mode"),
 ])
 def test_simulator_bad_inputs(call, match):
-    sim = Simulator(_arm(), **FAST)
+    sim = Simulator(_arm())
     with pytest.raises(ValueError, match=match):
         call(sim)
     assert sim.time == 0.0
@@ -234,8 +445,9 @@ def test_simulator_bad_inputs(call, match):
 @pytest.mark.parametrize("kwargs,match", [
     ({"modes_per_link": 0}, "modes_per_link"), ({"damping_ratio": 1.0}, "damping_ratio"),
     ({"damping_ratio": -0.1}, "damping_ratio"), ({"rtol": 0.0}, "rtol"), ({"atol": float("nan")}, "atol"),
-    ({"method": "Euler"}, "method"), ({"max_frequency": -1.0}, "max_frequency"),
-    ({"modes_at_deg": (0, 0)}, "modes_at_deg"), ({"mode_set": "exact"}, "mode_set"),
+    ({"method": "Euler"}, "method"), ({"max_frequency": -1.0}, "max_frequency"), ({"basis": "fem"}, "basis"),
+    ({"modes_at_deg": (0, 0)}, "modes_at_deg"), ({"mode_set": "exact"}, "mode_set"), ({"step": 0.0}, "step"),
+    ({"rho_inf": 1.5}, "rho_inf"), ({"foreshortening": "yes"}, "foreshortening"), ({"max_step": -1}, "max_step"),
 ])
 def test_simulator_bad_construction(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -245,13 +457,28 @@ def test_simulator_bad_construction(kwargs, match):
 
 
 @pytest.mark.parametrize("kwargs,match", [
-    ({"duration": -1.0}, "duration"), ({"duration": float("nan")}, "duration"),
+    ({"duration": -1.0}, "duration"), ({"duration": float("nan")}, "duration"), ({"duration": 1e308}, "duration"),
     ({"bang_bang": "4:100:10"}, "JOINT"), ({"bang_bang": "1:abc:10"}, "bang_bang"),
     ({"bang_bang": "1:100:0"}, "T_HALF_S"), ({"bang_bang": "1:1e6:10"}, "torque_limit"),
+    ({"smooth_bang_bang": "1:1e6:10"}, "torque_limit"), ({"smooth_bang_bang": "1:100"}, "smooth_bang_bang"),
     ({"rate": "1:0.001"}, "rate"), ({"rate": "2:0.001:10:5"}, "T_BRAKE_S"), ({"rate": "2:1.0:10"}, "rate_limit"),
     ({"initial_modal": [1.0, 2.0, 3.0]}, "modal values"), ({"bang_bang": "2:10:1", "rate": "2:0.001:1"}, "same joint"),
+    ({"initial_static_load": (1.0, 1.0), "bang_bang": "1:10:1"}, "initial_static_load"),
 ])
 def test_simulate_report_bad_inputs(kwargs, match):
     kw = {"duration": 10.0, **kwargs}
     with pytest.raises(ValueError, match=match):
-        simulate_report(_arm(), kw.pop("duration"), **kw, **FAST)
+        simulate_report(_arm(), kw.pop("duration"), **kw)
+
+
+@pytest.mark.parametrize("step", [0.01, None])
+def test_an_integration_failure_is_an_integration_error_and_keeps_the_state(step):
+    sim = Simulator(_arm(), step=step)
+    sim.set_static_load(LOAD)
+    before = sim.state()
+    eq = sim._eq
+    eq.compiled = None
+    eq.residual = lambda t, q, qd, qdd: np.full(len(q), np.nan)     # equations that no step can solve
+    with pytest.raises(IntegrationError, match="converge"):
+        sim.advance(0.01)
+    assert sim.time == 0.0 and np.array_equal(sim.state().tip_deflection, before.tip_deflection)

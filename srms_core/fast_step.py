@@ -1,0 +1,216 @@
+"""Compiled generalised-alpha Newton iteration (optional: numba).
+
+The same step as :meth:`srms_core.integrators.GeneralizedAlpha.step` on the
+equations of :class:`srms_core.engine._Equations` (inertia forces of the
+kernel in :mod:`srms_core.kernels`, joint springs, modal damping, the three
+drives, the momentum rows of the free base), as one compiled call per step:
+the chord iteration with the stored LU factors of the Newton matrix.  The
+Python path is kept; ``test/test_kernels.py`` checks that both give the same
+trajectory.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import kernels
+from .joints import SATURATION_KNEE
+
+__all__ = ["AVAILABLE", "Compiled"]
+
+AVAILABLE = kernels.AVAILABLE
+#: drive modes as integers
+MODE_CODE = {"none": 0, "effort": 1, "velocity": 2, "position": 3}
+
+
+def _lu_solve(LU, piv, b):
+    """x with A x = b from LAPACK getrf factors (row pivots, 0-based)."""
+    n = b.shape[0]
+    x = b.copy()
+    for i in range(n):
+        p = piv[i]
+        if p != i:
+            tmp = x[i]
+            x[i] = x[p]
+            x[p] = tmp
+    for i in range(n):
+        acc = x[i]
+        for j in range(i):
+            acc -= LU[i, j] * x[j]
+        x[i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for j in range(i + 1, n):
+            acc -= LU[i, j] * x[j]
+        x[i] = acc / LU[i, i]
+    return x
+
+
+def _eom(q, v, a, short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
+         K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, R):
+    """R(q, q', q'') of the equations of motion (see engine._Equations.residual)."""
+    n = q.shape[0]
+    M = np.empty((n, n))
+    F = np.empty(n)
+    dummy = np.empty((1, 1))
+    if short:
+        kernels._compiled_shortened(q, v, a, False, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows,
+                                    cols, vals, Mc, M, F, dummy, dummy)
+    else:
+        kernels._RESIDUAL(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, M, F)
+    for i in range(n):
+        acc = F[i]
+        for j in range(n):
+            acc += K[i, j] * (q[j] - qh[j])
+            if has_c:
+                acc += C[i, j] * v[j]
+        R[i] = acc
+    for j in range(3):
+        m = modes[j]
+        if not unlocked[j] or m == 0:
+            continue
+        k = th[j]
+        if m == 1:
+            tau = setp[j]
+        else:
+            if m == 2:
+                tau = kv[j] * (setp[j] - v[k])
+            else:
+                tau = kp[j] * (setp[j] - q[k]) - kd[j] * v[k]
+            knee = knee_frac * lim[j]
+            if abs(tau) > knee:                            # joints.saturate
+                w = lim[j] - knee
+                tau = math.copysign(knee + w * math.tanh((abs(tau) - knee) / w), tau)
+        R[k] -= tau
+    if free:
+        # arm rows minus M_ab M_bb^-1 (Shuttle rows); Shuttle rows: the conserved momenta
+        y = np.linalg.solve(M[:3, :3].copy(), R[:3].copy())
+        for i in range(3, n):
+            R[i] -= M[i, 0] * y[0] + M[i, 1] * y[1] + M[i, 2] * y[2]
+        p = np.zeros(3)
+        for j in range(n):
+            p[0] += M[0, j] * v[j]
+            p[1] += M[1, j] * v[j]
+            p[2] += M[2, j] * v[j]
+        R[0] = p[0] - p0[0]
+        R[1] = p[1] - p0[1]
+        R[2] = p[2] + q[0] * p[1] - q[1] * p[0] - p0[2]
+
+
+def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, min_it, theta, early,
+            short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
+            K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, out):
+    """The chord iteration of one step.  Returns (iterations, status, theta):
+    status 0 converged, 1 slow (a fresh Jacobian is wanted), 2 diverged.
+    out (4, n) receives q1, q'1, q''1, a1."""
+    n = q.shape[0]
+    k = np.empty(n)
+    scale = np.empty(n)
+    base_q = np.empty(n)
+    base_v = np.empty(n)
+    a_hist = np.empty(n)
+    for i in range(n):
+        k[i] = (1.0 - af[i]) / (1.0 - am[i])
+        scale[i] = k[i] * max(bet[i], gam[i]) * h * h / max(1.0, abs(q[i]))
+        base_q[i] = q[i] + h * v[i] + h * h * (0.5 - bet[i]) * a[i]
+        base_v[i] = v[i] + h * (1.0 - gam[i]) * a[i]
+        a_hist[i] = (af[i] * qdd[i] - am[i] * a[i]) / (1.0 - am[i])
+    x = qdd.copy()
+    q1 = np.empty(n)
+    v1 = np.empty(n)
+    a1 = np.empty(n)
+    R = np.empty(n)
+    prev = 1e300
+    it = 0
+    status = 0
+    while True:
+        for i in range(n):
+            a1[i] = a_hist[i] + k[i] * x[i]
+            q1[i] = base_q[i] + h * h * bet[i] * a1[i]
+            v1[i] = base_v[i] + h * gam[i] * a1[i]
+        _eom(q1, v1, x, short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
+             K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, R)
+        for i in range(n):
+            R[i] = -R[i]
+        dx = _lu_solve(LU, piv, R)
+        size = 0.0
+        for i in range(n):
+            x[i] += dx[i]
+            ad = scale[i] * abs(dx[i])
+            if ad > size:
+                size = ad
+        it += 1
+        if not math.isfinite(size):
+            status = 2
+            break
+        if it == 2:
+            theta = max(size / prev, 1e-8)
+        if size <= tol and it >= min_it:
+            break
+        if min_it < 2 and theta < 0.5 and size * theta / (1.0 - theta) <= tol and it >= min_it and (it >= 2 or early):
+            break
+        if it >= 2 and size >= prev and size <= roundoff * tol:
+            break
+        if it >= max_it or (it >= 2 and theta > 0.05):
+            status = 1
+            break
+        prev = size
+    for i in range(n):
+        a1[i] = a_hist[i] + k[i] * x[i]
+        out[0, i] = base_q[i] + h * h * bet[i] * a1[i]
+        out[1, i] = base_v[i] + h * gam[i] * a1[i]
+        out[2, i] = x[i]
+        out[3, i] = a1[i]
+    return it, status, theta
+
+
+if AVAILABLE:  # pragma: no branch
+    import numba
+    _lu_solve = numba.njit(cache=True)(_lu_solve)
+    _eom = numba.njit(cache=True)(_eom)
+    _newton_c = numba.njit(cache=True)(_newton)
+
+
+class Compiled:
+    """The arrays of one configuration (model, springs, damping, drives) in the
+    layout of the compiled step; rebuilt when the configuration changes."""
+
+    def __init__(self, eq):
+        m = eq.m
+        sp = m._sparse
+        self.short = sp.shortening is not None
+        if self.short:
+            self.i1, self.i2, self.D1, self.D2 = sp.shortening
+        else:
+            self.i1 = self.i2 = np.zeros(0, dtype=np.int64)
+            self.D1 = self.D2 = np.zeros((0, 0))
+        self.arrays = (sp.GT, sp.gptr, sp.gidx, sp.phase0, sp.ir, sp.is_, sp.tptr, sp.rows, sp.cols, sp.vals, sp.Mc)
+        self.K = np.ascontiguousarray(m.K)
+        self.qh = np.ascontiguousarray(eq.q_held)
+        self.has_c = eq.C is not None
+        self.C = np.ascontiguousarray(eq.C) if self.has_c else np.zeros((1, 1))
+        self.th = np.ascontiguousarray(m.layout.theta, dtype=np.int64)
+        self.unlocked = np.ascontiguousarray(eq.unlocked, dtype=np.bool_)
+        p = eq.drives.params
+        self.kv, self.kp, self.kd, self.lim = (np.ascontiguousarray(x, dtype=float) for x in
+                                               (p.rate_gain, p.position_kp, p.position_kd, p.torque_limit))
+        self.free = bool(eq.momentum_rows)
+        self.p0 = np.ascontiguousarray(eq.p0 if eq.p0 is not None else np.zeros(3), dtype=float)
+        self.drives = eq.drives
+
+    def set_damping(self, C) -> None:
+        self.has_c = C is not None
+        self.C = np.ascontiguousarray(C) if self.has_c else np.zeros((1, 1))
+
+    def newton(self, q, v, qdd, a, h, t1, coef, lu, tol, roundoff, max_it, min_it, theta, early):
+        d = self.drives
+        modes = np.array([MODE_CODE[x] for x in d.mode], dtype=np.int64)
+        setp = np.array([d.profile[j](t1) for j in range(3)])
+        out = np.empty((4, len(q)))
+        it, status, theta = _newton_c(q, v, qdd, a, h, *coef, lu[0], lu[1],
+                                      tol, roundoff, max_it, min_it, theta, early, self.short, self.i1, self.i2, self.D1,
+                                      self.D2, *self.arrays, self.K, self.qh, self.C, self.has_c, self.th,
+                                      self.unlocked, modes, setp, self.kv, self.kp, self.kd, self.lim,
+                                      SATURATION_KNEE, self.free, self.p0, out)
+        return out, it, status, theta
