@@ -1,0 +1,83 @@
+"""The optional compiled paths (numba: srms_core.kernels, srms_core.fast_step)
+against the plain numpy ones they replace: the inertia forces and their
+derivatives, one integrator step, and a whole simulation with and without numba
+(SRMS_NUMBA=0 in a subprocess)."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import srms_core
+from srms_core import kernels
+from srms_core.engine import Simulator
+from srms_core.inputs import StepBangBang
+
+needs_numba = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba not installed (the 'fast' extra)")
+
+
+def _state(model, rng):
+    nq = model.nq
+    q = model.q_reference(np.radians(srms_core.default_model().theta_deg)) + 0.01 * rng.standard_normal(nq)
+    return q, 0.01 * rng.standard_normal(nq), 0.01 * rng.standard_normal(nq)
+
+
+@needs_numba
+@pytest.mark.parametrize("base", ["fixed", "free"])
+@pytest.mark.parametrize("foreshortening", [True, False])
+def test_compiled_inertia_equals_the_numpy_expansion(base, foreshortening):
+    arm = srms_core.default_model().with_configuration(locked=(False, True, False), base=base)
+    model = Simulator(arm, foreshortening=foreshortening).model
+    rng = np.random.default_rng(7)
+    sparse = model._sparse
+    for _ in range(5):
+        q, qd, qdd = _state(model, rng)
+        model._sparse = None                          # the numpy path (ExpansionView, chain rule)
+        ref = model.inertia(q, qd, qdd, tangent=True)
+        model._sparse = sparse
+        for compiled in (True, False):                # numba, and the same loop interpreted
+            got = sparse.inertia(q, qd, qdd, tangent=True, compiled=compiled)
+            for a, b in zip(got, ref):
+                assert np.max(np.abs(a - b)) <= 1e-12 * max(1.0, np.max(np.abs(b)))   # achieved 1e-15
+
+
+@needs_numba
+@pytest.mark.parametrize("base", ["fixed", "free"])
+def test_compiled_newton_gives_the_python_trajectory(base):
+    arm = srms_core.default_model().with_configuration(locked=(False, True, True), base=base)
+    runs = []
+    for compiled in (True, False):
+        sim = Simulator(arm, step=0.005)              # the same steps: only the Newton loops differ
+        sim.set_profile(0, "effort", StepBangBang(500.0, 1.0))
+        if not compiled:
+            sim._eq.compiled = None                   # GeneralizedAlpha's Python Newton loop
+        out = sim.advance(3.0, [1.0, 2.0, 3.0])
+        runs.append((np.array([s.tip_deflection for s in out]), sim.n_steps))
+    (a, na), (b, nb) = runs
+    assert na == nb
+    assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a))       # achieved 1.7e-12 fixed, 3.2e-11 free
+
+
+_SCRIPT = """
+import json, numpy as np, srms_core
+from srms_core.engine import Simulator
+from srms_core.inputs import SmoothBangBang
+sim = Simulator(srms_core.default_model().with_configuration(locked=(False, True, True)))
+sim.set_profile(0, "effort", SmoothBangBang(300.0, 2.0))
+out = sim.advance(5.0, [1.0, 2.5, 5.0])
+print(json.dumps({"numba": srms_core.kernels.AVAILABLE, "d": [s.tip_deflection.tolist() for s in out]}))
+"""
+
+
+def test_the_numpy_path_without_numba_gives_the_same_simulation():
+    runs = {}
+    for flag in ("0", "1"):
+        env = dict(os.environ, SRMS_NUMBA=flag)
+        out = subprocess.run([sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True,
+                             timeout=300, check=True)
+        runs[flag] = json.loads(out.stdout.strip().splitlines()[-1])
+    assert runs["0"]["numba"] is False and runs["1"]["numba"] is kernels.AVAILABLE
+    a, b = np.array(runs["0"]["d"]), np.array(runs["1"]["d"])
+    assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a))                   # achieved 5e-14
