@@ -29,20 +29,29 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # setpoints: the newest win
 WALL = RclpyClock(clock_type=ClockType.STEADY_TIME)  # pacing timers: wall time even with use_sim_time
 # besides the arm parameters (but brakes act at once), these take effect at ~/reset
-REBUILD = ("damping_ratio", "modes_per_link", "integrator.method", "integrator.rtol", "integrator.atol")
+REBUILD = ("damping_ratio", "high_mode_damping", "basis", "max_frequency", "modes_per_link", "foreshortening", "integrator.method",
+           "integrator.reference_solver", "integrator.step", "integrator.adaptive", "integrator.rho_inf",
+           "integrator.rtol", "integrator.atol")
+
+
+def integrator_steps(values):
+    """(fixed step or None, largest step) [s] of the core simulator for the node's parameters."""
+    if values["integrator.adaptive"]:
+        return None, 1.0 / values["publish_rate"]
+    step = values["integrator.step"] or values["integration_step"]
+    return step, step
 
 
 def _default_factory(arm, values):
-    from srms_core.simulate import Simulator
-    return Simulator(arm, modes_per_link=values["modes_per_link"], damping_ratio=values["damping_ratio"],
-                     rtol=values["integrator.rtol"], atol=values["integrator.atol"],
-                     method=values["integrator.method"])
-
-
-def _limits_of(sim):
-    """A scratch copy of the simulator's drives: validates commands against its limits."""
-    from srms_core.joints import Drives
-    return Drives(getattr(getattr(sim, "drives", None), "params", None))
+    from srms_core.engine import Simulator
+    step, max_step = integrator_steps(values)
+    return Simulator(arm, basis=values["basis"], max_frequency=values["max_frequency"],
+                     modes_per_link=values["modes_per_link"], foreshortening=values["foreshortening"],
+                     damping_ratio=values["damping_ratio"], high_mode_damping=values["high_mode_damping"],
+                     method=values["integrator.method"],
+                     reference_solver=values["integrator.reference_solver"], step=step, max_step=max_step,
+                     rho_inf=values["integrator.rho_inf"], rtol=values["integrator.rtol"],
+                     atol=values["integrator.atol"])
 
 
 def _build_key(arm, values):
@@ -62,7 +71,6 @@ class SimNode(Node):
             raise ValueError(f"invalid parameter override: {e}") from None
         self._factory = simulator_factory
         self.sim = simulator_factory(arm, values)
-        self._limits = _limits_of(self.sim)
         self._built = _build_key(arm, values)
         self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="srms_sim_rebuild")
         self._rebuild = None  # future of a Simulator while ~/reset rebuilds the model
@@ -101,6 +109,8 @@ class SimNode(Node):
             self._energy_ref = None
         if changed & {"publish_rate", "integration_step", "real_time_factor"}:
             self._configure_timing()
+            if changed & {"publish_rate", "integration_step"}:
+                self.sim.set_step(*integrator_steps(values))
         if "diagnostics_period" in changed:
             self.destroy_timer(self._diag_timer)
             self._diag_timer = self.create_timer(values["diagnostics_period"], self._publish_diagnostics,
@@ -131,21 +141,22 @@ class SimNode(Node):
 
     # -- stepping -----------------------------------------------------------------------------
     def _advance(self, n):
-        """n fixed steps; False (and paused, with the reason kept) if the core fails."""
+        """n clock steps up to (at most) the next publication, in one call of the core
+        (its integrator takes its own steps inside); False (and paused, with the
+        reason kept) if the core fails."""
         t0 = time.perf_counter()
-        for _ in range(n):
-            try:
-                self.sim.advance(self._step)
-            except Exception as e:  # noqa: BLE001 -- integration failure: stop, say why, keep serving
-                self.fault = f"integration failed at t = {self.t_ns * 1e-9:.6g} s: {type(e).__name__}: {e}"
-                self.get_logger().error(self.fault + " (paused; ~/reset to recover)")
-                self._set_running(False)
-                return False
-            self.t_ns += self._step_ns
-            self._since_pub += 1
-            if self._since_pub >= self._substeps:
-                self._since_pub = 0
-                self._publish()
+        try:
+            self.sim.advance(n * self._step)
+        except Exception as e:  # noqa: BLE001 -- integration failure: stop, say why, keep serving
+            self.fault = f"integration failed at t = {self.t_ns * 1e-9:.6g} s: {type(e).__name__}: {e}"
+            self.get_logger().error(self.fault + " (paused; ~/reset to recover)")
+            self._set_running(False)
+            return False
+        self.t_ns += n * self._step_ns
+        self._since_pub += n
+        if self._since_pub >= self._substeps:
+            self._since_pub = 0
+            self._publish()
         self._stats["steps"] += n
         self._stats["step_wall_s"] += time.perf_counter() - t0
         return True
@@ -175,15 +186,13 @@ class SimNode(Node):
 
     # -- commands -----------------------------------------------------------------------------
     def _apply(self, commands):
-        """All or nothing: the core's limits (torque, rate, position) are checked first."""
+        """All or nothing: the core checks the limits (torque, rate, position) of every
+        command before any is applied; a new setpoint of an unchanged mode is ramped
+        over one integration step (first-order hold), an unchanged one leaves the
+        integrator alone."""
         mode = self.guard.values["command_interface"]
         try:
-            for j, value in commands:
-                self._limits.set_command(j, mode, value)
-            drives = getattr(self.sim, "drives", None)
-            for j, value in commands:
-                if drives is None or drives.mode[j] != mode or drives.value[j] != value:
-                    self.sim.set_command(j, mode, value)  # unchanged setpoints: the integrator goes on
+            self.sim.set_commands([(j, mode, value) for j, value in commands], ramp=self._step)
         except ValueError as e:
             raise CommandError(str(e)) from None
         self._stats["commands_received"] += 1
@@ -226,7 +235,6 @@ class SimNode(Node):
         self.destroy_timer(self._rebuild_timer)
         try:
             self.sim = fut.result()
-            self._limits = _limits_of(self.sim)
             self._built, self.rebuild_error = self._rebuild_key, None
         except Exception as e:  # noqa: BLE001 -- keep the previous simulator, say why
             self.rebuild_error = f"rebuild failed, previous model kept: {type(e).__name__}: {e}"
@@ -324,6 +332,7 @@ class SimNode(Node):
             "overruns": self._pacer.overruns if self._pacer else 0,
             "energy_J": energy, "energy_drift_relative": drift, "passive_since_reference": self._passive,
             "commands_received": s["commands_received"], "commands_rejected": s["commands_rejected"],
+            **{f"integrator_{k}": v for k, v in self.sim.statistics().items()},
             "pending_reset": _build_key(self.guard.arm, v) != self._built,
         }
         s["steps"], s["step_wall_s"] = 0, 0.0

@@ -21,22 +21,43 @@ SIM_PARAMS = (
               choices=INTERFACES),
     NodeParam("publish_rate", 100.0, "joint_states, tip_deflection, ~/modal_state and /clock per "
               "second of simulated time; ~/step advances 1/publish_rate", unit="Hz", low=1.0, high=1000.0),
-    NodeParam("integration_step", 0.01, "fixed step of the simulation: commands are sampled and held "
-              "over each step, which the core integrates adaptively (DOP853, rtol 1e-9); 1/publish_rate "
-              "must be a whole number of steps", unit="s", low=1e-4, high=0.1),
+    NodeParam("integration_step", 0.01, "step of the simulation clock: commands are taken and ramped over "
+              "one step (first-order hold), the integrator's fixed step unless integrator.step or "
+              "integrator.adaptive say otherwise; 1/publish_rate must be a whole number of steps",
+              unit="s", low=1e-4, high=0.1),
     NodeParam("real_time_factor", 1.0, "simulated seconds per wall second; 0 = as fast as possible",
               low=0.0, high=1000.0),
     NodeParam("damping_ratio", 0.0, "modal damping ratio of the flexible modes (applied at ~/reset)",
               low=0.0, high=1.0, high_inclusive=False),
-    NodeParam("modes_per_link", 1, "assumed modes per link in the reduced model (applied at ~/reset)",
+    NodeParam("basis", "craig-bampton", "link shapes of the reduced model: craig-bampton (constraint shapes, "
+              "fixed-interface modes below max_frequency and their static correction), modes (the exact modes "
+              "of the servo-held configuration, modes_per_link per link), clamped-free (applied at ~/reset)",
+              choices=("craig-bampton", "modes", "clamped-free")),
+    NodeParam("max_frequency", 30.0, "cut-off: modes below it are resolved (adaptive step), above it "
+              "quasi-static; fixed-interface link modes below it join the basis (applied at ~/reset)",
+              unit="rad/s", low=0.1, high=1e5),
+    NodeParam("modes_per_link", 1, "shapes per link of the modes and clamped-free bases (applied at ~/reset)",
               low=1, high=4),
-    NodeParam("integrator.method", "DOP853", "scipy integrator of the core (applied at ~/reset); the "
-              "default DOP853 at rtol 1e-9 conserves energy to the diagnostics' 1e-3; RK45 at rtol 1e-6 "
-              "is faster under commands that change every step (see msg_docs/ros.md)",
+    NodeParam("high_mode_damping", 0.01, "damping ratio of the modes above max_frequency: their "
+              "vibration, which the basis does not represent, dies out; their quasi-static deflection is "
+              "kept (applied at ~/reset)", low=0.0, high=10.0),
+    NodeParam("foreshortening", True, "second-order axial shortening of the bent links: the geometric "
+              "nonlinearity of large slews (applied at ~/reset)"),
+    NodeParam("integrator.method", "generalized-alpha", "generalized-alpha (implicit, Newton on the "
+              "analytic Jacobian) or reference (scipy's adaptive integrator.reference_solver; slow, for "
+              "verification) (applied at ~/reset)", choices=("generalized-alpha", "reference")),
+    NodeParam("integrator.reference_solver", "DOP853", "scipy solver of the reference method (applied at ~/reset)",
               choices=("DOP853", "RK45", "Radau", "BDF", "LSODA")),
-    NodeParam("integrator.rtol", 1e-9, "relative tolerance of the integrator (applied at ~/reset)",
-              low=1e-13, high=0.1),
-    NodeParam("integrator.atol", 1e-12, "absolute tolerance of the integrator, in state units "
+    NodeParam("integrator.step", 0.0, "fixed generalized-alpha step; 0 = integration_step (applied at ~/reset)",
+              unit="s", low=0.0, high=0.1),
+    NodeParam("integrator.adaptive", True, "error-controlled steps (integrator.rtol/atol, at most one publish "
+              "period), as the core simulator's default; false: fixed steps (integrator.step), bounded cost "
+              "per step, accuracy of the stiff rotor mode only for steps well below 1 ms (applied at ~/reset)"),
+    NodeParam("integrator.rho_inf", 0.98, "generalized-alpha spectral radius at infinite frequency "
+              "(1: no numerical dissipation) (applied at ~/reset)", low=0.0, high=1.0),
+    NodeParam("integrator.rtol", 1e-6, "relative tolerance of the adaptive or reference integrator "
+              "(applied at ~/reset)", low=1e-13, high=0.1),
+    NodeParam("integrator.atol", 1e-9, "absolute tolerance of the adaptive or reference integrator "
               "(applied at ~/reset)", low=1e-15, high=1.0),
     NodeParam("start_paused", False, "start paused (advance with ~/step or unpause with ~/pause false)",
               read_only=True),

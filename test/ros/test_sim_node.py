@@ -166,7 +166,7 @@ def test_invalid_parameters_rejected_and_brakes_act_at_once(rig):
     assert rig.node.sim.locked == (True, True, False)
     rig.run(10)
     st, sim = rig.node.sim.state(), rig.node.sim
-    assert sim.drives.torque(st.theta, st.theta_dot, ~np.asarray(sim.locked))[0] == 0.0  # drive idle
+    assert sim.drives.torque(sim.time, st.theta, st.theta_dot, ~np.asarray(sim.locked))[0] == 0.0  # drive idle
     assert sim.drives.mode[0] == "velocity"  # its command is kept for the release
     assert rig.set("publish_rate", 50.0).successful
     t0 = rig.step()["sim_time_ns"]
@@ -251,3 +251,35 @@ def test_integration_failure_pauses_reports_and_reset_recovers(context, executor
     finally:
         executor.remove_node(r.node)
         r.node.destroy_node()
+
+
+def test_step_output_equals_the_core_simulator(context, executor, client_node):
+    """~/step publishes what srms_core.engine.Simulator computes for the same commands
+    at the same times (the node only translates)."""
+    seen = {}
+
+    def factory(arm, values):
+        seen["arm"], seen["values"] = arm, dict(values)
+        return _default_factory(arm, values)
+
+    r = Rig(context, executor, client_node, extra=LIGHT + ["configuration.locked:=[false,true,true]"],
+            factory=factory)
+    try:
+        r.run(1)
+        r.deliver(lambda: r.cmd.publish(JointState(name=["shoulder_pitch"], effort=[0.0], velocity=[0.02])))
+        r.run(40)
+        got = np.array(r.states[-1].position + r.states[-1].velocity + r.states[-1].effort)
+        tip = np.array([r.tips[-1].vector.x, r.tips[-1].vector.y])
+    finally:
+        executor.remove_node(r.node)
+        r.node.destroy_node()
+    sim = _default_factory(seen["arm"], seen["values"])
+    sim.advance(0.01)
+    sim.set_commands([(0, "velocity", 0.02)], ramp=0.01)
+    for _ in range(40):
+        sim.advance(0.01)
+    st = sim.state()
+    ref = np.concatenate([st.theta, st.theta_dot, st.effort])
+    assert np.max(np.abs(got - ref) / np.maximum(np.abs(ref), 1e-9)) <= 1e-12
+    assert np.max(np.abs(tip - st.tip_deflection[:2])) <= 1e-12 * np.max(np.abs(st.tip_deflection))
+    assert abs(st.theta_dot[0]) > 1e-3                              # it moved
