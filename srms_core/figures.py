@@ -14,7 +14,7 @@ from .eigen import frequencies
 from .modes import compute_modes
 from .params import ArmModel, parse_joints
 
-__all__ = ["available", "mode_shapes", "frequency_sweeps", "arm_outline"]
+__all__ = ["available", "mode_shapes", "frequency_sweeps", "arm_outline", "dynamics_comparison"]
 
 #: Configurations of the paper's Figs. 2-9 (first mode, free and fixed base)
 FIGURE_CONFIGS = ("0-1-1", "1-0-1", "1-1-0", "1-1-1")
@@ -164,5 +164,31 @@ def slew_response(report: dict, path: pathlib.Path) -> pathlib.Path:
                  f"{inputs.get('base', '')} base, damping {inputs.get('damping_ratio', 0):g}")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def dynamics_comparison(cases: dict, path: pathlib.Path) -> pathlib.Path:
+    """Payload-centre deflection of the simulator and of the independent multibody
+    reference, and their difference (error band), one row per case of
+    :func:`srms_core.report.dynamics_reference`."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(cases), 2, figsize=(12, 3.2 * len(cases)), squeeze=False)
+    for row, (name, c) in zip(axes, cases.items()):
+        t, ref, ours = c["t"], 1e3 * np.asarray(c["reference"]), 1e3 * np.asarray(c["ours"])
+        row[0].plot(t, np.hypot(*ref.T), "k", lw=1.6, label="reference (rigid finite elements)")
+        row[0].plot(t, np.hypot(*ours.T), "C1", lw=0.8, label="srms simulator, defaults")
+        row[0].set_ylabel("|deflection of G| [mm]")
+        row[0].set_title(f"{c['title']}: peak {100 * c['peak_error']:+.2f} %")
+        row[0].legend(fontsize=8)
+        err = np.hypot(*(ours - ref).T)
+        row[1].fill_between(t, 0.0, err, color="C3", alpha=0.5)
+        row[1].set_ylabel("|ours - reference| [mm]")
+        row[1].set_title(f"RMS {100 * c['rms_error']:.2g} % of the peak")
+        for ax in row:
+            ax.grid(alpha=0.3)
+            ax.set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
     plt.close(fig)
     return path

@@ -19,7 +19,14 @@ __all__ = ["reproduction_markdown", "write_report", "evidence"]
 
 #: Figures of the report, relative to its folder
 FIGURES = {"mode_shapes": "figures/mode_shapes.png", "sweeps": "figures/frequency_sweeps.png",
-           "slew": "figures/bang_bang_slew.png"}
+           "slew": "figures/bang_bang_slew.png", "dynamics": "figures/dynamics_reference.png"}
+#: Figures of the comparison with the multibody reference (next to the figure)
+DYNAMICS_JSON = "figures/dynamics_reference.json"
+#: The stored reference histories of a source checkout (test/make_reference.py)
+REFERENCE_DIR = pathlib.Path(__file__).resolve().parents[1] / "test" / "data"
+#: Reference scenarios in the report: name -> title
+DYNAMICS_CASES = {"smooth_fixed": "smooth 1-cos slew, 200 N m, fixed base",
+                  "step_fixed": "step-torque slew, 200 N m, fixed base"}
 #: The report's slew: shoulder released, +-2000 N m for 10 s each, loaded arm, fixed base
 SLEW = {"duration": 40.0, "bang_bang": "1:2000:10"}
 HIGH = ("0-0-0", "0-0-1", "0-1-0", "1-0-0")
@@ -68,9 +75,11 @@ def _table(header, rows):
     return "\n".join(out)
 
 
-def reproduction_markdown(arm: ArmModel | None = None, figures: dict | None = None) -> str:
+def reproduction_markdown(arm: ArmModel | None = None, figures: dict | None = None,
+                          dynamics: dict | None = None) -> str:
     """The report as Markdown text; ``figures`` maps figure keys to relative paths
-    (``mode_shapes``, ``sweeps``, ``slew``) of images written beside it."""
+    (``mode_shapes``, ``sweeps``, ``slew``, ``dynamics``) of images written beside it;
+    ``dynamics``: the summary of :func:`dynamics_reference` (None: no such section)."""
     figures = figures or {}
     arm = arm or default_model()
     full = table1_report("full", arm)
@@ -125,9 +134,24 @@ def reproduction_markdown(arm: ArmModel | None = None, figures: dict | None = No
         md += ["", "## A bang-bang slew of the loaded arm", "",
                f"Shoulder brake released, torque +-{SLEW['bang_bang'].split(':')[1]} N m for "
                f"{SLEW['bang_bang'].split(':')[2]} s each, then coasting (`python -m srms_core simulate "
-               f"--duration {SLEW['duration']:g} --bang-bang {SLEW['bang_bang']}`); one polynomial mode per",
-               "link, no damping. Joint angles and the payload centre's elastic deflection:", "",
+               f"--duration {SLEW['duration']:g} --bang-bang {SLEW['bang_bang']}`),",
+               "the simulator's defaults, no damping. Joint angles and the payload centre's elastic deflection:", "",
                f"![bang-bang slew]({figures['slew']})"]
+    if dynamics:
+        rows = [[DYNAMICS_CASES.get(k, k), f"{1e3 * c['peak_reference_m']:.3f}", f"{100 * c['peak_error']:+.2f} %",
+                 f"{100 * c['rms_error']:.2g} %"] for k, c in dynamics.items()]
+        md += ["", "## The simulator against an independent flexible-multibody model", "",
+               "Shoulder brake released (joints 0-1-1), theta = (90, 0, 0) deg, torque on the shoulder for",
+               "50 s, its negative for 50 s, coasting to 150 s; payload-centre deflection relative to the",
+               "rigid arm. Reference: a geometrically exact rigid-finite-element chain of the same arm",
+               "(`test/multibody_reference.py`, HHT-alpha; 32 and 64 segments per link, Richardson-",
+               "extrapolated in mesh and step, `test/make_reference.py`). Simulator: its defaults",
+               "(Craig-Bampton basis below 30 rad/s with static correction, foreshortening,",
+               "generalised-alpha). All scenarios, both bases, the 2000 N m slew and free vibration:",
+               "`test/test_dynamics_reference.py`.", "",
+               _table(["scenario", "reference peak [mm]", "peak error", "RMS error / peak"], rows)]
+        if "dynamics" in figures:
+            md += ["", f"![deflection histories and error band]({figures['dynamics']})"]
     if "mode_shapes" in figures:
         md += ["", "## Mode shapes (the paper's Figs. 2-9)", "", f"![first mode shapes]({figures['mode_shapes']})"]
     md += ["", "## Why the other entries differ", "",
@@ -194,22 +218,67 @@ def _table4(arm: ArmModel) -> np.ndarray:
     return np.abs(M) / np.outer(d, d)
 
 
+def dynamics_reference(reference_dir=REFERENCE_DIR, cases=tuple(DYNAMICS_CASES)) -> dict | None:
+    """The simulator at its defaults on the stored reference scenarios ``cases`` of
+    ``reference_dir`` (a source checkout's test/data; None when absent): per case
+    ``t`` (n,) [s], ``reference`` and ``ours`` (n, 2) [m], ``peak_reference_m``,
+    ``peak_error`` (relative) and ``rms_error`` (RMS of the difference / reference
+    peak), on the default data set."""
+    import ast
+    import json
+    from .engine import Simulator
+    from .inputs import SmoothBangBang, StepBangBang
+    reference_dir = pathlib.Path(reference_dir)
+    if not all((reference_dir / f"reference_{c}.npz").is_file() for c in cases):
+        return None
+    out = {}
+    for name in cases:
+        with np.load(reference_dir / f"reference_{name}.npz") as d:
+            t, ref = d["t"], d["deflection"]
+            locked, base, joint, (kind, peak, t_half), _, _ = ast.literal_eval(json.loads(str(d["meta"]))["spec"])
+        sim = Simulator(default_model().with_configuration(locked=locked, base=base))
+        sim.set_profile(joint, "effort", (SmoothBangBang if kind == "smooth" else StepBangBang)(peak, t_half))
+        first = sim.state().tip_deflection[:2]
+        ours = np.vstack([first, [s.tip_deflection[:2] for s in sim.advance(float(t[-1]), t[1:])]])
+        pk = float(np.linalg.norm(ref, axis=1).max())
+        out[name] = {"title": DYNAMICS_CASES.get(name, name), "t": t, "reference": ref, "ours": ours,
+                     "peak_reference_m": pk, "peak_error": float(np.linalg.norm(ours, axis=1).max() / pk - 1.0),
+                     "rms_error": float(np.sqrt(np.mean(np.sum((ours - ref) ** 2, axis=1))) / pk)}
+    return out
+
+
+def dynamics_summary(cases: dict) -> dict:
+    """The figures of :func:`dynamics_reference` without the histories (JSON-ready)."""
+    return {k: {f: c[f] for f in ("peak_reference_m", "peak_error", "rms_error")} for k, c in cases.items()}
+
+
 def write_report(output: str | pathlib.Path, arm: ArmModel | None = None, with_figures: bool = True) -> pathlib.Path:
     """Write ``reproduction.md`` (and, with matplotlib, ``figures/*.png``) into the
-    folder ``output``; returns the Markdown file's path."""
+    folder ``output``; returns the Markdown file's path.  In a source checkout the
+    comparison with the stored multibody reference is included (its figures also in
+    ``figures/dynamics_reference.json``)."""
+    import json
     from . import figures as fig
     arm = arm or default_model()
     out = pathlib.Path(output)
     out.mkdir(parents=True, exist_ok=True)
     made = {}
+    same = json.dumps(arm.to_nested(), sort_keys=True) == json.dumps(default_model().to_nested(), sort_keys=True)
+    dyn = dynamics_reference() if same else None                 # the stored scenarios are the data set's
+    summary = dynamics_summary(dyn) if dyn else None
     if with_figures and fig.available():
         (out / "figures").mkdir(exist_ok=True)
         fig.mode_shapes(arm, out / FIGURES["mode_shapes"])
         fig.frequency_sweeps(arm, out / FIGURES["sweeps"], lagrange=lagrange_fundamental)
         from .simulate import simulate_report
         fig.slew_response(simulate_report(arm, SLEW["duration"], bang_bang=SLEW["bang_bang"]), out / FIGURES["slew"])
-        made = dict(FIGURES)
+        made = {k: v for k, v in FIGURES.items() if k != "dynamics" or dyn}
+        if dyn:
+            fig.dynamics_comparison(dyn, out / FIGURES["dynamics"])
+    if summary:
+        (out / "figures").mkdir(exist_ok=True)
+        (out / DYNAMICS_JSON).write_text(json.dumps(summary, indent=1) + "\n")
     path = out / "reproduction.md"
-    path.write_text(reproduction_markdown(arm, made))
+    path.write_text(reproduction_markdown(arm, made, summary))
     return path
 

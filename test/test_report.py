@@ -1,10 +1,11 @@
 """The reproduction report: numbers computed at generation, equal to the CLI's JSON,
 and the committed docs/reproduction.md is the current output."""
+import json
 import pathlib
 import re
 
 from srms_core.api import table1_report
-from srms_core.report import reproduction_markdown, evidence, write_report, FIGURES
+from srms_core.report import DYNAMICS_JSON, FIGURES, evidence, reproduction_markdown, write_report
 
 DOCS = pathlib.Path(__file__).parents[1] / "docs" / "reproduction.md"
 
@@ -15,7 +16,8 @@ def _rows(md, first_cell_pattern):
 
 
 def test_report_tables_match_json_and_committed_doc(arm):
-    md = reproduction_markdown(arm, FIGURES)
+    dynamics = json.loads((DOCS.parent / DYNAMICS_JSON).read_text())
+    md = reproduction_markdown(arm, FIGURES, dynamics)
     full, paper = table1_report("full", arm), table1_report("paper", arm)
     rows = _rows(md, r"[01]-[01]-[01] \| (free|fixed)")
     assert len(rows) == 16
@@ -46,7 +48,13 @@ def test_report_writes_figures(tmp_path, arm):
     import pytest
     pytest.importorskip("matplotlib")
     path = write_report(tmp_path, arm)
-    assert path.read_text() == reproduction_markdown(arm, FIGURES)
+    dynamics = json.loads((tmp_path / DYNAMICS_JSON).read_text())
+    assert path.read_text() == reproduction_markdown(arm, FIGURES, dynamics)
+    # the simulator's figures against the multibody reference, as committed beside the doc
+    committed = json.loads((DOCS.parent / DYNAMICS_JSON).read_text())
+    for name, c in committed.items():
+        for key, value in c.items():
+            assert dynamics[name][key] == pytest.approx(value, rel=1e-6, abs=1e-12), (name, key)
     for rel in FIGURES.values():
         png = tmp_path / rel
         assert png.stat().st_size > 10_000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
