@@ -87,8 +87,9 @@ class CaseSet:
                 bad = _bad_rows(spec, v)
             if np.any(bad):
                 i = int(np.flatnonzero(bad)[0])
-                raise ValueError(f"{spec.name} in row {i} must be {spec.range_text()} [{spec.unit}], "
-                                 f"got {v[i].tolist()!r}")
+                got = v[i].tolist() if isinstance(v[i], np.ndarray) else v[i]
+                unit = f" [{spec.unit}]" if spec.unit else ""
+                raise ValueError(f"{spec.name} in row {i} must be {spec.range_text()}{unit}, got {got!r}")
             v = v.copy()
             v.setflags(write=False)
             out[spec.name] = v
