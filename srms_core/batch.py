@@ -235,7 +235,7 @@ class BatchModel:
         out.n = len(out.k)
         return out
 
-    def matrix(self, idx, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def matrix(self, idx, omega: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """D(omega) of the cases ``idx`` (None: all, in order) at ``omega`` (P,).
 
         Returns
@@ -244,28 +244,32 @@ class BatchModel:
             Scaled dynamic stiffness; non-finite only at a member pole.
         nu : ndarray, shape (2, P)
             nu = k L of links 1 and 2.
+        pole : ndarray, shape (P,)
+            Product of the two members' :func:`members.pole_factor`.
         """
         sel = (lambda a: a) if idx is None else (lambda a: a[idx])
         lk = sel(self.links)
         nu = members.nu_of(omega[None, :], lk[:, :, 0].T, lk[:, :, 1].T, lk[:, :, 2].T)
+        P = len(omega)
+        ent, pole = members.entries_and_pole(nu)  # both links in one pass: (6, 2P), (2P,)
         D = sel(self.K) - (omega * omega)[:, None, None] * sel(self.M)
         for i, T in enumerate((self.T1, self.T2)):
-            Dh = members.stiffness_entries(nu[i]).T[:, _ENTRY] * _SIGN  # (P, 4, 4)
+            Dh = ent[:, i * P:(i + 1) * P].T[:, _ENTRY] * _SIGN  # (P, 4, 4)
             Ti = sel(T)
             D += np.swapaxes(Ti, 1, 2) @ (Dh @ Ti)
-        return D, nu
+        return D, nu, pole[:P] * pole[P:]
 
     def count(self, idx, omega) -> tuple[np.ndarray, np.ndarray]:
         """Wittrick-Williams count J(omega) = J0 + s{D} (natural frequencies below omega)
         and the pole-free determinant f(omega), each (P,); J = -1 where D is not finite."""
-        D, nu = self.matrix(idx, omega)
+        D, nu, pole = self.matrix(idx, omega)
         bad = ~np.isfinite(D).all(axis=(1, 2))
-        if np.any(bad):
+        if bad.any():
             D[bad] = np.eye(NDOF)
         lam = np.linalg.eigvalsh(D)
-        j0 = members.clamped_count(nu[0]) + members.clamped_count(nu[1])
+        j0 = members.clamped_count(nu.ravel()).reshape(2, -1).sum(axis=0)
         J = j0 + np.count_nonzero(lam < 0.0, axis=1)
-        f = np.prod(lam, axis=1) * members.pole_factor(nu[0]) * members.pole_factor(nu[1])
+        f = np.prod(lam, axis=1) * pole
         J[bad] = -1
         f[bad] = np.nan
         return J, f
@@ -273,11 +277,11 @@ class BatchModel:
     def det(self, idx, omega) -> np.ndarray:
         """The pole-free determinant f(omega) = det D * prod_m Delta_m, shape (P,)
         (NaN where D is not finite); its sign is (-1)^J(omega)."""
-        D, nu = self.matrix(idx, omega)
+        D, _, pole = self.matrix(idx, omega)
         bad = ~np.isfinite(D).all(axis=(1, 2))
-        if np.any(bad):
+        if bad.any():
             D[bad] = np.eye(NDOF)
-        f = np.linalg.det(D) * members.pole_factor(nu[0]) * members.pole_factor(nu[1])
+        f = np.linalg.det(D) * pole
         f[bad] = np.nan
         return f
 

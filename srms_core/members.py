@@ -64,16 +64,12 @@ def nu_of(omega, L, m, EI):
     return L * np.sqrt(np.abs(omega)) * (m / EI) ** 0.25
 
 
-def _horner(c: np.ndarray, x: np.ndarray) -> np.ndarray:
-    out = np.full_like(x, c[-1])
-    for a in c[-2::-1]:
-        out *= x
-        out += a
-    return out
+#: rows: the seven series above (Delta first), columns: powers x^0 .. x^(_N - 1)
+_SERIES = np.array([_SER_DELTA] + [_SER[k] for k in ("cS+sC", "sS", "sC-cS", "s+S", "C-c", "S-s")])
 
 
-def stiffness_entries(nu) -> np.ndarray:
-    """Dimensionless entries of the member dynamic stiffness.
+def entries_and_pole(nu) -> tuple[np.ndarray, np.ndarray]:
+    """Dimensionless stiffness entries and pole factor in one pass.
 
     Parameters
     ----------
@@ -82,33 +78,64 @@ def stiffness_entries(nu) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (6, p)
+    entries : ndarray, shape (6, p)
         ``[d11, d12, d13, d14, d22, d24]``: with EI/L^3 and the lengths of
         :func:`dynamic_stiffness` they give the whole symmetric matrix
         (d33 = d11, d34 = -d12, d44 = d22, d23 = -d14).  Static limit
         ``[12, 6, -12, 6, 4, 2]``.
+    pole : ndarray, shape (p,)
+        :func:`pole_factor`.
     """
-    nu = np.asarray(nu, dtype=float)
-    out = np.empty((6,) + nu.shape)
+    nu = np.asarray(nu, dtype=float).ravel()
+    out = np.empty((6, nu.size))
+    pole = np.empty(nu.size)
     small = nu < NU_SERIES
-    if np.any(small):
-        x = nu[small] ** 4
-        den = _horner(_SER_DELTA, x)
-        p1, p2, p3 = (_horner(_SER[k], x) for k in ("cS+sC", "sS", "sC-cS"))
-        q1, q2, q3 = (_horner(_SER[k], x) for k in ("s+S", "C-c", "S-s"))
-        out[:, small] = np.array([p1, p2, -q1, q2, p3, q3]) / den
-    big = ~small
-    if np.any(big):
-        v = nu[big]
-        c, s = np.cos(v), np.sin(v)
-        e = np.exp(-2.0 * v)
-        th = (1.0 - e) / (1.0 + e)
-        sech = 2.0 * np.exp(-v) / (1.0 + e)
-        den = sech - c
-        v2, v3 = v * v, v * v * v
-        out[:, big] = np.array([v3 * (c * th + s), v2 * (s * th), -v3 * (s * sech + th),
-                                v2 * (1.0 - c * sech), v * (s - c * th), v * (th - s * sech)]) / den
-    return out
+    if small.all():
+        _series_part(nu, out, pole)
+    elif not small.any():
+        _closed_part(nu, out, pole)
+    else:
+        o, p = np.empty((6, small.sum())), np.empty(small.sum())
+        _series_part(nu[small], o, p)
+        out[:, small], pole[small] = o, p
+        o, p = np.empty((6, nu.size - len(p))), np.empty(nu.size - len(p))
+        _closed_part(nu[~small], o, p)
+        out[:, ~small], pole[~small] = o, p
+    return out, pole
+
+
+def _series_part(nu, out, pole):
+    # all seven series at once: Vandermonde in x = nu^4 times the coefficient table
+    S = np.vander(nu**4, _N, increasing=True) @ _SERIES.T  # (p, 7)
+    den = S[:, 0]
+    # [d11, d12, d13, d14, d22, d24] = [cS+sC, sS, -(s+S), C-c, sC-cS, S-s] / Delta, nu powers cancelled
+    np.divide(S[:, [1, 2, 4, 5, 3, 6]].T, den, out=out)
+    out[2] *= -1.0
+    pole[:] = den / np.cosh(nu)
+
+
+def _closed_part(v, out, pole):
+    c, s = np.cos(v), np.sin(v)
+    e = np.exp(-2.0 * v)
+    th = (1.0 - e) / (1.0 + e)
+    sech = 2.0 * np.exp(-v) / (1.0 + e)
+    den = sech - c
+    v2, v3 = v * v, v * v * v
+    out[0] = v3 * (c * th + s)
+    out[1] = v2 * (s * th)
+    out[2] = -v3 * (s * sech + th)
+    out[3] = v2 * (1.0 - c * sech)
+    out[4] = v * (s - c * th)
+    out[5] = v * (th - s * sech)
+    out /= den
+    pole[:] = den / (v2 * v2)
+
+
+def stiffness_entries(nu) -> np.ndarray:
+    """Dimensionless entries ``[d11, d12, d13, d14, d22, d24]``, shape (6,) + nu.shape
+    (see :func:`entries_and_pole`)."""
+    nu = np.asarray(nu, dtype=float)
+    return entries_and_pole(nu)[0].reshape((6,) + nu.shape)
 
 
 def dynamic_stiffness(omega, L, m, EI) -> np.ndarray:
@@ -138,17 +165,7 @@ def pole_factor(nu) -> np.ndarray:
     simple zero at each pole; O(nu^-4) for large nu.
     """
     nu = np.asarray(nu, dtype=float)
-    out = np.empty(nu.shape)
-    small = nu < NU_SERIES
-    if np.any(small):
-        v = nu[small]
-        out[small] = _horner(_SER_DELTA, v**4) / np.cosh(v)
-    big = ~small
-    if np.any(big):
-        v = nu[big]
-        sech = 2.0 * np.exp(-v) / (1.0 + np.exp(-2.0 * v))
-        out[big] = (sech - np.cos(v)) / v**4
-    return out
+    return entries_and_pole(nu)[1].reshape(nu.shape)
 
 
 def clamped_count(nu) -> np.ndarray:
