@@ -9,7 +9,7 @@ from .eigen import frequencies, MODELS
 from .modes import compute_modes
 from .params import ArmModel, default_model, parse_joints
 
-__all__ = ["frequencies_report", "modes_report", "table1_report", "inputs_of"]
+__all__ = ["frequencies_report", "modes_report", "table1_report", "inputs_of", "fundamentals"]
 
 SCHEMA_VERSION = 1
 
@@ -92,34 +92,45 @@ def _rel(model_value, paper_value):
     return float((model_value - paper_value) / paper_value)
 
 
+def fundamentals(cases, model: str = "full") -> np.ndarray:
+    """First flexible natural frequency [rad/s] of each ArmModel in ``cases``, shape (n,):
+    batched (:func:`srms_core.batch.batch_frequencies`) for the full model, one by one
+    for the paper's determinant."""
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    if model == "full":
+        from .batch import batch_frequencies
+        return batch_frequencies(cases, 1).omega[:, 0]
+    return np.array([frequencies(c, 1, model).omega[0] for c in cases])
+
+
 def table1_report(model: str = "full", params: ArmModel | None = None) -> dict:
     """Table 1 (16 cases) and the omega_det sweeps of Tables 2 and 3 beside the
     paper's values (schema ``srms.table1``). Configurations as in the paper;
-    every other parameter from ``params`` (default: the shipped data set)."""
+    every other parameter from ``params`` (default: the shipped data set).
+    All 24 fundamentals of the full model are solved in one batch."""
     arm = params or default_model()
-    rows = []
-    for joints, (free, fixed) in paper_data.TABLE1.items():
-        for base, ref in (("free", free), ("fixed", fixed)):
-            case = arm.with_configuration(locked=parse_joints(joints), base=base, theta_deg=(90.0, 0.0, 0.0))
-            w = float(frequencies(case, 1, model).omega[0])
-            rows.append({"joints": joints, "base": base, "omega_rad_s": w, "paper_rad_s": ref,
-                         "relative_difference": _rel(w, ref)})
-
-    def sweep(joints, which, table):
-        out = []
+    t1 = [(joints, base, ref) for joints, (free, fixed) in paper_data.TABLE1.items()
+          for base, ref in (("free", free), ("fixed", fixed))]
+    cases = [arm.with_configuration(locked=parse_joints(j), base=b, theta_deg=(90.0, 0.0, 0.0)) for j, b, _ in t1]
+    sweeps = []
+    for joints, which, table in (("1-0-1", 1, paper_data.TABLE2), ("1-1-0", 2, paper_data.TABLE3)):
         for angle, (det, lag) in table.items():
             theta = [90.0, 0.0, 0.0]
             theta[which] = angle
-            case = arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=theta)
-            w = float(frequencies(case, 1, model).omega[0])
-            out.append({f"theta{which + 1}_deg": angle, "omega_det_rad_s": w, "paper_det_rad_s": det,
-                        "paper_lag_rad_s": lag, "relative_difference": _rel(w, det)})
-        return out
-
+            cases.append(arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=theta))
+            sweeps.append((which, angle, det, lag))
+    w = fundamentals(cases, model)
+    rows = [{"joints": j, "base": b, "omega_rad_s": float(x), "paper_rad_s": ref,
+             "relative_difference": _rel(x, ref)} for (j, b, ref), x in zip(t1, w)]
+    out = {1: [], 2: []}
+    for (which, angle, det, lag), x in zip(sweeps, w[len(t1):]):
+        out[which].append({f"theta{which + 1}_deg": angle, "omega_det_rad_s": float(x), "paper_det_rad_s": det,
+                           "paper_lag_rad_s": lag, "relative_difference": _rel(x, det)})
     return {
         "schema": f"srms.table1/{SCHEMA_VERSION}",
         "inputs": {"model": model, "params": arm.to_nested()},
         "table1": rows,
-        "table2": sweep("1-0-1", 1, paper_data.TABLE2),
-        "table3": sweep("1-1-0", 2, paper_data.TABLE3),
+        "table2": out[1],
+        "table3": out[2],
     }

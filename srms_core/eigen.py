@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import eigh
-from scipy.optimize import brentq
 
 from .assembly import FullModel
 from .params import ArmModel
@@ -97,6 +96,8 @@ def _isolate(fm: FullModel, lo, hi, c_lo, c_hi, want, out):
 def _refine(fm: FullModel, lo, hi, s_lo, rtol=4 * np.finfo(float).eps) -> float:
     """Root in a bracket holding one natural frequency and no pole: the (s_lo)-th
     eigenvalue of D(omega) (ascending) changes sign there."""
+    from scipy.optimize import brentq  # lazily: importing scipy.optimize costs more than scipy.linalg
+
     f = lambda w: np.linalg.eigvalsh(fm.matrix(w))[s_lo]
     flo, fhi = f(lo), f(hi)
     if flo == 0.0:

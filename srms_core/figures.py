@@ -10,7 +10,7 @@ import pathlib
 import numpy as np
 
 from . import paper_data
-from .eigen import frequencies
+from .api import fundamentals
 from .modes import compute_modes
 from .params import ArmModel, parse_joints
 
@@ -109,16 +109,13 @@ def frequency_sweeps(arm: ArmModel, path: pathlib.Path, lagrange=None) -> pathli
     for ax, joints, which, table in ((axes[0], "1-0-1", 1, paper_data.TABLE2),
                                      (axes[1], "1-1-0", 2, paper_data.TABLE3)):
         angles = np.linspace(0.0, 90.0, 19)
-        curves = {"exact, full model": [], "exact, paper model": []}
-        lag = []
-        for ang in angles:
-            theta = [90.0, 0.0, 0.0]
+        thetas = [[90.0, 0.0, 0.0] for _ in angles]
+        for theta, ang in zip(thetas, angles):
             theta[which] = ang
-            case = arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=theta)
-            curves["exact, full model"].append(frequencies(case, 1).omega[0])
-            curves["exact, paper model"].append(frequencies(case, 1, "paper").omega[0])
-            if lagrange is not None:
-                lag.append(lagrange(case, theta))
+        cases = [arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=t) for t in thetas]
+        curves = {"exact, full model": fundamentals(cases, "full"),  # one batch
+                  "exact, paper model": fundamentals(cases, "paper")}
+        lag = [lagrange(c, t) for c, t in zip(cases, thetas)] if lagrange is not None else []
         for (label, vals), style in zip(curves.items(), ("C0-", "C1--")):
             ax.plot(angles, vals, style, label=label)
         if lagrange is not None:

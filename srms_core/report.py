@@ -11,7 +11,7 @@ import pathlib
 import numpy as np
 
 from . import paper_data
-from .api import table1_report
+from .api import fundamentals, table1_report
 from .eigen import frequencies
 from .params import ArmModel, default_model, parse_joints
 
@@ -42,15 +42,16 @@ def evidence(arm: ArmModel | None = None) -> dict:
     ev = {}
     w = lambda a, n=1, model="full": float(frequencies(a, n, model).omega[0])
     # interlacing: model free >= fixed for every configuration; paper's free < fixed where
-    ev["free_minus_fixed"] = {
-        j: (w(arm.with_configuration(locked=parse_joints(j), base="free")),
-            w(arm.with_configuration(locked=parse_joints(j), base="fixed")))
-        for j in paper_data.TABLE1}
+    # (these sweeps of the full model are solved as one batch each)
+    cfg = list(paper_data.TABLE1)
+    both = fundamentals([arm.with_configuration(locked=parse_joints(j), base=b) for j in cfg for b in ("free", "fixed")])
+    ev["free_minus_fixed"] = {j: (float(both[2 * i]), float(both[2 * i + 1])) for i, j in enumerate(cfg)}
     # sensitivity of the high-frequency entries to the weakly identified mass per length
-    ev["mass_per_length_sweep"] = {
-        j: [(mb, w(arm.with_configuration(locked=parse_joints(j)).with_values(
-            {"link1.mass_per_length": mb, "link2.mass_per_length": mb}))) for mb in (2.0, 2.7, 15.0)]
-        for j in HIGH}
+    mbs = (2.0, 2.7, 15.0)
+    swept = fundamentals([arm.with_configuration(locked=parse_joints(j)).with_values(
+        {"link1.mass_per_length": mb, "link2.mass_per_length": mb}) for j in HIGH for mb in mbs])
+    ev["mass_per_length_sweep"] = {j: [(mb, float(swept[len(mbs) * i + k])) for k, mb in enumerate(mbs)]
+                                   for i, j in enumerate(HIGH)}
     free111 = arm.with_configuration(base="free")
     ev["free_111_variants"] = [
         ("data set, full model", w(free111)),

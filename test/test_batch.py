@@ -202,3 +202,18 @@ def test_unknown_column_and_bad_n_modes(arm):
 
 def test_module_exposes_documented_names():
     assert set(batch.__all__) >= {"BatchResult", "batch_frequencies", "BatchModel"}
+
+
+def test_table1_report_goes_through_the_batch_and_equals_scalar(arm, monkeypatch):
+    from srms_core import api, paper_data, parse_joints
+    calls = []
+    real = batch.batch_frequencies
+    monkeypatch.setattr(batch, "batch_frequencies", lambda c, n, **k: calls.append(len(c)) or real(c, n, **k))
+    rep = api.table1_report("full", arm)
+    assert calls == [16 + len(paper_data.TABLE2) + len(paper_data.TABLE3)]  # one batch
+    for row in rep["table1"]:
+        case = arm.with_configuration(locked=parse_joints(row["joints"]), base=row["base"], theta_deg=(90, 0, 0))
+        assert abs(row["omega_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12  # achieved 1.3e-13
+    for row in rep["table2"]:
+        case = arm.with_configuration(locked=(True, False, True), base="fixed", theta_deg=(90, row["theta2_deg"], 0))
+        assert abs(row["omega_det_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12
