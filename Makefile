@@ -11,7 +11,7 @@ venv: $(STAMP)
 $(STAMP): setup.py package.xml
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[ros-wheels,test,plots]"
+	$(PY) -m pip install -q -e ".[ros-wheels,test,plots,scale]"
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -26,8 +26,9 @@ setup(
     install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
     extras_require={
         "ros-wheels": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "test": ["pytest", "hypothesis"],
+        "test": ["pytest", "hypothesis", "dask[distributed]"],  # dask: the sweep's 2-worker test
         "plots": ["matplotlib"],
+        "scale": ["dask[distributed]"],  # sweep --scheduler processes|ADDRESS
     },
     zip_safe=True,
     maintainer="srms developers",

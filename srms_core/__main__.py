@@ -128,6 +128,11 @@ def _cmd_calibrate(args):
     return rep if args.json else calibration_text(rep)
 
 
+def _cmd_sweep(args):
+    from .sweep import cli
+    return cli(args, _progress_bar())
+
+
 def _cmd_report(args):
     from .report import write_report
     path = write_report(args.output, load_params(args.params))
@@ -187,6 +192,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", metavar="FITTED.yaml", help="write the fitted parameter file")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_calibrate)
+    p = sub.add_parser("sweep", help="design study: batched frequencies of many cases (study file, grid, "
+                       "random), uncertainty propagation from a calibration")
+    from .sweep import add_arguments
+    add_arguments(p)
+    p.set_defaults(func=_cmd_sweep)
     p = sub.add_parser("report", help="write the reproduction report (Markdown) into a folder")
     p.add_argument("--params", metavar="FILE")
     p.add_argument("--output", required=True, metavar="DIR")
@@ -205,7 +215,8 @@ def main(argv=None) -> int:
     except OSError as e:  # e.g. an --output folder that cannot be written
         print(f"srms {args.command}: error: {e.filename or ''}: {e.strerror}", file=sys.stderr)
         return 2
-    print(json.dumps(out, indent=1) if isinstance(out, dict) else out)
+    if out is not None:  # None: the command wrote its own output (sweep rows on stdout)
+        print(json.dumps(out, indent=1) if isinstance(out, dict) else out)
     return 0
 
 

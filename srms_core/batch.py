@@ -65,7 +65,9 @@ class BatchResult:
     n_near_zero : ndarray, shape (B,), int
         Near-zero (mechanism, rigid-body) modes below omega[:, 0].
     stats : dict
-        Work done: ``counts`` (eigenvalue counts evaluated), ``determinants``.
+        Work done: ``counts`` (eigenvalue counts evaluated), ``determinants``; and
+        ``errors`` {case: message} for a fallback case that the scalar solver could not
+        solve either (its row NaN, ``checked`` False).
     """
 
     omega: np.ndarray
@@ -492,11 +494,16 @@ def batch_frequencies(cases, n_modes: int = 5, fallback: bool = True,
     case_ok = ok.reshape(bm.n, n_modes).all(axis=1)
     failed = np.flatnonzero(~case_ok)
     checked = case_ok.copy()
+    omega[failed] = np.nan
     if fallback:
         from .eigen import frequencies
+        errors = {}
         for i in failed:
-            omega[i] = frequencies(cs.arm(int(i)), n_modes).omega
-            checked[i] = True
-    else:
-        omega[failed] = np.nan
+            try:
+                omega[i] = frequencies(cs.arm(int(i)), n_modes).omega
+                checked[i] = True
+            except (RuntimeError, ValueError, np.linalg.LinAlgError) as e:  # the scalar solver's own limits
+                errors[int(i)] = f"scalar solver failed: {e}"
+        if errors:
+            stats["errors"] = errors
     return BatchResult(omega, checked, ~case_ok, bm.k.copy(), stats)

@@ -1,0 +1,454 @@
+"""Design studies: many configurations from a study file, a grid or random draws.
+
+A :class:`Study` is a table: one row per case, one column per input.  Columns
+(``msg_docs/json.md``, "sweep"):
+
+- ``joints`` (paper notation ``1-0-1``), ``base`` (``fixed``/``free``),
+  ``theta1_deg``, ``theta2_deg``, ``theta3_deg`` [deg]: the configuration;
+- any numeric model parameter by its YAML name (``payload.mass``), and one element
+  of a 3-vector as ``joints.locked_stiffness[2]``;
+- tag columns (``sample`` of an uncertainty study) that are echoed, not used.
+
+Columns a study does not give take the values of the parameter file.  Every row is
+validated on its own (:meth:`Study.cases`): a bad row gets an error naming the row
+(1-based) and the column, and the other rows are computed.
+"""
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+import re
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .cases import CaseSet
+from .params import BASES, SPEC_BY_NAME, ArmModel, format_joints, parse_joints, read_yaml
+
+__all__ = ["Study", "CONFIG_COLUMNS", "column_spec", "load_study", "grid_study", "random_study",
+           "parse_grid", "JOINT_PATTERNS"]
+
+CONFIG_COLUMNS = ("joints", "base", "theta1_deg", "theta2_deg", "theta3_deg")
+#: The 8 lock patterns, paper notation
+JOINT_PATTERNS = tuple("-".join(p) for p in itertools.product("01", repeat=3))
+_ELEMENT = re.compile(r"^([A-Za-z0-9_]+\.[A-Za-z0-9_]+)\[([0-2])\]$")
+#: Ranges of random studies [deg]
+RANDOM_THETA_DEG = ((-180.0, 180.0), (-150.0, 150.0), (-150.0, 150.0))
+
+
+def _allowed() -> str:
+    names = [n for n, s in SPEC_BY_NAME.items() if not n.startswith("configuration.") and s.kind == "float"]
+    return (", ".join(CONFIG_COLUMNS) + ", " + ", ".join(names)
+            + ", and name[0..2] of joints.locked_stiffness, joints.unlocked_stiffness, joints.gear_inertia")
+
+
+def column_spec(name: str):
+    """(schema name, element index or None) of a parameter column; None for the
+    configuration columns; ValueError for an unknown name."""
+    if name in CONFIG_COLUMNS:
+        return None
+    m = _ELEMENT.match(name)
+    base, idx = (m.group(1), int(m.group(2))) if m else (name, None)
+    spec = SPEC_BY_NAME.get(base)
+    if spec is None or base.startswith("configuration."):
+        hint = " (use joints, base, theta1_deg..theta3_deg)" if base.startswith("configuration.") else ""
+        raise ValueError(f"unknown column {name!r}{hint}; allowed: {_allowed()}")
+    if spec.kind == "float" and idx is None:
+        return base, None
+    if spec.kind == "float3" and idx is not None:
+        return base, idx
+    if spec.kind == "float3":
+        raise ValueError(f"column {name!r} is a 3-vector: give one element per column, "
+                         f"{name}[0], {name}[1] or {name}[2]")
+    raise ValueError(f"column {name!r} takes no index")
+
+
+@dataclass
+class Study:
+    """Input table of a sweep.
+
+    Attributes
+    ----------
+    columns : list of str
+        Input columns, configuration first, then parameters, then tags.
+    data : dict
+        Column -> array of one entry per row (object dtype: raw values as read;
+        float for generated studies).
+    tags : tuple of str
+        Columns echoed but not used by the model (e.g. ``sample``).
+    row_errors : dict
+        Row (0-based) -> error found while reading (wrong field count, ...).
+    """
+
+    columns: list
+    data: dict
+    tags: tuple = ()
+    row_errors: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(next(iter(self.data.values()))) if self.data else 0
+
+    @property
+    def echo_columns(self) -> list:
+        """Input columns of the output: the five configuration columns (from the parameter
+        file where the study does not give them), the study's parameters, its tags."""
+        return list(CONFIG_COLUMNS) + [c for c in self.columns if c not in CONFIG_COLUMNS]
+
+    @property
+    def parameter_columns(self) -> list:
+        return [c for c in self.columns if c not in CONFIG_COLUMNS and c not in self.tags]
+
+    def slice(self, a: int, b: int) -> "Study":
+        """Rows a..b-1 (errors re-indexed)."""
+        return Study(list(self.columns), {k: v[a:b] for k, v in self.data.items()}, self.tags,
+                     {i - a: e for i, e in self.row_errors.items() if a <= i < b})
+
+    # -- validation ------------------------------------------------------------------
+    def cases(self, base: ArmModel, offset: int = 0) -> tuple[CaseSet | None, np.ndarray, dict, dict]:
+        """Validate every row and build the cases of the good ones.
+
+        Parameters
+        ----------
+        base : ArmModel
+            Values of every column a row does not give.
+        offset : int
+            Number of the first row minus one, for the messages.
+
+        Returns
+        -------
+        cases : CaseSet or None
+            The good rows, in order (None if there is none).
+        good : ndarray of int
+            Their row indices in this study.
+        errors : dict
+            Row index -> message naming the row (offset + index + 1) and column(s).
+        text : dict
+            Column -> list of str: the normalised input values of every row.
+        """
+        n = len(self)
+        problems: dict = {i: [e] for i, e in self.row_errors.items()}
+        values = {k: np.array([base.values[k]] * n) if n else np.zeros((0,)) for k in SPEC_BY_NAME}
+        values["configuration.base"] = np.array([base.base] * n, dtype=object)
+        text = {}
+        for col in self.columns:
+            raw = self.data[col]
+            missing = np.array([v is _MISSING for v in raw], dtype=bool)
+            if missing.any():  # a YAML row that leaves the column out: the parameter file's value
+                raw = raw.copy()
+                raw[missing] = _default_value(col, base)
+            if col in self.tags:
+                text[col] = [_fmt(v) for v in raw]
+                continue
+            out, bad, txt = _column(col, raw)
+            text[col] = txt
+            for i in np.flatnonzero(bad):
+                problems.setdefault(int(i), []).append(f"column {col}: {bad[i]}")
+            ok = np.array([b == "" for b in bad], dtype=bool) if n else np.zeros(0, dtype=bool)
+            target = _target(col)
+            if target[0] == "configuration.theta_deg" or target[1] is not None:
+                name, j = target
+                arr = values[name].astype(float)
+                arr[ok, j] = out[ok]
+                values[name] = arr
+            elif target[0] == "configuration.locked":
+                arr = values[target[0]].copy()
+                arr[ok] = np.array([parse_joints(t) for t in np.asarray(txt, dtype=object)[ok]], dtype=bool
+                                   ).reshape(-1, 3)
+                values[target[0]] = arr
+            elif target[0] == "configuration.base":
+                arr = values[target[0]].copy()
+                arr[ok] = np.asarray(txt, dtype=object)[ok]
+                values[target[0]] = arr
+            else:
+                arr = values[target[0]].astype(float)
+                arr[ok] = out[ok]
+                values[target[0]] = arr
+        for col in CONFIG_COLUMNS:  # echo the configuration of rows that do not give it
+            if col not in text:
+                text[col] = _default_text(col, base, n)
+        errors = {i: f"row {offset + i + 1}: " + "; ".join(p) for i, p in sorted(problems.items())}
+        good = np.array([i for i in range(n) if i not in errors], dtype=int)
+        if not len(good):
+            return None, good, errors, text
+        return CaseSet({k: v[good] for k, v in values.items()}), good, errors, text
+
+
+def _target(col: str):
+    if col == "joints":
+        return "configuration.locked", None
+    if col == "base":
+        return "configuration.base", None
+    if col in ("theta1_deg", "theta2_deg", "theta3_deg"):
+        return "configuration.theta_deg", int(col[5]) - 1
+    return column_spec(col)
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))
+    return str(v)
+
+
+def _default_value(col, base):
+    if col == "joints":
+        return base.joints_label
+    if col == "base":
+        return base.base
+    if col in CONFIG_COLUMNS:
+        return float(base.theta_deg[int(col[5]) - 1])
+    name, idx = column_spec(col)
+    v = base.values[name]
+    return float(v if idx is None else v[idx])
+
+
+def _default_text(col, base, n):
+    if col == "joints":
+        return [base.joints_label] * n
+    if col == "base":
+        return [base.base] * n
+    return [repr(float(base.theta_deg[int(col[5]) - 1]))] * n
+
+
+def _column(col: str, raw) -> tuple[np.ndarray, list, list]:
+    """Parse and range-check one column: (float values, per-row error or '', text)."""
+    n = len(raw)
+    bad = [""] * n
+    if col == "joints":
+        txt = []
+        for i, v in enumerate(raw):
+            s = str(v).strip() if v is not None else ""
+            try:
+                txt.append(format_joints(parse_joints(s)))
+            except ValueError:
+                bad[i] = f"must be three 0/1 digits joined by '-' (1 = locked, joint 1 first), e.g. 1-0-1; got {s!r}"
+                txt.append(s)
+        return np.zeros(n), bad, txt
+    if col == "base":
+        txt = [str(v).strip() if v is not None else "" for v in raw]
+        for i, s in enumerate(txt):
+            if s not in BASES:
+                bad[i] = f"must be one of {', '.join(repr(b) for b in BASES)}; got {s!r}"
+        return np.zeros(n), bad, txt
+    target = _target(col)
+    spec = SPEC_BY_NAME[target[0]]
+    out = np.full(n, np.nan)
+    txt = []
+    for i, v in enumerate(raw):
+        x, why = _number(v)
+        if why is None and not _in_range(spec, x):
+            why = f"must be {spec.range_text().replace('3 finite numbers, each', 'a finite number')}" \
+                  f" [{spec.unit}], got {_fmt(v) if not isinstance(v, str) else v.strip()}"
+        if why is not None:
+            bad[i] = why
+            txt.append(str(v).strip() if v is not None else "")
+        else:
+            out[i] = x
+            txt.append(repr(x))
+    return out, bad, txt
+
+
+def _number(v):
+    if v is None or (isinstance(v, str) and not v.strip()):
+        return None, "empty (give a value, or leave the column out to use the parameter file's)"
+    if isinstance(v, bool):
+        return None, f"must be a number, got {v!r}"
+    if isinstance(v, (int, float, np.integer, np.floating)):
+        return float(v), None
+    try:
+        return float(str(v).strip()), None
+    except ValueError:
+        return None, f"must be a number, got {str(v).strip()!r}"
+
+
+def _in_range(spec, x: float) -> bool:
+    if not math.isfinite(x):
+        return False
+    if spec.low is not None and not (x >= spec.low if spec.low_inclusive else x > spec.low):
+        return False
+    return spec.high is None or x <= spec.high
+
+
+def _ordered(columns: Sequence[str], tags=()) -> list:
+    for c in columns:
+        if c not in tags:
+            column_spec(c)
+    cfg = [c for c in CONFIG_COLUMNS if c in columns]
+    return cfg + [c for c in columns if c not in CONFIG_COLUMNS and c not in tags] + [c for c in tags if c in columns]
+
+
+# -- sources ------------------------------------------------------------------------------
+def load_study(path) -> Study:
+    """A study file: CSV (header row of column names; lines starting with ``#`` skipped)
+    or YAML (a list of mappings, or ``{cases: [...]}``), one row per case.
+
+    Raises
+    ------
+    ValueError
+        Unreadable file, no rows, or an unknown column (a CSV header, naming it and the
+        allowed names).  Bad values are not raised here: they become row errors.
+    """
+    path = str(path)
+    if path.endswith((".yaml", ".yml")):
+        return _yaml_study(read_yaml(path, "study file"), path)
+    try:
+        with open(path, newline="") as f:
+            lines = [ln for ln in f if ln.strip() and not ln.lstrip().startswith("#")]
+    except OSError as e:
+        raise ValueError(f"study file {path}: {e.strerror}") from None
+    reader = csv.reader(lines)
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise ValueError(f"study file {path}: empty (expected a header row of column names)") from None
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if dup:
+        raise ValueError(f"study file {path}: column(s) {dup} given twice")
+    try:
+        columns = _ordered(header)
+    except ValueError as e:
+        raise ValueError(f"study file {path}: {e}") from None
+    rows, errors = [], {}
+    for i, rec in enumerate(reader):
+        if len(rec) != len(header):
+            errors[i] = f"{len(rec)} fields, the header has {len(header)}"
+            rec = (rec + [""] * len(header))[:len(header)]
+        rows.append(rec)
+    if not rows:
+        raise ValueError(f"study file {path}: no rows after the header")
+    data = {h: np.array([r[k] for r in rows], dtype=object) for k, h in enumerate(header)}
+    return Study(columns, data, (), errors)
+
+
+def _yaml_study(doc, source) -> Study:
+    if isinstance(doc, Mapping) and set(doc) == {"cases"}:
+        doc = doc["cases"]
+    if not isinstance(doc, list) or not doc:
+        raise ValueError(f"study file {source}: expected a non-empty list of cases (mappings), "
+                         "or {cases: [...]}")
+    columns, errors, rows = [], {}, []
+    for i, row in enumerate(doc):
+        flat = {}
+        if not isinstance(row, Mapping):
+            errors[i] = f"expected a mapping of column: value, got {row!r}"
+        else:
+            for k, v in row.items():
+                k = str(k)
+                if isinstance(v, (list, tuple)) and column_spec_ok(k + "[0]"):
+                    for j, x in enumerate(v):  # a whole 3-vector: its elements
+                        flat[f"{k}[{j}]"] = x
+                    if len(v) != 3:
+                        errors[i] = f"column {k}: 3 values expected, got {len(v)}"
+                    continue
+                try:
+                    column_spec(k)
+                except ValueError as e:
+                    errors[i] = str(e)
+                    continue
+                flat[k] = v
+        for k in flat:
+            if k not in columns:
+                columns.append(k)
+        rows.append(flat)
+    data = {c: np.array([r.get(c, _MISSING) for r in rows], dtype=object) for c in columns}
+    return Study(_ordered(columns), data, (), errors)
+
+
+class _Missing:
+    def __repr__(self):
+        return "<missing>"
+
+
+_MISSING = _Missing()
+
+
+def column_spec_ok(name: str) -> bool:
+    try:
+        column_spec(name)
+        return True
+    except ValueError:
+        return False
+
+
+def _grid_values(name: str, spec: str) -> list:
+    spec = spec.strip()
+    if name == "joints":
+        return list(JOINT_PATTERNS) if spec == "all" else [s.strip() for s in spec.split(",")]
+    if name == "base":
+        return list(BASES) if spec == "all" else [s.strip() for s in spec.split(",")]
+    parts = spec.split(":")
+    try:
+        if len(parts) == 3:
+            a, b, c = float(parts[0]), float(parts[1]), parts[2]
+            if not c.strip().isdigit() or int(c) < 1:
+                raise ValueError
+            return [float(x) for x in np.linspace(a, b, int(c))]
+        if len(parts) == 1:
+            return [float(x) for x in spec.split(",")]
+    except ValueError:
+        pass
+    raise ValueError(f"--grid {name}={spec}: expected START:STOP:COUNT (COUNT an integer >= 1, "
+                     "both ends included) or a comma-separated list of numbers")
+
+
+def parse_grid(items: Sequence[str]) -> list[tuple[str, list]]:
+    """``['theta2_deg=-90:90:181', 'joints=all']`` -> [(column, values), ...]; values are
+    checked here (ValueError naming the option) so a grid has no bad rows."""
+    out, seen = [], set()
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"--grid {item}: expected NAME=VALUES, e.g. theta2_deg=-90:90:181 or joints=all")
+        name, spec = (s.strip() for s in item.split("=", 1))
+        column_spec(name)
+        if name in seen:
+            raise ValueError(f"--grid {name} given twice")
+        seen.add(name)
+        vals = _grid_values(name, spec)
+        _, bad, _ = _column(name, np.array(vals, dtype=object))
+        for v, b in zip(vals, bad):
+            if b:
+                raise ValueError(f"--grid {name}={spec}: {b}")
+        out.append((name, vals))
+    if not out:
+        raise ValueError("no --grid given")
+    return out
+
+
+def grid_study(items: Sequence[str]) -> Study:
+    """Cartesian product of ``--grid`` options; the first varies slowest."""
+    axes = parse_grid(items)
+    names = [a[0] for a in axes]
+    rows = list(itertools.product(*(a[1] for a in axes)))
+    data = {n: np.array([r[k] for r in rows], dtype=object) for k, n in enumerate(names)}
+    return Study(_ordered(names), data)
+
+
+def random_study(n: int, seed: int = 0) -> Study:
+    """``n`` random configurations: each brake on or off with probability 1/2, base
+    fixed or free with probability 1/2, theta1 uniform in [-180, 180] deg, theta2 and
+    theta3 in [-150, 150] deg (numpy's default_rng(seed))."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"--random must be an integer >= 1, got {n!r}")
+    rng = np.random.default_rng(seed)
+    locked = rng.integers(0, 2, (n, 3)).astype(bool)
+    free = rng.integers(0, 2, n).astype(bool)
+    theta = np.column_stack([rng.uniform(lo, hi, n) for lo, hi in RANDOM_THETA_DEG])
+    data = {"joints": np.array([format_joints(r) for r in locked], dtype=object),
+            "base": np.where(free, "free", "fixed").astype(object)}
+    for k in range(3):
+        data[f"theta{k + 1}_deg"] = theta[:, k].astype(object)
+    return Study(list(CONFIG_COLUMNS), data)
+
+
+def product_study(configs: Study, samples: Mapping[str, np.ndarray], tag: str = "sample") -> Study:
+    """Every configuration row with every sample (configuration-major): the sample's
+    parameter columns and its 1-based number in the tag column."""
+    n_c, n_s = len(configs), len(next(iter(samples.values())))
+    data = {c: np.repeat(v, n_s) for c, v in configs.data.items()}
+    for name, v in samples.items():
+        data[name] = np.tile(np.asarray(v, dtype=object), n_c)
+    data[tag] = np.tile(np.arange(1, n_s + 1), n_c).astype(object)
+    cols = [c for c in configs.columns if c not in samples] + [c for c in samples if c not in configs.columns]
+    errors = {i * n_s + s: e for i, e in configs.row_errors.items() for s in range(n_s)}
+    return Study(_ordered(cols + [tag], (tag,)), data, (tag,), errors)

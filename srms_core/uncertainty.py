@@ -1,0 +1,345 @@
+"""Uncertainty propagation: frequency distributions of configurations from a calibration.
+
+``calibrate`` (:mod:`srms_core.calibrate`) reports the fitted values, their 1-sigma
+uncertainties and correlation, linearised in its fit coordinates (``ln p`` for a
+parameter fitted in log, ``p`` for one fitted linearly).  Here parameter sets are
+drawn from that Gaussian in the same coordinates (log-normal for log-fitted
+parameters, so they stay positive),
+
+    u ~ N(u_hat, C),  C_ij = rho_ij s_i s_j,  s_i = relative_sigma_i (log) or sigma_i (linear),
+
+every configuration is solved for every draw with the batched solver (one sweep,
+configuration-major, the same draws for every configuration), and each
+configuration's frequencies are summarised: mean, standard deviation, percentiles,
+with the nominal (fitted) value beside them.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .params import ArmModel, SPEC_BY_NAME, read_yaml
+from .study import Study, column_spec, product_study
+
+__all__ = ["FittedDistribution", "load_calibration", "distribution_from_report", "summarize",
+           "run_uncertainty", "uncertainty_text", "uncertainty_figure", "SCHEMA"]
+
+SCHEMA = "srms.uncertainty/1"
+_REDRAWS = 100
+
+
+@dataclass(frozen=True)
+class FittedDistribution:
+    """The fitted parameters' distribution of one calibration report.
+
+    Attributes
+    ----------
+    arm : ArmModel
+        Every parameter at its fitted value (the report's ``params``).
+    names : list of str
+        Fitted names, as in the report (a tie ``a=b`` is one name).
+    targets : list of list of str
+        Study columns each name sets (``link1.flexural_rigidity``, ``joints.locked_stiffness[2]``).
+    values : ndarray, shape (p,)
+        Fitted values [parameter units].
+    log : ndarray of bool, shape (p,)
+        Drawn log-normally (fitted in log).
+    cov : ndarray, shape (p, p)
+        Covariance in the draw coordinates (ln p or p).
+    """
+
+    arm: ArmModel
+    names: list
+    targets: list
+    values: np.ndarray
+    log: np.ndarray
+    cov: np.ndarray
+
+    def sample(self, n: int, rng: np.random.Generator) -> tuple[dict, int]:
+        """``n`` parameter sets: {column: (n,) values} and how many draws outside a
+        parameter's allowed range were redrawn."""
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"--samples must be an integer >= 1, got {n!r}")
+        mean = np.where(self.log, np.log(self.values), self.values)
+        out = np.empty((n, len(mean)))
+        todo = np.arange(n)
+        redrawn = 0
+        for _ in range(_REDRAWS):
+            u = rng.multivariate_normal(mean, self.cov, size=len(todo), method="eigh")
+            p = np.where(self.log, np.exp(u), u)
+            ok = np.ones(len(todo), dtype=bool)
+            for k, cols in enumerate(self.targets):
+                spec = SPEC_BY_NAME[column_spec(cols[0])[0]]
+                ok &= np.isfinite(p[:, k]) & ((p[:, k] >= spec.low) if spec.low_inclusive else (p[:, k] > spec.low))
+            out[todo[ok]] = p[ok]
+            todo = todo[~ok]
+            if not len(todo):
+                break
+            redrawn += len(todo)
+        else:
+            raise ValueError(f"the fitted distribution puts most draws outside the parameters' allowed ranges "
+                             f"({redrawn} redrawn): check the calibration's uncertainties")
+        cols = {}
+        for k, targets in enumerate(self.targets):
+            for c in targets:
+                cols[c] = out[:, k]
+        return cols, redrawn
+
+
+def distribution_from_report(report: Mapping, scaled: bool = False,
+                             source: str = "calibration report") -> FittedDistribution:
+    """The :class:`FittedDistribution` of a ``srms.calibration/1`` report.
+
+    Parameters
+    ----------
+    report : mapping
+        What ``calibrate --json`` prints (:func:`srms_core.calibrate.calibration_report`).
+    scaled : bool
+        Use ``sigma_scaled`` (inflated by sqrt(chi2 / dof)) instead of ``sigma``.
+    source : str
+        Name used in error messages.
+
+    Raises
+    ------
+    ValueError
+        Not a calibration report, or a parameter without a finite uncertainty (the data
+        did not identify it: it cannot be drawn).
+    """
+    if not isinstance(report, Mapping) or not str(report.get("schema", "")).startswith("srms.calibration/"):
+        raise ValueError(f"{source}: not a calibration report (schema srms.calibration/1): give what "
+                         "`python -m srms_core calibrate ... --json` prints (a fitted parameter file "
+                         "written by --output holds no covariance)")
+    try:
+        arm = ArmModel.from_dict(report["params"])
+        params = report["parameters"]
+        corr = np.asarray(report["correlation"]["matrix"], dtype=float)
+        names = [p["name"] for p in params]
+        if report["correlation"]["names"] != names:
+            raise ValueError("correlation names differ from the parameters'")
+        key = "sigma_scaled" if scaled else "sigma"
+        s, log, values, targets = [], [], [], []
+        for p in params:
+            sig = p.get(key)
+            if sig is None or not math.isfinite(float(sig)) or float(sig) < 0:
+                raise ValueError(f"parameter {p['name']} has no finite uncertainty (the calibration data do not "
+                                 "identify it: fit it with more data, or hold it fixed and fit the others)")
+            log.append(bool(p["log_scale"]))
+            values.append(float(p["value"]))
+            s.append(float(p["relative_sigma"]) * float(sig) / float(p["sigma"]) if p["log_scale"] and p["sigma"]
+                     else float(sig))
+            targets.append(list(p["targets"]))
+            for t in p["targets"]:
+                column_spec(t)
+    except (KeyError, TypeError) as e:
+        raise ValueError(f"{source}: incomplete calibration report (missing {e})") from None
+    s = np.array(s)
+    if corr.shape != (len(s), len(s)):
+        raise ValueError(f"{source}: correlation matrix shape {corr.shape}, expected {(len(s), len(s))}")
+    return FittedDistribution(arm, names, targets, np.array(values), np.array(log), corr * np.outer(s, s))
+
+
+def load_calibration(path, scaled: bool = False) -> FittedDistribution:
+    """:func:`distribution_from_report` of a report file (JSON, or the same as YAML)."""
+    path = str(path)
+    if path.endswith((".yaml", ".yml")):
+        doc = read_yaml(path, "calibration report")
+    else:
+        try:
+            with open(path) as f:
+                doc = json.load(f)
+        except OSError as e:
+            raise ValueError(f"calibration report {path}: {e.strerror}") from None
+        except json.JSONDecodeError as e:
+            raise ValueError(f"calibration report {path}: not valid JSON ({e})") from None
+    return distribution_from_report(doc, scaled, f"calibration report {path}")
+
+
+def summarize(omega: np.ndarray, checked: np.ndarray, percentiles: Sequence[float]) -> list:
+    """Per configuration: mean, standard deviation (ddof 1), percentiles of each mode.
+
+    Parameters
+    ----------
+    omega : ndarray, shape (C, S, K)
+        Frequencies of C configurations for S draws [rad/s].
+    checked : ndarray, shape (C, S)
+        Draws with a result (the others are left out).
+    percentiles : sequence of float in [0, 100]
+
+    Returns
+    -------
+    list of dict (one per configuration)
+    """
+    out = []
+    for w, ok in zip(omega, checked):
+        x = w[ok]
+        n = len(x)
+        out.append({
+            "samples": int(n),
+            "mean_rad_s": [float(v) for v in x.mean(axis=0)] if n else None,
+            "std_rad_s": [float(v) for v in x.std(axis=0, ddof=1)] if n > 1 else None,
+            "percentiles_rad_s": {f"{p:g}": [float(v) for v in np.percentile(x, p, axis=0)] for p in percentiles}
+            if n else None,
+        })
+    return out
+
+
+def run_uncertainty(configs: Study, dist: FittedDistribution, n_samples: int, n_modes: int = 1,
+                    seed: int = 0, percentiles: Sequence[float] = (5.0, 50.0, 95.0), output=None,
+                    figure=None, source: str | None = None, **sweep_options) -> dict:
+    """Frequency distributions of every configuration of ``configs`` (schema
+    ``srms.uncertainty/1``, msg_docs/json.md).
+
+    Parameters
+    ----------
+    configs : Study
+        The configurations (rows without the fitted parameters' columns).
+    dist : FittedDistribution
+    n_samples : int
+        Parameter draws, >= 1 (numpy default_rng(seed)).
+    n_modes : int
+    seed : int
+    percentiles : sequence of float, each in [0, 100]
+    output : path, optional
+        Every draw's row (a sweep output, resumable), with its ``sample`` number.
+    figure : path, optional
+        PNG of the distributions (matplotlib, extra ``plots``).
+    source : str, optional
+        The calibration report's path, echoed in ``inputs``.
+    **sweep_options
+        Passed to :func:`srms_core.sweep.run_sweep` (``chunk_size``, ``scheduler``, ...).
+    """
+    from .batch import batch_frequencies
+    from .sweep import run_sweep
+    pct = [float(p) for p in percentiles]
+    if not pct or any(not (math.isfinite(p) and 0.0 <= p <= 100.0) for p in pct):
+        raise ValueError(f"--percentiles must be numbers in [0, 100], got {list(percentiles)!r}")
+    clash = sorted(set(configs.columns) & {c for t in dist.targets for c in t})
+    if clash:
+        raise ValueError(f"the study sets fitted parameter(s) {clash}: they are drawn from the calibration; "
+                         "drop those columns")
+    samples, redrawn = dist.sample(n_samples, np.random.default_rng(seed))
+    study = product_study(configs, samples)
+    C = len(configs)
+    omega = np.full((C * n_samples, n_modes), np.nan)
+    checked = np.zeros(C * n_samples, dtype=bool)
+
+    def collect(a, res):
+        m = len(res["checked"])
+        omega[a:a + m] = res["omega"]
+        checked[a:a + m] = res["checked"]
+
+    inputs = {"calibration": source, "samples": int(n_samples), "seed": int(seed)}
+    summary = run_sweep(study, dist.arm, n_modes, output=output, on_chunk=collect, inputs_doc=inputs,
+                        **sweep_options)
+    stats = summarize(omega.reshape(C, n_samples, n_modes), checked.reshape(C, n_samples), pct)
+    cases, good, errors, text = configs.cases(dist.arm)
+    nominal = np.full((C, n_modes), np.nan)
+    if cases is not None:
+        nominal[good] = batch_frequencies(cases, n_modes).omega
+    rows = []
+    for i in range(C):
+        row = {c: text[c][i] if c in ("joints", "base") else _maybe_float(text[c][i]) for c in configs.echo_columns}
+        row["nominal_rad_s"] = None if i in errors else [float(v) for v in nominal[i]]
+        row.update(stats[i])
+        row["error"] = errors.get(i)
+        rows.append(row)
+    report = {
+        "schema": SCHEMA,
+        "inputs": {"calibration": source, "samples": int(n_samples), "seed": int(seed), "n_modes": int(n_modes), "percentiles": pct,
+                   "parameters": [{"name": n, "targets": t, "value": float(v), "log_normal": bool(lg),
+                                   "sigma_draw": float(math.sqrt(c))}
+                                  for n, t, v, lg, c in zip(dist.names, dist.targets, dist.values, dist.log,
+                                                            np.diag(dist.cov))],
+                   "correlation": (dist.cov / np.outer(np.sqrt(np.diag(dist.cov)), np.sqrt(np.diag(dist.cov))))
+                   .tolist(),
+                   "params": dist.arm.to_nested()},
+        "configurations": rows,
+        "redrawn": int(redrawn),
+        "summary": summary,
+    }
+    if output is not None:
+        report["output"] = str(output)
+    if figure is not None:
+        uncertainty_figure(report, omega.reshape(C, n_samples, n_modes), checked.reshape(C, n_samples), figure)
+        report["figure"] = str(figure)
+    return report
+
+
+def _maybe_float(t):
+    try:
+        return float(t)
+    except ValueError:
+        return t
+
+
+def _label(row) -> str:
+    th = ", ".join(f"{row[f'theta{k}_deg']:g}" if isinstance(row[f"theta{k}_deg"], float) else str(row[f"theta{k}_deg"])
+                   for k in (1, 2, 3))
+    return f"{row['joints']} {row['base']} ({th})"
+
+
+def uncertainty_text(report: Mapping) -> str:
+    """Human-readable table of a :func:`run_uncertainty` report."""
+    i = report["inputs"]
+    pct = [f"{p:g}" for p in i["percentiles"]]
+    lines = [f"{i['samples']} draws of {', '.join(p['name'] for p in i['parameters'])} "
+             f"(seed {i['seed']}); frequencies [rad/s]",
+             f"{'configuration':<34}{'mode':>5}{'nominal':>12}{'mean':>12}{'std':>11}"
+             + "".join(f"{'p' + p:>12}" for p in pct)]
+    for row in report["configurations"]:
+        if row["error"]:
+            lines.append(f"{_label(row)[:33]:<34}  {row['error']}")
+            continue
+        for k in range(i["n_modes"]):
+            std = row["std_rad_s"][k] if row["std_rad_s"] else float("nan")
+            lines.append(f"{_label(row)[:33] if k == 0 else '':<34}{k + 1:>5}{row['nominal_rad_s'][k]:12.6g}"
+                         f"{row['mean_rad_s'][k]:12.6g}{std:11.3g}"
+                         + "".join(f"{row['percentiles_rad_s'][p][k]:12.6g}" for p in pct))
+    s = report["summary"]
+    lines.append(f"{s['rows']} rows ({s['errors']} bad, {s['fallback']} by the scalar fallback), "
+                 f"{report['redrawn']} draws redrawn outside the allowed ranges")
+    return "\n".join(lines)
+
+
+def uncertainty_figure(report: Mapping, omega: np.ndarray, checked: np.ndarray, path) -> None:
+    """Violin plot of each configuration's draws relative to its nominal frequency
+    (omega / nominal - 1, in %), up to 3 modes, with the outer percentile band marked;
+    ``omega`` (C, S, K), ``checked`` (C, S)."""
+    from .figures import _pyplot, available
+    if not available():
+        raise ValueError("--figure needs matplotlib: pip install 'srms_modal_ros[plots]'")
+    plt = _pyplot()
+    rows = report["configurations"]
+    K = min(3, omega.shape[2])
+    fig, axes = plt.subplots(K, 1, figsize=(max(6.0, 0.6 * len(rows) + 3), 3.2 * K), squeeze=False)
+    pct = [f"{p:g}" for p in report["inputs"]["percentiles"]]
+    for k in range(K):
+        ax = axes[k, 0]
+        rel, pos = [], []
+        for c, row in enumerate(rows):
+            if row["nominal_rad_s"] and np.count_nonzero(checked[c]) > 1:
+                nom = row["nominal_rad_s"][k]
+                rel.append(100.0 * (omega[c, checked[c], k] / nom - 1.0))
+                pos.append(c)
+                if row["percentiles_rad_s"] and len(pct) >= 2:
+                    lo, hi = (100.0 * (row["percentiles_rad_s"][p][k] / nom - 1.0) for p in (pct[0], pct[-1]))
+                    ax.vlines(c, lo, hi, color="C3", lw=2, label=f"p{pct[0]}..p{pct[-1]}" if len(pos) == 1 else None)
+        if pos:
+            ax.violinplot(rel, positions=pos, showmedians=True, widths=0.8)
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_ylabel(f"omega_{k + 1} / nominal - 1 [%]")
+        ax.grid(alpha=0.3)
+        ax.set_xticks(range(len(rows)))
+        ax.set_xticklabels([_label(r) for r in rows] if k == K - 1 else [], rotation=60, ha="right", fontsize=7)
+        if k == 0 and pos:
+            ax.legend(fontsize=8)
+    i = report["inputs"]
+    fig.suptitle(f"{i['samples']} draws from the calibration of {', '.join(p['name'] for p in i['parameters'])}\n"
+                 " nominal = fitted values", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
