@@ -44,7 +44,8 @@ def evidence(arm: ArmModel | None = None) -> dict:
     # interlacing: model free >= fixed for every configuration; paper's free < fixed where
     # (these sweeps of the full model are solved as one batch each)
     cfg = list(paper_data.TABLE1)
-    both = fundamentals([arm.with_configuration(locked=parse_joints(j), base=b) for j in cfg for b in ("free", "fixed")])
+    both = fundamentals([arm.with_configuration(locked=parse_joints(j), base=b)
+                         for j in cfg for b in ("free", "fixed")])
     ev["free_minus_fixed"] = {j: (float(both[2 * i]), float(both[2 * i + 1])) for i, j in enumerate(cfg)}
     # sensitivity of the high-frequency entries to the weakly identified mass per length
     mbs = (2.0, 2.7, 15.0)

@@ -249,7 +249,8 @@ def run_uncertainty(configs: Study, dist: FittedDistribution, n_samples: int, n_
         rows.append(row)
     report = {
         "schema": SCHEMA,
-        "inputs": {"calibration": source, "samples": int(n_samples), "seed": int(seed), "n_modes": int(n_modes), "percentiles": pct,
+        "inputs": {"calibration": source, "samples": int(n_samples), "seed": int(seed), "n_modes": int(n_modes),
+                   "percentiles": pct,
                    "parameters": [{"name": n, "targets": t, "value": float(v), "log_normal": bool(lg),
                                    "sigma_draw": float(math.sqrt(c))}
                                   for n, t, v, lg, c in zip(dist.names, dist.targets, dist.values, dist.log,
