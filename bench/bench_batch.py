@@ -74,7 +74,8 @@ def _table1(arm):
     t_s, ws = _best(lambda: np.array([frequencies(c, 1).omega[0] for c in cases]))
     t_f, wf = _best(lambda: np.array([fem_flexible(c, 1, 4)[1][0] for c in cases]), 5)
     print("Table 1 (16 fundamentals)")
-    print(f"  batched                     {t_b * 1e3:7.2f} ms  max rel diff to scalar {np.max(np.abs(wb / ws - 1)):.1e}")
+    print(f"  batched                     {t_b * 1e3:7.2f} ms  "
+          f"max rel diff to scalar {np.max(np.abs(wb / ws - 1)):.1e}")
     print(f"  scalar                      {t_s * 1e3:7.2f} ms  ratio scalar/batched {t_s / t_b:6.1f}")
     print(f"  FEM 4 elements per link     {t_f * 1e3:7.2f} ms  ratio FEM/batched {t_f / t_b:6.1f}"
           f"  (its max rel error {np.max(np.abs(wf / ws - 1)):.1e})")
@@ -86,7 +87,8 @@ def _ten_modes(arm):
     t_s, ws = _best(lambda: frequencies(case, 10).omega)
     t_f, wf = _best(lambda: fem_flexible_extrapolated(case, 10, n_elements=12))
     print("First 10 modes, 1-0-1 free base, theta = (90, 30, 0)")
-    print(f"  batched                     {t_b * 1e3:7.2f} ms  max rel diff to scalar {np.max(np.abs(wb / ws - 1)):.1e}")
+    print(f"  batched                     {t_b * 1e3:7.2f} ms  "
+          f"max rel diff to scalar {np.max(np.abs(wb / ws - 1)):.1e}")
     print(f"  scalar                      {t_s * 1e3:7.2f} ms  ratio scalar/batched {t_s / t_b:6.1f}")
     print(f"  FEM Richardson 12/24/48     {t_f * 1e3:7.2f} ms  ratio FEM/batched {t_f / t_b:6.1f}"
           f"  (its max rel error {np.max(np.abs(wf / ws - 1)):.1e})")

@@ -154,8 +154,7 @@ class Study:
                 values[name] = arr
             elif target[0] == "configuration.locked":
                 arr = values[target[0]].copy()
-                arr[ok] = np.array([parse_joints(t) for t in np.asarray(txt, dtype=object)[ok]], dtype=bool
-                                   ).reshape(-1, 3)
+                arr[ok] = out[ok]  # (n, 3) bool from _column
                 values[target[0]] = arr
             elif target[0] == "configuration.base":
                 arr = values[target[0]].copy()
@@ -211,28 +210,46 @@ def _default_text(col, base, n):
     return [repr(float(base.theta_deg[int(col[5]) - 1]))] * n
 
 
+#: The valid lock-pattern spellings and their brakes (parse_joints of each)
+_PATTERNS = {p: parse_joints(p) for p in JOINT_PATTERNS}
+
+
 def _column(col: str, raw) -> tuple[np.ndarray, list, list]:
-    """Parse and range-check one column: (float values, per-row error or '', text)."""
+    """Parse and range-check one column: (values, per-row error or '', text).
+
+    Values are floats, (n, 3) bool brakes for ``joints``, unused for ``base``."""
     n = len(raw)
     bad = [""] * n
     if col == "joints":
-        txt = []
-        for i, v in enumerate(raw):
-            s = str(v).strip() if v is not None else ""
-            try:
-                txt.append(format_joints(parse_joints(s)))
-            except ValueError:
+        txt = [str(v).strip() if v is not None else "" for v in raw]
+        out = np.zeros((n, 3), dtype=bool)
+        for i, s in enumerate(txt):
+            lk = _PATTERNS.get(s)
+            if lk is None:
                 bad[i] = f"must be three 0/1 digits joined by '-' (1 = locked, joint 1 first), e.g. 1-0-1; got {s!r}"
-                txt.append(s)
-        return np.zeros(n), bad, txt
+            else:
+                out[i] = lk
+        return out, bad, txt
     if col == "base":
         txt = [str(v).strip() if v is not None else "" for v in raw]
         for i, s in enumerate(txt):
             if s not in BASES:
                 bad[i] = f"must be one of {', '.join(repr(b) for b in BASES)}; got {s!r}"
         return np.zeros(n), bad, txt
-    target = _target(col)
-    spec = SPEC_BY_NAME[target[0]]
+    spec = SPEC_BY_NAME[_target(col)[0]]
+    try:  # fast path: every cell a number (or a numeric string)
+        if any(isinstance(v, (bool, np.bool_)) or v is None or (isinstance(v, str) and not v.strip()) for v in raw):
+            raise ValueError
+        out = np.asarray(raw, dtype=object).astype(float)
+        ok = np.isfinite(out)
+        if spec.low is not None:
+            ok &= (out >= spec.low) if spec.low_inclusive else (out > spec.low)
+        if spec.high is not None:
+            ok &= out <= spec.high
+        if ok.all():
+            return out, bad, [repr(x) for x in out.tolist()]
+    except (ValueError, TypeError):
+        pass
     out = np.full(n, np.nan)
     txt = []
     for i, v in enumerate(raw):
