@@ -34,7 +34,6 @@ import numpy as np
 
 from . import members
 from .cases import CaseSet
-from .params import ArmModel
 
 __all__ = ["BatchResult", "batch_frequencies", "BatchModel"]
 

@@ -13,7 +13,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .params import BASES, SCHEMA, SPEC_BY_NAME, ArmModel, ParamSpec
+from .params import SCHEMA, SPEC_BY_NAME, ArmModel, ParamSpec
 
 __all__ = ["CaseSet"]
 

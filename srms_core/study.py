@@ -20,7 +20,7 @@ import itertools
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -28,7 +28,7 @@ from .cases import CaseSet
 from .params import BASES, SPEC_BY_NAME, ArmModel, format_joints, parse_joints, read_yaml
 
 __all__ = ["Study", "CONFIG_COLUMNS", "column_spec", "load_study", "grid_study", "random_study",
-           "parse_grid", "JOINT_PATTERNS"]
+           "product_study", "parse_grid", "JOINT_PATTERNS"]
 
 CONFIG_COLUMNS = ("joints", "base", "theta1_deg", "theta2_deg", "theta3_deg")
 #: The 8 lock patterns, paper notation
@@ -95,10 +95,6 @@ class Study:
         """Input columns of the output: the five configuration columns (from the parameter
         file where the study does not give them), the study's parameters, its tags."""
         return list(CONFIG_COLUMNS) + [c for c in self.columns if c not in CONFIG_COLUMNS]
-
-    @property
-    def parameter_columns(self) -> list:
-        return [c for c in self.columns if c not in CONFIG_COLUMNS and c not in self.tags]
 
     def slice(self, a: int, b: int) -> "Study":
         """Rows a..b-1 (errors re-indexed)."""

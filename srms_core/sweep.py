@@ -21,7 +21,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from .params import ArmModel
-from .study import CONFIG_COLUMNS, Study
+from .study import Study
 
 __all__ = ["solve_chunk", "run_sweep", "output_columns", "SCHEMA", "DEFAULT_CHUNK"]
 

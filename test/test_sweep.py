@@ -163,3 +163,11 @@ def test_cli_errors_are_one_line_exit_2(tmp_path):
                            (("--random", "2", "--modes", "0"), "n_modes must be an integer in [1, 200]")]:
         rc, out, err = run("sweep", *args, cwd=tmp_path)
         assert rc == 2 and err.count("\n") == 1 and fragment in err, (args, err)
+
+
+def test_progress_reaches_one_and_chunks_arrive_in_order(arm):
+    seen, offsets = [], []
+    run_sweep(random_study(50, 1), arm, 1, chunk_size=16, progress=seen.append,
+              on_chunk=lambda a, res: offsets.append((a, len(res["checked"]))))
+    assert seen == sorted(seen) and seen[-1] == 1.0 and len(seen) == 4
+    assert offsets == [(0, 16), (16, 16), (32, 16), (48, 2)]

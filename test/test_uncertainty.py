@@ -88,15 +88,18 @@ def test_reports_without_covariance_or_identification_are_refused(report, tmp_pa
 
 
 def test_cli_samples_from_calibration_with_figure(report, tmp_path):
+    """The figure needs the `plots` extra (matplotlib, as test_report.py); the rest does not."""
+    from srms_core.figures import available
     (tmp_path / "fit.json").write_text(json.dumps(report))
+    figure = ["--figure", "u.png"] if available() else []
     p = subprocess.run([sys.executable, "-m", "srms_core", "sweep", "--samples", "200", "--from-calibration",
-                        "fit.json", "--grid", "joints=1-1-1,1-0-1", "--json", "--figure", "u.png",
-                        "--output", "draws.csv"], capture_output=True, text=True, cwd=tmp_path,
-                       env=os.environ.copy(), timeout=300)
+                        "fit.json", "--grid", "joints=1-1-1,1-0-1", "--json", "--output", "draws.csv", *figure],
+                       capture_output=True, text=True, cwd=tmp_path, env=os.environ.copy(), timeout=300)
     assert p.returncode == 0, p.stderr
     rep = json.loads(p.stdout)
     assert rep["schema"] == "srms.uncertainty/1" and len(rep["configurations"]) == 2
-    assert (tmp_path / "u.png").read_bytes()[:4] == b"\x89PNG"
+    if figure:
+        assert (tmp_path / "u.png").read_bytes()[:4] == b"\x89PNG"
     lines = (tmp_path / "draws.csv").read_text().splitlines()
     assert len(lines) == 401 and lines[0].startswith("joints,base,theta1_deg,theta2_deg,theta3_deg,")
     head = lines[0].split(",")
