@@ -50,7 +50,11 @@ def random_cases(arm, n, seed=1):
                                theta_deg=rng.uniform(-150, 150, (n, 3)))
 
 
-def _random_block(arm, n, n_scalar, n_modes):
+def _goal(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
+def _random_block(arm, n, n_scalar, n_modes, goal):
     cases = random_cases(arm, n)
     t_b, res = _best(lambda: batch_frequencies(cases, n_modes))
     m = min(n, n_scalar)
@@ -65,6 +69,8 @@ def _random_block(arm, n, n_scalar, n_modes):
     print(f"  scalar   {m / t_s:10.0f} cases/s   ratio batched/scalar {(n / t_b) / (m / t_s):6.1f}")
     print(f"  max |batched / scalar - 1| = {err:.1e} over {m} cases; count check failed "
           f"(scalar fallback) in {res.n_fallback} of {n}")
+    print(f"  goal >= {goal:.0e} cases/s: {_goal(n / t_b >= goal)}; within 1e-10 of the scalar solver: "
+          f"{_goal(err <= 1e-10)}")
 
 
 def _table1(arm):
@@ -79,6 +85,7 @@ def _table1(arm):
     print(f"  scalar                      {t_s * 1e3:7.2f} ms  ratio scalar/batched {t_s / t_b:6.1f}")
     print(f"  FEM 4 elements per link     {t_f * 1e3:7.2f} ms  ratio FEM/batched {t_f / t_b:6.1f}"
           f"  (its max rel error {np.max(np.abs(wf / ws - 1)):.1e})")
+    print(f"  goal: no slower than the 4-element FEM: {_goal(t_b <= t_f)}")
 
 
 def _ten_modes(arm):
@@ -92,6 +99,7 @@ def _ten_modes(arm):
     print(f"  scalar                      {t_s * 1e3:7.2f} ms  ratio scalar/batched {t_s / t_b:6.1f}")
     print(f"  FEM Richardson 12/24/48     {t_f * 1e3:7.2f} ms  ratio FEM/batched {t_f / t_b:6.1f}"
           f"  (its max rel error {np.max(np.abs(wf / ws - 1)):.1e})")
+    print(f"  goal: no slower than the FEM at 1e-8: {_goal(t_b <= t_f)}")
 
 
 def _cold(code, repeat=3):
@@ -124,9 +132,9 @@ def main(argv=None):
     arm = default_model()
     batch_frequencies(random_cases(arm, 50), 5)  # warm up
     print(f"Random configurations, fundamentals ({args.cases} cases)")
-    _random_block(arm, args.cases, args.scalar_cases, 1)
+    _random_block(arm, args.cases, args.scalar_cases, 1, 1e4)
     print(f"Random configurations, first 5 modes ({args.cases} cases)")
-    _random_block(arm, args.cases, args.scalar_cases, 5)
+    _random_block(arm, args.cases, args.scalar_cases, 5, 2e3)
     _table1(arm)
     _ten_modes(arm)
     _cold_start()

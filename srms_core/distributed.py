@@ -64,11 +64,21 @@ def chunk_map(fn: Callable, jobs: Iterable[tuple], scheduler: str, workers: int 
             client = distributed.Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as e:
             raise ValueError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler ({e})") from None
-    try:
-        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-        window = IN_FLIGHT * n_workers
+    return _Results(client, cluster, fn, jobs)  # connected before anything is written
+
+
+class _Results:
+    """Iterator over the chunk results in job order; :meth:`close` shuts the client
+    (and a local cluster) down, also when iteration never started or was interrupted."""
+
+    def __init__(self, client, cluster, fn, jobs):
+        self.client, self.cluster, self.fn, self.jobs = client, cluster, fn, jobs
+
+    def __iter__(self) -> Iterator:
+        client = self.client
+        window = IN_FLIGHT * max(1, len(client.scheduler_info().get("workers", {})))
         pending: list = []
-        it = iter(jobs)
+        it = iter(self.jobs)
         exhausted = False
         while True:
             while not exhausted and len(pending) < window:
@@ -77,11 +87,15 @@ def chunk_map(fn: Callable, jobs: Iterable[tuple], scheduler: str, workers: int 
                 except StopIteration:
                     exhausted = True
                     break
-                pending.append(client.submit(fn, *job, pure=False))
+                pending.append(client.submit(self.fn, *job, pure=False))
             if not pending:
-                break
+                return
             yield pending.pop(0).result()
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self.cluster is not None:
+            self.cluster.close()
+            self.cluster = None

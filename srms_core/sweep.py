@@ -287,24 +287,23 @@ def run_sweep(study: Study, base: ArmModel, n_modes: int = 1, output=None, chunk
     if start >= n and isinstance(writer, _CsvOut):  # nothing left (a JSON file gets its summary again)
         summary.update(elapsed_s=0.0, rows_per_s=None, first_errors=[])
         return summary
+    jobs = [(base.values, study.slice(a, min(a + chunk_size, n)), n_modes, a) for a in range(start, n, chunk_size)]
+    if scheduler is None:
+        results = _local_map(solve_chunk, jobs)
+    else:  # connects (or starts the local cluster) before any output is touched
+        from .distributed import chunk_map
+        results = chunk_map(solve_chunk, jobs, scheduler, workers)
+    f = stream
     if output is not None:
-        mode = "a" if start else "w"
         try:
-            f = open(output, mode, newline="")
+            f = open(output, "a" if start else "w", newline="")
         except OSError as e:
+            if hasattr(results, "close"):
+                results.close()
             raise ValueError(f"cannot write {output}: {e.strerror}") from None
-    else:
-        f = stream
     try:
         if start == 0 and f is not None:
             f.write(writer.header())
-        jobs = [(base.values, study.slice(a, min(a + chunk_size, n)), n_modes, a)
-                for a in range(start, n, chunk_size)]
-        if scheduler is None:
-            results = _local_map(solve_chunk, jobs)
-        else:
-            from .distributed import chunk_map
-            results = chunk_map(solve_chunk, jobs, scheduler, workers)
         done = start
         for (_, chunk, _, a), res in zip(jobs, results):
             if f is not None:
@@ -327,6 +326,8 @@ def run_sweep(study: Study, base: ArmModel, n_modes: int = 1, output=None, chunk
         if f is not None:
             f.write(writer.footer({k: v for k, v in summary.items() if k != "first_errors"}))
     finally:
+        if hasattr(results, "close"):
+            results.close()  # a Dask cluster is shut down also on Ctrl-C
         if output is not None:
             f.close()
     return summary

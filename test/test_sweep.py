@@ -142,13 +142,24 @@ def test_interrupted_json_study_resumes_to_the_same_rows(tmp_path, arm):
     assert a["summary"]["rows"] == 40 and b["summary"]["resumed"] == s["resumed"]
 
 
-def test_dask_two_workers_equal_the_single_process_run(tmp_path, arm):
-    """A local cluster of 2 worker processes (dask.distributed, in the test extra)."""
+@pytest.mark.parametrize("how", ["processes", "address"])
+def test_dask_two_workers_equal_the_single_process_run(tmp_path, arm, how):
+    """A local cluster of 2 worker processes (dask.distributed, in the test extra): started
+    by the sweep (--scheduler processes), or running already (--scheduler ADDRESS)."""
+    from srms_core.distributed import local_cluster
     study = random_study(240, 9)
     one, two = tmp_path / "one.csv", tmp_path / "two.csv"
     run_sweep(study, arm, 2, one, chunk_size=40)
-    s = run_sweep(study, arm, 2, two, chunk_size=40, scheduler="processes", workers=2)
-    assert s["scheduler"] == "processes" and s["computed"] == 240
+    if how == "processes":
+        s = run_sweep(study, arm, 2, two, chunk_size=40, scheduler="processes", workers=2)
+    else:
+        cluster, client = local_cluster(2)
+        try:
+            s = run_sweep(study, arm, 2, two, chunk_size=40, scheduler=cluster.scheduler_address)
+        finally:
+            client.close()
+            cluster.close()
+    assert s["computed"] == 240 and s["errors"] == 0
     assert two.read_text() == one.read_text()
 
 
