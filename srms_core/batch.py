@@ -220,8 +220,8 @@ class BatchModel:
         # shift-inverted (K + sigma M)^-1 M, as eigen._near_zero_ritz: the near-zero
         # modes and the rigid-body modes of a free base stay well defined
         sigma = 1e-6 * np.trace(K, axis1=1, axis2=2) / np.trace(M, axis1=1, axis2=2)
-        C = np.linalg.cholesky(K + sigma[:, None, None] * M)
-        Z = np.linalg.solve(C, tr(np.linalg.solve(C, M)))
+        Ci = np.linalg.inv(np.linalg.cholesky(K + sigma[:, None, None] * M))
+        Z = Ci @ M @ tr(Ci)
         mu = np.linalg.eigvalsh(0.5 * (Z + tr(Z)))[:, ::-1]
         with np.errstate(divide="ignore"):
             lam = np.where(mu > 0, 1.0 / np.where(mu > 0, mu, 1.0) - sigma[:, None], np.inf)
@@ -260,17 +260,38 @@ class BatchModel:
             D += np.swapaxes(Ti, 1, 2) @ (Dh @ Ti)
         return D, nu, pole[:P] * pole[P:]
 
+    def _split(self, idx, D: np.ndarray, fn) -> list:
+        """``fn`` on the free-base matrices (10 x 10) and on the fixed-base ones without
+        their decoupled Shuttle block (7 x 7: D = 1 there adds no root, no negative
+        eigenvalue, a factor 1 to det), each case always at its own size.  Returns
+        [(rows, result)]."""
+        free = self.free if idx is None else self.free[idx]
+        if free.all():
+            return [(slice(None), fn(D))]
+        if not free.any():
+            return [(slice(None), fn(D[:, 3:, 3:]))]
+        f, x = np.flatnonzero(free), np.flatnonzero(~free)
+        return [(f, fn(D[f])), (x, fn(D[x][:, 3:, 3:]))]
+
+    @staticmethod
+    def _finite(D):
+        bad = ~np.isfinite(D).all(axis=(1, 2))
+        if bad.any():
+            D[bad] = np.eye(NDOF)
+        return bad
+
     def count(self, idx, omega) -> tuple[np.ndarray, np.ndarray]:
         """Wittrick-Williams count J(omega) = J0 + s{D} (natural frequencies below omega)
         and the pole-free determinant f(omega), each (P,); J = -1 where D is not finite."""
         D, nu, pole = self.matrix(idx, omega)
-        bad = ~np.isfinite(D).all(axis=(1, 2))
-        if bad.any():
-            D[bad] = np.eye(NDOF)
-        lam = np.linalg.eigvalsh(D)
-        j0 = members.clamped_count(nu.ravel()).reshape(2, -1).sum(axis=0)
-        J = j0 + np.count_nonzero(lam < 0.0, axis=1)
-        f = np.prod(lam, axis=1) * pole
+        bad = self._finite(D)
+        s = np.empty(len(omega), dtype=np.int64)
+        prod = np.empty(len(omega))
+        for rows, lam in self._split(idx, D, np.linalg.eigvalsh):
+            s[rows] = np.count_nonzero(lam < 0.0, axis=1)
+            prod[rows] = np.prod(lam, axis=1)
+        J = members.clamped_count(nu.ravel()).reshape(2, -1).sum(axis=0) + s
+        f = prod * pole
         J[bad] = -1
         f[bad] = np.nan
         return J, f
@@ -279,10 +300,11 @@ class BatchModel:
         """The pole-free determinant f(omega) = det D * prod_m Delta_m, shape (P,)
         (NaN where D is not finite); its sign is (-1)^J(omega)."""
         D, _, pole = self.matrix(idx, omega)
-        bad = ~np.isfinite(D).all(axis=(1, 2))
-        if bad.any():
-            D[bad] = np.eye(NDOF)
-        f = np.linalg.det(D) * pole
+        bad = self._finite(D)
+        f = np.empty(len(omega))
+        for rows, d in self._split(idx, D, np.linalg.det):
+            f[rows] = d
+        f *= pole
         f[bad] = np.nan
         return f
 
