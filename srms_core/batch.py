@@ -222,7 +222,11 @@ class BatchModel:
         sigma = 1e-6 * np.trace(K, axis1=1, axis2=2) / np.trace(M, axis1=1, axis2=2)
         Ci = np.linalg.inv(np.linalg.cholesky(K + sigma[:, None, None] * M))
         Z = Ci @ M @ tr(Ci)
-        mu = np.linalg.eigvalsh(0.5 * (Z + tr(Z)))[:, ::-1]
+        Z = 0.5 * (Z + tr(Z))
+        mu = np.zeros((B, size))  # a fixed base's padded coordinates have no mass: mu = 0
+        for rows, lam in self._split(None, Z, np.linalg.eigvalsh):
+            mu[rows, size - lam.shape[1]:] = lam
+        mu = mu[:, ::-1]
         with np.errstate(divide="ignore"):
             lam = np.where(mu > 0, 1.0 / np.where(mu > 0, mu, 1.0) - sigma[:, None], np.inf)
         return np.sqrt(np.clip(lam, 0.0, None))

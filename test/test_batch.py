@@ -217,3 +217,16 @@ def test_table1_report_goes_through_the_batch_and_equals_scalar(arm, monkeypatch
     for row in rep["table2"]:
         case = arm.with_configuration(locked=(True, False, True), base="fixed", theta_deg=(90, row["theta2_deg"], 0))
         assert abs(row["omega_det_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12
+
+
+def test_cold_batched_call_imports_no_scipy_optimize():
+    """Lazy imports: importing srms_core and a batched solve pull in numpy and
+    scipy.linalg only (scipy.optimize costs more than both: bench_batch.py's cold start)."""
+    import subprocess
+    import sys
+    code = ("import sys; from srms_core import default_model; from srms_core.batch import batch_frequencies; "
+            "import srms_core.__main__, srms_core.api; batch_frequencies([default_model()], 5); "
+            "print(sorted(m for m in sys.modules if m.startswith('scipy.optimize')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
