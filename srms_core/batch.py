@@ -13,7 +13,8 @@ maps and congruence scaling), built for B cases as arrays and solved together:
    at both ends of every bracket; the brackets are widened or bisected on the
    count until ``J(lo) = j`` and ``J(hi) = j + 1``: then root j, and only it,
    lies inside, and no root is missed or counted twice.
-3. **Refinement**: regula falsi (Anderson-Bjorck) on the pole-free determinant
+3. **Refinement**: Chandrupatla's bracketing method (inverse quadratic interpolation,
+   bisection when that is unsafe) on the pole-free determinant
    ``f(omega) = det D(omega) * prod_m Delta_m(omega)`` (``Delta_m`` the members'
    clamped-clamped factor, :func:`srms_core.members.pole_factor`), whose sign is
    ``(-1)^J``: one LU determinant per step, all roots of all cases at once.
@@ -24,7 +25,8 @@ solver (:func:`srms_core.eigen.frequencies`), and counted in
 
 The fixed base is embedded in the free base's 10 coordinates with the Shuttle's
 three coordinates decoupled (D = identity there: no root, no negative eigenvalue),
-so every case has the same matrix size.
+so every case is assembled at the same size; its counts, determinants and Ritz
+eigenvalues are taken on the 7 x 7 block that remains.
 """
 from __future__ import annotations
 
@@ -395,7 +397,8 @@ def _isolate(work: _Work, j, lo, hi, delta, stats):
     ok = np.zeros(len(j), dtype=bool)
     for _ in range(_MAX_ISOLATE):
         ok |= (J_lo == j) & (J_hi == j + 1)
-        stuck = (hi - lo <= 1e-14 * hi) | (J_lo < 0) | (J_hi < 0)  # a multiple root, or a pole hit
+        # a bracket of root j that collapsed (a multiple root), or a pole hit
+        stuck = (hi - lo <= 1e-14 * hi) & (J_lo <= j) & (J_hi > j) | (J_lo < 0) | (J_hi < 0)
         todo = np.flatnonzero(~ok & ~stuck)
         if not len(todo):
             break
@@ -409,17 +412,19 @@ def _isolate(work: _Work, j, lo, hi, delta, stats):
         new = np.where(split, np.where(h > 4.0 * l, np.sqrt(l * h), 0.5 * (l + h)), new)
         Jn, fn = work.count(todo, new)
         stats["counts"] += len(todo)
-        # a move makes the old end the opposite one; the new point is lo if J <= j, else hi
+        # the new point is lo if J(new) <= j, else hi; the other end is the old point that
+        # still brackets root j from its side, or the new point again while the bracket moves
         Jl, Jh, fl, fh = J_lo[todo], J_hi[todo], f_lo[todo], f_hi[todo]
-        h2, Jh2, fh2 = np.where(below, l, h), np.where(below, Jl, Jh), np.where(below, fl, fh)
-        l2, Jl2, fl2 = np.where(above, h, l), np.where(above, Jh, Jl), np.where(above, fh, fl)
         as_lo = Jn <= jt
-        lo[todo] = np.where(as_lo, new, l2)
-        J_lo[todo] = np.where(as_lo, Jn, Jl2)
-        f_lo[todo] = np.where(as_lo, fn, fl2)
-        hi[todo] = np.where(as_lo, h2, new)
-        J_hi[todo] = np.where(as_lo, Jh2, Jn)
-        f_hi[todo] = np.where(as_lo, fh2, fn)
+        lo_kept = above & ~as_lo | split & ~as_lo  # lo stays an old end: h (moved up past it) or l
+        lo_old = np.where(above, h, l)
+        lo[todo] = np.where(lo_kept, lo_old, new)
+        J_lo[todo] = np.where(lo_kept, np.where(above, Jh, Jl), Jn)
+        f_lo[todo] = np.where(lo_kept, np.where(above, fh, fl), fn)
+        hi_kept = below & as_lo | split & as_lo    # hi stays an old end: l (moved down past it) or h
+        hi[todo] = np.where(hi_kept, np.where(below, l, h), new)
+        J_hi[todo] = np.where(hi_kept, np.where(below, Jl, Jh), Jn)
+        f_hi[todo] = np.where(hi_kept, np.where(below, fl, fh), fn)
     # f has the sign (-1)^J: a mismatch means the count or f is not to be trusted
     even = 1 - 2 * (j & 1)
     ok &= (np.sign(f_lo) == even) & (np.sign(f_hi) == -even)

@@ -230,3 +230,23 @@ def test_cold_batched_call_imports_no_scipy_optimize():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_wrong_starting_brackets_are_repaired_by_the_count(arm, monkeypatch):
+    """Brackets placed wholly above or below their root (as a poor estimate would): the
+    count moves, widens and bisects them until each holds its root alone."""
+    cases = _random_cases(arm, 40, seed=12)
+    ref = np.array([frequencies(cases.arm(i), 4).omega for i in range(len(cases))])
+    real = batch._initial_brackets
+
+    def shifted(bm, n_modes, n_elements):
+        case, j, lo, hi, delta = real(bm, n_modes, n_elements)
+        up = np.arange(len(j)) % 2 == 0
+        lo, hi = np.where(up, 1.5 * lo, 0.3 * lo), np.where(up, 1.6 * hi, 0.35 * hi)
+        return case, j, lo, hi, np.full(len(j), 1e-3)
+
+    monkeypatch.setattr(batch, "_initial_brackets", shifted)
+    res = batch_frequencies(cases, 4, fallback=False)
+    assert res.n_fallback == 0
+    assert np.max(np.abs(res.omega / ref - 1)) < 1e-10  # achieved 2.5e-12 (the scalar's noise)
+    assert res.stats["counts"] > 4 * 2 * len(cases)
