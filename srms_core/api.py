@@ -100,7 +100,10 @@ def fundamentals(cases, model: str = "full") -> np.ndarray:
         raise ValueError(f"model must be one of {MODELS}, got {model!r}")
     if model == "full":
         from .batch import batch_frequencies
-        return batch_frequencies(cases, 1).omega[:, 0]
+        res = batch_frequencies(cases, 1)
+        if not res.checked.all():  # the scalar fallback failed too: say so, never a silent NaN
+            raise RuntimeError("; ".join(res.stats.get("errors", {}).values()) or "a case could not be solved")
+        return res.omega[:, 0]
     return np.array([frequencies(c, 1, model).omega[0] for c in cases])
 
 
