@@ -139,9 +139,10 @@ class Study:
                 continue
             out, bad, txt = _column(col, raw)
             text[col] = txt
-            for i in np.flatnonzero(bad):
-                problems.setdefault(int(i), []).append(f"column {col}: {bad[i]}")
-            ok = np.array([b == "" for b in bad], dtype=bool) if n else np.zeros(0, dtype=bool)
+            for i, why in enumerate(bad):
+                if why:
+                    problems.setdefault(i, []).append(f"column {col}: {why}")
+            ok = np.array([not why for why in bad], dtype=bool)
             target = _target(col)
             if target[0] == "configuration.theta_deg" or target[1] is not None:
                 name, j = target
