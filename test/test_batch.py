@@ -211,12 +211,20 @@ def test_table1_report_goes_through_the_batch_and_equals_scalar(arm, monkeypatch
     monkeypatch.setattr(batch, "batch_frequencies", lambda c, n, **k: calls.append(len(c)) or real(c, n, **k))
     rep = api.table1_report("full", arm)
     assert calls == [16 + len(paper_data.TABLE2) + len(paper_data.TABLE3)]  # one batch
+    assert [(r["joints"], r["base"]) for r in rep["table1"]] == [(j, b) for j in paper_data.TABLE1
+                                                                  for b in ("free", "fixed")]
     for row in rep["table1"]:
         case = arm.with_configuration(locked=parse_joints(row["joints"]), base=row["base"], theta_deg=(90, 0, 0))
         assert abs(row["omega_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12  # achieved 1.3e-13
+        assert row["paper_rad_s"] == paper_data.TABLE1[row["joints"]][0 if row["base"] == "free" else 1]
     for row in rep["table2"]:
         case = arm.with_configuration(locked=(True, False, True), base="fixed", theta_deg=(90, row["theta2_deg"], 0))
         assert abs(row["omega_det_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12
+        assert (row["paper_det_rad_s"], row["paper_lag_rad_s"]) == paper_data.TABLE2[row["theta2_deg"]]
+    for row in rep["table3"]:
+        case = arm.with_configuration(locked=(True, True, False), base="fixed", theta_deg=(90, 0, row["theta3_deg"]))
+        assert abs(row["omega_det_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12
+        assert (row["paper_det_rad_s"], row["paper_lag_rad_s"]) == paper_data.TABLE3[row["theta3_deg"]]
 
 
 def test_cold_batched_call_imports_no_scipy_optimize():
