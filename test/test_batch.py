@@ -258,3 +258,18 @@ def test_wrong_starting_brackets_are_repaired_by_the_count(arm, monkeypatch):
     assert res.n_fallback == 0
     assert np.max(np.abs(res.omega / ref - 1)) < 1e-10  # achieved 2.5e-12 (the scalar's noise)
     assert res.stats["counts"] > 4 * 2 * len(cases)
+
+
+def test_report_evidence_sweeps_through_the_batch_equal_scalar(arm):
+    from srms_core import parse_joints
+    from srms_core.report import evidence
+    ev = evidence(arm)
+    for j, (free, fixed) in ev["free_minus_fixed"].items():
+        for base, w in (("free", free), ("fixed", fixed)):
+            ref = frequencies(arm.with_configuration(locked=parse_joints(j), base=base), 1).omega[0]
+            assert abs(w / ref - 1) < 1e-12
+    for j, sweep in ev["mass_per_length_sweep"].items():
+        for mb, w in sweep:
+            case = arm.with_configuration(locked=parse_joints(j)).with_values(
+                {"link1.mass_per_length": mb, "link2.mass_per_length": mb})
+            assert abs(w / frequencies(case, 1).omega[0] - 1) < 1e-12
