@@ -26,11 +26,12 @@ setup(
     install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
     extras_require={
         "ros-wheels": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "test": ["pytest", "hypothesis"],
+        "test": ["pytest", "hypothesis", "dask[distributed]"],  # dask: the sweep's 2-worker test
         "plots": ["matplotlib"],
         # compiled inertia kernel and Newton loop of the simulator (optional: the numpy
         # path gives the same results, bench/bench_simulate.py measures the gain)
         "fast": ["numba"],
+        "scale": ["dask[distributed]"],  # sweep --scheduler processes|ADDRESS
     },
     zip_safe=True,
     maintainer="srms developers",
