@@ -17,12 +17,13 @@ symmetric (virtual work: integrating EI w'''' = m omega^2 w by parts).
 """
 from __future__ import annotations
 
+from functools import lru_cache
 from math import factorial
 
 import numpy as np
 
 __all__ = ["nu_of", "basis", "dynamic_stiffness", "clamped_count", "end_to_coefficients",
-           "evaluate", "NU_SWITCH"]
+           "evaluate", "NU_SWITCH", "split_stiffness_hat", "solve_condition", "P_HAT", "P_INV"]
 
 #: Basis switch point (dimensionless frequency parameter nu = k L).
 NU_SWITCH = 2.0
@@ -135,6 +136,10 @@ def clamped_count(omega: float, L: float, m: float, EI: float) -> int:
     (J_m of the Wittrick-Williams algorithm):
     J_m = i - (1 - (-1)^i sgn(1 - cos nu cosh nu)) / 2, i = floor(nu / pi)."""
     nu = float(nu_of(omega, L, m, EI))
+    if nu < 4.0:
+        # below the first clamped-clamped root (nu = 4.730); 1/cosh nu - cos nu ~ nu^4/6
+        # is lost to rounding for nu < 1e-4, where the formula gave -1
+        return 0
     i = int(np.floor(nu / np.pi))
     sg = np.sign(1.0 / np.cosh(nu) - np.cos(nu)) if nu < 700 else np.sign(-np.cos(nu))
     return int(i - (1 - (-1) ** i * sg) // 2)
@@ -153,3 +158,120 @@ def evaluate(omega: float, L: float, m: float, EI: float, coeffs, x, deriv: int 
     nu = float(nu_of(omega, L, m, EI))
     xi = np.asarray(x, dtype=float) / L
     return basis(nu, xi, deriv) @ np.asarray(coeffs) / L**deriv
+
+
+# -- the member on (rigid motion, deformation) coordinates -----------------------------------
+#: P_HAT maps [v(0), L v'(0), w, L d] to u_hat = [v(0), L v'(0), v(L), L v'(L)], with
+#: w = v(L) - v(0) - L v'(0) the tip deflection and d = v'(L) - v'(0) the slope change
+#: relative to the tangent at x = 0 (the member's rigid motion is the first pair).
+P_HAT = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [1.0, 1.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]])
+P_INV = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [-1.0, -1.0, 1.0, 0.0], [0.0, -1.0, 0.0, 1.0]])
+_N_SPLIT = 14  # series terms in t = nu^4 below NU_SWITCH: (16 / 500)^14 ~ 1e-21
+
+
+def _split_series(n_terms: int = _N_SPLIT) -> np.ndarray:
+    """C[k] (4, 4) with P_HAT^T D_hat(nu) P_HAT = sum_k C[k] nu^(4k), exact rationals rounded once.
+
+    From the Krylov-Duncan series of :func:`basis` (every end value a power series in
+    t = nu^4 with rational coefficients): D_hat = F B^-1 expanded as a matrix power
+    series in Fraction arithmetic.  C[0] is the static (Hermite) stiffness, whose
+    rigid-motion rows and columns are exactly zero; -C[1] the consistent mass.  The
+    series converges up to the first clamped-clamped root (nu = 4.73, t = 500).
+    """
+    from fractions import Fraction as Fr
+
+    def zeros():
+        return [[[Fr(0)] * 4 for _ in range(4)] for _ in range(n_terms)]
+
+    def end_value(d, e, j):  # series coefficients of V[d, e, j](t)
+        r, lift = (j - d) % 4, (1 if j < d else 0)
+        out = [Fr(0)] * n_terms
+        for n in range(n_terms - lift):
+            if e == 0:
+                out[lift] = Fr(1) if r == 0 else Fr(0)
+                break
+            out[n + lift] = Fr(1, factorial(4 * n + r))
+        return out
+
+    B, F = zeros(), zeros()
+    rows_b = [(0, 0, 1), (1, 0, 1), (0, 1, 1), (1, 1, 1)]
+    rows_f = [(3, 0, 1), (2, 0, -1), (3, 1, -1), (2, 1, 1)]
+    for i, ((db, eb, sb), (df, ef, sf)) in enumerate(zip(rows_b, rows_f)):
+        for j in range(4):
+            vb, vf = end_value(db, eb, j), end_value(df, ef, j)
+            for k in range(n_terms):
+                B[k][i][j] = sb * vb[k]
+                F[k][i][j] = sf * vf[k]
+
+    def mul(a, b):
+        return [[sum(a[i][k] * b[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
+
+    def inv(a):
+        m = [row[:] + [Fr(int(i == j)) for j in range(4)] for i, row in enumerate(a)]
+        for c in range(4):
+            p = next(r for r in range(c, 4) if m[r][c] != 0)
+            m[c], m[p] = m[p], m[c]
+            piv = m[c][c]
+            m[c] = [v / piv for v in m[c]]
+            for r in range(4):
+                if r != c and m[r][c] != 0:
+                    f = m[r][c]
+                    m[r] = [v - f * w for v, w in zip(m[r], m[c])]
+        return [row[4:] for row in m]
+
+    x0 = inv(B[0])
+    X = [x0]
+    for n in range(1, n_terms):
+        acc = [[Fr(0)] * 4 for _ in range(4)]
+        for k in range(1, n + 1):
+            t = mul(B[k], X[n - k])
+            acc = [[a + b for a, b in zip(ra, rb)] for ra, rb in zip(acc, t)]
+        X.append([[-v for v in row] for row in mul(x0, acc)])
+    P = [[Fr(int(v)) for v in row] for row in P_HAT]
+    PT = [list(r) for r in zip(*P)]
+    out = np.empty((n_terms, 4, 4))
+    for n in range(n_terms):
+        Dn = [[Fr(0)] * 4 for _ in range(4)]
+        for k in range(n + 1):
+            t = mul(F[k], X[n - k])
+            Dn = [[a + b for a, b in zip(ra, rb)] for ra, rb in zip(Dn, t)]
+        C = mul(PT, mul(Dn, P))
+        out[n] = [[float(v) for v in row] for row in C]
+    return out
+
+
+@lru_cache(maxsize=1)
+def _split() -> np.ndarray:
+    return _split_series()
+
+
+def solve_condition(nu: float, split: bool = False) -> float:
+    """2-norm condition number of the end-value matrix B that :func:`dynamic_stiffness`
+    (and :func:`split_stiffness_hat` at nu >= NU_SWITCH) solves with: the factor by
+    which rounding in the member's stiffness exceeds eps times its entries (large near a
+    clamped-clamped frequency).  1 for the power series of the split form below
+    NU_SWITCH, which solves nothing."""
+    if split and nu < NU_SWITCH:
+        return 1.0
+    return float(np.linalg.cond(_end_matrices(nu)[0]))
+
+
+def split_stiffness_hat(nu: float) -> np.ndarray:
+    """Dimensionless dynamic stiffness on ``[v(0), L v'(0), w, L d]`` (see :data:`P_HAT`),
+    shape (4, 4), symmetric: ``P_HAT^T D_hat P_HAT`` with ``D_hat`` as in :func:`dynamic_stiffness`.
+
+    Below ``NU_SWITCH`` it is summed from its power series in nu^4, so that every block
+    keeps its own relative accuracy: the rigid-motion block is O(nu^4) (the member's
+    inertia) and is not lost against the O(1) elastic block however stiff the member.
+    """
+    if nu < NU_SWITCH:
+        t = nu**4
+        series = _split()
+        C = series[-1].copy()
+        for Ck in series[-2::-1]:
+            C = C * t + Ck
+        return 0.5 * (C + C.T)
+    B, F = _end_matrices(nu)
+    D_hat = np.linalg.solve(B.T, F.T).T
+    C = P_HAT.T @ D_hat @ P_HAT
+    return 0.5 * (C + C.T)

@@ -19,6 +19,7 @@ from scipy.linalg import eigh
 from scipy.optimize import brentq
 
 from .assembly import FullModel
+from .certify import TIME_LIMIT, VARIANTS, Counter, NumericalError, blame, domain_warnings
 from .params import ArmModel
 
 __all__ = ["Spectrum", "frequencies", "n_near_zero", "mode_count", "MODELS"]
@@ -42,7 +43,9 @@ class Spectrum:
         ``'full'`` or ``'paper'``.
     count_checked : bool
         True when the Wittrick-Williams count confirmed that omega[i] is the
-        (k + i + 1)-th natural frequency.
+        (k + i + 1)-th natural frequency to within ``certify.DELTA`` (1e-8 relative),
+        with every sign of the count beyond its rounding bound, and the parameters are
+        in the declared domain (:data:`srms_core.certify.DOMAIN`).
     warnings : tuple of str
     """
 
@@ -90,6 +93,8 @@ def _isolate(fm: FullModel, lo, hi, c_lo, c_hi, want, out):
             continue
         mid = np.sqrt(lo * hi) if hi > 4 * lo else 0.5 * (lo + hi)
         c_mid = fm.count(mid)
+        if not c_lo[0] <= c_mid[0] <= c_hi[0] and hasattr(fm, "note_non_monotone"):
+            fm.note_non_monotone()
         stack.append((mid, hi, c_mid, c_hi))
         stack.append((lo, mid, c_lo, c_mid))
 
@@ -124,7 +129,7 @@ def _near_zero_ritz(fm: FullModel, k: int) -> tuple[np.ndarray, float]:
 
 
 def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
-               n_coarse: int = 0) -> tuple[np.ndarray, list]:
+               n_coarse: int = 0, counter: Counter | None = None) -> tuple[np.ndarray, list]:
     """The lowest n_total natural frequencies of the full model (near-zero ones included).
 
     The lowest ``n_coarse`` (the near-zero modes, whose conditioning limits them to
@@ -138,16 +143,24 @@ def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
         Ascending [rad/s].
     brackets : list of (lo, hi, index, s_lo, single)
         The isolating brackets of the roots found by counting (index 0-based).
+
+    Counts come from ``counter`` (:class:`srms_core.certify.Counter`, built if not
+    given), whose signs are checked; every flexible root is then checked against the
+    count (:meth:`Counter.check_root`) and, where that fails, refined again on the other
+    coordinate variants.  What failed is in ``counter.cert``; non-finite matrices and
+    the time bound raise :class:`srms_core.certify.NumericalError`.
     """
     fm = fm or FullModel(arm)
+    counter = counter or Counter(arm, fm)
+    fm_default, fm = fm, counter
     omega = np.zeros(n_total)
     lo, c_lo, start = OMEGA_FLOOR, None, 0
     if n_coarse:
-        nz, next_ritz = _near_zero_ritz(fm, n_coarse)
+        nz, next_ritz = _near_zero_ritz(fm_default, n_coarse)
         split = np.sqrt(max(nz[-1], OMEGA_FLOOR) * next_ritz)
         if np.isfinite(split) and split > 100 * max(nz[-1], OMEGA_FLOOR):
             c_split = fm.count(split)
-            if c_split[0] == n_coarse:
+            if c_split[0] == n_coarse and counter.count_ex(split)[2]:
                 lo, c_lo, start = split, c_split, n_coarse
                 omega[:n_coarse] = nz
     if c_lo is None:
@@ -156,8 +169,8 @@ def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
     c_hi = fm.count(hi)
     while c_hi[0] < n_total:
         hi *= 4.0
-        if hi > 1e12:
-            raise RuntimeError("mode count did not reach the requested number of modes below 1e12 rad/s")
+        if hi > 1e20:
+            raise NumericalError(f"the mode count did not reach {n_total} modes below 1e20 rad/s{blame(arm)}")
         c_hi = fm.count(hi)
     brackets: list = []
     _isolate(fm, lo, hi, c_lo, c_hi, n_total, brackets)
@@ -165,14 +178,52 @@ def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
     # rigid-body modes of a free base are exactly 0 (their count at the floor can
     # be lost in rounding), and so are reported any other modes below the floor
     below_floor = max(start, min(max(c_lo[0], 3 if fm.free else 0), n_total))
+    if below_floor > max(n_coarse, 3 if fm.free else 0):
+        counter.cert.failures.append(f"{below_floor - max(n_coarse, 3 if fm.free else 0)} flexible mode(s) "
+                                     f"below {OMEGA_FLOOR:g} rad/s reported as 0")
     for b_lo, b_hi, idx, s_lo, single in brackets:
         if idx >= below_floor:
             rtol = 1e-9 if idx < n_coarse else 4 * np.finfo(float).eps
-            omega[idx] = _refine(fm, b_lo, b_hi, s_lo, rtol) if single else 0.5 * (b_lo + b_hi)
+            omega[idx] = _refine(fm_default, b_lo, b_hi, s_lo, rtol) if single else 0.5 * (b_lo + b_hi)
+            if idx >= n_coarse:
+                _certify(counter, omega, idx, (b_lo, b_hi, s_lo, single), rtol)
+    if len(brackets) < n_total - below_floor:
+        counter.cert.failures.append(f"{n_total - below_floor - len(brackets)} root(s) not isolated by the count")
     return omega, brackets
 
 
-def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full") -> Spectrum:
+def _certify(counter: Counter, omega, idx, bracket, rtol):
+    """Check root idx against the count; where that fails, refine it again on the
+    coordinate variants (in the order of certify._VARIANTS) until one passes."""
+    b_lo, b_hi, s_lo, single = bracket
+    tried = {None}
+    if single:  # refine again where another coordinate variant is much better conditioned
+        errs = {key: counter.root_error(key, omega[idx], s_lo) for key in VARIANTS[:3]}
+        best = min(errs, key=errs.get)
+        if errs[None] > 1e-12 and errs[best] < 0.1 * errs[None]:
+            omega[idx] = _refine(counter.model(best), b_lo, b_hi, s_lo, rtol)
+            tried.add(best)
+    ok, key, reason = counter.check_root(omega[idx], idx)
+    for cand in [key] + VARIANTS[1:3]:
+        if ok or not single:
+            break
+        if cand in tried:
+            continue
+        tried.add(cand)
+        w = _refine(counter.model(cand), b_lo, b_hi, s_lo, rtol)
+        ok, key2, reason2 = counter.check_root(w, idx)
+        if ok:
+            omega[idx], key = w, key2
+        else:
+            reason = reason2
+    if ok:
+        counter.cert.variant[idx] = key
+    else:
+        counter.cert.failures.append(f"mode {idx + 1}: {reason}")
+
+
+def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full",
+                time_limit: float = TIME_LIMIT) -> Spectrum:
     """First ``n_modes`` flexible natural frequencies and the near-zero modes.
 
     Parameters
@@ -181,10 +232,14 @@ def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full") -> Spectru
     n_modes : int
         Number of flexible frequencies, 1..200.
     model : {'full', 'paper'}
+    time_limit : float
+        Bound on the computation [s] (:class:`srms_core.certify.NumericalError` beyond).
 
     Returns
     -------
     Spectrum
+        ``count_checked`` only when every check of :mod:`srms_core.certify` passed and
+        the parameters lie in its declared domain; otherwise ``warnings`` say why.
     """
     n_modes = _check_n(n_modes)
     if model not in MODELS:
@@ -194,9 +249,12 @@ def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full") -> Spectru
         from .paper_model import paper_frequencies
         omega, nz = paper_frequencies(arm, n_modes=n_modes)
         return Spectrum(np.asarray(omega), np.asarray(nz), "paper", False, _separation_warning(nz, omega))
-    roots, _ = full_roots(arm, k + n_modes, n_coarse=k)
+    counter = Counter(arm, time_limit=time_limit)
+    with np.errstate(all="ignore"):  # overflow shows as a non-finite matrix: NumericalError
+        roots, _ = full_roots(arm, k + n_modes, n_coarse=k, counter=counter)
     nz, omega = roots[:k], roots[k:]
-    return Spectrum(omega, nz, "full", True, _separation_warning(nz, omega))
+    flags = domain_warnings(arm) + counter.cert.messages()
+    return Spectrum(omega, nz, "full", not flags, tuple(flags) + _separation_warning(nz, omega))
 
 
 def _separation_warning(nz, omega) -> tuple:

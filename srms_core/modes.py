@@ -29,6 +29,7 @@ from numpy.polynomial import polynomial as P
 
 from . import beam
 from .assembly import FullModel
+from .certify import TIME_LIMIT, Counter, domain_warnings
 from .eigen import full_roots, n_near_zero, _check_n
 from .params import ArmModel
 
@@ -56,6 +57,11 @@ class ModeSet:
         Natural frequencies [rad/s].
     near_zero : ndarray, shape (k,)
         Near-zero (mechanism, rigid-body) frequencies [rad/s], not included.
+    count_checked : bool
+        Frequencies certified (as :class:`srms_core.eigen.Spectrum`) and the shapes
+        orthogonal to 1e-8 (set by :func:`compute_modes`).
+    warnings : tuple of str
+        What was not certified, and why.
     """
 
     def __init__(self, arm: ArmModel, modes: list, near_zero: np.ndarray, fm: FullModel):
@@ -64,6 +70,8 @@ class ModeSet:
         self._fm = fm
         self.omega = np.array([m.omega for m in modes])
         self.near_zero = near_zero
+        self.count_checked = False
+        self.warnings: tuple = ()
 
     def __len__(self):
         return len(self._modes)
@@ -256,7 +264,7 @@ def poly_fit(x, y, tol: float = 1e-3, min_power: int = 0, max_degree: int = 24) 
     return Polynomial(full), dev
 
 
-def compute_modes(arm: ArmModel, n_modes: int = 3) -> ModeSet:
+def compute_modes(arm: ArmModel, n_modes: int = 3, time_limit: float = TIME_LIMIT) -> ModeSet:
     """Exact flexible modes of the full model at the arm's configuration.
 
     Parameters
@@ -264,23 +272,50 @@ def compute_modes(arm: ArmModel, n_modes: int = 3) -> ModeSet:
     arm : ArmModel
     n_modes : int
         Number of flexible modes, 1..200.
+    time_limit : float
+        Bound on the computation [s].
 
     Returns
     -------
     ModeSet
+        With ``count_checked`` (frequencies certified, parameters in the declared
+        domain, orthogonality <= 1e-8) and ``warnings`` saying what failed.
     """
     n_modes = _check_n(n_modes)
-    fm = FullModel(arm)
+    counter = Counter(arm, time_limit=time_limit)
+    fm = counter.fm
     k = n_near_zero(arm)
-    roots, _ = full_roots(arm, k + n_modes, fm, n_coarse=k)
-    modes = [_null_mode(fm, w) for w in roots[k:]]
-    return ModeSet(arm, modes, roots[:k], fm)
+    with np.errstate(all="ignore"):
+        roots, _ = full_roots(arm, k + n_modes, fm, n_coarse=k, counter=counter)
+        # each null vector on the coordinate variant whose count certified its frequency
+        modes = [_null_mode(fm, w, counter.null_vector(w)[0]) for w in roots[k:]]
+        ms = ModeSet(arm, modes, roots[:k], fm)
+        ms.warnings = tuple(domain_warnings(arm) + counter.cert.messages() + _shape_warnings(ms))
+    ms.count_checked = not ms.warnings
+    return ms
 
 
-def _null_mode(fm: FullModel, omega: float) -> _Mode:
-    """Mode at a natural frequency: null vector of D(omega) (Section 3), normalised."""
-    lam, vec = np.linalg.eigh(fm.matrix(omega))
-    q = fm.unscale(vec[:, np.argmin(np.abs(lam))])
+#: Largest normalised off-diagonal generalised mass of a certified mode set.
+ORTHOGONALITY_TOL = 1e-8
+
+
+def _shape_warnings(ms: ModeSet) -> list[str]:
+    """Orthogonality of the modes (generalised mass) and finiteness of the shapes."""
+    if not all(np.all(np.isfinite(md.q)) for md in ms._modes):
+        return ["a mode shape is not finite: mode shapes are not certified"]
+    ortho = ms.orthogonality()
+    if not ortho <= ORTHOGONALITY_TOL:
+        return [f"orthogonality of the mode shapes is {ortho:.2e} (> {ORTHOGONALITY_TOL:g}): "
+                "mode shapes are not certified"]
+    return []
+
+
+def _null_mode(fm: FullModel, omega: float, q: np.ndarray | None = None) -> _Mode:
+    """Mode at a natural frequency: null vector of D(omega) (Section 3), normalised;
+    ``q`` (on the documented coordinates) if already known."""
+    if q is None:
+        lam, vec = np.linalg.eigh(fm.matrix(omega))
+        q = fm.unscale(vec[:, np.argmin(np.abs(lam))], omega)
     arm = fm.arm
     links = ((arm.L1, arm.m1, arm.EI1), (arm.L2, arm.m2, arm.EI2))
     ends = [fm.maps.beam1 @ q, fm.maps.beam2 @ q]
