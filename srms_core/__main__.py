@@ -1,7 +1,8 @@
 """Command line: ``python -m srms_core SUBCOMMAND ...`` (also the ``srms`` script).
 
 Subcommands print text, or with ``--json`` the documented JSON (msg_docs/json.md).
-Bad input exits with code 2 and one line naming the parameter.
+Bad input exits with code 2 and one line naming the parameter; so does any other
+failure (no traceback on any path).
 """
 from __future__ import annotations
 
@@ -9,10 +10,22 @@ import argparse
 import json
 import sys
 
-from . import api
+from numpy.linalg import LinAlgError
+
 from .params import load_params, parse_joints, BASES
 
 MODELS = ("full", "paper")
+#: Longest simulated time the CLI accepts [s] (samples every 0.5 s are kept in memory).
+MAX_DURATION = 1e5
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line (``srms SUB: error: ...``) and exit code 2."""
+
+    def error(self, message):
+        print(f"{self.prog}: error: {message.splitlines()[0] if message else 'bad usage'}"
+              f" (see {self.prog.split()[0]} -h)", file=sys.stderr)
+        raise SystemExit(2)
 
 
 def _add_model_options(p: argparse.ArgumentParser, modes_default: int | None = 5) -> None:
@@ -30,14 +43,16 @@ def arm_from_args(args):
     """The ArmModel of --params with --joints, --base, --theta-deg applied."""
     arm = load_params(args.params)
     return arm.with_configuration(
-        locked=parse_joints(args.joints) if args.joints else None,
+        locked=parse_joints(args.joints) if args.joints is not None else None,
         base=args.base,
         theta_deg=args.theta_deg,
     )
 
 
 def _cmd_frequencies(args):
-    rep = api.frequencies_report(arm_from_args(args), args.modes, args.model)
+    arm = arm_from_args(args)  # bad input answered before the solver (scipy) is imported
+    from . import api
+    rep = api.frequencies_report(arm, args.modes, args.model)
     if args.json:
         return rep
     i = rep["inputs"]
@@ -48,7 +63,9 @@ def _cmd_frequencies(args):
 
 
 def _cmd_modes(args):
-    rep = api.modes_report(arm_from_args(args), args.modes, args.model, args.samples, args.tolerance)
+    arm = arm_from_args(args)
+    from . import api
+    rep = api.modes_report(arm, args.modes, args.model, args.samples, args.tolerance)
     if args.json:
         return rep
     lines = [f"{'mode':>4} {'omega [rad/s]':>16} {'poly deg L1/L2':>15} {'max rel dev L1/L2':>22}"]
@@ -57,11 +74,12 @@ def _cmd_modes(args):
         lines.append(f"{m['index'] + 1:>4} {m['omega_rad_s']:16.8f} {p1['degree']:>7}/{p2['degree']:<7} "
                      f"{p1['max_relative_deviation']:10.2e}/{p2['max_relative_deviation']:.2e}")
     lines.append(f"orthogonality max |M_mn|/sqrt(M_mm M_nn) = {rep['orthogonality']:.2e}")
-    return "\n".join(lines)
+    return "\n".join(lines + [f"warning: {w}" for w in rep["warnings"]])
 
 
 def _cmd_table1(args):
     arm = load_params(args.params)
+    from . import api
     rep = api.table1_report(args.model, arm)
     if args.json:
         return rep
@@ -83,7 +101,7 @@ def _cmd_table1(args):
 def _cmd_lagrange(args):
     from .reduced import lagrange_report
     arm = load_params(args.params).with_configuration(
-        locked=parse_joints(args.joints) if args.joints else None, base=args.base)
+        locked=parse_joints(args.joints) if args.joints is not None else None, base=args.base)
     rep = lagrange_report(arm, modes_at_deg=tuple(args.modes_at_deg), theta_deg=args.theta_deg,
                           modes_per_link=args.modes_per_link)
     if args.json:
@@ -105,6 +123,8 @@ def _progress_bar():
 
 
 def _cmd_simulate(args):
+    if not 0.0 < args.duration <= MAX_DURATION:  # also NaN
+        raise ValueError(f"--duration must be a finite number in (0, {MAX_DURATION:g}] [s], got {args.duration:g}")
     from .simulate import simulate_report, series_to_csv
     rep = simulate_report(arm_from_args(args), args.duration, bang_bang=args.bang_bang, rate=args.rate,
                           initial_modal=args.initial_modal, progress=_progress_bar(),
@@ -135,7 +155,7 @@ def _cmd_report(args):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="srms", description=__doc__.splitlines()[0])
+    parser = _OneLineParser(prog="srms", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("frequencies", help="natural frequencies of one configuration")
     _add_model_options(p)
@@ -194,18 +214,46 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _empty_option(args) -> str | None:
+    """Name of the first option given as an empty (or blank) string, e.g. ``--joints ''``."""
+    for name, value in vars(args).items():
+        values = value if isinstance(value, list) else [value]
+        if any(isinstance(v, str) and not v.strip() for v in values):
+            return "--" + name.replace("_", "-")
+    return None
+
+
+def _one_line(text: str, limit: int = 400) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
 def main(argv=None) -> int:
+    """Run the CLI; every error is one line on stderr and exit code 2 (no traceback)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    where = f"srms {args.command}: error:"
+    empty = _empty_option(args)
+    if empty:
+        print(f"{where} {empty}: empty value", file=sys.stderr)
+        return 2
     try:
         out = args.func(args)
+        text = json.dumps(out, indent=1) if isinstance(out, dict) else out
     except ValueError as e:
-        print(f"srms {args.command}: error: {e}", file=sys.stderr)
+        print(f"{where} {_one_line(e)}", file=sys.stderr)
         return 2
     except OSError as e:  # e.g. an --output folder that cannot be written
-        print(f"srms {args.command}: error: {e.filename or ''}: {e.strerror}", file=sys.stderr)
+        print(f"{where} {_one_line(f'{e.filename or e}: {e.strerror or type(e).__name__}')}", file=sys.stderr)
         return 2
-    print(json.dumps(out, indent=1) if isinstance(out, dict) else out)
+    except (RuntimeError, ArithmeticError, MemoryError, RecursionError, LinAlgError) as e:
+        # numerical failures (srms_core.certify.NumericalError names the parameters to blame)
+        print(f"{where} {_one_line(e) or type(e).__name__}", file=sys.stderr)
+        return 2
+    except Exception as e:  # noqa: BLE001 -- a bug must still end in one line, not a traceback
+        print(f"{where} internal error ({type(e).__name__}: {_one_line(e, 200)})", file=sys.stderr)
+        return 2
+    print(text)
     return 0
 
 

@@ -82,6 +82,8 @@ def modes_report(arm: ArmModel, n_modes: int = 3, model: str = "full", n_samples
         "generalized_mass": M.tolist(),
         "generalized_stiffness": K.tolist(),
         "orthogonality": ms.orthogonality(),
+        "count_checked": ms.count_checked,
+        "warnings": list(ms.warnings),
     }
     if model == "paper":
         out["paper_omega_rad_s"] = _floats(frequencies(arm, n_modes, "paper").omega)
@@ -98,10 +100,13 @@ def table1_report(model: str = "full", params: ArmModel | None = None) -> dict:
     every other parameter from ``params`` (default: the shipped data set)."""
     arm = params or default_model()
     rows = []
+    warnings: dict = {}  # ordered set of every case's warnings
     for joints, (free, fixed) in paper_data.TABLE1.items():
         for base, ref in (("free", free), ("fixed", fixed)):
             case = arm.with_configuration(locked=parse_joints(joints), base=base, theta_deg=(90.0, 0.0, 0.0))
-            w = float(frequencies(case, 1, model).omega[0])
+            spec = frequencies(case, 1, model)
+            w = float(spec.omega[0])
+            warnings.update(dict.fromkeys(spec.warnings))
             rows.append({"joints": joints, "base": base, "omega_rad_s": w, "paper_rad_s": ref,
                          "relative_difference": _rel(w, ref)})
 
@@ -111,7 +116,9 @@ def table1_report(model: str = "full", params: ArmModel | None = None) -> dict:
             theta = [90.0, 0.0, 0.0]
             theta[which] = angle
             case = arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=theta)
-            w = float(frequencies(case, 1, model).omega[0])
+            spec = frequencies(case, 1, model)
+            w = float(spec.omega[0])
+            warnings.update(dict.fromkeys(spec.warnings))
             out.append({f"theta{which + 1}_deg": angle, "omega_det_rad_s": w, "paper_det_rad_s": det,
                         "paper_lag_rad_s": lag, "relative_difference": _rel(w, det)})
         return out
@@ -122,4 +129,5 @@ def table1_report(model: str = "full", params: ArmModel | None = None) -> dict:
         "table1": rows,
         "table2": sweep("1-0-1", 1, paper_data.TABLE2),
         "table3": sweep("1-1-0", 2, paper_data.TABLE3),
+        "warnings": list(warnings),
     }

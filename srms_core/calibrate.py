@@ -33,6 +33,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .eigen import MODELS, frequencies
+from .yaml_safe import excerpt
 from .params import (BASES, read_yaml, SCHEMA, SPEC_BY_NAME, ArmModel, format_joints, parse_joints,
                      validate_value)
 
@@ -63,7 +64,7 @@ _MEMBER = re.compile(r"^([A-Za-z0-9_]+\.[A-Za-z0-9_]+)(?:\[(\d+)\])?$")
 def _finite_positive(value, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
             or not math.isfinite(float(value)) or float(value) <= 0.0:
-        raise ValueError(f"{what} must be a finite number > 0, got {value!r}")
+        raise ValueError(f"{what} must be a finite number > 0, got {excerpt(value)}")
     return float(value)
 
 
@@ -100,11 +101,11 @@ class Measurement:
     def __post_init__(self):
         object.__setattr__(self, "joints", format_joints(parse_joints(self.joints)))
         if self.base not in BASES:
-            raise ValueError(f"base must be one of {', '.join(repr(b) for b in BASES)}, got {self.base!r}")
+            raise ValueError(f"base must be one of {', '.join(repr(b) for b in BASES)}, got {excerpt(self.base)}")
         object.__setattr__(self, "theta_deg", validate_value("configuration.theta_deg", self.theta_deg))
         m = self.mode
         if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 1 <= m <= 200:
-            raise ValueError(f"mode must be an integer in [1, 200] (1-based flexible mode number), got {m!r}")
+            raise ValueError(f"mode must be an integer in [1, 200] (1-based flexible mode number), got {excerpt(m)}")
         object.__setattr__(self, "mode", int(m))
         object.__setattr__(self, "omega_rad_s", _finite_positive(self.omega_rad_s, "omega_rad_s"))
         object.__setattr__(self, "sigma_rad_s", _finite_positive(self.sigma_rad_s, "sigma_rad_s"))
@@ -126,10 +127,10 @@ def _case_from_mapping(raw: Any, default_sigma: float) -> Measurement:
     if isinstance(raw, Measurement):
         return raw
     if not isinstance(raw, Mapping):
-        raise ValueError(f"expected a mapping with keys {', '.join(_CASE_KEYS)}, got {raw!r}")
-    unknown = sorted(set(raw) - set(_CASE_KEYS))
+        raise ValueError(f"expected a mapping with keys {', '.join(_CASE_KEYS)}, got {excerpt(raw)}")
+    unknown = sorted(map(str, set(raw) - set(_CASE_KEYS)))
     if unknown:
-        raise ValueError(f"unknown key(s) {unknown}; allowed: {', '.join(_CASE_KEYS)}")
+        raise ValueError(f"unknown key(s) {excerpt(unknown)}; allowed: {', '.join(_CASE_KEYS)}")
     missing = [k for k in ("joints", "base", "theta_deg", "mode", "omega_rad_s") if k not in raw]
     if missing:
         raise ValueError(f"missing key(s) {missing} (required: joints, base, theta_deg, mode, omega_rad_s)")
@@ -170,9 +171,9 @@ def parse_measurements(doc: Any, source: str = "measurements") -> list[Measureme
     """
     default_sigma = DEFAULT_SIGMA_RAD_S
     if isinstance(doc, Mapping):
-        extra = sorted(set(doc) - {"sigma_rad_s", "cases"})
+        extra = sorted(map(str, set(doc) - {"sigma_rad_s", "cases"}))
         if extra:
-            raise ValueError(f"{source}: unknown top-level key(s) {extra}; allowed: sigma_rad_s, cases")
+            raise ValueError(f"{source}: unknown top-level key(s) {excerpt(extra)}; allowed: sigma_rad_s, cases")
         if "sigma_rad_s" in doc:
             default_sigma = _finite_positive(doc["sigma_rad_s"], f"{source}: sigma_rad_s")
         cases = doc.get("cases")
@@ -181,14 +182,14 @@ def parse_measurements(doc: Any, source: str = "measurements") -> list[Measureme
     if cases is None or isinstance(cases, (str, bytes, Mapping)) or not isinstance(cases, Iterable):
         if cases is None:
             raise ValueError(f"{source}: empty measurement set (no cases)")
-        raise ValueError(f"{source}: 'cases' must be a list of measurement cases, got {cases!r}")
+        raise ValueError(f"{source}: 'cases' must be a list of measurement cases, got {excerpt(cases)}")
     out = []
     for i, raw in enumerate(cases):
         label = raw.get("label", "") if isinstance(raw, Mapping) else getattr(raw, "label", "")
         try:
             out.append(_case_from_mapping(raw, default_sigma))
         except ValueError as e:
-            name = f" ({label})" if label else ""
+            name = f" ({excerpt(str(label))[1:-1]})" if label else ""
             raise ValueError(f"{source}: case {i + 1}{name}: {e}") from None
     if not out:
         raise ValueError(f"{source}: empty measurement set (no cases)")

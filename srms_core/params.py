@@ -21,6 +21,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .yaml_safe import excerpt, load_yaml
+
 __all__ = [
     "ParamSpec", "SCHEMA", "ArmModel", "load_params", "default_params_path",
     "parse_joints", "format_joints", "BASES",
@@ -103,15 +105,18 @@ SPEC_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in SCHEMA}
 
 def _check_number(spec: ParamSpec, value: Any, label: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{label} must be {spec.range_text()} [{spec.unit}], got {value!r}")
-    v = float(value)
+        raise ValueError(f"{label} must be {spec.range_text()} [{spec.unit}], got {excerpt(value)}")
+    try:
+        v = float(value)
+    except OverflowError:  # an integer beyond the float range
+        v = math.inf
     ok = math.isfinite(v)
     if ok and spec.low is not None:
         ok = v >= spec.low if spec.low_inclusive else v > spec.low
     if ok and spec.high is not None:
         ok = v <= spec.high
     if not ok:
-        raise ValueError(f"{label} must be {spec.range_text()} [{spec.unit}], got {value!r}")
+        raise ValueError(f"{label} must be {spec.range_text()} [{spec.unit}], got {excerpt(value)}")
     return v
 
 
@@ -122,20 +127,20 @@ def validate_value(name: str, value: Any) -> Any:
     """
     spec = SPEC_BY_NAME.get(name)
     if spec is None:
-        raise ValueError(f"unknown parameter {name!r}; known: {', '.join(SPEC_BY_NAME)}")
+        raise ValueError(f"unknown parameter {excerpt(name)}; known: {', '.join(SPEC_BY_NAME)}")
     if spec.kind == "float":
         return _check_number(spec, value, name)
     if spec.kind == "choice":
-        if value not in spec.choices:
-            raise ValueError(f"{name} must be {spec.range_text()}, got {value!r}")
+        if not isinstance(value, str) or value not in spec.choices:
+            raise ValueError(f"{name} must be {spec.range_text()}, got {excerpt(value)}")
         return str(value)
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
-        raise ValueError(f"{name} must be {spec.range_text()}, got {value!r}")
+        raise ValueError(f"{name} must be {spec.range_text()}, got {excerpt(value)}")
     if spec.kind == "bool3":
         out = []
         for i, v in enumerate(value):
             if not isinstance(v, (bool, np.bool_)):
-                raise ValueError(f"{name}[{i}] must be a boolean (true = locked), got {v!r}")
+                raise ValueError(f"{name}[{i}] must be a boolean (true = locked), got {excerpt(v)}")
             out.append(bool(v))
         return tuple(out)
     return tuple(_check_number(spec, v, f"{name}[{i}]") for i, v in enumerate(value))
@@ -161,7 +166,8 @@ class ArmModel:
             checked[spec.name] = validate_value(spec.name, self.values[spec.name])
         extra = set(self.values) - set(checked)
         if extra:
-            raise ValueError(f"unknown parameter(s) {sorted(extra)}; known: {', '.join(SPEC_BY_NAME)}")
+            raise ValueError(f"unknown parameter(s) {excerpt(sorted(map(str, extra)))}; known: "
+                             f"{', '.join(SPEC_BY_NAME)}")
         object.__setattr__(self, "values", checked)
 
     # -- construction -------------------------------------------------------
@@ -176,7 +182,7 @@ class ArmModel:
         merged = dict((base or default_model()).values)
         for k, v in flat.items():
             if k not in SPEC_BY_NAME:
-                raise ValueError(f"unknown parameter {k!r}; known: {', '.join(SPEC_BY_NAME)}")
+                raise ValueError(f"unknown parameter {excerpt(k)}; known: {', '.join(SPEC_BY_NAME)}")
             merged[k] = v
         return cls(merged)
 
@@ -190,7 +196,7 @@ class ArmModel:
         merged = dict(self.values)
         for k, v in changes.items():
             if k not in SPEC_BY_NAME:
-                raise ValueError(f"unknown parameter {k!r}; known: {', '.join(SPEC_BY_NAME)}")
+                raise ValueError(f"unknown parameter {excerpt(k)}; known: {', '.join(SPEC_BY_NAME)}")
             merged[k] = v
         return ArmModel(merged)
 
@@ -276,7 +282,7 @@ def parse_joints(text: str) -> tuple[bool, bool, bool]:
     parts = str(text).strip().split("-")
     if len(parts) != 3 or any(p not in ("0", "1") for p in parts):
         raise ValueError(f"joints must be three 0/1 digits joined by '-' (1 = locked, joint 1 first), "
-                         f"e.g. '1-0-1'; got {text!r}")
+                         f"e.g. '1-0-1'; got {excerpt(text)}")
     return tuple(p == "1" for p in parts)
 
 
@@ -310,24 +316,16 @@ def default_model() -> ArmModel:
     """The shipped default data set (cached)."""
     global _DEFAULT
     if _DEFAULT is None:
-        import yaml
-        text = default_params_path().read_text()
-        params = _ros_parameters(yaml.safe_load(text), "default.yaml")
+        with resources.as_file(default_params_path()) as path:
+            params = _ros_parameters(load_yaml(path, "shipped params file"), "default.yaml")
         _DEFAULT = ArmModel(_flatten(params))
     return _DEFAULT
 
 
 def read_yaml(path, what: str = "params file"):
-    """Parsed YAML of ``path``; unreadable files and invalid YAML raise ValueError
-    starting with ``what`` and the path."""
-    import yaml
-    try:
-        with open(path) as f:
-            return yaml.safe_load(f)
-    except OSError as e:
-        raise ValueError(f"{what} {path!s}: {e.strerror}") from None
-    except yaml.YAMLError as e:
-        raise ValueError(f"{what} {path!s}: not valid YAML ({e})") from None
+    """Parsed YAML of ``path`` (bounded: :func:`srms_core.yaml_safe.load_yaml`); unreadable
+    files, invalid or hostile YAML raise ValueError starting with ``what`` and the path."""
+    return load_yaml(path, what)
 
 
 def load_params(path=None) -> ArmModel:
@@ -339,5 +337,13 @@ def load_params(path=None) -> ArmModel:
     """
     if path is None:
         return default_model()
-    return ArmModel.from_dict(_ros_parameters(read_yaml(path) or {}, str(path)))
+    if isinstance(path, str) and not path.strip():
+        raise ValueError("params file: empty file name")
+    params = _ros_parameters(read_yaml(path) or {}, f"params file {path!s}")
+    if not isinstance(params, Mapping):
+        raise ValueError(f"params file {path!s}: ros__parameters must be a mapping, got {excerpt(params)}")
+    try:
+        return ArmModel.from_dict(params)
+    except ValueError as e:
+        raise ValueError(f"params file {path!s}: {e}") from None
 

@@ -1,0 +1,214 @@
+"""Bounded YAML reading: the one reader of parameter and measurement files.
+
+A file is refused with a ValueError naming it (and the parameter path where one is to
+blame), before any expansion or deep recursion can happen, when it
+
+- is not a regular readable file of at most :data:`MAX_BYTES` (streams such as
+  /dev/zero are read only that far);
+- is not UTF-8 text (binary, UTF-16/32, undecodable bytes);
+- uses YAML anchors or aliases (``&a``, ``*a``: the "billion laughs" expansion),
+  nests deeper than :data:`MAX_DEPTH`, has a list or mapping of more than
+  :data:`MAX_ITEMS` entries, a scalar longer than :data:`MAX_SCALAR` characters,
+  more than one document, or is not valid YAML;
+- holds an integer beyond the range of a float.
+
+The structure is checked on the parser's event stream (libyaml when available), and
+only then built with the safe constructor.  Error messages quote at most
+:data:`EXCERPT` characters of a value (:func:`excerpt`).
+"""
+from __future__ import annotations
+
+import errno
+import os
+import stat
+import sys
+
+import yaml
+
+__all__ = ["load_yaml", "excerpt", "MAX_BYTES", "MAX_DEPTH", "MAX_ITEMS", "MAX_SCALAR", "EXCERPT"]
+
+MAX_BYTES = 256 * 1024
+MAX_DEPTH = 32
+MAX_ITEMS = 10_000
+MAX_SCALAR = 4096
+MAX_EVENTS = 200_000
+EXCERPT = 40
+
+_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_FLOAT_MAX = sys.float_info.max
+
+
+def excerpt(value, limit: int = EXCERPT) -> str:
+    """repr of ``value`` cut to about ``limit`` characters, without building the repr of
+    a large container or string in full (``[1.0, 2.0, ... (1000000 items)]``)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**limit:
+        return f"<integer of {len(str(abs(value))) if value.bit_length() < 14000 else 'many'} digits>"
+    if isinstance(value, (str, bytes)):
+        text = repr(value[: limit + 1])
+        return text if len(value) <= limit else f"{text[:limit]}... ({len(value)} characters)"
+    if isinstance(value, (list, tuple, dict, set, frozenset)) and not hasattr(value, "_fields"):
+        items = [x for _, x in zip(range(8), value.items() if isinstance(value, dict) else value)]
+        parts, used = [], 0
+        for it in items:
+            p = f"{excerpt(it[0], 12)}: {excerpt(it[1], 12)}" if isinstance(value, dict) else excerpt(it, 16)
+            used += len(p) + 2
+            if used > limit:
+                break
+            parts.append(p)
+        open_, close = {dict: "{}", tuple: "()"}.get(type(value), "[]")
+        more = "" if len(parts) == len(value) else f", ... ({len(value)} items)"
+        return f"{open_}{', '.join(parts)}{more}{close}"
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def _read_bounded(path, what: str) -> bytes:
+    try:
+        fd = os.open(os.fspath(path), os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as e:
+        raise ValueError(f"{what} {path!s}: {e.strerror}") from None
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{what} {excerpt(str(path))}: not a file name ({e})") from None
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise ValueError(f"{what} {path!s}: is a directory")
+        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_BYTES:
+            raise ValueError(f"{what} {path!s}: larger than {MAX_BYTES // 1024} KiB ({st.st_size} bytes)")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)  # O_NONBLOCK only so that opening a FIFO cannot hang
+        chunks, total = [], 0
+        while total <= MAX_BYTES:
+            try:
+                b = os.read(fd, min(65536, MAX_BYTES + 1 - total))
+            except OSError as e:
+                if e.errno == errno.EISDIR:
+                    raise ValueError(f"{what} {path!s}: is a directory") from None
+                raise ValueError(f"{what} {path!s}: {e.strerror}") from None
+            if not b:
+                break
+            chunks.append(b)
+            total += len(b)
+        if total > MAX_BYTES:
+            raise ValueError(f"{what} {path!s}: larger than {MAX_BYTES // 1024} KiB (stopped reading)")
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
+
+
+def _decode(data: bytes, path, what: str) -> str:
+    for bom, name in ((b"\x00\x00\xfe\xff", "UTF-32"), (b"\xff\xfe\x00\x00", "UTF-32"),
+                      (b"\xfe\xff", "UTF-16"), (b"\xff\xfe", "UTF-16")):
+        if data.startswith(bom):
+            raise ValueError(f"{what} {path!s}: {name} text; save it as UTF-8")
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        raise ValueError(f"{what} {path!s}: a binary file, not YAML text (NUL byte at offset {nul})")
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{what} {path!s}: not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start})") \
+            from None
+
+
+def _where(event) -> str:
+    m = getattr(event, "start_mark", None)
+    return f" (line {m.line + 1}, column {m.column + 1})" if m is not None else ""
+
+
+def _check_events(text: str, path, what: str) -> None:
+    """Refuse anchors, aliases, deep nesting, long containers and scalars on the event stream."""
+    sizes: list[int] = []
+    docs = events = 0
+    for ev in yaml.parse(text, Loader=_Loader):
+        events += 1
+        if events > MAX_EVENTS:
+            raise ValueError(f"{what} {path!s}: more than {MAX_EVENTS} YAML nodes")
+        if isinstance(ev, yaml.DocumentStartEvent):
+            docs += 1
+            if docs > 1:
+                raise ValueError(f"{what} {path!s}: more than one YAML document{_where(ev)}")
+            continue
+        if isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+            sizes.pop()
+            continue
+        if not isinstance(ev, yaml.NodeEvent):
+            continue
+        if isinstance(ev, yaml.AliasEvent):
+            raise ValueError(f"{what} {path!s}: YAML aliases (*{excerpt(ev.anchor, 20)[1:-1]}) are not "
+                             f"allowed{_where(ev)}")
+        if ev.anchor is not None:
+            raise ValueError(f"{what} {path!s}: YAML anchors (&{excerpt(ev.anchor, 20)[1:-1]}) are not "
+                             f"allowed{_where(ev)}")
+        if sizes:
+            sizes[-1] += 1
+            if sizes[-1] > 2 * MAX_ITEMS:
+                raise ValueError(f"{what} {path!s}: a list or mapping with more than {MAX_ITEMS} "
+                                 f"entries{_where(ev)}")
+        if isinstance(ev, yaml.ScalarEvent) and len(ev.value) > MAX_SCALAR:
+            raise ValueError(f"{what} {path!s}: a value longer than {MAX_SCALAR} characters{_where(ev)}")
+        if isinstance(ev, yaml.CollectionStartEvent):
+            # one counter per open container, refused above 2 MAX_ITEMS: a mapping counts
+            # its keys and values (2 per entry), a list starts at MAX_ITEMS
+            sizes.append(0 if isinstance(ev, yaml.MappingStartEvent) else MAX_ITEMS)
+            if len(sizes) > MAX_DEPTH:
+                raise ValueError(f"{what} {path!s}: nested deeper than {MAX_DEPTH} levels{_where(ev)}")
+
+
+def _label(parts: list) -> str:
+    out = ""
+    for p in parts:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    for wrapper in ("ros__parameters.",):
+        i = out.find(wrapper)
+        if i >= 0:
+            out = out[i + len(wrapper):]
+    return out
+
+
+def _check_numbers(doc, path, what: str) -> None:
+    """Integers beyond the range of a float are an error naming where they are."""
+    stack = [(doc, [])]
+    while stack:
+        node, parts = stack.pop()
+        if isinstance(node, dict):
+            stack.extend((v, parts + [k if isinstance(k, (str, int)) else excerpt(k, 20)]) for k, v in node.items())
+        elif isinstance(node, list):
+            stack.extend((v, parts + [i]) for i, v in enumerate(node))
+        elif isinstance(node, int) and not isinstance(node, bool) and abs(node) > _FLOAT_MAX:
+            raise ValueError(f"{what} {path!s}: {_label(parts) or 'value'}: {excerpt(node)} is beyond the "
+                             f"range of a float (|x| <= {_FLOAT_MAX:.4g})")
+
+
+def load_yaml(path, what: str = "params file"):
+    """The parsed YAML of ``path`` within the bounds of this module.
+
+    Parameters
+    ----------
+    path : str or path-like
+    what : str
+        Start of every error message (``'params file'``, ``'measurement file'``).
+
+    Returns
+    -------
+    object
+        The document (None for an empty file).
+
+    Raises
+    ------
+    ValueError
+        One line naming the file and what is wrong (module docstring).
+    """
+    text = _decode(_read_bounded(path, what), path, what)
+    try:
+        _check_events(text, path, what)
+        doc = yaml.load(text, Loader=_Loader)  # noqa: S506 -- a safe loader
+    except yaml.YAMLError as e:
+        problem = getattr(e, "problem", None) or str(e).splitlines()[0]
+        mark = getattr(e, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise ValueError(f"{what} {path!s}: not valid YAML ({excerpt(problem, 120)[1:-1]}{where})") from None
+    except RecursionError:  # not reachable within MAX_DEPTH; kept as a last guard
+        raise ValueError(f"{what} {path!s}: nested too deeply") from None
+    _check_numbers(doc, path, what)
+    return doc

@@ -1,0 +1,140 @@
+"""Hostile and careless input files: every one answered by the CLI with exit code 2 and
+one line naming the file (and the parameter where one is to blame), no traceback,
+within a bounded time and memory (issue 12; the loader is srms_core/yaml_safe.py)."""
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+from srms_core.params import load_params
+from srms_core.yaml_safe import MAX_BYTES, excerpt, load_yaml
+
+RSS_LIMIT_KB = 200 * 1024
+
+
+def _bomb(levels=9):
+    """The "billion laughs": 9 levels of 9 aliases each (9^9 ~ 4e8 leaves from 515 bytes)."""
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, levels)]
+    return "\n".join(lines + [f"/**: {{ros__parameters: {{link1: {{length: *a{levels - 1}}}}}}}"]) + "\n"
+
+
+ROS = "/**:\n  ros__parameters:\n"
+# name -> (content (bytes, str or None for a special path), what the one line must contain)
+CORPUS = {
+    "bomb.yaml": (_bomb(), "anchors"),
+    "alias_only.yaml": (ROS + "    link1: {length: 1.0}\n    link2: {length: *x}\n", "aliases"),
+    "deep1000.yaml": (ROS + "    link1:\n      length: " + "[" * 1000 + "]" * 1000 + "\n", "nest"),
+    "deep40.yaml": (ROS + "    link1:\n      length: " + "[" * 40 + "]" * 40 + "\n", "nested deeper than 32"),
+    "int401.yaml": (ROS + "    link1:\n      length: " + "9" * 401 + "\n", "link1.length"),
+    "int401_list.yaml": (ROS + "    joints:\n      locked_stiffness: [1, 2, -" + "7" * 401 + "]\n",
+                         "joints.locked_stiffness[2]"),
+    "binary.yaml": (bytes(range(256)) * 8, "binary"),
+    "utf16.yaml": ((ROS + "    link1: {length: 7.0}\n").encode("utf-16"), "UTF-16"),
+    "latin1.yaml": ((ROS + "    link1: {length: 7.0}  # caf\xe9\n").encode("latin-1"), "not UTF-8"),
+    "list1e6.yaml": (ROS + "    joints:\n      locked_stiffness: [" + "1.0, " * 999999 + "1.0]\n", "KiB"),
+    "list2e4.yaml": (ROS + "    joints:\n      locked_stiffness: [" + "1, " * 19999 + "1]\n", "10000 entries"),
+    "list5k.yaml": (ROS + "    joints:\n      locked_stiffness: [" + "1.0, " * 4999 + "1.0]\n",
+                    "joints.locked_stiffness"),
+    "long_string.yaml": (ROS + "    configuration:\n      base: " + "f" * 4000 + "\n", "configuration.base"),
+    "huge_scalar.yaml": (ROS + "    configuration:\n      base: " + "f" * 5000 + "\n", "longer than 4096"),
+    "malformed.yaml": (ROS + "    link1: {length: [1, 2}\n", "not valid YAML"),
+    "two_docs.yaml": ("a: 1\n---\nb: 2\n", "more than one YAML document"),
+    "python_tag.yaml": (ROS + "    link1: {length: !!python/object/apply:os.system [ls]}\n", "not valid YAML"),
+    "top_scalar.yaml": ("42\n", "mapping"),
+    "params_not_mapping.yaml": ("/**: {ros__parameters: [1, 2]}\n", "ros__parameters must be a mapping"),
+    "dev_zero": ("/dev/zero", "KiB"),
+    "missing.yaml": (None, "No such file"),
+    "a_directory": ("<dir>", "directory"),
+}
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    root = tmp_path_factory.mktemp("hostile")
+    paths = {}
+    for name, (content, _) in CORPUS.items():
+        p = root / name
+        if content is None:
+            pass
+        elif content == "<dir>":
+            p.mkdir()
+        elif content == "/dev/zero":
+            p = "/dev/zero"
+        elif isinstance(content, bytes):
+            p.write_bytes(content)
+        else:
+            p.write_text(content)
+        paths[name] = str(p)
+    return paths
+
+
+def run_measured(args, timeout=30.0):
+    """(exit code, stderr, wall seconds, max RSS [kB]) of ``python -m srms_core ARGS``;
+    the child's own peak memory comes from wait4 (not the cumulative RUSAGE_CHILDREN)."""
+    import tempfile
+    with tempfile.TemporaryFile() as err:
+        t0 = time.monotonic()
+        p = subprocess.Popen([sys.executable, "-m", "srms_core", *args], stdout=subprocess.DEVNULL,
+                             stderr=err, env=os.environ.copy())
+        while True:
+            pid, status, usage = os.wait4(p.pid, os.WNOHANG)
+            if pid:
+                break
+            if time.monotonic() - t0 > timeout:
+                p.kill()
+                os.wait4(p.pid, 0)
+                p.returncode = -9
+                raise AssertionError(f"no answer within {timeout} s: {args}")
+            time.sleep(0.01)
+        seconds = time.monotonic() - t0
+        p.returncode = os.waitstatus_to_exitcode(status)
+        err.seek(0)
+        return p.returncode, err.read().decode("utf-8", "replace"), seconds, usage.ru_maxrss
+
+
+@pytest.mark.parametrize("name", sorted(CORPUS))
+def test_loader_refuses_with_one_clear_line(corpus, name):
+    """In-process: ValueError naming the file and what is wrong, at most ~300 characters."""
+    with pytest.raises(ValueError) as e:
+        load_params(corpus[name])
+    text = str(e.value)
+    assert CORPUS[name][1] in text and corpus[name] in text
+    assert "\n" not in text and len(text) < 300 + len(corpus[name]), text
+
+
+CLI_CASES = [("frequencies", "--params", n) for n in sorted(CORPUS)] + \
+    [("calibrate", "--measured", n) for n in ("bomb.yaml", "int401.yaml", "binary.yaml", "list1e6.yaml")]
+
+
+def test_cli_answers_every_hostile_file_in_one_line(corpus):
+    """Each file through the CLI: exit 2, one stderr line naming the file (and what is
+    wrong), no traceback; the child's peak memory below 200 MB; time bounded by a generous
+    30 s timeout (typically 0.6-1.5 s, nearly all interpreter and numpy/scipy start-up)."""
+    for cmd, option, name in CLI_CASES:
+        args = [cmd, option, corpus[name]] + (["--fit", "end_effector.length"] if cmd == "calibrate" else [])
+        rc, err, seconds, rss_kb = run_measured(args)
+        lines = err.strip().splitlines()
+        assert rc == 2, (name, err[-500:])
+        assert len(lines) == 1 and "Traceback" not in err, (name, err[-500:])
+        assert corpus[name] in lines[0] and CORPUS[name][1] in lines[0], lines[0]
+        assert rss_kb < RSS_LIMIT_KB, (name, rss_kb)
+
+
+def test_excerpt_is_short_and_never_builds_the_whole_repr():
+    assert excerpt(list(range(10**6))).endswith("(1000000 items)]")
+    assert len(excerpt(list(range(10**6)))) < 80
+    assert len(excerpt("x" * 10**6)) < 80 and "1000000 characters" in excerpt("x" * 10**6)
+    assert excerpt(10**400) == "<integer of 401 digits>"
+    assert excerpt(1.5) == "1.5" and excerpt({"a": 1}) == "{'a': 1}"
+
+
+def test_limits_are_generous_for_real_files(tmp_path, arm):
+    """The shipped data set and a params file with comments, flow and block style load."""
+    p = tmp_path / "ok.yaml"
+    p.write_text("# comment\n" + arm.with_values({"link1.length": 7.5}).to_yaml())
+    assert load_params(p).L1 == 7.5
+    assert os.path.getsize(p) < MAX_BYTES
+    assert load_yaml(p)["/**"]["ros__parameters"]["link1"]["length"] == 7.5
