@@ -49,13 +49,20 @@ class ModalNode(Node):
         self._publish_timer.reset()
 
     def _report(self, kind, arm, query, key=None):
-        """(success, message): the cached JSON text, or a readable reason."""
+        """(success, message): the cached JSON text, or a readable reason. A frequencies or
+        modes report of the full model that is not certified (``count_checked`` false:
+        srms_core.certify) is a failure whose reason lists the report's warnings."""
         try:
-            return True, self.cache.get(kind, arm, query, key)[0]
+            text, report = self.cache.get(kind, arm, query, key)
         except Exception as e:  # noqa: BLE001 -- any core failure becomes an error response
             reason = f"{kind} report failed for the inputs given: {type(e).__name__}: {e}"
             self.get_logger().warning(reason)
             return False, reason
+        if report.get("count_checked") is False and report["inputs"].get("model") == "full":
+            reason = f"{kind} not certified for the inputs given: " + "; ".join(report.get("warnings", []))
+            self.get_logger().warning(reason, throttle_duration_sec=1.0)
+            return False, reason
+        return True, text
 
     def _trigger_callback(self, kind):
         def callback(request, response):

@@ -22,6 +22,7 @@ from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.parameter import Parameter, parameter_value_to_python
 
 from srms_core.params import SCHEMA, SPEC_BY_NAME, ArmModel, ParamSpec, default_model, validate_value
+from srms_core.yaml_safe import excerpt
 
 __all__ = ["NodeParam", "arm_descriptor", "declare_arm", "declare_node_params",
            "ParameterGuard", "overrides_from_msgs", "apply_changes", "ARM_NAMES"]
@@ -64,7 +65,7 @@ class NodeParam:
 
     def validate(self, value: Any) -> Any:
         bad = ValueError(f"{self.name} must be {self.range_text()}"
-                         f"{' [' + self.unit + ']' if self.unit else ''}, got {value!r}")
+                         f"{' [' + self.unit + ']' if self.unit else ''}, got {excerpt(value)}")
         d = self.default
         if isinstance(d, bool):
             if not isinstance(value, bool):
@@ -175,7 +176,7 @@ def declare_arm(node, defaults: ArmModel | None = None) -> ArmModel:
             if override is None or value is override.value:
                 raise ValueError(f"{spec.name} must be {spec.range_text()}"
                                  f"{' [' + spec.unit + ']' if spec.unit else ''}, "
-                                 f"got {None if override is None else override.value!r}") from None
+                                 f"got {excerpt(None if override is None else override.value)}") from None
             p = node.declare_parameter(spec.name, value, arm_descriptor(spec), ignore_override=True)
         values[spec.name] = p.value
     return ArmModel(values)
@@ -222,7 +223,7 @@ def overrides_from_msgs(msgs: Iterable[Any], known: Iterable[str]) -> dict:
     out = {}
     for m in msgs:
         if m.name not in known:
-            raise ValueError(f"unknown parameter {m.name!r}; known: {', '.join(sorted(known))}")
+            raise ValueError(f"unknown parameter {excerpt(m.name)}; known: {', '.join(sorted(known))}")
         if m.value.type == ParameterType.PARAMETER_NOT_SET:
             raise ValueError(f"{m.name}: no value given (parameter type not set)")
         out[m.name] = _plain(parameter_value_to_python(m.value))
