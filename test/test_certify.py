@@ -1,0 +1,160 @@
+"""Certified numerics (issue 12): results over extreme parameters are right or flagged.
+
+References: an independent rigid-link model (test/rigid_reference.py), closed forms of
+a rigid bar's inertia, congruence of the coordinate variants, and the checks of
+test/certify_sweep.py (generalised mass, Rayleigh quotient, monotonicity, count step)
+over random parameter sets. The full 2000-case sweeps run in bench/bench_certify.py.
+"""
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from certify_sweep import check_case, realistic_case, wide_case, STIFFNESSES, MASSES
+from rigid_reference import rigid_frequencies
+from srms_core import beam, default_model
+from srms_core.assembly import FullModel
+from srms_core.certify import VARIANTS, Counter, NumericalError, domain_warnings
+from srms_core.eigen import frequencies, mode_count
+from srms_core.modes import compute_modes
+
+RIGID_CONFIGS = [{}, {"base": "free"}, {"theta_deg": (30.0, 120.0, -60.0)},
+                 {"locked": (True, True, False), "theta_deg": (60.0, 45.0, 90.0)},
+                 {"theta_deg": (90.0, -180.0, 0.0)}]
+EIS = [1e12, 1e14, 1e16, 1e18, 1e20, 1e22, 1e24, 1e26, 1e28, 1e30]
+
+
+def _rigid_error(arm):
+    spec = frequencies(arm, 3)
+    ref = rigid_frequencies(arm)
+    k = len(spec.near_zero)
+    return spec, spec.omega[:len(ref) - k] / ref[k:] - 1.0
+
+
+@pytest.mark.parametrize("cfg", RIGID_CONFIGS, ids=lambda c: ",".join(f"{k}={v}" for k, v in c.items()) or "default")
+def test_rigid_link_limit(arm, cfg):
+    """EI -> inf on both links: each frequency tends to the rigid-link model's as c / EI.
+
+    e(EI) = omega / omega_rigid - 1 for the first frequencies. Asserted: (a) from EI 1e12
+    to 1e30 e follows its 1/EI law, |e(EI) - e(1e14) 1e14 / EI| <= 3e-11 (achieved
+    1.3e-11; before the coordinate variants 3e-4 at 1e18 and O(1) at 1e25), except
+    2e-9 at EI 1e12 where the physical 1/EI^2 term is 1.1e-9; (b) from 1e14 on, within
+    1e-6 of the rigid reference itself (the physical 1/EI difference is 2.2e-6 at EI
+    1e12 with the shipped data set, 2.2e-8 at 1e14)."""
+    base = arm.with_configuration(**cfg)
+    errs = {}
+    for ei in EIS:
+        spec, e = _rigid_error(base.with_values({"link1.flexural_rigidity": ei, "link2.flexural_rigidity": ei}))
+        if spec.count_checked:
+            errs[ei] = e
+    assert set(errs) == set(EIS)  # nothing flagged here: all inside the certified domain
+    for ei, e in errs.items():
+        assert np.max(np.abs(e - errs[1e14] * 1e14 / ei)) <= (2e-9 if ei < 1e14 else 3e-11), (ei, e)
+        if ei >= 1e14:
+            assert np.max(np.abs(e)) <= 1e-6, (ei, e)
+
+
+def test_silent_garbage_of_the_issue_is_now_flagged_or_right(arm):
+    # EI1 = 1e300 gave omega_1 = 0.0 with count_checked true: outside the domain now
+    s = frequencies(arm.with_values({"link1.flexural_rigidity": 1e300}), 3)
+    assert not s.count_checked and any("link1.flexural_rigidity" in w for w in s.warnings)
+    # EI = 1e-8 gave two flexible frequencies of exactly 0.0
+    s = frequencies(arm.with_values({"link1.flexural_rigidity": 1e-8, "link2.flexural_rigidity": 1e-8}), 3)
+    assert not s.count_checked and any("below 1e-06 rad/s" in w for w in s.warnings)
+    # a 1e15 kg payload gave omega_1 = 0.0
+    s = frequencies(arm.with_values({"payload.mass": 1e15}), 3)
+    assert not s.count_checked and any("payload.mass" in w for w in s.warnings)
+    # EI = 1e18: frequencies and modes agreed only to 1e-5, orthogonality 7e-5
+    stiff = arm.with_values({"link1.flexural_rigidity": 1e18, "link2.flexural_rigidity": 1e18})
+    s, ms = frequencies(stiff, 3), compute_modes(stiff, 3)
+    assert s.count_checked and ms.count_checked
+    assert np.allclose(ms.omega, s.omega, rtol=2e-15, atol=0)  # achieved: identical
+    assert ms.orthogonality() <= 1e-12  # achieved 2e-15
+
+
+def test_count_is_monotone_and_non_negative_in_the_minimal_example(arm):
+    """EI1 3e10, L1 0.03 m, EI2 1.8e9: the count was -1 at 0.27 rad/s and alternated
+    0/1 between 0.30 and 0.35 rad/s (J0 of the stiff link lost to rounding)."""
+    case = arm.with_values({"link1.flexural_rigidity": 3e10, "link1.length": 0.03,
+                            "link2.flexural_rigidity": 1.8e9})
+    grid = np.linspace(0.25, 0.36, 45)
+    counts = [mode_count(case, w) for w in grid]
+    assert min(counts) >= 0 and all(np.diff(counts) >= 0) and counts[-1] == 1
+    assert beam.clamped_count(0.27, 0.03, 2.7, 3e10) == 0
+    s = frequencies(case, 3)
+    assert s.count_checked and 0.25 < s.omega[0] < 0.36
+
+
+def test_overflow_is_a_clear_error_naming_the_parameter(arm, tmp_path):
+    with pytest.raises(NumericalError, match="link1.length"):
+        frequencies(arm.with_values({"link1.length": 1e300}), 3)
+    p = tmp_path / "huge.yaml"
+    p.write_text(arm.with_values({"link1.length": 1e300}).to_yaml())
+    r = subprocess.run([sys.executable, "-m", "srms_core", "frequencies", "--params", str(p)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+    assert "link1.length" in r.stderr and "overflow" in r.stderr
+
+
+def test_time_bound_is_a_clear_error(arm):
+    with pytest.raises(NumericalError, match="time limit of 0.05 s"):
+        frequencies(arm, 200, time_limit=0.05)
+
+
+def test_domain_warnings_name_each_parameter_outside(arm):
+    assert domain_warnings(arm) == []
+    w = domain_warnings(arm.with_values({"joints.locked_stiffness": (1e6, 1e13, 1e6), "link2.length": 5e-3}))
+    assert len(w) == 2 and w[0].startswith("link2.length = 0.005") and w[1].startswith("joints.locked_stiffness[1]")
+
+
+def test_split_member_keeps_the_rigid_inertia_of_a_stiff_link():
+    """The rigid-motion block of the member on [v(0), L v'(0), w, L d] is the bar's
+    inertia -nu^4 [[1, 1/2], [1/2, 1/3]] (1/2 m int (v0 + x psi0)^2 dx) to O(nu^8),
+    for any stiffness; from P^T (F B^-1) P it is lost to rounding below nu ~ 1e-3."""
+    exact = -np.array([[1.0, 0.5], [0.5, 1.0 / 3.0]])
+    for nu in (1e-6, 1e-3, 1e-2):
+        rr = beam.split_stiffness_hat(nu)[:2, :2] / nu**4
+        assert np.max(np.abs(rr - exact)) <= 20 * nu**4 + 1e-14  # O(nu^4) term: 13.9 nu^4; rounding 2e-16
+    for nu in (0.3, 1.0, 1.9, 2.5, 8.0):  # the same matrix as the closed form where both are accurate
+        B, F = beam._end_matrices(nu)
+        ref = beam.P_HAT.T @ np.linalg.solve(B.T, F.T).T @ beam.P_HAT
+        assert np.max(np.abs(beam.split_stiffness_hat(nu) - ref)) <= 1e-13 * np.max(np.abs(ref))
+
+
+def test_coordinate_variants_are_congruent(arm):
+    """Every variant's D equals G^T D_q G (the documented coordinates) to rounding."""
+    case = arm.with_configuration(locked=(True, False, True), base="free", theta_deg=(30.0, 40.0, 50.0))
+    ref = FullModel(case)
+    for w in (0.3, 40.0, 900.0):
+        Dq = ref.matrix(w) / np.outer(ref.scale, ref.scale)
+        for key in VARIANTS[1:]:
+            fm = FullModel(case, key)
+            s = fm.scale_at(w)
+            Gt = fm.G.T @ Dq @ fm.G
+            assert np.max(np.abs(fm.matrix(w) / np.outer(s, s) - Gt)) <= 1e-12 * np.max(np.abs(Gt)), key
+
+
+def test_ill_conditioned_root_is_not_certified(arm):
+    """A 1e15 kg payload: the count near the second frequency cannot be told from rounding."""
+    case = arm.with_values({"payload.mass": 1e15})
+    c = Counter(case)
+    w = frequencies(case, 3).omega[1]
+    ok, _, reason = c.check_root(w, 1)
+    assert not ok and "not reliable" in reason
+
+
+@pytest.mark.parametrize("kind, n, seed", [("wide", 24, 12), ("realistic", 24, 21)])
+def test_random_parameter_sets_certified_or_flagged(kind, n, seed):
+    """A sampled subset of the bench's sweeps (bench/bench_certify.py runs 2000 of each):
+    no unflagged failure of any check; over realistic ranges nothing flagged either."""
+    rng = np.random.default_rng(seed)
+    names = STIFFNESSES + MASSES
+    flagged = 0
+    for _ in range(n):
+        values = wide_case(rng) if kind == "wide" else realistic_case(rng)
+        r = check_case(values, monotone=(names[rng.integers(len(names))],))
+        assert r["flagged"] or not r["failed"], (values, r)
+        flagged += r["flagged"]
+    if kind == "realistic":
+        assert flagged == 0
