@@ -138,3 +138,50 @@ def test_limits_are_generous_for_real_files(tmp_path, arm):
     assert load_params(p).L1 == 7.5
     assert os.path.getsize(p) < MAX_BYTES
     assert load_yaml(p)["/**"]["ros__parameters"]["link1"]["length"] == 7.5
+
+
+def test_integer_beyond_float_is_named_by_its_path(tmp_path):
+    """In a measurement file (no schema check behind the loader): the path of the value."""
+    p = tmp_path / "m.yaml"
+    p.write_text("cases:\n  - {joints: 1-1-1, base: fixed, theta_deg: [90, 0, 0], mode: 1, omega_rad_s: 0.17}\n"
+                 "  - {joints: 1-1-1, base: fixed, theta_deg: [90, 0, -" + "3" * 401 + "], mode: 1, omega_rad_s: 1}\n")
+    with pytest.raises(ValueError, match=r"cases\[1\]\.theta_deg\[2\]: <integer of 401 digits> is beyond"):
+        load_yaml(p, "measurement file")
+    rc, err, _, _ = run_measured(["calibrate", "--measured", str(p), "--fit", "end_effector.length"])
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "cases[1].theta_deg[2]" in err
+
+
+def test_any_failure_inside_a_command_is_one_line(monkeypatch, capsys):
+    """The last-resort handler: e.g. the integration-failure branch of simulate.py, which
+    raised AttributeError ('DOP853' object has no attribute 'message') with a traceback."""
+    import srms_core.simulate
+    from srms_core.__main__ import main
+
+    def broken(*a, **k):
+        raise AttributeError("'DOP853' object has no attribute 'message'")
+    monkeypatch.setattr(srms_core.simulate, "simulate_report", broken)
+    assert main(["simulate", "--duration", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["srms simulate: error: internal error (AttributeError: 'DOP853' object has no attribute "
+                   "'message')"]
+    monkeypatch.setattr(srms_core.simulate, "simulate_report",
+                        lambda *a, **k: (_ for _ in ()).throw(RuntimeError("integration failed at t = 3 s")))
+    assert main(["simulate", "--duration", "1"]) == 2
+    assert capsys.readouterr().err.strip() == "srms simulate: error: integration failed at t = 3 s"
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["frequencies", "--joints", ""], "--joints: empty value"),
+    (["simulate", "--duration", "1", "--output", ""], "--output: empty value"),
+    (["frequencies", "--params", " "], "--params: empty value"),
+    (["simulate", "--duration", "1e308"], "--duration must be a finite number in (0, 100000]"),
+    (["frequencies", "--modes", "many"], "argument --modes: invalid int value"),
+])
+def test_empty_and_absurd_options_are_one_line(capsys, args, fragment):
+    from srms_core.__main__ import main
+    try:
+        rc = main(args)
+    except SystemExit as e:  # argparse's usage errors
+        rc = e.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and fragment in err[0], err
