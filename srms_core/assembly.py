@@ -109,6 +109,10 @@ class FullModel:
             TG = T @ G
             A = np.vstack([TG[:2], np.eye(n)[[j, j + 1]]]) if flag else TG
             self._members.append((A, L, mb, EI, bool(flag)))
+        # omega-independent parts of the rounding bound (:meth:`bound`)
+        self._HK = sum(np.abs(J).T @ (w[:, None] * np.abs(J)) for J, w in self._k_terms)
+        self._HM = sum(np.abs(J).T @ (w[:, None] * np.abs(J)) for J, w in self._m_terms)
+        self._absA = [np.abs(A) for A, *_ in self._members]
         if relative is None:
             # congruence scaling: rotations times a reference length, overall EI/L^3
             # (keeps D well scaled; inertia, hence the mode count, is unchanged)
@@ -224,6 +228,25 @@ class FullModel:
         h = self._kd + omega**2 * self._md
         return 1.0 / np.sqrt(np.maximum(h, 1e-300 * np.max(h)))
 
+    def matrix_and_bound(self, omega: float) -> tuple[np.ndarray, np.ndarray]:
+        """(:meth:`matrix`, :meth:`bound`) at omega, each member evaluated once."""
+        members, kappas = zip(*(beam.member_stiffness(omega, L, mb, EI, split)
+                                for _, L, mb, EI, split in self._members))
+        if self.relative is None:
+            D = self._K - omega**2 * self._M
+            D += self._T1.T @ members[0] @ self._T1
+            D += self._T2.T @ members[1] @ self._T2
+        else:
+            D = self._K - omega**2 * self._M
+            for (A, *_), Dm in zip(self._members, members):
+                D += A.T @ Dm @ A
+        s = self.scale_at(omega)
+        H = self._HK + omega**2 * self._HM
+        for aA, Dm, kappa in zip(self._absA, members, kappas):
+            H = H + kappa * (aA.T @ np.abs(Dm) @ aA)
+        H = s[:, None] * H * s[None, :]
+        return (D if self.relative is None else s[:, None] * D * s[None, :]), H
+
     def matrix(self, omega: float) -> np.ndarray:
         """Scaled dynamic stiffness S D(omega) S, shape (ndof, ndof), symmetric
         (on the variant's coordinates; :meth:`unscale` maps its vectors to q)."""
@@ -243,14 +266,8 @@ class FullModel:
         """Entrywise scale of the rounding in :meth:`matrix` (same scaling), shape
         (ndof, ndof): the sum of the absolute values of every term that enters each
         entry, ``|J|^T w |J|`` per spring and body, ``kappa |A|^T |D_m| |A|`` per member
-        (kappa: :func:`srms_core.beam.solve_condition`)."""
-        s = self.scale_at(omega)
-        H = sum(np.abs(J).T @ (w[:, None] * np.abs(J)) for J, w in self._k_terms)
-        H = H + omega**2 * sum(np.abs(J).T @ (w[:, None] * np.abs(J)) for J, w in self._m_terms)
-        for A, L, mb, EI, split in self._members:
-            kappa = beam.solve_condition(float(beam.nu_of(omega, L, mb, EI)), split)
-            H = H + kappa * (np.abs(A).T @ np.abs(self._member(omega, L, mb, EI, split)) @ np.abs(A))
-        return s[:, None] * H * s[None, :]
+        (kappa: :func:`srms_core.beam.member_stiffness`)."""
+        return self.matrix_and_bound(omega)[1]
 
     def clamped_count(self, omega: float) -> int:
         """J0: clamped-clamped member frequencies below omega (Wittrick-Williams)."""

@@ -23,7 +23,7 @@ from math import factorial
 import numpy as np
 
 __all__ = ["nu_of", "basis", "dynamic_stiffness", "clamped_count", "end_to_coefficients",
-           "evaluate", "NU_SWITCH", "split_stiffness_hat", "solve_condition", "P_HAT", "P_INV"]
+           "evaluate", "NU_SWITCH", "split_stiffness_hat", "member_stiffness", "P_HAT", "P_INV"]
 
 #: Basis switch point (dimensionless frequency parameter nu = k L).
 NU_SWITCH = 2.0
@@ -129,6 +129,23 @@ def dynamic_stiffness(omega: float, L: float, m: float, EI: float) -> np.ndarray
     S = np.array([1.0, L, 1.0, L])
     D = (EI / L**3) * (S[:, None] * D_hat * S[None, :])
     return 0.5 * (D + D.T)
+
+
+def member_stiffness(omega: float, L: float, m: float, EI: float, split: bool = False) -> tuple[np.ndarray, float]:
+    """(D, kappa): the member's dynamic stiffness, :func:`dynamic_stiffness` on
+    [v(0), v'(0), v(L), v'(L)] or (``split``) ``split_stiffness_hat`` in physical units on
+    [v(0), v'(0), w, d], and the 1-norm condition number of the solve that formed it (1 for
+    the power series): the factor by which its rounding exceeds eps times its entries."""
+    nu = float(nu_of(omega, L, m, EI))
+    S = np.array([1.0, L, 1.0, L])
+    if split and nu < NU_SWITCH:
+        return (EI / L**3) * (S[:, None] * split_stiffness_hat(nu) * S[None, :]), 1.0
+    B, F = _end_matrices(nu)
+    D_hat = np.linalg.solve(B.T, F.T).T  # F B^-1, as in dynamic_stiffness
+    if split:
+        D_hat = P_HAT.T @ D_hat @ P_HAT
+    D = (EI / L**3) * (S[:, None] * D_hat * S[None, :])
+    return 0.5 * (D + D.T), float(np.linalg.cond(B, 1))
 
 
 def clamped_count(omega: float, L: float, m: float, EI: float) -> int:
@@ -243,17 +260,6 @@ def _split_series(n_terms: int = _N_SPLIT) -> np.ndarray:
 @lru_cache(maxsize=1)
 def _split() -> np.ndarray:
     return _split_series()
-
-
-def solve_condition(nu: float, split: bool = False) -> float:
-    """2-norm condition number of the end-value matrix B that :func:`dynamic_stiffness`
-    (and :func:`split_stiffness_hat` at nu >= NU_SWITCH) solves with: the factor by
-    which rounding in the member's stiffness exceeds eps times its entries (large near a
-    clamped-clamped frequency).  1 for the power series of the split form below
-    NU_SWITCH, which solves nothing."""
-    if split and nu < NU_SWITCH:
-        return 1.0
-    return float(np.linalg.cond(_end_matrices(nu)[0]))
 
 
 def split_stiffness_hat(nu: float) -> np.ndarray:

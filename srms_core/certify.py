@@ -128,10 +128,10 @@ class Certificate:
 
 
 def _variants():
-    """The coordinate variants in the order they are tried: the default, all absolute
-    and all relative with diagonal scaling, then every mixed choice."""
+    """The coordinate variants in the order they are tried: all absolute and all
+    relative with diagonal scaling, the default's fixed scaling, then every mixed choice."""
     mixed = [v for v in itertools.product((False, True), repeat=5) if v not in (ABSOLUTE, RELATIVE)]
-    return [None, ABSOLUTE, RELATIVE] + mixed
+    return [ABSOLUTE, RELATIVE, None] + mixed
 
 
 VARIANTS = _variants()
@@ -139,6 +139,9 @@ VARIANTS = _variants()
 
 class Counter:
     """Wittrick-Williams count with checked signs (duck-types :meth:`FullModel.count`).
+
+    ``primary`` (the all-absolute variant with diagonal scaling) is the solver's own
+    model: the bisection counts on it first and the roots are refined on it.
 
     Parameters
     ----------
@@ -157,6 +160,7 @@ class Counter:
         self.time_limit = float(time_limit)
         self._deadline = time.monotonic() + self.time_limit
         self.cert = Certificate()
+        self.primary = VARIANTS[0]
 
     def model(self, key) -> FullModel:
         """The FullModel of coordinate variant ``key`` (built on first use)."""
@@ -173,12 +177,11 @@ class Counter:
         """(negative eigenvalues, margin) of variant ``key`` at omega; margin >= 1 means
         every sign is beyond the rounding bound."""
         fm = self.model(key)
-        A = fm.matrix(omega)
+        A, H = fm.matrix_and_bound(omega)
         if not np.all(np.isfinite(A)):
             raise NumericalError(f"the dynamic stiffness overflowed at omega = {omega:.6g} rad/s"
                                  f"{blame(self.arm)}")
         lam, X = np.linalg.eigh(A)
-        H = fm.bound(omega)
         ax = np.abs(X)
         err = MARGIN * EPS * (np.einsum("ji,jk,ki->i", ax, H, ax) + np.max(np.abs(lam)))
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -244,13 +247,13 @@ class Counter:
         best = None
         for key in VARIANTS:
             fm = self.model(key)
-            A = fm.matrix(omega)
+            A, H = fm.matrix_and_bound(omega)
             lam, X = np.linalg.eigh(A)
             i = int(np.argmin(np.abs(lam)))
             x = X[:, i]
             gap = np.min(np.abs(np.delete(lam, i))) if len(lam) > 1 else 1.0
             ax = np.abs(x)
-            err = MARGIN * EPS * (ax @ fm.bound(omega) @ ax + np.max(np.abs(lam))) / gap
+            err = MARGIN * EPS * (ax @ H @ ax + np.max(np.abs(lam))) / gap
             if best is None or err < best[1]:
                 best = (fm.unscale(x, omega), float(err))
             if err < good:
@@ -263,9 +266,10 @@ class Counter:
         rounding bound of its crossing eigenvalue (number ``index`` in ascending order)
         over the eigenvalue's slope d lambda / d ln omega."""
         fm = self.model(key)
-        lam, X = np.linalg.eigh(fm.matrix(omega))
+        A, H = fm.matrix_and_bound(omega)
+        lam, X = np.linalg.eigh(A)
         x = np.abs(X[:, index])
-        err = MARGIN * EPS * (x @ fm.bound(omega) @ x + np.max(np.abs(lam)))
+        err = MARGIN * EPS * (x @ H @ x + np.max(np.abs(lam)))
         lp = np.linalg.eigvalsh(fm.matrix(omega * (1 + h)))[index]
         lm = np.linalg.eigvalsh(fm.matrix(omega * (1 - h)))[index]
         slope = abs(lp - lm) / (2 * h)

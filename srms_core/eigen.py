@@ -184,7 +184,8 @@ def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
     for b_lo, b_hi, idx, s_lo, single in brackets:
         if idx >= below_floor:
             rtol = 1e-9 if idx < n_coarse else 4 * np.finfo(float).eps
-            omega[idx] = _refine(fm_default, b_lo, b_hi, s_lo, rtol) if single else 0.5 * (b_lo + b_hi)
+            omega[idx] = _refine(counter.model(counter.primary), b_lo, b_hi, s_lo, rtol) if single \
+                else 0.5 * (b_lo + b_hi)
             if idx >= n_coarse:
                 _certify(counter, omega, idx, (b_lo, b_hi, s_lo, single), rtol)
     if len(brackets) < n_total - below_floor:
@@ -196,15 +197,17 @@ def _certify(counter: Counter, omega, idx, bracket, rtol):
     """Check root idx against the count; where that fails, refine it again on the
     coordinate variants (in the order of certify._VARIANTS) until one passes."""
     b_lo, b_hi, s_lo, single = bracket
-    tried = {None}
+    tried = {counter.primary}
     if single:  # refine again where another coordinate variant is much better conditioned
-        errs = {key: counter.root_error(key, omega[idx], s_lo) for key in VARIANTS[:3]}
-        best = min(errs, key=errs.get)
-        if errs[None] > 1e-12 and errs[best] < 0.1 * errs[None]:
-            omega[idx] = _refine(counter.model(best), b_lo, b_hi, s_lo, rtol)
-            tried.add(best)
+        err0 = counter.root_error(counter.primary, omega[idx], s_lo)
+        if err0 > 1e-11:
+            errs = {key: counter.root_error(key, omega[idx], s_lo) for key in VARIANTS[1:3]}
+            best = min(errs, key=errs.get)
+            if errs[best] < 0.1 * err0:
+                omega[idx] = _refine(counter.model(best), b_lo, b_hi, s_lo, rtol)
+                tried.add(best)
     ok, key, reason = counter.check_root(omega[idx], idx)
-    for cand in [key] + VARIANTS[1:3]:
+    for cand in [key] + VARIANTS[:3]:
         if ok or not single:
             break
         if cand in tried:
