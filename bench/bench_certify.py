@@ -46,14 +46,17 @@ def run(kind, n, seed, monotone, out=None):
         elif r["failed"]:
             stats["failed"] += 1
             fails.append({"case": i, "failed": r["failed"], "values": values})
+            if out is not None:
+                print(f"  FAILED {json.dumps(fails[-1])}", file=out, flush=True)
         else:
             stats["certified"] += 1
         if out is not None and (i + 1) % 100 == 0:
             print(f"  {kind}: {i + 1}/{n} {dict(stats)} ({time.perf_counter() - t0:.0f} s)", file=out, flush=True)
     t = np.array(times)
     print(f"{kind}: {n} cases, certified {stats['certified']}, flagged {stats['flagged']}, "
-          f"unflagged failures {stats['failed']}; per case median {np.median(t):.3f} s, "
-          f"p99 {np.percentile(t, 99):.2f} s, max {t.max():.2f} s; total {time.perf_counter() - t0:.0f} s")
+          f"unflagged failures {stats['failed']}; frequencies + modes per case: median {np.median(t):.3f} s, "
+          f"p99 {np.percentile(t, 99):.2f} s, max {t.max():.2f} s; total with checks "
+          f"{time.perf_counter() - t0:.0f} s")
     for reason, k in reasons.most_common(12):
         print(f"    flagged: {k:5d} x {reason}")
     for f in fails[:20]:

@@ -49,7 +49,7 @@ DOMAIN: dict[str, tuple[float, float]] = {
     "end_effector.length": (0.0, 1e3), "payload.offset": (0.0, 1e3), "shuttle.offset": (0.0, 1e3),
     "payload.mass": (1e-4, 1e8), "payload.inertia": (1e-4, 1e10),
     "shuttle.mass": (1.0, 1e9), "shuttle.inertia": (1.0, 1e11),
-    "joints.locked_stiffness": (1.0, 1e12), "joints.unlocked_stiffness": (1e-6, 1e12),
+    "joints.locked_stiffness": (1.0, 1e12), "joints.unlocked_stiffness": (1e-6, 1.0),
     "joints.gear_inertia": (0.0, 1e6),
 }
 

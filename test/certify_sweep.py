@@ -13,7 +13,7 @@ Checks of one case (all computed here from the code's outputs, none taken from i
   frequency off by d moves it by 2 d);
 - ``monotone``: a stiffness (mass) scaled by 1.3 raises (lowers) no frequency by more
   than 2e-8 (Rayleigh), for the perturbed set when it is certified itself;
-- ``time``: the case took less than 30 s.
+- ``time``: the case's own computation (frequencies and modes) took less than 30 s.
 """
 from __future__ import annotations
 
@@ -49,13 +49,25 @@ def _configuration(rng):
             "configuration.theta_deg": _angles(rng)}
 
 
+def _log0(rng, lo, hi, p_zero=0.2):
+    return 0.0 if rng.random() < p_zero else _log(rng, lo, hi)
+
+
 def wide_case(rng) -> dict:
-    """Lengths 1e-2..1e3 m, EI 1..1e12 N m^2, payload 1e-4..1e8 kg, joint stiffness
-    1..1e12 N m/rad (each joint), both bases, all brakes, any angles (log-uniform)."""
+    """The issue's wide ranges -- lengths 1e-2..1e3 m, EI 1..1e12 N m^2, payload 1e-4..1e8
+    kg, joint stiffness 1..1e12 N m/rad (each joint), both bases, all brakes, any angles --
+    and every other parameter over the certified domain (srms_core.certify.DOMAIN), all
+    log-uniform (offsets and gear inertias 0 in 20 % of the cases)."""
     v = {"link1.length": _log(rng, 1e-2, 1e3), "link2.length": _log(rng, 1e-2, 1e3),
          "link1.flexural_rigidity": _log(rng, 1.0, 1e12), "link2.flexural_rigidity": _log(rng, 1.0, 1e12),
          "payload.mass": _log(rng, 1e-4, 1e8), "payload.inertia": _log(rng, 1e-4, 1e10),
-         "joints.locked_stiffness": tuple(_log(rng, 1.0, 1e12) for _ in range(3))}
+         "joints.locked_stiffness": tuple(_log(rng, 1.0, 1e12) for _ in range(3)),
+         "link1.mass_per_length": _log(rng, 1e-2, 1e4), "link2.mass_per_length": _log(rng, 1e-2, 1e4),
+         "end_effector.length": _log0(rng, 1e-3, 1e3), "payload.offset": _log0(rng, 1e-3, 1e3),
+         "shuttle.offset": _log0(rng, 1e-3, 1e3),
+         "shuttle.mass": _log(rng, 1.0, 1e9), "shuttle.inertia": _log(rng, 1.0, 1e11),
+         "joints.unlocked_stiffness": tuple(_log(rng, 1e-6, 1.0) for _ in range(3)),
+         "joints.gear_inertia": tuple(_log0(rng, 1e-2, 1e6) for _ in range(3))}
     v.update(_configuration(rng))
     return v
 
@@ -108,7 +120,8 @@ def check_case(values: dict, monotone: tuple | None = None, n_modes: int = N_MOD
     -------
     dict
         ``flagged`` (bool: not certified, with ``warnings``), ``failed`` (names of the
-        checks that failed), ``seconds``, ``error`` (a NumericalError text or None).
+        checks that failed), ``seconds`` (frequencies and modes), ``total_seconds`` (with
+        the checks), ``error`` (a NumericalError text or None).
     """
     arm = default_model().with_values(values)
     t0 = time.monotonic()
@@ -119,6 +132,7 @@ def check_case(values: dict, monotone: tuple | None = None, n_modes: int = N_MOD
     except RuntimeError as e:  # NumericalError: a clear refusal counts as flagged
         out.update(flagged=True, error=str(e), seconds=time.monotonic() - t0)
         return out
+    out["seconds"] = time.monotonic() - t0
     out["flagged"] = not (spec.count_checked and ms.count_checked)
     out["warnings"] = list(spec.warnings) + list(ms.warnings)
     failed = out["failed"]
@@ -142,7 +156,7 @@ def check_case(values: dict, monotone: tuple | None = None, n_modes: int = N_MOD
             np.all(other.omega <= w * (1 + 2e-8))
         if not ok:
             failed.append(f"monotone:{name}")
-    out["seconds"] = time.monotonic() - t0
     if out["seconds"] > 30.0:
         failed.append("time")
+    out["total_seconds"] = time.monotonic() - t0
     return out
