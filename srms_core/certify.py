@@ -20,6 +20,7 @@ result is never reported as checked.
 """
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
 import time
@@ -65,6 +66,12 @@ def excerpt_number(v) -> str:
         return f"{float(v):.6g}"
     except (OverflowError, TypeError, ValueError):
         return "<not a float>"
+
+
+def excerpt_text(e: Exception, limit: int = 120) -> str:
+    """First line of an exception's text, at most ``limit`` characters."""
+    text = " ".join(str(e).split())
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def domain_warnings(arm: ArmModel) -> list[str]:
@@ -161,6 +168,15 @@ class Counter:
         self._deadline = time.monotonic() + self.time_limit
         self.cert = Certificate()
         self.primary = VARIANTS[0]
+
+    @contextlib.contextmanager
+    def linalg_errors(self):
+        """Turn a LAPACK failure (e.g. on a matrix with non-finite entries) into
+        :class:`NumericalError` naming the parameters outside the domain."""
+        try:
+            yield
+        except np.linalg.LinAlgError as e:
+            raise NumericalError(f"linear algebra failed ({excerpt_text(e)}){blame(self.arm)}") from None
 
     def model(self, key) -> FullModel:
         """The FullModel of coordinate variant ``key`` (built on first use)."""

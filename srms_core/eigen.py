@@ -111,15 +111,28 @@ def _refine(fm: FullModel, lo, hi, s_lo, rtol=4 * np.finfo(float).eps) -> float:
     return brentq(f, lo, hi, xtol=rtol * lo, rtol=rtol, maxiter=200)
 
 
-def _near_zero_ritz(fm: FullModel, k: int) -> tuple[np.ndarray, float]:
+def _near_zero_ritz(fm: FullModel, k: int, alt: FullModel | None = None) -> tuple[np.ndarray | None, float]:
     """Near-zero frequencies from the quasi-static Rayleigh-Ritz model (static member
     stiffness, consistent mass: exact to O(nu^4), nu ~ 1e-3 for these modes), solved
-    shift-inverted; and the Ritz estimate (an upper bound) of the next frequency."""
-    K, M = fm.static_matrices()
-    s = fm.scale
-    K, M = s[:, None] * K * s[None, :], s[:, None] * M * s[None, :]
-    shift = 1e-6 * np.trace(K) / np.trace(M)
-    mu = eigh(M, K + shift * M, eigvals_only=True)[::-1]  # mu = 1 / (lambda + shift)
+    shift-inverted; and the Ritz estimate (an upper bound) of the next frequency.
+
+    On ``fm`` (fixed scaling), else on ``alt`` (a coordinate variant, unit diagonal mass)
+    where the shifted pencil is not numerically positive definite; (None, inf) when
+    neither is (the caller then brackets every root from the floor)."""
+    for model in (fm, alt):
+        if model is None:
+            continue
+        K, M = model.static_matrices()
+        s = model.scale if model.relative is None else 1.0 / np.sqrt(np.diag(M))
+        K, M = s[:, None] * K * s[None, :], s[:, None] * M * s[None, :]
+        shift = 1e-6 * np.trace(K) / np.trace(M)
+        try:
+            mu = eigh(M, K + shift * M, eigvals_only=True)[::-1]  # mu = 1 / (lambda + shift)
+        except (np.linalg.LinAlgError, ValueError):
+            continue
+        break
+    else:
+        return None, np.inf
     lam = 1.0 / mu - shift
     w = np.sqrt(np.clip(lam, 0.0, None))
     nz = np.where(w[:k] < OMEGA_FLOOR, 0.0, w[:k])
@@ -156,8 +169,8 @@ def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
     omega = np.zeros(n_total)
     lo, c_lo, start = OMEGA_FLOOR, None, 0
     if n_coarse:
-        nz, next_ritz = _near_zero_ritz(fm_default, n_coarse)
-        split = np.sqrt(max(nz[-1], OMEGA_FLOOR) * next_ritz)
+        nz, next_ritz = _near_zero_ritz(fm_default, n_coarse, counter.model(counter.primary))
+        split = np.sqrt(max(nz[-1], OMEGA_FLOOR) * next_ritz) if nz is not None else np.inf
         if np.isfinite(split) and split > 100 * max(nz[-1], OMEGA_FLOOR):
             c_split = fm.count(split)
             if c_split[0] == n_coarse and counter.count_ex(split)[2]:
@@ -187,15 +200,15 @@ def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
             omega[idx] = _refine(counter.model(counter.primary), b_lo, b_hi, s_lo, rtol) if single \
                 else 0.5 * (b_lo + b_hi)
             if idx >= n_coarse:
-                _certify(counter, omega, idx, (b_lo, b_hi, s_lo, single), rtol)
+                _certify(counter, omega, idx, (b_lo, b_hi, s_lo, single), rtol, n_coarse)
     if len(brackets) < n_total - below_floor:
         counter.cert.failures.append(f"{n_total - below_floor - len(brackets)} root(s) not isolated by the count")
     return omega, brackets
 
 
-def _certify(counter: Counter, omega, idx, bracket, rtol):
+def _certify(counter: Counter, omega, idx, bracket, rtol, n_coarse):
     """Check root idx against the count; where that fails, refine it again on the
-    coordinate variants (in the order of certify._VARIANTS) until one passes."""
+    coordinate variants (in the order of certify.VARIANTS) until one passes."""
     b_lo, b_hi, s_lo, single = bracket
     tried = {counter.primary}
     if single:  # refine again where another coordinate variant is much better conditioned
@@ -222,7 +235,7 @@ def _certify(counter: Counter, omega, idx, bracket, rtol):
     if ok:
         counter.cert.variant[idx] = key
     else:
-        counter.cert.failures.append(f"mode {idx + 1}: {reason}")
+        counter.cert.failures.append(f"flexible mode {idx - n_coarse + 1}: {reason}")
 
 
 def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full",
@@ -253,7 +266,7 @@ def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full",
         omega, nz = paper_frequencies(arm, n_modes=n_modes)
         return Spectrum(np.asarray(omega), np.asarray(nz), "paper", False, _separation_warning(nz, omega))
     counter = Counter(arm, time_limit=time_limit)
-    with np.errstate(all="ignore"):  # overflow shows as a non-finite matrix: NumericalError
+    with np.errstate(all="ignore"), counter.linalg_errors():  # overflow: NumericalError
         roots, _ = full_roots(arm, k + n_modes, n_coarse=k, counter=counter)
     nz, omega = roots[:k], roots[k:]
     flags = domain_warnings(arm) + counter.cert.messages()

@@ -285,7 +285,7 @@ def compute_modes(arm: ArmModel, n_modes: int = 3, time_limit: float = TIME_LIMI
     counter = Counter(arm, time_limit=time_limit)
     fm = counter.fm
     k = n_near_zero(arm)
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), counter.linalg_errors():
         roots, _ = full_roots(arm, k + n_modes, fm, n_coarse=k, counter=counter)
         # each null vector on the coordinate variant whose count certified its frequency
         modes = [_null_mode(fm, w, counter.null_vector(w)[0]) for w in roots[k:]]
