@@ -499,10 +499,10 @@ class Simulator:
             k = self._emit(solver, te, 0, out)
         while solver.t < t1:
             t_prev = solver.t
-            solver.step()
+            message = solver.step()  # an OdeSolver has no .message: step() returns it
             if solver.status == "failed":
                 self._solver = None
-                raise RuntimeError(f"integration failed at t = {solver.t:.6g} s: {solver.message}")
+                raise RuntimeError(f"integration failed at t = {solver.t:.6g} s: {message}")
             if solver.t == t_prev:
                 self._solver = None
                 raise RuntimeError(f"integration stalled at t = {solver.t:.6g} s")

@@ -6,6 +6,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 from srms_core.params import load_params
@@ -168,6 +169,33 @@ def test_any_failure_inside_a_command_is_one_line(monkeypatch, capsys):
                         lambda *a, **k: (_ for _ in ()).throw(RuntimeError("integration failed at t = 3 s")))
     assert main(["simulate", "--duration", "1"]) == 2
     assert capsys.readouterr().err.strip() == "srms simulate: error: integration failed at t = 3 s"
+
+
+def _nan_after(t_fail):
+    """A Simulator._functions whose right-hand side turns NaN after t_fail: the solver's
+    step size then shrinks until it fails (status 'failed'), the branch of the issue."""
+    from srms_core.simulate import Simulator
+    original = Simulator._functions
+
+    def functions(self):
+        fun, jac = original(self)
+        return (lambda t, y: fun(t, y) * (np.nan if t > t_fail else 1.0)), jac
+    return functions
+
+
+def test_integration_failure_is_a_clear_error(monkeypatch, capsys, arm):
+    """The real failure branch of Simulator.advance (it raised AttributeError: an OdeSolver
+    has no .message) and the same through the CLI: one line with the solver's reason."""
+    from srms_core.__main__ import main
+    from srms_core.simulate import Simulator
+    monkeypatch.setattr(Simulator, "_functions", _nan_after(0.05))
+    sim = Simulator(arm)
+    with pytest.raises(RuntimeError, match=r"integration failed at t = 0\.05 s: Required step size"):
+        sim.advance(0.2)
+    assert main(["simulate", "--duration", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("srms simulate: error: integration failed at t = "), err
+    assert "Required step size is less than spacing between numbers" in err[0]
 
 
 @pytest.mark.parametrize("args, fragment", [
