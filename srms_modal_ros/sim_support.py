@@ -78,8 +78,8 @@ def joint_state_command(joints: Sequence[str], interface: str, names: Sequence[s
     picked = [(index[n], v) for n, v in zip(names, values) if n in index]
     if not picked:
         raise CommandError(f"joint_commands: none of {list(names)} is one of ours {list(joints)}")
-    vals = _finite([v for _, v in picked], f"joint_commands '{interface}'")
-    return [(j, v) for (j, _), v in zip(picked, vals)]
+    vals = _finite(values, f"joint_commands '{interface}'")  # any entry, ours or not: rejected whole
+    return [(index[n], v) for n, v in zip(names, vals) if n in index]
 
 
 def array_command(joints: Sequence[str], data: Sequence[float]) -> list[tuple[int, float]]:

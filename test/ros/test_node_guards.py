@@ -11,6 +11,7 @@ from std_srvs.srv import Trigger
 from .ros_helpers import DEADLINE, call, make_node, spin_until, trigger
 from srms_modal_ros.modal_node import ModalNode
 from srms_modal_ros.node_main import params_files
+from srms_modal_ros.sim_support import CommandError, joint_state_command
 
 ROS = "/**:\n  ros__parameters:\n"
 BAD_FILES = {  # name -> (content, fragment of the one line)
@@ -88,3 +89,20 @@ def test_uncertified_query_is_a_failed_response_naming_the_reason(context, execu
     finally:
         executor.remove_node(node)
         node.destroy_node()
+
+
+JOINTS = ["shoulder_pitch", "elbow_pitch", "wrist_pitch"]
+
+
+@pytest.mark.parametrize("names, velocity", [
+    (["elbow_pitch", "not_ours"], [0.02, float("nan")]),  # the message: NaN on a foreign joint
+    (["not_ours", "elbow_pitch"], [float("inf"), 0.02]),
+    (["elbow_pitch", "not_ours"], [float("nan"), 0.0]),
+])
+def test_a_non_finite_value_anywhere_rejects_the_command_whole(names, velocity):
+    with pytest.raises(CommandError, match="non-finite"):
+        joint_state_command(JOINTS, "velocity", names, {"velocity": velocity})
+    # the same message with finite values: ours applied, the foreign joint ignored
+    finite = [0.0 if v != v or abs(v) == float("inf") else v for v in velocity]
+    assert joint_state_command(JOINTS, "velocity", names, {"velocity": finite}) == \
+        [(1, finite[names.index("elbow_pitch")])]

@@ -134,13 +134,14 @@ def test_bad_commands_rejected_node_keeps_running(rig):
         JointState(name=["no_such_joint"], velocity=[0.1]),
         JointState(name=["shoulder_pitch", "shoulder_pitch"], velocity=[0.01, 0.02]),
         JointState(name=["shoulder_pitch", "wrist_pitch"], velocity=[0.01, 1.0]),  # beyond the rate limit
+        JointState(name=["elbow_pitch", "not_ours"], velocity=[0.02, float("nan")]),  # non-finite anywhere
     ]
     for msg in bad_joint_states:
         rig.deliver(lambda m=msg: rig.cmd.publish(m), counter="commands_rejected")
     for data in ([0.1, 0.2], [0.1, 0.2, 0.3, 0.4], [float("nan"), 0.0, 0.0], []):
         rig.deliver(lambda d=data: rig.arr.publish(Float64MultiArray(data=d)), counter="commands_rejected")
     assert rig.node._stats["commands_received"] == 0
-    assert rig.node._stats["commands_rejected"] == 11
+    assert rig.node._stats["commands_rejected"] == 12
     spin_until(rig.ex, lambda: any("command rejected" in m.msg for m in logs), what="a warning on /rosout")
     warnings = [m for m in logs if "command rejected" in m.msg]
     assert warnings[0].level == Log.WARN and len(warnings) <= 3  # throttled: at most one a second
