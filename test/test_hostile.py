@@ -72,7 +72,7 @@ def corpus(tmp_path_factory):
     return paths
 
 
-def run_measured(args, timeout=30.0):
+def run_measured(args, timeout=10.0):
     """(exit code, stderr, wall seconds, max RSS [kB]) of ``python -m srms_core ARGS``;
     the child's own peak memory comes from wait4 (not the cumulative RUSAGE_CHILDREN)."""
     import tempfile
@@ -106,22 +106,39 @@ def test_loader_refuses_with_one_clear_line(corpus, name):
     assert "\n" not in text and len(text) < 300 + len(corpus[name]), text
 
 
+TIME_LIMIT_S = 2.0
+MEASURED = os.path.join(os.path.dirname(load_params.__code__.co_filename), "data", "measured_table1.yaml")
 CLI_CASES = [("frequencies", "--params", n) for n in sorted(CORPUS)] + \
-    [("calibrate", "--measured", n) for n in ("bomb.yaml", "int401.yaml", "binary.yaml", "list1e6.yaml")]
+    [("calibrate", "--measured", n) for n in ("bomb.yaml", "int401.yaml", "binary.yaml", "list1e6.yaml")] + \
+    [(cmd, "--params", n) for cmd in ("modes", "table1", "lagrange", "simulate", "calibrate", "report")
+     for n in ("bomb.yaml", "deep1000.yaml", "dev_zero")]  # every subcommand reads through the loader
+EXTRA_ARGS = {"calibrate": ["--fit", "end_effector.length"], "simulate": ["--duration", "1"],
+              "report": ["--output", "{tmp}"]}
 
 
-def test_cli_answers_every_hostile_file_in_one_line(corpus):
+def test_cli_answers_every_hostile_file_in_one_line(corpus, tmp_path):
     """Each file through the CLI: exit 2, one stderr line naming the file (and what is
-    wrong), no traceback; the child's peak memory below 200 MB; time bounded by a generous
-    30 s timeout (typically 0.6-1.5 s, nearly all interpreter and numpy/scipy start-up)."""
+    wrong, the parameter where one is to blame), no traceback, within 2 s (wall time of the
+    whole process: typically 0.3 s, 1.1 s for calibrate, which imports scipy first) and
+    below 200 MB peak memory of the child (typically 52 MB, 76 MB for calibrate)."""
+    slowest = (0.0, None)
     for cmd, option, name in CLI_CASES:
-        args = [cmd, option, corpus[name]] + (["--fit", "end_effector.length"] if cmd == "calibrate" else [])
+        args = [cmd, option, corpus[name]]
+        if cmd == "calibrate" and option == "--params":
+            args += ["--measured", MEASURED]
+        if cmd == "calibrate" and option == "--measured":
+            args += ["--fit", "end_effector.length"]
+        else:
+            args += [a.format(tmp=tmp_path) for a in EXTRA_ARGS.get(cmd, [])]
         rc, err, seconds, rss_kb = run_measured(args)
         lines = err.strip().splitlines()
-        assert rc == 2, (name, err[-500:])
-        assert len(lines) == 1 and "Traceback" not in err, (name, err[-500:])
+        assert rc == 2, (cmd, name, err[-500:])
+        assert len(lines) == 1 and "Traceback" not in err, (cmd, name, err[-500:])
         assert corpus[name] in lines[0] and CORPUS[name][1] in lines[0], lines[0]
-        assert rss_kb < RSS_LIMIT_KB, (name, rss_kb)
+        assert rss_kb < RSS_LIMIT_KB, (cmd, name, rss_kb)
+        slowest = max(slowest, (seconds, (cmd, name)))
+    print(f"slowest: {slowest[0]:.2f} s {slowest[1]}")
+    assert slowest[0] < TIME_LIMIT_S, slowest
 
 
 def test_excerpt_is_short_and_never_builds_the_whole_repr():
