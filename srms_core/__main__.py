@@ -228,6 +228,19 @@ def _one_line(text: str, limit: int = 400) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
+def _blame(args, error) -> str:
+    """The parameters outside the certified domain (srms_core.certify.blame) for a
+    numerical failure whose message does not name them already, e.g. a LinAlgError of the
+    reduced model; '' when all are inside or the parameters cannot be read."""
+    if "certified domain" in str(error) or not hasattr(args, "params"):
+        return ""
+    try:
+        from .certify import blame
+        return blame(load_params(args.params))
+    except Exception:  # noqa: BLE001 -- only a hint; the error itself is reported
+        return ""
+
+
 def main(argv=None) -> int:
     """Run the CLI; every error is one line on stderr and exit code 2 (no traceback)."""
     parser = build_parser()
@@ -240,15 +253,16 @@ def main(argv=None) -> int:
     try:
         out = args.func(args)
         text = json.dumps(out, indent=1) if isinstance(out, dict) else out
+    except (RuntimeError, ArithmeticError, MemoryError, RecursionError, LinAlgError) as e:
+        # numerical failures (srms_core.certify.NumericalError names the parameters to blame;
+        # before ValueError: LinAlgError is one)
+        print(f"{where} {_one_line(e) or type(e).__name__}{_blame(args, e)}", file=sys.stderr)
+        return 2
     except ValueError as e:
         print(f"{where} {_one_line(e)}", file=sys.stderr)
         return 2
     except OSError as e:  # e.g. an --output folder that cannot be written
         print(f"{where} {_one_line(f'{e.filename or e}: {e.strerror or type(e).__name__}')}", file=sys.stderr)
-        return 2
-    except (RuntimeError, ArithmeticError, MemoryError, RecursionError, LinAlgError) as e:
-        # numerical failures (srms_core.certify.NumericalError names the parameters to blame)
-        print(f"{where} {_one_line(e) or type(e).__name__}", file=sys.stderr)
         return 2
     except Exception as e:  # noqa: BLE001 -- a bug must still end in one line, not a traceback
         print(f"{where} internal error ({type(e).__name__}: {_one_line(e, 200)})", file=sys.stderr)

@@ -230,3 +230,16 @@ def test_empty_and_absurd_options_are_one_line(capsys, args, fragment):
         rc = e.code
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and fragment in err[0], err
+
+
+@pytest.mark.parametrize("cmd", [["lagrange"], ["simulate", "--duration", "0.5"]])
+def test_numerical_failure_names_the_parameters_outside_the_domain(tmp_path, arm, capsys, cmd):
+    """EI = 1e-8 on both links: the reduced model's mass matrix is not positive definite
+    (a LinAlgError); the one line names the two parameters outside the certified domain."""
+    from srms_core.__main__ import main
+    p = tmp_path / "soft.yaml"
+    p.write_text(arm.with_values({"link1.flexural_rigidity": 1e-8, "link2.flexural_rigidity": 1e-8}).to_yaml())
+    assert main(cmd + ["--params", str(p)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].endswith(
+        "(parameters outside the certified domain: link1.flexural_rigidity, link2.flexural_rigidity)"), err
