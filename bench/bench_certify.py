@@ -5,7 +5,8 @@ checks -- agreement of the two, count step within 1e-8, generalised mass within 
 Rayleigh quotient within 2e-8, monotonicity in the stiffnesses and masses (each scaled
 by 1.3; ``--monotone all`` perturbs all ten per case, the default one random one), and
 the wall time. Prints per range: cases, certified, flagged (with the reasons), unflagged
-failures (must be 0), the slowest case, and times per case.
+failures (must be 0), the slowest case, and times per case; exits with 1 unless there
+is no unflagged failure, nothing flagged over realistic ranges, and no case over 30 s.
 
 Run: ``python bench/bench_certify.py [--cases 500] [--ranges wide realistic] [--seed 0] [--monotone one|all]``
 (the acceptance figures of issue 12: ``--cases 2000 --monotone all``).
@@ -62,6 +63,7 @@ def run(kind, n, seed, monotone, out=None):
     for f in fails[:20]:
         print("    FAILED", json.dumps(f))
     print(f"    slowest case ({slowest[0]:.2f} s): {json.dumps(slowest[1])}")
+    stats["slowest_s"] = slowest[0]
     return stats
 
 
@@ -73,9 +75,18 @@ def main(argv=None):
     ap.add_argument("--monotone", choices=["one", "all"], default="one")
     ap.add_argument("--progress", action="store_true")
     a = ap.parse_args(argv)
+    bad = []
     for k, kind in enumerate(a.ranges):
-        run(kind, a.cases, a.seed + k, a.monotone, sys.stderr if a.progress else None)
+        st = run(kind, a.cases, a.seed + k, a.monotone, sys.stderr if a.progress else None)
+        if st["failed"]:
+            bad.append(f"{kind}: {st['failed']} unflagged failures")
+        if kind == "realistic" and st["flagged"]:
+            bad.append(f"realistic: {st['flagged']} flagged (expected none)")
+        if st["slowest_s"] > 30.0:
+            bad.append(f"{kind}: a case took {st['slowest_s']:.1f} s (> 30 s)")
+    print("acceptance (issue 12): " + ("; ".join(bad) if bad else "met"))
+    return 1 if bad else 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -3,7 +3,12 @@ import pathlib
 import runpy
 import sys
 
+status = 0
 for path in sorted(pathlib.Path(__file__).parent.glob("bench_*.py")):
     print(f"== {path.name}", flush=True)
     sys.argv = [str(path)]
-    runpy.run_path(str(path), run_name="__main__")
+    try:
+        runpy.run_path(str(path), run_name="__main__")
+    except SystemExit as e:  # a benchmark's own verdict (bench_certify.py); the others still run
+        status = status or (e.code if isinstance(e.code, int) else 1)
+sys.exit(status)
