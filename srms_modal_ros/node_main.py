@@ -60,6 +60,40 @@ def _rcl_reason(e: Exception) -> str:
     return text.split(", at /")[0][:300]
 
 
+def _init_quietly(args) -> None:
+    """rclpy.init(args); an rcl error (bad --ros-args, a params file rcl cannot parse, e.g.
+    a list of mixed types) is a ValueError with rcl's reason. What rcl writes to the
+    standard streams meanwhile (its own "[ERROR] [rcl]: Failed to parse global
+    arguments" line) is held back and dropped on failure, written out on success."""
+    import tempfile
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        held = {fd: (os.dup(fd), tempfile.TemporaryFile()) for fd in (1, 2)}
+    except (OSError, ValueError, AttributeError):  # no real standard streams: no holding back
+        held = {}
+    for fd, (_, tmp) in held.items():
+        os.dup2(tmp.fileno(), fd)
+    error = None
+    try:
+        rclpy.init(args=args)
+    except Exception as e:  # noqa: BLE001 -- rclpy's RCLError
+        error = e
+    finally:
+        for fd, (keep, _) in held.items():
+            os.dup2(keep, fd)
+            os.close(keep)
+    for fd, (_, tmp) in held.items():
+        if error is None:
+            tmp.seek(0)
+            data = tmp.read()
+            if data:
+                os.write(fd, data)
+        tmp.close()
+    if error is not None:
+        raise ValueError(f"invalid ROS arguments: {_rcl_reason(error)}")
+
+
 class InstanceGuard:
     """Publishes this instance on the latched hidden topic ``~/_instance`` and compares
     it with every other instance of the same name seen there.
@@ -116,10 +150,7 @@ def spin_node(factory, label: str, args=None) -> None:
     node = None
     try:
         _check_params_files(argv)
-        try:
-            rclpy.init(args=args)
-        except Exception as e:  # noqa: BLE001 -- rclpy's RCLError: bad --ros-args or params file
-            raise ValueError(f"invalid ROS arguments: {_rcl_reason(e)}") from None
+        _init_quietly(args)
         try:
             node = factory()
         except ValueError:

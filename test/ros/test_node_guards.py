@@ -22,6 +22,8 @@ BAD_FILES = {  # name -> (content, fragment of the one line)
     "utf16.yaml": ((ROS + "    link1: {length: 7.0}\n").encode("utf-16"), "UTF-16"),
     "list1e6.yaml": (ROS + "    joints:\n      locked_stiffness: [" + "1.0, " * 999999 + "1.0]\n", "KiB"),
     "malformed.yaml": (ROS + "    link1: {length: [1, 2}\n", "not valid YAML"),
+    # valid YAML that only rcl refuses (its own "[ERROR] [rcl]" log line is held back)
+    "mixed_list.yaml": (ROS + "    link1: {length: 7.0}\n    foo: [1, a, 2.0]\n", "Sequence should be of same type"),
 }
 
 
