@@ -131,6 +131,39 @@ def dynamic_stiffness(omega: float, L: float, m: float, EI: float) -> np.ndarray
     return 0.5 * (D + D.T)
 
 
+#: Above this condition number of B, near a clamped-clamped frequency, the closed form
+#: of the member stiffness is used where its own rounding bound is smaller.
+CLOSED_FORM_KAPPA = 1e3
+_EPS = float(np.finfo(float).eps)
+
+
+def closed_form_stiffness_hat(nu: float) -> tuple[np.ndarray, float]:
+    """(D_hat, kappa): F B^-1 in closed form (the classical Euler-Bernoulli dynamic
+    stiffness, Delta = 1 - cos nu cosh nu), for 1 <= nu <= 40, and the factor kappa by
+    which the rounding of each entry exceeds eps times its magnitude: 3 per product and
+    the cancellation (|a| + |b|) / |a + b| of each sum in a numerator, plus
+    (1 + 3 |cos nu cosh nu|) / |Delta| of the denominator (not cond(B), whose growth near
+    a pole is not the entries' error)."""
+    c, sn, C, S = np.cos(nu), np.sin(nu), np.cosh(nu), np.sinh(nu)
+    d = 1.0 - c * C
+
+    def term(a, b):  # (a + b, its cancellation factor)
+        t = a + b
+        return t, (abs(a) + abs(b)) / abs(t) if t != 0.0 else np.inf
+
+    n11, f11 = term(c * S, sn * C)
+    n22, f22 = term(sn * C, -c * S)
+    n13, f13 = term(S, sn)
+    n14, f14 = term(C, -c)
+    n24, f24 = term(S, -sn)
+    k11, k12, k13 = nu**3 * n11 / d, nu**2 * sn * S / d, nu**3 * n13 / d
+    k14, k22, k24 = nu**2 * n14 / d, nu * n22 / d, nu * n24 / d
+    D = np.array([[k11, k12, -k13, k14], [k12, k22, -k14, k24],
+                  [-k13, -k14, k11, -k12], [k14, k24, -k12, k22]])
+    kappa = 3.0 * max(f11, f22, f13, f14, f24) + (1.0 + 3.0 * abs(c * C)) / abs(d) + 8.0
+    return D, float(kappa)
+
+
 def member_stiffness(omega: float, L: float, m: float, EI: float, split: bool = False) -> tuple[np.ndarray, float]:
     """(D, kappa): the member's dynamic stiffness, :func:`dynamic_stiffness` on
     [v(0), v'(0), v(L), v'(L)] or (``split``) ``split_stiffness_hat`` in physical units on
@@ -142,10 +175,15 @@ def member_stiffness(omega: float, L: float, m: float, EI: float, split: bool = 
         return (EI / L**3) * (S[:, None] * split_stiffness_hat(nu) * S[None, :]), 1.0
     B, F = _end_matrices(nu)
     D_hat = np.linalg.solve(B.T, F.T).T  # F B^-1, as in dynamic_stiffness
+    kappa = float(np.linalg.cond(B, 1))
+    if not split and kappa > CLOSED_FORM_KAPPA and 1.0 <= nu <= 40.0:
+        Dc, kc = closed_form_stiffness_hat(nu)
+        if kc < kappa:
+            D_hat, kappa = Dc, kc
     if split:
         D_hat = P_HAT.T @ D_hat @ P_HAT
     D = (EI / L**3) * (S[:, None] * D_hat * S[None, :])
-    return 0.5 * (D + D.T), float(np.linalg.cond(B, 1))
+    return 0.5 * (D + D.T), kappa
 
 
 def clamped_count(omega: float, L: float, m: float, EI: float) -> int:

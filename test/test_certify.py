@@ -172,3 +172,47 @@ def test_fold_first_frequency_does_not_depend_on_the_number_of_modes(arm):
         specs = [frequencies(case, n) for n in (1, 3, 8)]
         assert all(s.count_checked for s in specs)
         assert max(abs(s.omega[0] / specs[0].omega[0] - 1) for s in specs) <= 1e-10
+
+
+def test_closed_form_member_stiffness_and_its_rounding_bound_near_poles():
+    """Near a clamped-clamped frequency cond(B) overstates the error of F B^-1's entries;
+    the closed form is used there with its own entrywise bound kappa eps |D|. Checked
+    against the same formula in extended precision (64-bit mantissa) from 1e-12 to 1e-2
+    off the first four poles (achieved: 0.2 of the bound), and equal to F B^-1 away from
+    them."""
+    eps = np.finfo(float).eps
+    worst = 0.0
+    for root in (4.730040744862704, 7.853204624095838, 10.995607838001671, 14.137165491257464):
+        for rel in (1e-12, 1e-9, 1e-6, 1e-4, 1e-2):
+            for nu in (root * (1 - rel), root * (1 + rel)):
+                D, kappa = beam.closed_form_stiffness_hat(nu)
+                ref, _ = beam.closed_form_stiffness_hat(np.longdouble(nu))
+                worst = max(worst, float(np.max(np.abs(D - ref) / (kappa * eps * np.abs(ref)))))
+                B, _ = beam._end_matrices(nu)
+                assert kappa < np.linalg.cond(B, 1)
+    assert worst <= 1.0
+    for nu in (1.0, 2.5, 6.0, 9.3, 20.0, 39.0):
+        B, F = beam._end_matrices(nu)
+        ref = np.linalg.solve(B.T, F.T).T
+        assert np.max(np.abs(beam.closed_form_stiffness_hat(nu)[0] - ref)) <= 1e-14 * np.max(np.abs(ref))
+
+
+def test_root_near_a_member_pole_is_certified():
+    """The one realistic case of 2000 (bench seed 1, case 1155) flagged before the closed
+    form: link 1 at nu = 4.73022, 4e-5 above its first clamped-clamped frequency, at the
+    second flexible root (cond(B) 6e4 gave a root error bound of 3e-7)."""
+    case = default_model().with_values({
+        "link1.length": 162.21187866142793, "link1.mass_per_length": 0.1359136787578507,
+        "link1.flexural_rigidity": 10320967.678381577, "link2.length": 0.38365415441248407,
+        "link2.mass_per_length": 6.389828002383984, "link2.flexural_rigidity": 116946.1244337446,
+        "end_effector.length": 6.608065813076424, "payload.mass": 1712.7280359990848,
+        "payload.inertia": 79135.50006728878, "payload.offset": 0.2063938988005786,
+        "shuttle.mass": 69238.13347105053, "shuttle.inertia": 4523817.513220011,
+        "shuttle.offset": 6.712081671420238,
+        "joints.locked_stiffness": (729542.3353377973, 62411.850724468844, 111424.94354628919),
+        "joints.gear_inertia": (10682.457029021925, 6836.668007802246, 0.0),
+        "configuration.locked": (False, True, False), "configuration.base": "free",
+        "configuration.theta_deg": (-105.3849443925252, 22.404760294397704, 65.59330079513703)})
+    r = check_case(case.values)
+    assert not r["flagged"] and not r["failed"], r
+    assert abs(beam.nu_of(frequencies(case, 2).omega[1], case.L1, case.m1, case.EI1) / 4.730040744862704 - 1) < 1e-4
