@@ -82,6 +82,8 @@ def modes_report(arm: ArmModel, n_modes: int = 3, model: str = "full", n_samples
         "generalized_mass": M.tolist(),
         "generalized_stiffness": K.tolist(),
         "orthogonality": ms.orthogonality(),
+        "count_checked": ms.count_checked,
+        "warnings": list(ms.warnings),
     }
     if model == "paper":
         out["paper_omega_rad_s"] = _floats(frequencies(arm, n_modes, "paper").omega)
@@ -124,6 +126,8 @@ def table1_report(model: str = "full", params: ArmModel | None = None) -> dict:
             cases.append(arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=theta))
             sweeps.append((which, angle, det, lag))
     w = fundamentals(cases, model)
+    from .certify import domain_warnings
+    warnings = dict.fromkeys(x for c in cases for x in domain_warnings(c))  # ordered set
     rows = [{"joints": j, "base": b, "omega_rad_s": float(x), "paper_rad_s": ref,
              "relative_difference": _rel(x, ref)} for (j, b, ref), x in zip(t1, w)]
     out = {1: [], 2: []}
@@ -136,4 +140,5 @@ def table1_report(model: str = "full", params: ArmModel | None = None) -> dict:
         "table1": rows,
         "table2": out[1],
         "table3": out[2],
+        "warnings": list(warnings),
     }

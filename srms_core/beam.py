@@ -17,12 +17,13 @@ symmetric (virtual work: integrating EI w'''' = m omega^2 w by parts).
 """
 from __future__ import annotations
 
+from functools import lru_cache
 from math import factorial
 
 import numpy as np
 
 __all__ = ["nu_of", "basis", "dynamic_stiffness", "clamped_count", "end_to_coefficients",
-           "evaluate", "NU_SWITCH"]
+           "evaluate", "NU_SWITCH", "split_stiffness_hat", "member_stiffness", "P_HAT", "P_INV"]
 
 #: Basis switch point (dimensionless frequency parameter nu = k L).
 NU_SWITCH = 2.0
@@ -130,11 +131,70 @@ def dynamic_stiffness(omega: float, L: float, m: float, EI: float) -> np.ndarray
     return 0.5 * (D + D.T)
 
 
+#: Above this condition number of B, near a clamped-clamped frequency, the closed form
+#: of the member stiffness is used where its own rounding bound is smaller.
+CLOSED_FORM_KAPPA = 1e3
+_EPS = float(np.finfo(float).eps)
+
+
+def closed_form_stiffness_hat(nu: float) -> tuple[np.ndarray, float]:
+    """(D_hat, kappa): F B^-1 in closed form (the classical Euler-Bernoulli dynamic
+    stiffness, Delta = 1 - cos nu cosh nu), for 1 <= nu <= 40, and the factor kappa by
+    which the rounding of each entry exceeds eps times its magnitude: 3 per product and
+    the cancellation (|a| + |b|) / |a + b| of each sum in a numerator, plus
+    (1 + 3 |cos nu cosh nu|) / |Delta| of the denominator (not cond(B), whose growth near
+    a pole is not the entries' error)."""
+    c, sn, C, S = np.cos(nu), np.sin(nu), np.cosh(nu), np.sinh(nu)
+    d = 1.0 - c * C
+
+    def term(a, b):  # (a + b, its cancellation factor)
+        t = a + b
+        return t, (abs(a) + abs(b)) / abs(t) if t != 0.0 else np.inf
+
+    n11, f11 = term(c * S, sn * C)
+    n22, f22 = term(sn * C, -c * S)
+    n13, f13 = term(S, sn)
+    n14, f14 = term(C, -c)
+    n24, f24 = term(S, -sn)
+    k11, k12, k13 = nu**3 * n11 / d, nu**2 * sn * S / d, nu**3 * n13 / d
+    k14, k22, k24 = nu**2 * n14 / d, nu * n22 / d, nu * n24 / d
+    D = np.array([[k11, k12, -k13, k14], [k12, k22, -k14, k24],
+                  [-k13, -k14, k11, -k12], [k14, k24, -k12, k22]])
+    kappa = 3.0 * max(f11, f22, f13, f14, f24) + (1.0 + 3.0 * abs(c * C)) / abs(d) + 8.0
+    return D, float(kappa)
+
+
+def member_stiffness(omega: float, L: float, m: float, EI: float, split: bool = False) -> tuple[np.ndarray, float]:
+    """(D, kappa): the member's dynamic stiffness, :func:`dynamic_stiffness` on
+    [v(0), v'(0), v(L), v'(L)] or (``split``) ``split_stiffness_hat`` in physical units on
+    [v(0), v'(0), w, d], and the 1-norm condition number of the solve that formed it (1 for
+    the power series): the factor by which its rounding exceeds eps times its entries."""
+    nu = float(nu_of(omega, L, m, EI))
+    S = np.array([1.0, L, 1.0, L])
+    if split and nu < NU_SWITCH:
+        return (EI / L**3) * (S[:, None] * split_stiffness_hat(nu) * S[None, :]), 1.0
+    B, F = _end_matrices(nu)
+    D_hat = np.linalg.solve(B.T, F.T).T  # F B^-1, as in dynamic_stiffness
+    kappa = float(np.linalg.cond(B, 1))
+    if not split and kappa > CLOSED_FORM_KAPPA and 1.0 <= nu <= 40.0:
+        Dc, kc = closed_form_stiffness_hat(nu)
+        if kc < kappa:
+            D_hat, kappa = Dc, kc
+    if split:
+        D_hat = P_HAT.T @ D_hat @ P_HAT
+    D = (EI / L**3) * (S[:, None] * D_hat * S[None, :])
+    return 0.5 * (D + D.T), kappa
+
+
 def clamped_count(omega: float, L: float, m: float, EI: float) -> int:
     """Number of clamped-clamped natural frequencies of the member below omega
     (J_m of the Wittrick-Williams algorithm):
     J_m = i - (1 - (-1)^i sgn(1 - cos nu cosh nu)) / 2, i = floor(nu / pi)."""
     nu = float(nu_of(omega, L, m, EI))
+    if nu < 4.0:
+        # below the first clamped-clamped root (nu = 4.730); 1/cosh nu - cos nu ~ nu^4/6
+        # is lost to rounding for nu < 1e-4, where the formula gave -1
+        return 0
     i = int(np.floor(nu / np.pi))
     sg = np.sign(1.0 / np.cosh(nu) - np.cos(nu)) if nu < 700 else np.sign(-np.cos(nu))
     return int(i - (1 - (-1) ** i * sg) // 2)
@@ -153,3 +213,109 @@ def evaluate(omega: float, L: float, m: float, EI: float, coeffs, x, deriv: int 
     nu = float(nu_of(omega, L, m, EI))
     xi = np.asarray(x, dtype=float) / L
     return basis(nu, xi, deriv) @ np.asarray(coeffs) / L**deriv
+
+
+# -- the member on (rigid motion, deformation) coordinates -----------------------------------
+#: P_HAT maps [v(0), L v'(0), w, L d] to u_hat = [v(0), L v'(0), v(L), L v'(L)], with
+#: w = v(L) - v(0) - L v'(0) the tip deflection and d = v'(L) - v'(0) the slope change
+#: relative to the tangent at x = 0 (the member's rigid motion is the first pair).
+P_HAT = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [1.0, 1.0, 1.0, 0.0], [0.0, 1.0, 0.0, 1.0]])
+P_INV = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [-1.0, -1.0, 1.0, 0.0], [0.0, -1.0, 0.0, 1.0]])
+_N_SPLIT = 14  # series terms in t = nu^4 below NU_SWITCH: (16 / 500)^14 ~ 1e-21
+
+
+def _split_series(n_terms: int = _N_SPLIT) -> np.ndarray:
+    """C[k] (4, 4) with P_HAT^T D_hat(nu) P_HAT = sum_k C[k] nu^(4k), exact rationals rounded once.
+
+    From the Krylov-Duncan series of :func:`basis` (every end value a power series in
+    t = nu^4 with rational coefficients): D_hat = F B^-1 expanded as a matrix power
+    series in Fraction arithmetic.  C[0] is the static (Hermite) stiffness, whose
+    rigid-motion rows and columns are exactly zero; -C[1] the consistent mass.  The
+    series converges up to the first clamped-clamped root (nu = 4.73, t = 500).
+    """
+    from fractions import Fraction as Fr
+
+    def zeros():
+        return [[[Fr(0)] * 4 for _ in range(4)] for _ in range(n_terms)]
+
+    def end_value(d, e, j):  # series coefficients of V[d, e, j](t)
+        r, lift = (j - d) % 4, (1 if j < d else 0)
+        out = [Fr(0)] * n_terms
+        for n in range(n_terms - lift):
+            if e == 0:
+                out[lift] = Fr(1) if r == 0 else Fr(0)
+                break
+            out[n + lift] = Fr(1, factorial(4 * n + r))
+        return out
+
+    B, F = zeros(), zeros()
+    rows_b = [(0, 0, 1), (1, 0, 1), (0, 1, 1), (1, 1, 1)]
+    rows_f = [(3, 0, 1), (2, 0, -1), (3, 1, -1), (2, 1, 1)]
+    for i, ((db, eb, sb), (df, ef, sf)) in enumerate(zip(rows_b, rows_f)):
+        for j in range(4):
+            vb, vf = end_value(db, eb, j), end_value(df, ef, j)
+            for k in range(n_terms):
+                B[k][i][j] = sb * vb[k]
+                F[k][i][j] = sf * vf[k]
+
+    def mul(a, b):
+        return [[sum(a[i][k] * b[k][j] for k in range(4)) for j in range(4)] for i in range(4)]
+
+    def inv(a):
+        m = [row[:] + [Fr(int(i == j)) for j in range(4)] for i, row in enumerate(a)]
+        for c in range(4):
+            p = next(r for r in range(c, 4) if m[r][c] != 0)
+            m[c], m[p] = m[p], m[c]
+            piv = m[c][c]
+            m[c] = [v / piv for v in m[c]]
+            for r in range(4):
+                if r != c and m[r][c] != 0:
+                    f = m[r][c]
+                    m[r] = [v - f * w for v, w in zip(m[r], m[c])]
+        return [row[4:] for row in m]
+
+    x0 = inv(B[0])
+    X = [x0]
+    for n in range(1, n_terms):
+        acc = [[Fr(0)] * 4 for _ in range(4)]
+        for k in range(1, n + 1):
+            t = mul(B[k], X[n - k])
+            acc = [[a + b for a, b in zip(ra, rb)] for ra, rb in zip(acc, t)]
+        X.append([[-v for v in row] for row in mul(x0, acc)])
+    P = [[Fr(int(v)) for v in row] for row in P_HAT]
+    PT = [list(r) for r in zip(*P)]
+    out = np.empty((n_terms, 4, 4))
+    for n in range(n_terms):
+        Dn = [[Fr(0)] * 4 for _ in range(4)]
+        for k in range(n + 1):
+            t = mul(F[k], X[n - k])
+            Dn = [[a + b for a, b in zip(ra, rb)] for ra, rb in zip(Dn, t)]
+        C = mul(PT, mul(Dn, P))
+        out[n] = [[float(v) for v in row] for row in C]
+    return out
+
+
+@lru_cache(maxsize=1)
+def _split() -> np.ndarray:
+    return _split_series()
+
+
+def split_stiffness_hat(nu: float) -> np.ndarray:
+    """Dimensionless dynamic stiffness on ``[v(0), L v'(0), w, L d]`` (see :data:`P_HAT`),
+    shape (4, 4), symmetric: ``P_HAT^T D_hat P_HAT`` with ``D_hat`` as in :func:`dynamic_stiffness`.
+
+    Below ``NU_SWITCH`` it is summed from its power series in nu^4, so that every block
+    keeps its own relative accuracy: the rigid-motion block is O(nu^4) (the member's
+    inertia) and is not lost against the O(1) elastic block however stiff the member.
+    """
+    if nu < NU_SWITCH:
+        t = nu**4
+        series = _split()
+        C = series[-1].copy()
+        for Ck in series[-2::-1]:
+            C = C * t + Ck
+        return 0.5 * (C + C.T)
+    B, F = _end_matrices(nu)
+    D_hat = np.linalg.solve(B.T, F.T).T
+    C = P_HAT.T @ D_hat @ P_HAT
+    return 0.5 * (C + C.T)

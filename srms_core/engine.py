@@ -902,10 +902,10 @@ class Simulator:
                                                                           rtol=self.rtol, atol=self.atol, **kw)
                 self._solver, self._solver_stop = solver, stop
             while solver.t < stop:
-                solver.step()
+                message = solver.step()          # an OdeSolver has no .message: step() returns it
                 if solver.status == "failed":
                     self._solver = None
-                    raise IntegrationError(f"integration failed at t = {solver.t:.6g} s")
+                    raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")
                 if te is not None and solver.t_old is not None:
                     sol = solver.dense_output()
                     while k < len(te) and te[k] <= solver.t + 1e-12:

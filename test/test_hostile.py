@@ -1,0 +1,254 @@
+"""Hostile and careless input files: every one answered by the CLI with exit code 2 and
+one line naming the file (and the parameter where one is to blame), no traceback,
+within a bounded time and memory (issue 12; the loader is srms_core/yaml_safe.py)."""
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from srms_core.params import load_params
+from srms_core.yaml_safe import MAX_BYTES, excerpt, load_yaml
+
+RSS_LIMIT_KB = 200 * 1024
+
+
+def _bomb(levels=9):
+    """The "billion laughs": 9 levels of 9 aliases each (9^9 ~ 4e8 leaves from 515 bytes)."""
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 9) + "]" for i in range(1, levels)]
+    return "\n".join(lines + [f"/**: {{ros__parameters: {{link1: {{length: *a{levels - 1}}}}}}}"]) + "\n"
+
+
+ROS = "/**:\n  ros__parameters:\n"
+# name -> (content (bytes, str or None for a special path), what the one line must contain)
+CORPUS = {
+    "bomb.yaml": (_bomb(), "anchors"),
+    "alias_only.yaml": (ROS + "    link1: {length: 1.0}\n    link2: {length: *x}\n", "aliases"),
+    "deep1000.yaml": (ROS + "    link1:\n      length: " + "[" * 1000 + "]" * 1000 + "\n", "nest"),
+    "deep40.yaml": (ROS + "    link1:\n      length: " + "[" * 40 + "]" * 40 + "\n", "nested deeper than 32"),
+    "int401.yaml": (ROS + "    link1:\n      length: " + "9" * 401 + "\n", "link1.length"),
+    "int401_list.yaml": (ROS + "    joints:\n      locked_stiffness: [1, 2, -" + "7" * 401 + "]\n",
+                         "joints.locked_stiffness[2]"),
+    "binary.yaml": (bytes(range(256)) * 8, "binary"),
+    "utf16.yaml": ((ROS + "    link1: {length: 7.0}\n").encode("utf-16"), "UTF-16"),
+    "latin1.yaml": ((ROS + "    link1: {length: 7.0}  # caf\xe9\n").encode("latin-1"), "not UTF-8"),
+    "list1e6.yaml": (ROS + "    joints:\n      locked_stiffness: [" + "1.0, " * 999999 + "1.0]\n", "KiB"),
+    "list2e4.yaml": (ROS + "    joints:\n      locked_stiffness: [" + "1, " * 19999 + "1]\n", "10000 entries"),
+    "list5k.yaml": (ROS + "    joints:\n      locked_stiffness: [" + "1.0, " * 4999 + "1.0]\n",
+                    "joints.locked_stiffness"),
+    "long_string.yaml": (ROS + "    configuration:\n      base: " + "f" * 4000 + "\n", "configuration.base"),
+    "huge_scalar.yaml": (ROS + "    configuration:\n      base: " + "f" * 5000 + "\n", "longer than 4096"),
+    "malformed.yaml": (ROS + "    link1: {length: [1, 2}\n", "not valid YAML"),
+    "two_docs.yaml": ("a: 1\n---\nb: 2\n", "more than one YAML document"),
+    "python_tag.yaml": (ROS + "    link1: {length: !!python/object/apply:os.system [ls]}\n", "not valid YAML"),
+    "top_scalar.yaml": ("42\n", "mapping"),
+    "params_not_mapping.yaml": ("/**: {ros__parameters: [1, 2]}\n", "ros__parameters must be a mapping"),
+    "dev_zero": ("/dev/zero", "KiB"),
+    "missing.yaml": (None, "No such file"),
+    "a_directory": ("<dir>", "directory"),
+}
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory):
+    root = tmp_path_factory.mktemp("hostile")
+    paths = {}
+    for name, (content, _) in CORPUS.items():
+        p = root / name
+        if content is None:
+            pass
+        elif content == "<dir>":
+            p.mkdir()
+        elif content == "/dev/zero":
+            p = "/dev/zero"
+        elif isinstance(content, bytes):
+            p.write_bytes(content)
+        else:
+            p.write_text(content)
+        paths[name] = str(p)
+    return paths
+
+
+def run_measured(args, timeout=10.0):
+    """(exit code, stderr, wall seconds, max RSS [kB]) of ``python -m srms_core ARGS``;
+    the child's own peak memory comes from wait4 (not the cumulative RUSAGE_CHILDREN)."""
+    import tempfile
+    with tempfile.TemporaryFile() as err:
+        t0 = time.monotonic()
+        p = subprocess.Popen([sys.executable, "-m", "srms_core", *args], stdout=subprocess.DEVNULL,
+                             stderr=err, env=os.environ.copy())
+        while True:
+            pid, status, usage = os.wait4(p.pid, os.WNOHANG)
+            if pid:
+                break
+            if time.monotonic() - t0 > timeout:
+                p.kill()
+                os.wait4(p.pid, 0)
+                p.returncode = -9
+                raise AssertionError(f"no answer within {timeout} s: {args}")
+            time.sleep(0.01)
+        seconds = time.monotonic() - t0
+        p.returncode = os.waitstatus_to_exitcode(status)
+        err.seek(0)
+        return p.returncode, err.read().decode("utf-8", "replace"), seconds, usage.ru_maxrss
+
+
+@pytest.mark.parametrize("name", sorted(CORPUS))
+def test_loader_refuses_with_one_clear_line(corpus, name):
+    """In-process: ValueError naming the file and what is wrong, at most ~300 characters."""
+    with pytest.raises(ValueError) as e:
+        load_params(corpus[name])
+    text = str(e.value)
+    assert CORPUS[name][1] in text and corpus[name] in text
+    assert "\n" not in text and len(text) < 300 + len(corpus[name]), text
+
+
+TIME_LIMIT_S = 2.0
+MEASURED = os.path.join(os.path.dirname(load_params.__code__.co_filename), "data", "measured_table1.yaml")
+CLI_CASES = [("frequencies", "--params", n) for n in sorted(CORPUS)] + \
+    [("calibrate", "--measured", n) for n in ("bomb.yaml", "int401.yaml", "binary.yaml", "list1e6.yaml")] + \
+    [(cmd, "--params", n) for cmd in ("modes", "table1", "lagrange", "simulate", "calibrate", "report")
+     for n in ("bomb.yaml", "deep1000.yaml", "dev_zero")]  # every subcommand reads through the loader
+EXTRA_ARGS = {"calibrate": ["--fit", "end_effector.length"], "simulate": ["--duration", "1"],
+              "report": ["--output", "{tmp}"]}
+
+
+def test_cli_answers_every_hostile_file_in_one_line(corpus, tmp_path):
+    """Each file through the CLI: exit 2, one stderr line naming the file (and what is
+    wrong, the parameter where one is to blame), no traceback, within 2 s (wall time of the
+    whole process: typically 0.3 s, 1.1 s for calibrate, which imports scipy first) and
+    below 200 MB peak memory of the child (typically 52 MB, 76 MB for calibrate)."""
+    slowest = (0.0, None)
+    for cmd, option, name in CLI_CASES:
+        args = [cmd, option, corpus[name]]
+        if cmd == "calibrate" and option == "--params":
+            args += ["--measured", MEASURED]
+        if cmd == "calibrate" and option == "--measured":
+            args += ["--fit", "end_effector.length"]
+        else:
+            args += [a.format(tmp=tmp_path) for a in EXTRA_ARGS.get(cmd, [])]
+        rc, err, seconds, rss_kb = run_measured(args)
+        lines = err.strip().splitlines()
+        assert rc == 2, (cmd, name, err[-500:])
+        assert len(lines) == 1 and "Traceback" not in err, (cmd, name, err[-500:])
+        assert corpus[name] in lines[0] and CORPUS[name][1] in lines[0], lines[0]
+        assert rss_kb < RSS_LIMIT_KB, (cmd, name, rss_kb)
+        slowest = max(slowest, (seconds, (cmd, name)))
+    print(f"slowest: {slowest[0]:.2f} s {slowest[1]}")
+    assert slowest[0] < TIME_LIMIT_S, slowest
+
+
+def test_excerpt_is_short_and_never_builds_the_whole_repr():
+    assert excerpt(list(range(10**6))).endswith("(1000000 items)]")
+    assert len(excerpt(list(range(10**6)))) < 80
+    assert len(excerpt("x" * 10**6)) < 80 and "1000000 characters" in excerpt("x" * 10**6)
+    assert excerpt(10**400) == "<integer of 401 digits>"
+    assert excerpt(1.5) == "1.5" and excerpt({"a": 1}) == "{'a': 1}"
+
+
+def test_limits_are_generous_for_real_files(tmp_path, arm):
+    """The shipped data set and a params file with comments, flow and block style load."""
+    p = tmp_path / "ok.yaml"
+    p.write_text("# comment\n" + arm.with_values({"link1.length": 7.5}).to_yaml())
+    assert load_params(p).L1 == 7.5
+    assert os.path.getsize(p) < MAX_BYTES
+    assert load_yaml(p)["/**"]["ros__parameters"]["link1"]["length"] == 7.5
+
+
+def test_integer_beyond_float_is_named_by_its_path(tmp_path):
+    """In a measurement file (no schema check behind the loader): the path of the value."""
+    p = tmp_path / "m.yaml"
+    p.write_text("cases:\n  - {joints: 1-1-1, base: fixed, theta_deg: [90, 0, 0], mode: 1, omega_rad_s: 0.17}\n"
+                 "  - {joints: 1-1-1, base: fixed, theta_deg: [90, 0, -" + "3" * 401 + "], mode: 1, omega_rad_s: 1}\n")
+    with pytest.raises(ValueError, match=r"cases\[1\]\.theta_deg\[2\]: <integer of 401 digits> is beyond"):
+        load_yaml(p, "measurement file")
+    rc, err, _, _ = run_measured(["calibrate", "--measured", str(p), "--fit", "end_effector.length"])
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "cases[1].theta_deg[2]" in err
+
+
+def test_any_failure_inside_a_command_is_one_line(monkeypatch, capsys):
+    """The last-resort handler: e.g. the integration-failure branch of simulate.py, which
+    raised AttributeError ('DOP853' object has no attribute 'message') with a traceback."""
+    import srms_core.simulate
+    from srms_core.__main__ import main
+
+    def broken(*a, **k):
+        raise AttributeError("'DOP853' object has no attribute 'message'")
+    monkeypatch.setattr(srms_core.simulate, "simulate_report", broken)
+    assert main(["simulate", "--duration", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["srms simulate: error: internal error (AttributeError: 'DOP853' object has no attribute "
+                   "'message')"]
+    monkeypatch.setattr(srms_core.simulate, "simulate_report",
+                        lambda *a, **k: (_ for _ in ()).throw(RuntimeError("integration failed at t = 3 s")))
+    assert main(["simulate", "--duration", "1"]) == 2
+    assert capsys.readouterr().err.strip() == "srms simulate: error: integration failed at t = 3 s"
+
+
+def _nan_after(t_fail):
+    """An _Equations.acceleration that turns NaN after t_fail: scipy's solver then shrinks
+    its step until it fails (status 'failed'), the branch of the issue."""
+    from srms_core.engine import _Equations
+    original = _Equations.acceleration
+
+    def acceleration(self, t, q, qd):
+        return original(self, t, q, qd) * (np.nan if t > t_fail else 1.0)
+    return acceleration
+
+
+def test_integration_failure_is_a_clear_error(monkeypatch, capsys, arm):
+    """The real failure branch of the reference method (it raised AttributeError: an
+    OdeSolver has no .message), a generalised-alpha Newton failure, and both through the
+    CLI: one line with the reason."""
+    from srms_core.__main__ import main
+    from srms_core.engine import IntegrationError, Simulator, _Equations
+    from srms_core.integrators import GeneralizedAlpha, NewtonFailure
+    monkeypatch.setattr(_Equations, "acceleration", _nan_after(0.05))
+    sim = Simulator(arm, method="DOP853")
+    with pytest.raises(IntegrationError, match=r"integration failed at t = 0\.05 s: Required step size"):
+        sim.advance(0.2)
+    assert main(["simulate", "--duration", "1", "--method", "DOP853"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("srms simulate: error: integration failed at t = "), err
+    assert "Required step size is less than spacing between numbers" in err[0]
+
+    def fail(*a, **k):
+        raise NewtonFailure("Newton iteration did not converge at t = 0.01 s")
+    monkeypatch.setattr(GeneralizedAlpha, "step", fail)
+    monkeypatch.setattr(GeneralizedAlpha, "step_damped", fail)
+    assert main(["simulate", "--duration", "1", "--initial-static-load", "20", "20"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Newton iteration did not converge" in err[0], err
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["frequencies", "--joints", ""], "--joints: empty value"),
+    (["simulate", "--duration", "1", "--output", ""], "--output: empty value"),
+    (["frequencies", "--params", " "], "--params: empty value"),
+    (["simulate", "--duration", "1e308"], "--duration must be a finite number in (0, 100000]"),
+    (["frequencies", "--modes", "many"], "argument --modes: invalid int value"),
+])
+def test_empty_and_absurd_options_are_one_line(capsys, args, fragment):
+    from srms_core.__main__ import main
+    try:
+        rc = main(args)
+    except SystemExit as e:  # argparse's usage errors
+        rc = e.code
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and fragment in err[0], err
+
+
+@pytest.mark.parametrize("cmd", [["lagrange"], ["simulate", "--duration", "0.5"]])
+def test_numerical_failure_names_the_parameters_outside_the_domain(tmp_path, arm, capsys, cmd):
+    """EI = 1e-8 on both links: the reduced model's mass matrix is not positive definite
+    (a LinAlgError); the one line names the two parameters outside the certified domain."""
+    from srms_core.__main__ import main
+    p = tmp_path / "soft.yaml"
+    p.write_text(arm.with_values({"link1.flexural_rigidity": 1e-8, "link2.flexural_rigidity": 1e-8}).to_yaml())
+    assert main(cmd + ["--params", str(p)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].endswith(
+        "(parameters outside the certified domain: link1.flexural_rigidity, link2.flexural_rigidity)"), err
