@@ -2,10 +2,12 @@
 
 1. ``~/get_frequencies`` round trip for a cached query vs an empty std_srvs/Trigger
    service in another process, same client and waiting loop, same run (goal <= 2x).
-2. srms_sim_node at ``real_time_factor: 0`` with 100 Hz publication: real-time factor
-   achieved (sim time advanced / wall time), from joint_states stamps and /diagnostics.
-3. A 1 kHz joint_commands stream for 60 s: node memory (VmRSS) before/after, commands
-   still obeyed, joint_states rate kept.
+2. srms_sim_node at ``real_time_factor: 0`` publishing every 10 ms and every 100 ms of
+   simulated time, at rest and slewing: real-time factor achieved (sim time advanced /
+   wall time), from joint_states stamps and /diagnostics (goals >= 30 and >= 200).
+3. A 1 kHz joint_commands stream for 60 s at ``real_time_factor: 1``: node memory
+   (VmRSS) every 10 s, commands obeyed, joint_states rate and the share of late
+   periods (goal <= 1 %).
 
 Run: ``python bench/bench_ros.py [--calls N] [--stream-seconds S] [--skip-sim]``.
 """
@@ -24,6 +26,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(random.randint(100, 199)))
@@ -138,9 +142,9 @@ def bench_services(node, executor, n_calls):
 INTEGRATOR = []  # extra -p arguments for the simulator (--integrator, --rtol)
 
 
-def _sim_argv(rtf):
+def _sim_argv(rtf, publish_rate=100.0):
     return _script("srms_sim_node", "srms_modal_ros.sim_node") + [
-        "--ros-args", "-p", f"real_time_factor:={rtf}", "-p", "publish_rate:=100.0",
+        "--ros-args", "-p", f"real_time_factor:={rtf}", "-p", f"publish_rate:={publish_rate}",
         "-p", "command_interface:=velocity", "-p", "damping_ratio:=0.05",
         "-p", "configuration.locked:=[true,false,true]"] + INTEGRATOR  # elbow free, Section 5 payload
 
@@ -166,29 +170,32 @@ def bench_sim(node, executor, measure_s, stream_s):
     pub = node.create_publisher(JointState, "/joint_commands", qos)
     out = {}
 
-    # 1. real_time_factor 0: at rest (brakes idle the arm), then slewing the elbow at 0.01 rad/s
-    sim = _start(_sim_argv(0.0))
-    try:
-        _until(executor, lambda: len(states) > 10 and pub.get_subscription_count() > 0, "sim node")
-        for label, velocity in (("at rest", 0.0), ("elbow slewing 0.01 rad/s", 0.01)):
-            pub.publish(JointState(name=["elbow_pitch"], velocity=[velocity]))
-            t_end = time.monotonic() + 1.0
-            while time.monotonic() < t_end:
-                executor.spin_once(timeout_sec=0.05)
+    # 1. real_time_factor 0: at rest (brakes idle the arm), then slewing the elbow at 0.01 rad/s,
+    #    publishing every 10 ms and every 100 ms of simulated time
+    for rate in (100.0, 10.0):
+        sim = _start(_sim_argv(0.0, rate))
+        try:
             states.clear()
-            diags.clear()
-            t_end = time.monotonic() + measure_s
-            while time.monotonic() < t_end:
-                executor.spin_once(timeout_sec=0.05)
-            (w0, s0, _), (w1, s1, _) = states[0], states[-1]
-            rtf = (s1 - s0) / (w1 - w0)
-            print(f"[sim] real_time_factor 0, 100 Hz publication, {label}: achieved RTF {rtf:.2f} "
-                  f"(sim s / wall s over {w1 - w0:.1f} s; /diagnostics {_diag_value(diags, 'real_time_factor_achieved')}, "
-                  f"step {_diag_value(diags, 'step_wall_time_us')} us per 10 ms step); joint_states "
-                  f"{(len(states) - 1) / (w1 - w0):.0f} msg/s wall", flush=True)
-            out[f"rtf0_{'rest' if velocity == 0 else 'slewing'}"] = rtf
-    finally:
-        _stop(sim)
+            _until(executor, lambda: len(states) > 10 and pub.get_subscription_count() > 0, "sim node")
+            for label, velocity in (("at rest", 0.0), ("elbow slewing 0.01 rad/s", 0.01)):
+                pub.publish(JointState(name=["elbow_pitch"], velocity=[velocity]))
+                t_end = time.monotonic() + 1.0
+                while time.monotonic() < t_end:
+                    executor.spin_once(timeout_sec=0.05)
+                states.clear()
+                diags.clear()
+                t_end = time.monotonic() + measure_s
+                while time.monotonic() < t_end:
+                    executor.spin_once(timeout_sec=0.05)
+                (w0, s0, _), (w1, s1, _) = states[0], states[-1]
+                rtf = (s1 - s0) / (w1 - w0)
+                print(f"[sim] real_time_factor 0, {rate:g} Hz publication, {label}: achieved RTF {rtf:.2f} "
+                      f"(sim s / wall s over {w1 - w0:.1f} s; /diagnostics {_diag_value(diags, 'real_time_factor_achieved')}, "
+                      f"step {_diag_value(diags, 'step_wall_time_us')} us per 10 ms step); joint_states "
+                      f"{(len(states) - 1) / (w1 - w0):.0f} msg/s wall", flush=True)
+                out[f"rtf0_{rate:g}Hz_{'rest' if velocity == 0 else 'slewing'}"] = rtf
+        finally:
+            _stop(sim)
 
     # 2. a 1 kHz velocity command stream at real_time_factor 1
     sim = _start(_sim_argv(1.0))
@@ -225,6 +232,8 @@ def bench_sim(node, executor, measure_s, stream_s):
         _until(executor, lambda: states and time.monotonic() - states[-1][0] < 0.5, "joint_states after")
         sim_span = states[-1][1] - states[0][1]
         elbow = [p[1] for _, _, p in states]
+        gaps = np.diff([w for w, _, _ in states])
+        late = float(np.mean(gaps > 0.015))          # periods of 10 ms arriving 5 ms late or more
         print(f"[sim] 1 kHz joint_commands stream (elbow velocity 0.01 sin(2 pi t / 20 s) rad/s) for {wall:.0f} s "
               f"at real_time_factor 1: {n_sent / wall:.0f} commands/s sent; {len(states) / wall:.0f} joint_states/s; "
               f"sim time advanced {sim_span:.1f} s (RTF {sim_span / wall:.2f}); elbow range "
@@ -233,7 +242,8 @@ def bench_sim(node, executor, measure_s, stream_s):
               f"every 10 s: {', '.join(f'{r:.1f}' for r in rss_trace)}); "
               f"/diagnostics: commands_received {_diag_value(diags, 'commands_received')}, "
               f"rejected {_diag_value(diags, 'commands_rejected')}, overruns {_diag_value(diags, 'overruns')}", flush=True)
-        out.update({"stream_commands_per_s": n_sent / wall, "stream_rtf": sim_span / wall,
+        print(f"  joint_states periods late by >= 5 ms: {100 * late:.2f} % (goal <= 1 %)", flush=True)
+        out.update({"stream_commands_per_s": n_sent / wall, "stream_rtf": sim_span / wall, "late_fraction": late,
                     "rss_before_kib": rss0, "rss_after_kib": rss1})
     finally:
         _stop(sim)
@@ -247,9 +257,9 @@ def main(argv=None):
     ap.add_argument("--stream-seconds", type=float, default=60.0)
     ap.add_argument("--skip-sim", action="store_true")
     ap.add_argument("--skip-services", action="store_true")
-    ap.add_argument("--integrator", choices=("DOP853", "RK45", "Radau", "BDF", "LSODA"),
-                    help="simulator integrator.method (default: the node's, DOP853)")
-    ap.add_argument("--rtol", type=float, help="simulator integrator.rtol (default: the node's, 1e-9)")
+    ap.add_argument("--integrator", choices=("generalized-alpha", "reference"),
+                    help="simulator integrator.method (default: the node's, generalized-alpha)")
+    ap.add_argument("--rtol", type=float, help="simulator integrator.rtol (default: the node's, 1e-6)")
     ap.add_argument("--serve-empty", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--json", action="store_true", help="also print the figures as JSON")
     args = ap.parse_args(argv)

@@ -74,13 +74,21 @@ def corpus(tmp_path_factory):
 
 def run_measured(args, timeout=10.0):
     """(exit code, stderr, wall seconds, max RSS [kB]) of ``python -m srms_core ARGS``;
-    the child's own peak memory comes from wait4 (not the cumulative RUSAGE_CHILDREN)."""
+    the child's own peak memory: VmHWM of /proc/PID/status, polled while it runs (exec
+    starts it afresh; wait4's ru_maxrss also counts the pages of the forked test process,
+    which grows through the suite), and at least the last reading."""
     import tempfile
     with tempfile.TemporaryFile() as err:
         t0 = time.monotonic()
         p = subprocess.Popen([sys.executable, "-m", "srms_core", *args], stdout=subprocess.DEVNULL,
                              stderr=err, env=os.environ.copy())
+        hwm = 0
         while True:
+            try:
+                with open(f"/proc/{p.pid}/status") as f:
+                    hwm = max([hwm] + [int(line.split()[1]) for line in f if line.startswith("VmHWM:")])
+            except (OSError, ValueError, IndexError):
+                pass
             pid, status, usage = os.wait4(p.pid, os.WNOHANG)
             if pid:
                 break
@@ -93,7 +101,7 @@ def run_measured(args, timeout=10.0):
         seconds = time.monotonic() - t0
         p.returncode = os.waitstatus_to_exitcode(status)
         err.seek(0)
-        return p.returncode, err.read().decode("utf-8", "replace"), seconds, usage.ru_maxrss
+        return p.returncode, err.read().decode("utf-8", "replace"), seconds, hwm
 
 
 @pytest.mark.parametrize("name", sorted(CORPUS))
