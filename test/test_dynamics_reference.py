@@ -108,8 +108,8 @@ def test_smooth_slews_agree_with_the_reference(name):
     ref, got, _ = _simulate(name)
     peak, rms = _errors(ref, got)
     _check_report(name, peak, rms)
-    # achieved: peak 2e-5 / 3e-5, RMS 3e-5 / 4e-5 of the peak (acceptance: 0.5 %)
-    assert abs(peak) <= 5e-4 and rms <= 5e-4, (peak, rms)
+    # achieved: peak +1.9e-5 / +1.6e-5, RMS 1.8e-5 / 1.4e-5 of the peak (acceptance: 0.5 %)
+    assert abs(peak) <= 1e-4 and rms <= 1e-4, (peak, rms)
 
 
 @pytest.mark.parametrize("name", ["step_fixed", "step_free", "large_fixed"])
@@ -117,7 +117,7 @@ def test_step_and_large_slews_agree_with_the_reference(name):
     ref, got, _ = _simulate(name)
     peak, rms = _errors(ref, got)
     _check_report(name, peak, rms)
-    # achieved: peak +1.4 % / +1.1 % / -1.0 %, RMS 1.8 % / 1.7 % / 1.0 % of the peak
+    # achieved: peak +1.2 % / +1.0 % / -1.1 %, RMS 1.7 % / 1.6 % / 0.8 % of the peak (acceptance: 3 %)
     assert abs(peak) <= 0.03 and rms <= 0.03, (peak, rms)
 
 
