@@ -27,8 +27,10 @@ Integration (``method``):
   dissipation ``rho_inf`` of the modes far above 1/step.  ``step=None``
   (default): the step follows a local error estimate held to ``rtol`` in the
   modal coordinates of the modes below ``max_frequency`` (each to its own
-  amplitude; modes above the cut-off are quasi-static and do not limit the step),
-  at most ``max_step``; ``step=h``: fixed steps (the ROS node's integration step).
+  amplitude; modes above the cut-off are quasi-static, damped at
+  ``high_mode_damping``, and do not limit the step), at most ``max_step``;
+  ``step=h``: fixed steps.  Samples: a step lands on a lone sample time; denser
+  samples come from the quintic Hermite interpolant of the steps.
   On the free base the three Shuttle equations are integrated in their
   conserved form (the joint torques and the damping are internal), so linear
   and angular momentum are exact to the Newton tolerance; interpolated samples

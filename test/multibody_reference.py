@@ -37,8 +37,9 @@ so with A = W^T diag(m) W the kinetic energy has the closed form
     h_Th   = (A o sin(Theta_i - Theta_j)) Theta'^2,
 
 and the potential energy is quadratic in Theta (springs on angle differences):
-M(q) q'' + h(q, q') + K (q - q_held) = Q(t).  Integration: scipy's Radau
-(implicit Runge-Kutta, order 5, adaptive).
+M(q) q'' + h(q, q') + K (q - q_held) = Q(t).  Integration: the HHT-alpha method
+(fixed step, Newton on the exact tangent; the stored histories) or scipy's Radau
+(implicit Runge-Kutta, order 5, adaptive; smooth inputs only).
 
 Convergence: frequencies converge as c2 l^2 + c4 l^4 + ...; :func:`extrapolate`
 removes the leading terms over the meshes n, 2n, 4n (Richardson), for spectra
