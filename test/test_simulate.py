@@ -62,7 +62,7 @@ def test_momentum_exact_on_the_free_base_during_a_slew(profile):
     scale_P = ARM.Ms * np.max(np.abs(v[:, :2]))
     scale_H = ARM.Is * np.max(np.abs(v[:, 2])) + scale_P * ARM.dy
     assert scale_P > 0 and np.max(np.abs([s.theta[0] - ARM.theta[0] for s in out])) > 1e-3   # it slewed
-    # achieved: 1e-11 (smooth) and 1e-10 (step) of the scales
+    # achieved: 3e-13 (smooth) and 9e-11 (step) of the scales
     assert np.max(np.abs([s.linear_momentum for s in out])) <= 1e-9 * scale_P
     assert np.max(np.abs([s.angular_momentum for s in out])) <= 1e-9 * scale_H
 
@@ -80,7 +80,7 @@ def test_energy_balance_with_the_work_of_the_joint_torque():
     tau = np.array([s.effort[0] for s in out]) + arm.values["joints.unlocked_stiffness"][0] * (th - arm.theta[0])
     W = scipy.integrate.cumulative_simpson(tau * np.array([s.theta_dot[0] for s in out]), x=ts, initial=0.0)
     assert E.max() > 1.0                                       # the slew put about 1.3 J in
-    assert np.max(np.abs(E - W)) <= 2e-5 * E.max()             # achieved 6.6e-6 (Simpson on 0.25 s samples)
+    assert np.max(np.abs(E - W)) <= 2e-5 * E.max()             # achieved 5.6e-6 (Simpson on 0.25 s samples)
 
 
 def test_damping_ratio_is_the_parameter():
