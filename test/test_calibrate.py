@@ -1,4 +1,4 @@
-"""Calibration: the data-set calibration of shared/notes/dataset.md reproduced from
+"""Calibration: the data-set calibration of msg_docs/dataset.md reproduced from
 the paper's printed values, synthetic self-consistency, identifiability flags, the
 JSON report and the params file, and every kind of bad input.
 
@@ -83,7 +83,7 @@ def test_sigma_default_weight_and_file_default():
     assert c.sigma_rad_s == 0.002
 
 
-# -- the data-set calibration (dataset.md), acceptance of issue 5 --------------------
+# -- the data-set calibration (msg_docs/dataset.md), acceptance of issue 5 --------------------
 @pytest.mark.parametrize("which", ["fit_up", "fit_down"])
 def test_recovers_dataset_from_plus_minus_30_percent(which, request, dataset):
     res = request.getfixturevalue(which)
@@ -110,7 +110,7 @@ def test_mass_per_length_tied_is_weakly_identified(fit_mb, dataset):
     j = fit_mb.names.index(MB_TIED)
     assert not fit_mb.identifiable[j]
     assert any("weakly identified" in f for f in fit_mb.flags[j])
-    assert fit_mb.relative_sigma[j] > 1.0  # dataset.md: 2 to 15 kg/m fit about equally
+    assert fit_mb.relative_sigma[j] > 1.0  # msg_docs/dataset.md: 2 to 15 kg/m fit about equally
     # the tie sets both links
     assert fit_mb.arm.m1 == fit_mb.arm.m2 == pytest.approx(fit_mb.values[j])
     # L3, EI1, EI2 stay identified and consistent with the data set

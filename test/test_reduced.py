@@ -132,7 +132,7 @@ def test_tables_2_and_3(table, locked, axis, rel):
         # the tangent-frame claim: one mode set serves all angles (omega_Lag = omega_det)
         assert abs(w[0] / det - 1) < 2e-3, (ang, w[0], det)
         # against the paper's printed omega_Lag (two decimals; Table 3 at 30 deg: the
-        # data set's known 3 % gap, shared by omega_det, shared/notes/dataset.md)
+        # data set's known 3 % gap, shared by omega_det, msg_docs/dataset.md)
         assert abs(w[0] / paper - 1) < rel + 0.005 / paper, (ang, w[0], paper)
 
 

@@ -1,5 +1,6 @@
 # Default SRMS data set (paper Section 5, J. Sound Vib. 307 (2007) 265-279),
-# completed as described in shared/notes/dataset.md and docs/reproduction.md.
+# completed as described in msg_docs/dataset.md (where each value comes from, and why)
+# and docs/reproduction.md.
 # ROS 2 parameter-file layout: the same file serves the core CLI and the nodes
 # (`--ros-args --params-file default.yaml`).  SI units; angles in degrees only
 # where the name ends in `_deg`.
@@ -20,7 +21,7 @@
       inertia: 4.0e+5             # kg m^2 about G (Ip), paper
       offset: 2.0                # m (a), G beyond the end effector, paper
     shuttle:
-      mass: 7.0e+4                # kg (Ms); printed 7e5 is a typesetting error (dataset.md)
+      mass: 7.0e+4                # kg (Ms); printed 7e5 is a typesetting error (msg_docs/dataset.md)
       inertia: 1.0e+6             # kg m^2 about its centre of mass (Is), paper
       offset: 14.0               # m (Delta_y), CM from O1 along the Shuttle axis, paper
     joints:                      # shoulder (O1), elbow (O2), wrist (O3)

@@ -3,7 +3,7 @@
 #
 # Provenance: the fixed-base fundamental frequencies printed in Wiedemann et al.,
 # J. Sound Vib. 307 (2007) 265-279 -- the entries the shipped data set was calibrated
-# to (shared/notes/dataset.md): Table 1 (theta = 90, 0, 0 deg) for the joint
+# to (msg_docs/dataset.md): Table 1 (theta = 90, 0, 0 deg) for the joint
 # configurations 0-1-1, 1-0-1, 1-1-0, 1-1-1, and Table 2 (joints 1-0-1, theta2 sweep).
 # The paper prints two decimals, so the uncertainty is the rounding, half the last
 # digit: 0.005 rad/s (a bound; the standard deviation of a rounding error is

@@ -1,0 +1,82 @@
+"""The repository documents itself: data-set provenance inside the repository, a licence
+matching package.xml, and msg_docs/json.md describing the keys the reports really have."""
+import pathlib
+import re
+import xml.etree.ElementTree as ET
+
+from srms_core import api, default_model
+from srms_core.params import SCHEMA, default_params_path
+
+ROOT = pathlib.Path(__file__).parents[1]
+TEXT_SUFFIXES = {".py", ".md", ".yaml", ".xml", ".cfg", ".txt", ".sh", ""}
+
+
+def _tracked_text_files():
+    skip = {".git", ".venv", "build", "install", "log", "__pycache__", ".pytest_cache", ".hypothesis"}
+    for p in ROOT.rglob("*"):
+        if p.is_file() and not (set(p.relative_to(ROOT).parts) & skip) and p.suffix in TEXT_SUFFIXES \
+                and not p.name.endswith(".egg-info"):
+            yield p
+
+
+def test_no_reference_to_files_outside_the_repository():
+    bad = [str(p.relative_to(ROOT)) for p in _tracked_text_files()
+           if p.name != "test_docs.py" and "shared/notes" in p.read_text(errors="replace")]
+    assert not bad
+
+
+def _numbers(text):
+    return {float(x) for x in re.findall(r"(?<![\w.])[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?", text)}
+
+
+def test_dataset_provenance_lists_every_default_value():
+    doc = (ROOT / "msg_docs" / "dataset.md").read_text()
+    table = doc.split("## Values", 1)[1].split("\n\n", 2)[1]  # the value table
+    documented = _numbers(table)
+    arm = default_model()
+    for spec in SCHEMA:
+        v = arm.values[spec.name]
+        for x in (v if isinstance(v, tuple) else (v,)):
+            if isinstance(x, (bool, str)) or x == 0.0:  # brakes/base: configuration; 0: "joint 3: none"
+                continue
+            assert x in documented, (spec.name, x)
+    # the data file and the README point at it
+    assert "msg_docs/dataset.md" in default_params_path().read_text()
+    assert "msg_docs/dataset.md" in (ROOT / "README.md").read_text()
+
+
+def test_license_file_matches_package_xml_and_setup():
+    lic = ET.parse(ROOT / "package.xml").getroot().findtext("license")
+    assert lic == "Apache-2.0"
+    text = (ROOT / "LICENSE").read_text()
+    assert "Apache License" in text and "Version 2.0, January 2004" in text
+    assert 'license="Apache-2.0"' in (ROOT / "setup.py").read_text()
+
+
+def _doc_keys(section_title):
+    doc = (ROOT / "msg_docs" / "json.md").read_text()
+    body = doc.split(f"## `{section_title}`", 1)[1].split("\n## ", 1)[0]
+    return {m.group(1): m.group(2) for m in re.finditer(r"^\| `([^`]+)` \|[^|]*\| (.*) \|$", body, re.M)}
+
+
+def test_json_doc_frequencies_keys_are_the_output_keys():
+    rep = api.frequencies_report(default_model(), 2)
+    assert set(_doc_keys("srms.frequencies/1")) == set(rep) - {"schema", "inputs"}
+
+
+def test_json_doc_modes_keys_are_the_output_keys_and_fixed_base_shuttle_motion():
+    arm = default_model()
+    rep = api.modes_report(arm, 2, "paper", n_samples=3)
+    doc = _doc_keys("srms.modes/1")
+    top = {k for k in doc if not k.startswith(("modes[", "..."))}
+    assert top | {"modes"} == set(rep) - {"schema", "inputs", "omega_rad_s", "near_zero_rad_s"}  # as frequencies
+    mode = {k.split(".", 1)[1] for k in doc if k.startswith("modes[i].") and not k.startswith("modes[i].links")}
+    assert mode == set(rep["modes"][0]) - {"index", "links"}
+    link = {k[3:] for k in doc if k.startswith("...")} | {"x_m"}
+    assert link == set(rep["modes"][0]["links"][0]) - {"link"}
+    # fixed base: the documented zeros are what the report holds
+    assert "fixed base: zeros" in doc["modes[i].shuttle_motion"]
+    assert all(m["shuttle_motion"] == [0.0, 0.0, 0.0] for m in rep["modes"])
+    free = api.modes_report(arm.with_configuration(base="free"), 1, n_samples=3)
+    assert any(abs(v) > 1e-6 for v in free["modes"][0]["shuttle_motion"])
+
