@@ -38,8 +38,8 @@ setup(
     entry_points={
         "console_scripts": [
             "srms = srms_core.__main__:main",
-            "srms_modal_node = srms_modal_ros.modal_node:main",
-            "srms_sim_node = srms_modal_ros.sim_node:main",
+            "srms_modal_node = srms_modal_ros.node_main:modal_main",
+            "srms_sim_node = srms_modal_ros.node_main:sim_main",
             "srms-query = srms_modal_ros.query:main",
         ],
     },

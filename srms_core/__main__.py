@@ -1,29 +1,40 @@
 """Command line: ``python -m srms_core SUBCOMMAND ...`` (also the ``srms`` script).
 
 Subcommands print text, or with ``--json`` the documented JSON (msg_docs/json.md).
-Bad input exits with code 2 and one line naming the parameter.
+Bad input exits with code 2 and one line naming the parameter. ``--output -`` writes
+the output file to stdout (the usual printout then goes to stderr). A closed reader
+(``srms ... | head``) ends the program quietly with status 141, as for other tools.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from . import api
 from .params import load_params, parse_joints, BASES
+from .urdf import DEFAULT_BASE_LINK as URDF_BASE, DEFAULT_JOINT_NAMES as URDF_JOINTS
 
 MODELS = ("full", "paper")
+PARAMS_HELP = "ROS 2 parameter file (/**: ros__parameters:, or a stack file with srms_sim:/srms_modal: " \
+              "sections; msg_docs/parameters.md) (default: the shipped data set srms_core/data/default.yaml)"
 
 
 def _add_model_options(p: argparse.ArgumentParser, modes_default: int | None = 5) -> None:
-    p.add_argument("--params", metavar="FILE", help="ROS-style parameter YAML (default: shipped data set)")
-    p.add_argument("--joints", metavar="J1-J2-J3", help="brakes in paper notation, 1 = locked (e.g. 1-0-1)")
-    p.add_argument("--base", choices=BASES, help="fixed or free-floating Shuttle")
-    p.add_argument("--theta-deg", nargs=3, type=float, metavar=("T1", "T2", "T3"), help="joint angles [deg]")
-    p.add_argument("--model", choices=MODELS, default="full", help="full (default) or paper formulation")
+    p.add_argument("--params", metavar="FILE", help=PARAMS_HELP)
+    p.add_argument("--joints", metavar="J1-J2-J3", help="brakes in paper notation, 1 = locked, joint 1 first "
+                   "(e.g. 1-0-1) (default: the params file's configuration.locked)")
+    p.add_argument("--base", choices=BASES, help="fixed or free-floating Shuttle "
+                   "(default: the params file's configuration.base)")
+    p.add_argument("--theta-deg", nargs=3, type=float, metavar=("T1", "T2", "T3"),
+                   help="joint angles of joints 1-3 [deg] (default: the params file's configuration.theta_deg)")
+    p.add_argument("--model", choices=MODELS, default="full",
+                   help="full (exact) or paper (the paper's determinant) formulation (default: %(default)s)")
     if modes_default is not None:
-        p.add_argument("--modes", type=int, default=modes_default, metavar="N", help="number of flexible modes")
-    p.add_argument("--json", action="store_true", help="print JSON")
+        p.add_argument("--modes", type=int, default=modes_default, metavar="N",
+                       help="number of flexible modes (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print JSON (msg_docs/json.md) (default: text)")
 
 
 def arm_from_args(args):
@@ -51,10 +62,18 @@ def _cmd_modes(args):
     rep = api.modes_report(arm_from_args(args), args.modes, args.model, args.samples, args.tolerance)
     if args.json:
         return rep
-    lines = [f"{'mode':>4} {'omega [rad/s]':>16} {'poly deg L1/L2':>15} {'max rel dev L1/L2':>22}"]
-    for m in rep["modes"]:
+    paper = rep.get("paper_omega_rad_s")
+    i = rep["inputs"]
+    lines = [f"joints {i['joints']}, {i['base']} base, theta = {i['theta_deg']} deg",
+             "shapes, omega, polynomial fits, orthogonality: full model (exact)"
+             + ("; omega paper: the paper's determinant (Eqs. 1-25)" if paper is not None else ""),
+             f"{'mode':>4} {'omega full [rad/s]':>19}" + (f" {'omega paper [rad/s]':>20}" if paper else "")
+             + f" {'poly deg L1/L2':>15} {'max rel dev L1/L2':>22}"]
+    for k, m in enumerate(rep["modes"]):
         p1, p2 = (lk["polynomial"] for lk in m["links"])
-        lines.append(f"{m['index'] + 1:>4} {m['omega_rad_s']:16.8f} {p1['degree']:>7}/{p2['degree']:<7} "
+        lines.append(f"{m['index'] + 1:>4} {m['omega_rad_s']:19.8f}"
+                     + (f" {paper[k]:20.8f}" if paper is not None and k < len(paper) else "")
+                     + f" {p1['degree']:>7}/{p2['degree']:<7} "
                      f"{p1['max_relative_deviation']:10.2e}/{p2['max_relative_deviation']:.2e}")
     lines.append(f"orthogonality max |M_mn|/sqrt(M_mm M_nn) = {rep['orthogonality']:.2e}")
     return "\n".join(lines)
@@ -111,87 +130,151 @@ def _cmd_simulate(args):
                           damping_ratio=args.damping_ratio, modes_per_link=args.modes_per_link,
                           method=args.method, max_frequency=args.max_frequency)
     if args.output:
-        text = series_to_csv(rep) if args.output.endswith(".csv") else json.dumps(rep)
-        with open(args.output, "w") as f:
-            f.write(text)
+        _write_output(args.output, series_to_csv(rep) if args.output.endswith(".csv") else json.dumps(rep))
     if args.json:
         return rep
     summary = rep.get("summary", {})
-    lines = [f"simulated {args.duration:g} s" + (f", written to {args.output}" if args.output else "")]
+    where = "stdout" if args.output == "-" else args.output
+    lines = [f"simulated {args.duration:g} s" + (f", written to {where}" if args.output else "")]
     lines += [f"  {k}: {v}" for k, v in summary.items()]
     return "\n".join(lines)
 
 
 def _cmd_calibrate(args):
     from .calibrate import run_calibration, calibration_text
-    rep = run_calibration(args.params, args.measured, args.fit, args.model, args.output)
+    to_stdout = args.output == "-"
+    rep = run_calibration(args.params, args.measured, args.fit, args.model, None if to_stdout else args.output)
+    if to_stdout:
+        from .params import ArmModel
+        _write_output("-", ArmModel.from_dict(rep["params"]).to_yaml())
     return rep if args.json else calibration_text(rep)
 
 
 def _cmd_report(args):
+    from . import figures
     from .report import write_report
+    if args.output == "-":
+        raise ValueError("report --output must be a folder (it writes reproduction.md and figures/), got '-'")
     path = write_report(args.output, load_params(args.params))
+    if not figures.available():
+        print("srms report: warning: matplotlib is not installed: figures skipped, reproduction.md written "
+              "without them (install the 'plots' extra: pip install matplotlib)", file=sys.stderr)
     return f"wrote {path}"
+
+
+def _cmd_urdf(args):
+    from .urdf import arm_urdf
+    _write_output(args.output, arm_urdf(load_params(args.params), args.joint_names, args.base_link))
+    return None if args.output == "-" else f"wrote {args.output}"
+
+
+def _write_output(path: str, text: str) -> None:
+    """The text of an output file: to ``path``, or to stdout for ``-``."""
+    if path == "-":
+        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+        sys.stdout.flush()
+        return
+    with open(path, "w") as f:
+        f.write(text)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="srms", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("frequencies", help="natural frequencies of one configuration")
     _add_model_options(p)
     p.set_defaults(func=_cmd_frequencies)
     p = sub.add_parser("modes", help="mode shapes, polynomial fits, generalised mass")
     _add_model_options(p, modes_default=3)
-    p.add_argument("--samples", type=int, default=21, help="points per link in the sampled shapes")
-    p.add_argument("--tolerance", type=float, default=1e-3, help="max relative deviation of the polynomial fit")
+    p.add_argument("--samples", type=int, default=21, help="points per link in the sampled shapes (default: %(default)s)")
+    p.add_argument("--tolerance", type=float, default=1e-3,
+                   help="max relative deviation of the polynomial fit (default: %(default)s)")
     p.set_defaults(func=_cmd_modes)
     p = sub.add_parser("table1", help="the paper's Tables 1-3 beside the model")
-    p.add_argument("--params", metavar="FILE")
-    p.add_argument("--model", choices=MODELS, default="full")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--params", metavar="FILE", help=PARAMS_HELP + "; the configurations are the paper's")
+    p.add_argument("--model", choices=MODELS, default="full",
+                   help="full (exact) or paper (the paper's determinant) formulation (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print JSON (msg_docs/json.md) (default: text)")
     p.set_defaults(func=_cmd_table1)
     p = sub.add_parser("lagrange", help="frequencies of the linearised reduced model (Eq. 28)")
-    p.add_argument("--params", metavar="FILE")
-    p.add_argument("--joints", metavar="J1-J2-J3")
-    p.add_argument("--base", choices=BASES)
+    p.add_argument("--params", metavar="FILE", help=PARAMS_HELP)
+    p.add_argument("--joints", metavar="J1-J2-J3", help="brakes in paper notation, 1 = locked, joint 1 first "
+                   "(default: the params file's configuration.locked)")
+    p.add_argument("--base", choices=BASES, help="fixed or free-floating Shuttle "
+                   "(default: the params file's configuration.base)")
     p.add_argument("--modes-at-deg", nargs=3, type=float, default=(90.0, 0.0, 0.0), metavar=("T1", "T2", "T3"),
-                   help="configuration where the mode set is computed [deg]")
+                   help="configuration where the mode set is computed [deg] (default: 90 0 0)")
     p.add_argument("--theta-deg", nargs=3, type=float, metavar=("T1", "T2", "T3"),
                    help="configuration of the linearisation [deg] (default: the params file's configuration.theta_deg)")
-    p.add_argument("--modes-per-link", type=int, default=1)
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--modes-per-link", type=int, default=1,
+                   help="assumed modes per link in the reduced model (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print JSON (msg_docs/json.md) (default: text)")
     p.set_defaults(func=_cmd_lagrange)
     p = sub.add_parser("simulate", help="time simulation of the reduced flexible dynamics")
     _add_model_options(p, modes_default=None)
     p.add_argument("--duration", type=float, required=True, metavar="S", help="simulated time [s]")
     p.add_argument("--bang-bang", metavar="JOINT:TORQUE_NM:T_HALF_S",
-                   help="torque +T for T_HALF_S, then -T for T_HALF_S (joint brake released)")
+                   help="JOINT (1-3) torque +T for T_HALF_S, then -T for T_HALF_S (joint brake released) "
+                        "(default: none)")
     p.add_argument("--rate", metavar="JOINT:RAD_S:T_S[:T_BRAKE_S]",
-                   help="rate command for T_S, then 0 (brake on again at T_BRAKE_S)")
-    p.add_argument("--initial-modal", nargs="+", type=float, metavar="Q", help="initial modal coordinates")
-    p.add_argument("--modes-per-link", type=int, default=1)
-    p.add_argument("--damping-ratio", type=float, default=0.0)
-    p.add_argument("--method", default="DOP853", help="scipy.integrate method (DOP853, RK45, LSODA, Radau, BDF)")
+                   help="JOINT (1-3) rate command for T_S, then 0 (brake on again at T_BRAKE_S) (default: none)")
+    p.add_argument("--initial-modal", nargs="+", type=float, metavar="Q",
+                   help="initial modal coordinates (default: at rest)")
+    p.add_argument("--modes-per-link", type=int, default=1,
+                   help="assumed modes per link in the reduced model (default: %(default)s)")
+    p.add_argument("--damping-ratio", type=float, default=0.0,
+                   help="modal damping ratio of the flexible modes (default: %(default)s)")
+    p.add_argument("--method", default="DOP853",
+                   help="scipy.integrate method (DOP853, RK45, LSODA, Radau, BDF) (default: %(default)s)")
     p.add_argument("--max-frequency", type=float, metavar="RAD_S",
                    help="truncate the elastic subspace above this frequency (e.g. 10 with --method LSODA: "
-                        "about 1000x real time)")
-    p.add_argument("--output", metavar="FILE.json|FILE.csv", help="write the time series")
+                        "about 1000x real time) (default: no truncation)")
+    p.add_argument("--output", metavar="FILE.json|FILE.csv|-",
+                   help="write the time series: CSV for *.csv, else JSON; - = JSON on stdout (default: not written)")
     p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("calibrate", help="fit named parameters to measured frequencies")
-    p.add_argument("--params", metavar="FILE", help="starting parameters (default: shipped data set)")
+    p.add_argument("--params", metavar="FILE", help="starting parameters: " + PARAMS_HELP)
     p.add_argument("--measured", required=True, metavar="MEASURED.yaml",
                    help="measured cases (format: msg_docs/calibration.md)")
     p.add_argument("--fit", required=True, nargs="+", metavar="NAME",
                    help="parameters to fit, by YAML name (e.g. link1.flexural_rigidity)")
-    p.add_argument("--model", choices=MODELS, default="full")
-    p.add_argument("--output", metavar="FITTED.yaml", help="write the fitted parameter file")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--model", choices=MODELS, default="full",
+                   help="full (exact) or paper (the paper's determinant) formulation (default: %(default)s)")
+    p.add_argument("--output", metavar="FITTED.yaml|-",
+                   help="write the fitted parameter file; - = stdout (default: not written)")
+    p.add_argument("--json", action="store_true", help="print JSON (msg_docs/calibration.md) (default: text)")
     p.set_defaults(func=_cmd_calibrate)
     p = sub.add_parser("report", help="write the reproduction report (Markdown) into a folder")
-    p.add_argument("--params", metavar="FILE")
-    p.add_argument("--output", required=True, metavar="DIR")
+    p.add_argument("--params", metavar="FILE", help=PARAMS_HELP)
+    p.add_argument("--output", required=True, metavar="DIR",
+                   help="folder for reproduction.md and figures/ (required; no default)")
     p.set_defaults(func=_cmd_report)
+    p = sub.add_parser("urdf", help="URDF of the arm (robot_description) from the parameters")
+    p.add_argument("--params", metavar="FILE", help="ROS-style parameter YAML (default: shipped data set)")
+    p.add_argument("--joint-names", nargs=3, default=list(URDF_JOINTS), metavar=("J1", "J2", "J3"),
+                   help="names of joints 1-3, as the simulator's joints parameter (default: %(default)s)")
+    p.add_argument("--base-link", default=URDF_BASE, metavar="NAME",
+                   help="root link, the simulator's frame_id (default: %(default)s)")
+    p.add_argument("--output", default="-", metavar="FILE|-", help="where to write it (default: - = stdout)")
+    p.set_defaults(func=_cmd_urdf)
     return parser
+
+
+def _version() -> str:
+    from importlib import metadata
+    try:
+        return metadata.version("srms_modal_ros")
+    except metadata.PackageNotFoundError:  # a source tree without an install
+        from . import __version__
+        return __version__
+
+
+def _reader_gone() -> int:
+    """stdout's reader went away (``srms ... | head``): stop quietly, as a filter does."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())  # nothing left to flush at exit
+    return 141  # 128 + SIGPIPE, what a shell shows for other tools
 
 
 def main(argv=None) -> int:
@@ -199,13 +282,18 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         out = args.func(args)
+        if out is not None:
+            stream = sys.stderr if getattr(args, "output", None) == "-" else sys.stdout
+            print(json.dumps(api.json_safe(out), indent=1) if isinstance(out, dict) else out, file=stream,
+                  flush=True)
+    except BrokenPipeError:
+        return _reader_gone()
     except ValueError as e:
         print(f"srms {args.command}: error: {e}", file=sys.stderr)
         return 2
     except OSError as e:  # e.g. an --output folder that cannot be written
         print(f"srms {args.command}: error: {e.filename or ''}: {e.strerror}", file=sys.stderr)
         return 2
-    print(json.dumps(out, indent=1) if isinstance(out, dict) else out)
     return 0
 
 

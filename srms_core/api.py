@@ -9,7 +9,7 @@ from .eigen import frequencies, MODELS
 from .modes import compute_modes
 from .params import ArmModel, default_model, parse_joints
 
-__all__ = ["frequencies_report", "modes_report", "table1_report", "inputs_of"]
+__all__ = ["frequencies_report", "modes_report", "table1_report", "inputs_of", "json_safe"]
 
 SCHEMA_VERSION = 1
 
@@ -18,6 +18,18 @@ def inputs_of(arm: ArmModel, **query) -> dict:
     """The inputs actually used: configuration, query options and all parameters."""
     return {"joints": arm.joints_label, "base": arm.base, "theta_deg": list(arm.theta_deg),
             **query, "params": arm.to_nested()}
+
+
+def json_safe(doc):
+    """A copy of a JSON-ready document with non-finite floats as None (JSON has no
+    NaN or Infinity; ``json.dumps`` would write the invalid tokens)."""
+    if isinstance(doc, float):
+        return doc if np.isfinite(doc) else None
+    if isinstance(doc, dict):
+        return {k: json_safe(v) for k, v in doc.items()}
+    if isinstance(doc, (list, tuple)):
+        return [json_safe(v) for v in doc]
+    return doc
 
 
 def _floats(a) -> list:
@@ -82,9 +94,13 @@ def modes_report(arm: ArmModel, n_modes: int = 3, model: str = "full", n_samples
         "generalized_mass": M.tolist(),
         "generalized_stiffness": K.tolist(),
         "orthogonality": ms.orthogonality(),
+        # which formulation each number comes from (shapes are always the full model's)
+        "models": {"omega_rad_s": "full", "near_zero_rad_s": "full", "modes": "full",
+                   "generalized_mass": "full", "generalized_stiffness": "full", "orthogonality": "full"},
     }
     if model == "paper":
         out["paper_omega_rad_s"] = _floats(frequencies(arm, n_modes, "paper").omega)
+        out["models"]["paper_omega_rad_s"] = "paper"
     return out
 
 

@@ -24,6 +24,7 @@ import numpy as np
 __all__ = [
     "ParamSpec", "SCHEMA", "ArmModel", "load_params", "default_params_path",
     "parse_joints", "format_joints", "BASES",
+    "NODE_PARAMETERS", "ROS_NODE_PARAMETERS", "check_parameter_names", "node_parameters", "stack_values",
 ]
 
 BASES = ("fixed", "free")
@@ -339,5 +340,109 @@ def load_params(path=None) -> ArmModel:
     """
     if path is None:
         return default_model()
-    return ArmModel.from_dict(_ros_parameters(read_yaml(path) or {}, str(path)))
+    doc = read_yaml(path) or {}
+    if is_parameter_file(doc):  # `/**:` and node sections: what the srms nodes take (stack_values)
+        return ArmModel(stack_values(doc, str(path)))
+    return ArmModel.from_dict(_ros_parameters(doc, str(path)))
+
+
+# -- ROS 2 parameter files: one behaviour for the CLI and the nodes -----------------------------
+# A node started with `--ros-args --params-file F` takes, in file order (later wins), the
+# `ros__parameters` of every section whose name matches it: `/**`, `/*`, `srms_sim`,
+# `/srms_sim`, `/<ns>/srms_sim`, `/**/srms_sim` (rcl's rules; other nodes' sections are
+# ignored). Both srms nodes reject a key they do not declare (start-up exits 2 naming it);
+# the CLI takes the same sections and applies the same check, so one file gives one model
+# everywhere.
+
+#: Parameters of the srms nodes besides the arm model, by node name. The nodes define them
+#: (srms_modal_ros.reports / sim_support); test/ros/test_params_files.py checks these lists
+#: against the parameters the nodes declare.
+NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
+    "srms_modal": ("query.model", "query.n_modes", "query.n_mode_shapes", "query.n_samples", "query.tolerance",
+                   "markers.frame_id", "markers.amplitude"),
+    "srms_sim": ("joints", "command_interface", "publish_rate", "integration_step", "real_time_factor",
+                 "damping_ratio", "modes_per_link", "integrator.method", "integrator.rtol", "integrator.atol",
+                 "start_paused", "publish_clock", "frame_id", "diagnostics_period"),
+}
+#: Declared by rclpy on every node (a stack file may set them under `/**`).
+ROS_NODE_PARAMETERS = ("use_sim_time", "start_type_description_service")
+_IGNORED_PREFIXES = ("qos_overrides.",)  # rclpy's QoS overrides: accepted, our publishers take none
+
+
+def unknown_parameter(name: str, known, where: str = "", node: str | None = None) -> ValueError:
+    """The one-line error for an undeclared parameter ``name``: a close match if any,
+    and which srms node declares it if another one does."""
+    import difflib
+    msg = f"unknown parameter {name!r}{where}"
+    owners = [n for n, names in NODE_PARAMETERS.items() if name in names and n != node]
+    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.75)
+    if owners:
+        msg += f" (a {owners[0]} parameter: put it under {owners[0]}:)"
+    elif close:
+        msg += f" (did you mean {close[0]!r}?)"
+    else:
+        msg += f"; known: {', '.join(sorted(known))}"
+    return ValueError(msg)
+
+
+def check_parameter_names(names, known, where: str = "", node: str | None = None) -> None:
+    """ValueError (:func:`unknown_parameter`) for the first of ``names`` not in ``known``."""
+    known = set(known)
+    for name in names:
+        if name not in known and not name.startswith(_IGNORED_PREFIXES):
+            raise unknown_parameter(name, known, where, node)
+
+
+def is_parameter_file(doc: Any) -> bool:
+    """True for a ROS 2 parameter file (top-level sections holding ``ros__parameters``)."""
+    return isinstance(doc, Mapping) and "ros__parameters" not in doc and \
+        any(isinstance(v, Mapping) and "ros__parameters" in v for v in doc.values())
+
+
+def _section_nodes(key: str) -> tuple[bool, tuple[str, ...]]:
+    """(wildcard?, the srms nodes a section name matches)."""
+    last = str(key).rstrip("/").rsplit("/", 1)[-1]
+    if last in ("*", "**"):
+        return True, tuple(NODE_PARAMETERS)
+    return False, (last,) if last in NODE_PARAMETERS else ()
+
+
+def node_parameters(doc: Mapping[str, Any], source: str, node: str) -> dict:
+    """Flat ``{dotted name: value}`` that ``node`` (srms_sim or srms_modal) takes from a
+    parameter file, keys checked as the node checks them."""
+    arm = set(SPEC_BY_NAME)
+    out: dict = {}
+    for key, block in doc.items():
+        if not isinstance(block, Mapping) or "ros__parameters" not in block:
+            raise ValueError(f"{source}: section {key!r} has no ros__parameters (a ROS 2 parameter file "
+                             f"has NODE: {{ros__parameters: {{...}}}} sections)")
+        wildcard, nodes = _section_nodes(key)
+        if node not in nodes:
+            continue  # another node's section
+        flat = _flatten(block["ros__parameters"] or {})
+        known = arm | set(ROS_NODE_PARAMETERS) | (set() if wildcard else set(NODE_PARAMETERS[node]))
+        check_parameter_names(flat, known, f" under {key!r} in {source}", None if wildcard else node)
+        out.update(flat)
+    return out
+
+
+def stack_values(doc: Mapping[str, Any], source: str) -> dict:
+    """Arm values (dotted names, validated) of a parameter file as the srms nodes see it.
+
+    The nodes with a section of their own are compared (both when neither has one): an
+    arm parameter they would get with different values is an error, since the CLI has
+    one model."""
+    own = [n for n in NODE_PARAMETERS if any(not w and n in ns for w, ns in map(_section_nodes, doc))]
+    models = {}
+    for node in own or NODE_PARAMETERS:
+        flat = node_parameters(doc, source, node)
+        models[node] = ArmModel.from_dict({k: v for k, v in flat.items() if k in SPEC_BY_NAME})
+    first, *others = models.items()
+    for node, model in others:
+        for name in SPEC_BY_NAME:
+            a, b = first[1].values[name], model.values[name]
+            if a != b:
+                raise ValueError(f"{source}: {first[0]} and {node} would run different models ({name} = "
+                                 f"{a!r} and {b!r}); give it under /** (or the same value in both sections)")
+    return dict(first[1].values)
 

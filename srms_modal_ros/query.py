@@ -24,6 +24,9 @@ import yaml
 
 USAGE_ERROR, FAILED = 2, 1
 _ARRAY_TYPES = (6, 7, 8, 9)  # rcl_interfaces ParameterType: bool[], integer[], double[], string[]
+#: rcl_interfaces/msg/ParameterType values by name (as `ros2 param describe` prints them)
+TYPE_NAMES = {0: "not set", 1: "bool", 2: "integer", 3: "double", 4: "string", 5: "byte[]", 6: "bool[]",
+              7: "integer[]", 8: "double[]", 9: "string[]"}
 
 
 class QueryError(Exception):
@@ -148,19 +151,26 @@ class Session:
         return {"successful": res.successful, "reason": res.reason}
 
     def describe(self, names):
+        """(descriptors by name, names not declared). Ranges: [from, to], an unbounded end null."""
         from rcl_interfaces.srv import DescribeParameters
-        res = self.call(DescribeParameters, f"{self.target}/describe_parameters",
-                        DescribeParameters.Request(names=list(names)))
+
+        def fetch(batch):
+            return self.call(DescribeParameters, f"{self.target}/describe_parameters",
+                             DescribeParameters.Request(names=list(batch))).descriptors
+
+        descriptors = fetch(names)
+        if len(descriptors) != len(names):  # the service answers nothing if any name is undeclared
+            descriptors = [d for n in names for d in fetch([n])]
         out = {}
-        for d in res.descriptors:
-            entry = {"type": d.type, "description": d.description,
+        for d in descriptors:
+            entry = {"type": TYPE_NAMES.get(d.type, str(d.type)), "description": d.description,
                      "additional_constraints": d.additional_constraints, "read_only": d.read_only}
             if d.floating_point_range:
                 entry["range"] = [d.floating_point_range[0].from_value, d.floating_point_range[0].to_value]
             if d.integer_range:
                 entry["range"] = [d.integer_range[0].from_value, d.integer_range[0].to_value]
             out[d.name] = entry
-        return out
+        return out, [n for n in names if n not in out]
 
 
 def _report(session, kind, assignments):
@@ -216,7 +226,10 @@ def run(args) -> tuple[int, object]:
             res = session.set(_parse_assignments(args.assignments))
             return (0 if res["successful"] else FAILED), res
         if args.command == "describe":
-            return 0, session.describe(args.names)
+            described, missing = session.describe(args.names)
+            if missing:
+                print(f"srms-query: not declared on {session.target}: {', '.join(missing)}", file=sys.stderr)
+            return (FAILED if missing else 0), described
         if args.command == "trigger":
             from std_srvs.srv import Trigger
             res = session.service(Trigger, args.service)
@@ -247,8 +260,13 @@ def main(argv=None) -> int:
         return 130
     if isinstance(out, str):  # a failure reason from the node
         print(f"srms-query: {args.command} failed: {out}", file=sys.stderr)
-    else:
-        print(json.dumps(out, indent=None if args.compact else 1))
+        return code
+    from srms_core.api import json_safe
+    try:  # JSON has no Infinity / NaN: unbounded ranges and non-finite values print as null
+        print(json.dumps(json_safe(out), indent=None if args.compact else 1, allow_nan=False), flush=True)
+    except BrokenPipeError:  # `srms-query ... | head`: stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     return code
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import threading
 from collections import OrderedDict
 from typing import Any, Callable, Mapping
 
@@ -71,26 +72,32 @@ def compute_json(kind: str, arm: ArmModel, query: Mapping[str, Any]) -> tuple[st
 
 
 class ReportCache:
-    """LRU cache of (json, report) per :func:`query_key`; failures are not cached."""
+    """LRU cache of (json, report) per :func:`query_key`; failures are not cached.
+
+    Thread-safe: the lock guards the bookkeeping only, a report is computed outside it
+    (two threads missing the same key both compute it; the results are equal)."""
 
     def __init__(self, maxsize: int = 64, compute: Callable = compute_json):
         self.maxsize = maxsize
         self._compute = compute
         self._items: OrderedDict = OrderedDict()
+        self._lock = threading.Lock()
         self.hits = self.misses = 0
 
     def get(self, kind: str, arm: ArmModel, query: Mapping[str, Any], key: tuple | None = None):
         key = key if key is not None else query_key(kind, arm, query)
-        item = self._items.get(key)
-        if item is not None:
-            self.hits += 1
-            self._items.move_to_end(key)
-            return item
-        self.misses += 1
+        with self._lock:
+            item = self._items.get(key)
+            if item is not None:
+                self.hits += 1
+                self._items.move_to_end(key)
+                return item
+            self.misses += 1
         item = self._compute(kind, arm, query)
-        self._items[key] = item
-        if len(self._items) > self.maxsize:
-            self._items.popitem(last=False)
+        with self._lock:
+            self._items[key] = item
+            if len(self._items) > self.maxsize:
+                self._items.popitem(last=False)
         return item
 
     def __len__(self) -> int:

@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
+from .description import RobotDescription
 from .node_main import spin_node
 from . import sim_messages as msgs
 from .ros_params import ParameterGuard, declare_arm, declare_node_params
@@ -88,6 +89,8 @@ class SimNode(Node):
                                              clock=WALL)
         self._configure_timing()
         self._publish()
+        self._description = RobotDescription(self)  # robot_description (latched), regenerated on changes
+        self._description.update(arm, values)
 
     # -- parameters ---------------------------------------------------------------------------
     @staticmethod
@@ -95,6 +98,7 @@ class SimNode(Node):
         substeps_per_period(values["publish_rate"], values["integration_step"])
 
     def _on_change(self, arm, values, changed):
+        self._description.update(arm, values)
         if "configuration.locked" in changed:  # brakes act at once; other model changes at ~/reset
             for j, locked in enumerate(arm.locked):
                 self.sim.set_locked(j, locked)

@@ -1,0 +1,167 @@
+"""The nodes as a robot stack runs them: the executables, started and stopped by signals,
+fed parameter files (typos, stack files), and queried while busy."""
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+from rcl_interfaces.srv import GetParameters, SetParametersAtomically
+from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
+
+from .ros_helpers import DEADLINE, call, spin_until, trigger_json
+from srms_core.params import NODE_PARAMETERS, ROS_NODE_PARAMETERS, SPEC_BY_NAME, load_params
+
+NODES = {"srms_modal": ("srms_modal_node", "srms_modal_ros.modal_node"),
+         "srms_sim": ("srms_sim_node", "srms_modal_ros.sim_node")}
+SIGNAL_TRIES = 20  # per node (issue 10), half SIGINT, half SIGTERM
+BATCH = 10  # started at once: the cycles overlap, the test stays short
+
+
+def _wait_for_output(proc, text, timeout=60.0):
+    """Poll the process log (a condition with a deadline)."""
+    end = time.monotonic() + timeout
+    while text not in proc.output():
+        if not proc.alive():
+            raise AssertionError(f"exited with {proc.popen.returncode} before {text!r}: {proc.output()}")
+        if time.monotonic() > end:
+            raise AssertionError(f"no {text!r} within {timeout:g} s: {proc.output()}")
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize("node", list(NODES))
+def test_signal_stops_cleanly_every_time_and_ready_line(spawn, node):
+    script, module = NODES[node]
+    codes = []
+    for batch in range(SIGNAL_TRIES // BATCH):
+        procs = [spawn(script, module, "--ros-args", "-r", f"__node:={node}_{batch}_{k}") for k in range(BATCH)]
+        for k, p in enumerate(procs):  # each is signalled the moment it says it is ready
+            _wait_for_output(p, " ready: ")
+            p.popen.send_signal(signal.SIGINT if k % 2 else signal.SIGTERM)
+        for k, p in enumerate(procs):
+            rc = p.popen.wait(DEADLINE)
+            out = p.output()
+            codes.append(rc)
+            assert rc == 0 and "Traceback" not in out and "Error" not in out and "never retrieved" not in out, \
+                (k, rc, out)
+            ready = [line for line in out.splitlines() if " ready: " in line]
+            assert len(ready) == 1 and ready[0].startswith("[INFO]"), out
+    assert codes == [0] * SIGNAL_TRIES
+    line = ready[0]
+    if node == "srms_modal":
+        assert "/get_frequencies" in line and "/query_modes" in line and "/mode_shapes" in line
+    else:
+        assert "/step" in line and "/joint_states" in line and "/robot_description" in line \
+            and "/joint_commands" in line
+
+
+def _write(path, doc):
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize("node, doc, key, hint", [
+    ("srms_modal", {"/**": {"ros__parameters": {"link1": {"lenght": 9.0}}}}, "link1.lenght", "link1.length"),
+    ("srms_sim", {"srms_sim": {"ros__parameters": {"publish_rte": 50.0}}}, "publish_rte", "publish_rate"),
+])
+def test_unknown_key_exits_2_naming_it_as_the_cli_does(spawn, tmp_path, node, doc, key, hint):
+    f = _write(tmp_path / "typo.yaml", doc)
+    p = spawn(*NODES[node], "--ros-args", "--params-file", str(f))
+    assert p.popen.wait(60) == 2
+    lines = p.output().strip().splitlines()
+    assert len(lines) == 1 and f"unknown parameter '{key}'" in lines[0] and hint in lines[0], lines
+    cli = subprocess.run([sys.executable, "-m", "srms_core", "frequencies", "--params", str(f)],
+                         capture_output=True, text=True, timeout=60)
+    if node == "srms_modal":  # the CLI reads /** and srms_* sections; srms_sim's keys are srms_sim's
+        assert cli.returncode == 2 and f"unknown parameter '{key}'" in cli.stderr and hint in cli.stderr
+    else:
+        assert cli.returncode == 2 and "publish_rte" in cli.stderr, cli.stderr
+
+
+STACK = {
+    "/**": {"ros__parameters": {"use_sim_time": False, "payload": {"mass": 20000.0},
+                                "configuration": {"locked": [True, False, True], "theta_deg": [90, 30, 0]}}},
+    "robot_state_publisher": {"ros__parameters": {"publish_frequency": 20.0}},  # another node's: ignored
+    "srms_sim": {"ros__parameters": {"publish_rate": 50.0, "link1": {"length": 7.0}, "start_paused": True}},
+    "srms_modal": {"ros__parameters": {"query": {"n_modes": 4}, "link1": {"length": 7}}},
+}
+
+
+def test_stack_file_gives_the_cli_and_both_nodes_one_model(context, tmp_path):
+    from srms_modal_ros.modal_node import ModalNode
+    from srms_modal_ros.sim_node import SimNode
+    f = _write(tmp_path / "stack.yaml", STACK)
+    cli_model = load_params(f)
+    assert cli_model.L1 == 7.0 and cli_model.Mp == 20000.0 and cli_model.joints_label == "1-0-1"
+    args = ["--ros-args", "--params-file", str(f)]
+    modal = ModalNode(context=context, cli_args=args)
+    sim = SimNode(context=context, cli_args=args)
+    try:
+        assert modal.guard.arm.values == cli_model.values == sim.guard.arm.values
+        assert modal.guard.values["query.n_modes"] == 4 and sim.guard.values["publish_rate"] == 50.0
+        # the CLI's lists of node parameters are the ones the nodes declare
+        for node, name in ((modal, "srms_modal"), (sim, "srms_sim")):
+            declared = set(node._parameters) - set(SPEC_BY_NAME) - set(ROS_NODE_PARAMETERS)
+            assert declared == set(NODE_PARAMETERS[name])
+    finally:
+        modal.destroy_node()
+        sim.destroy_node()
+    out = subprocess.run([sys.executable, "-m", "srms_core", "frequencies", "--json", "--modes", "1",
+                          "--params", str(f)], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["inputs"]["params"] == cli_model.to_nested()
+    # two node sections that would give the nodes different models: the CLI says so
+    conflict = dict(STACK, srms_modal={"ros__parameters": {"link1": {"length": 6.0}}})
+    with pytest.raises(ValueError, match="srms_modal and srms_sim would run different models.*link1.length"):
+        load_params(_write(tmp_path / "conflict.yaml", conflict))
+    # a srms_modal key under /** would stop srms_sim: rejected with where to put it
+    bad = {"/**": {"ros__parameters": {"query": {"n_modes": 4}}}}
+    with pytest.raises(ValueError, match="unknown parameter 'query.n_modes' under '/\\*\\*'.*put it under srms_modal"):
+        load_params(_write(tmp_path / "bad.yaml", bad))
+
+
+def test_parameters_answer_within_100_ms_during_a_long_query(spawn, executor, client_node):
+    p = spawn(*NODES["srms_modal"])
+    long_query = client_node.create_client(SetParametersAtomically, "/srms_modal/query_modes")
+    get = client_node.create_client(GetParameters, "/srms_modal/get_parameters")
+    freq = client_node.create_client(Trigger, "/srms_modal/get_frequencies")
+    reference = trigger_json(executor, freq)  # warm: discovery done, answer cached
+    idle = []
+    for _ in range(50):
+        t = time.monotonic()
+        call(executor, get, GetParameters.Request(names=["link1.length"]))
+        idle.append(time.monotonic() - t)
+    # 20 shapes, all joints free, with the paper model's frequencies beside them: about 3 s of
+    # computing here (a free base: about 10 s); the default 21 samples keep the answer small
+    # (100 kB: its transfer is not what is measured)
+    heavy = [Parameter(n, value=v).to_parameter_msg() for n, v in (
+        ("query.n_mode_shapes", 20), ("query.model", "paper"), ("configuration.locked", [False, False, False]))]
+    t0 = time.monotonic()
+    fut = long_query.call_async(SetParametersAtomically.Request(parameters=heavy))
+    lat_get, lat_freq = [], []
+    while not fut.done():
+        t = time.monotonic()
+        values = call(executor, get, GetParameters.Request(names=["link1.length", "query.n_samples"])).values
+        lat_get.append(time.monotonic() - t)
+        assert values[0].double_value == 6.37 and values[1].integer_value == 21  # the query changes nothing
+        t = time.monotonic()
+        assert trigger_json(executor, freq) == reference  # another report, from the cache
+        lat_freq.append(time.monotonic() - t)
+        assert time.monotonic() - t0 < 120, "long query did not finish"
+    busy = time.monotonic() - t0
+    res = fut.result().result
+    assert res.successful, res.reason
+    assert len(json.loads(res.reason)["modes"]) == 20
+    assert busy > 1.5 and len(lat_get) >= 10, (busy, len(lat_get))  # clearly long (> 15x), probed throughout
+    q = lambda v: np.round(1e3 * np.percentile(v, [50, 90, 100]), 1)  # noqa
+    print(f"query {busy:.2f} s, {len(lat_get)} probes; ms p50/p90/max: idle {q(idle)}, get_parameters {q(lat_get)}, "
+          f"get_frequencies {q(lat_freq)}")
+    # within 100 ms (90 % of the probes: a loaded 2-core machine deschedules a process now
+    # and then), never near the query's duration (before: each probe waited for all of it)
+    for lat in (lat_get, lat_freq):
+        assert np.percentile(lat, 90) < 0.1 and max(lat) < 0.5, sorted(lat)[-5:]
+    assert p.stop() == 0, p.output()
