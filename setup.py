@@ -16,9 +16,11 @@ setup(
     package_data={"srms_core": ["data/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
-        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name, ["package.xml", "LICENSE"]),
         ("share/" + package_name + "/config", glob("srms_core/data/*.yaml")),
         ("share/" + package_name + "/msg_docs", glob("msg_docs/*.md")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        ("share/" + package_name + "/urdf", glob("urdf/*.urdf")),
     ],
     python_requires=">=3.10",
     # ROS packages are deliberately absent: on a ROS install they come from
@@ -34,7 +36,6 @@ setup(
     maintainer_email="srms@example.invalid",
     description="Exact modal analysis and reduced flexible dynamics of the SRMS, with ROS 2 nodes",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "srms = srms_core.__main__:main",

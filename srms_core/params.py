@@ -136,10 +136,10 @@ def validate_value(name: str, value: Any) -> Any:
         out = []
         for i, v in enumerate(value):
             if not isinstance(v, (bool, np.bool_)):
-                raise ValueError(f"{name}[{i}] must be a boolean (true = locked), got {v!r}")
+                raise ValueError(f"{name} (joint {i + 1}) must be a boolean (true = locked), got {v!r}")
             out.append(bool(v))
         return tuple(out)
-    return tuple(_check_number(spec, v, f"{name}[{i}]") for i, v in enumerate(value))
+    return tuple(_check_number(spec, v, f"{name} (joint {i + 1})") for i, v in enumerate(value))
 
 
 @dataclass(frozen=True)

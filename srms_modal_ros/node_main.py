@@ -13,8 +13,10 @@ Heavy imports happen inside the entry functions, after the signal handlers are s
 so that a signal during start-up stops the program quietly too.
 """
 import importlib
+import os
 import re
 import signal
+import sys
 
 
 def _interrupt(signum, frame):
@@ -55,12 +57,17 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
     """Init, build the node with ``factory()``, spin until shutdown, clean up.
 
     ``executor_factory``: e.g. a MultiThreadedExecutor for a node whose callback groups
-    let long work run beside the parameter services (default: single-threaded)."""
+    let long work run beside the parameter services (default: single-threaded). After a
+    clean stop of such a node the process ends at once (``os._exit(0)``, after the node
+    and the context are shut down): a worker still busy with a long query, or a callback
+    that became ready as the signal came, has nothing left to do but fail on the shut-down
+    context, and Python would otherwise wait for it and report its failure at exit."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     _stop_quietly_on_signals()
     rclpy.init(args=args)
     node = executor = None
+    clean = False
     try:
         try:
             node = factory()
@@ -69,41 +76,31 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
             if rclpy.ok():
                 print(f"{label}: {e}", flush=True)
                 raise SystemExit(2)
+            clean = True
             return  # a signal stopped the start-up
         executor = (executor_factory or SingleThreadedExecutor)()
         executor.add_node(node)
         node.get_logger().info(ready_line(node))
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.5)
+        clean = True
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        clean = True
     except Exception:  # noqa: BLE001
         if rclpy.ok():
             raise  # a real failure: show it
-        # else the context was shut down under a running callback (a signal): the stop itself
+        clean = True  # the context was shut down under a running callback (a signal): the stop itself
     finally:
+        workers = getattr(executor, "_executor", None) is not None  # rclpy's thread pool (multi-threaded)
         if executor is not None:
             executor.shutdown(timeout_sec=0.0)
-            _retire(executor)  # before the node goes: running callbacks end on a live node
         if node is not None:
             node.destroy_node()
-        if executor is not None:
-            _retire(executor)
         rclpy.try_shutdown()
-
-
-def _retire(executor) -> None:
-    """Let a multi-threaded executor's workers finish (a callback running when the signal
-    came ends first: its failure to answer or publish is part of the stop) and mark their
-    failures as seen, so that none is reported at exit. rclpy exposes neither the pool
-    nor its tasks, hence the private names (None on a single-threaded executor)."""
-    pool = getattr(executor, "_executor", None)
-    if pool is not None:
-        pool.shutdown(wait=True, cancel_futures=True)
-    tasks = list(getattr(executor, "_futures", [])) + [t[0] for t in getattr(executor, "_tasks", [])]
-    for task in tasks:
-        if task.done():
-            task.exception()
+    if clean and workers:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
 
 
 def _run(module: str) -> int:

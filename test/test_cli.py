@@ -64,7 +64,7 @@ def test_table1_text_and_json():
 
 @pytest.mark.parametrize("args, fragment", [
     (("frequencies", "--joints", "1-1"), "joints must be three 0/1 digits"),
-    (("frequencies", "--theta-deg", "nan", "0", "0"), "configuration.theta_deg[0]"),
+    (("frequencies", "--theta-deg", "nan", "0", "0"), "configuration.theta_deg (joint 1)"),
     (("frequencies", "--modes", "0"), "n_modes"),
     (("frequencies", "--params", "/nonexistent.yaml"), "params file"),
     (("modes", "--tolerance", "2"), "tolerance"),
@@ -122,3 +122,81 @@ def test_simulate_cli_csv_and_bad_joint(tmp_path):
     assert rc == 2 and "JOINT" in err
     rc, _, err = run("simulate", "--duration", "-1")
     assert rc == 2 and "duration" in err
+
+
+def test_every_option_has_help_with_its_default():
+    import argparse
+    from srms_core.__main__ import build_parser
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    missing = []
+    for name, p in sub.choices.items():
+        for a in p._actions:
+            if isinstance(a, argparse._HelpAction):
+                continue
+            text = (a.help or "") % {"default": a.default, "prog": p.prog}
+            if "default" not in text and "required" not in text and not a.required:
+                missing.append(f"{name} {'/'.join(a.option_strings) or a.dest}")
+            if a.default not in (None, False) and "%(default)" not in (a.help or "") and "default:" not in text:
+                missing.append(f"{name} {a.dest}: default {a.default!r} not shown")
+    assert not missing
+
+
+def test_version_is_the_package_version():
+    import pathlib
+    import re
+    import xml.etree.ElementTree as ET
+    root = pathlib.Path(__file__).parents[1]
+    version = ET.parse(root / "package.xml").getroot().findtext("version")
+    assert f'version="{version}"' in (root / "setup.py").read_text()
+    rc, out, _ = run("--version")
+    assert rc == 0 and out.strip() == f"srms {version}"
+    import srms_core
+    assert srms_core.__version__ == version and re.fullmatch(r"\d+\.\d+\.\d+", version)
+
+
+def test_closed_reader_ends_quietly():
+    """`srms modes --json | head`: the reader goes away after a few bytes of about 1 MB."""
+    p = subprocess.Popen([sys.executable, "-m", "srms_core", "modes", "--samples", "2001", "--json"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=os.environ.copy())
+    assert p.stdout.read(100).startswith(b"{")
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(120) == 141 and err == "", err
+
+
+def test_output_dash_writes_the_file_to_stdout():
+    rc, out, err = run("simulate", "--duration", "0.2", "--output", "-")
+    assert rc == 0, err
+    rep = json.loads(out)  # stdout holds only the series; the summary went to stderr
+    assert rep["schema"] == "srms.simulate/1" and rep["t"][-1] == pytest.approx(0.2)
+    assert err.startswith("simulated 0.2 s, written to stdout")
+    rc, _, err = run("report", "--output", "-")
+    assert rc == 2 and "must be a folder" in err
+
+
+def test_modes_paper_says_which_model_each_number_comes_from(arm):
+    rc, out, err = run("modes", "--model", "paper", "--modes", "2", "--samples", "3")
+    assert rc == 0, err
+    header = out.splitlines()
+    assert "full model (exact)" in header[1] and "omega paper: the paper's determinant" in header[1]
+    assert "omega full [rad/s]" in header[2] and "omega paper [rad/s]" in header[2]
+    from srms_core.eigen import frequencies
+    paper = frequencies(arm, 2, "paper").omega
+    row = header[3].split()
+    assert float(row[2]) == pytest.approx(paper[0], abs=1e-8)  # the paper column is the paper model's
+    rc, out, _ = run("modes", "--model", "paper", "--modes", "2", "--samples", "3", "--json")
+    models = json.loads(out)["models"]
+    assert models["paper_omega_rad_s"] == "paper" and models["omega_rad_s"] == models["modes"] == "full"
+
+
+def test_report_warns_when_figures_are_skipped(tmp_path, monkeypatch, capsys):
+    from srms_core import __main__ as cli, figures, report
+    monkeypatch.setattr(figures, "available", lambda: False)
+    monkeypatch.setattr(report, "write_report", lambda out, arm: tmp_path / "reproduction.md")
+    assert cli.main(["report", "--output", str(tmp_path)]) == 0
+    err = capsys.readouterr().err
+    assert "warning" in err and "figures skipped" in err and "matplotlib" in err
+    monkeypatch.setattr(figures, "available", lambda: True)
+    assert cli.main(["report", "--output", str(tmp_path)]) == 0
+    assert capsys.readouterr().err == ""

@@ -1,0 +1,130 @@
+"""The package as colcon/rosdep see it: package.xml declares every import, setup.py installs
+the launch file, the URDF, the params and the licence, and the launch file starts both nodes
+with the shipped params and the use_sim_time wiring (checked with stand-ins for `launch`,
+which need not be importable here)."""
+import ast
+import pathlib
+import runpy
+import sys
+import types
+import xml.etree.ElementTree as ET
+
+import pytest
+
+ROOT = pathlib.Path(__file__).parents[1]
+LOCAL = {"srms_core", "srms_modal_ros", "fem_reference", "conftest", "ros_helpers"}
+#: rosdep keys of the non-ROS modules (ROS packages are their own key)
+ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "pytest": "python3-pytest",
+          "hypothesis": "python3-hypothesis", "matplotlib": "python3-matplotlib",
+          "setuptools": "python3-setuptools"}
+OPTIONAL = {"matplotlib"}  # report figures only (the 'plots' extra); `srms report` warns when it is missing
+
+
+def _depends(*kinds):
+    root = ET.parse(ROOT / "package.xml").getroot()
+    return {e.text for k in kinds for e in root.findall(k)}
+
+
+def _imports(folder):
+    out = {}
+    for path in sorted((ROOT / folder).rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names = [node.module]
+            else:
+                continue
+            for n in names:
+                top = n.split(".")[0]
+                if top not in sys.stdlib_module_names and top not in LOCAL:
+                    out.setdefault(top, str(path.relative_to(ROOT)))
+    return out
+
+
+def _key(module):
+    return ROSDEP.get(module, module)
+
+
+@pytest.mark.parametrize("folder, kinds", [("srms_core", ("exec_depend", "depend")),
+                                           ("srms_modal_ros", ("exec_depend", "depend")),
+                                           ("test", ("exec_depend", "depend", "test_depend"))])
+def test_package_xml_declares_every_import(folder, kinds):
+    declared = _depends(*kinds)
+    missing = {m: where for m, where in _imports(folder).items() if m not in OPTIONAL and _key(m) not in declared}
+    assert not missing, f"add to package.xml ({'/'.join(kinds)}): {missing}"
+    assert {"pytest", "hypothesis"} <= set(_imports("test"))  # the check sees the test imports
+
+
+def _setup_kwargs(monkeypatch):
+    import setuptools
+    got = {}
+    monkeypatch.setattr(setuptools, "setup", lambda **kw: got.update(kw))
+    monkeypatch.chdir(ROOT)
+    runpy.run_path(str(ROOT / "setup.py"))
+    return got
+
+
+def test_setup_installs_launch_urdf_params_license_and_no_obsolete_options(monkeypatch):
+    kw = _setup_kwargs(monkeypatch)
+    files = {dest: srcs for dest, srcs in kw["data_files"]}
+    share = "share/srms_modal_ros"
+    assert files[f"{share}/launch"] == ["launch/srms.launch.py"]
+    assert files[f"{share}/urdf"] == ["urdf/srms.urdf"]
+    assert "srms_core/data/default.yaml" in files[f"{share}/config"]
+    assert "LICENSE" in files[share] and "package.xml" in files[share]
+    for srcs in files.values():
+        assert all((ROOT / s).is_file() for s in srcs)
+    assert "tests_require" not in kw  # setuptools warns about it; colcon finds pytest in extras_require
+    assert "pytest" in kw["extras_require"]["test"] and "hypothesis" in kw["extras_require"]["test"]
+    assert kw["license"] == ET.parse(ROOT / "package.xml").getroot().findtext("license")
+
+
+class _Recorder:
+    def __init__(self, *args, **kwargs):
+        self.args, self.kwargs = args, kwargs
+
+
+def _stub_launch(monkeypatch, share):
+    mods = {}
+    for name in ("launch", "launch.actions", "launch.substitutions", "launch_ros", "launch_ros.actions",
+                 "launch_ros.parameter_descriptions", "ament_index_python", "ament_index_python.packages"):
+        mods[name] = types.ModuleType(name)
+        monkeypatch.setitem(sys.modules, name, mods[name])
+    for mod, cls in (("launch", "LaunchDescription"), ("launch.actions", "DeclareLaunchArgument"),
+                     ("launch.substitutions", "LaunchConfiguration"), ("launch_ros.actions", "Node"),
+                     ("launch_ros.parameter_descriptions", "ParameterValue")):
+        setattr(mods[mod], cls, type(cls, (_Recorder,), {}))
+    mods["ament_index_python.packages"].get_package_share_directory = \
+        lambda pkg: f"{share}/{pkg}"
+
+
+def test_launch_file_starts_both_nodes_with_shipped_params_and_sim_time(monkeypatch):
+    _stub_launch(monkeypatch, "/opt/ws/install/srms_modal_ros/share")
+    tree = ast.parse((ROOT / "launch" / "srms.launch.py").read_text())
+    imported = {n.module.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)} | \
+        {a.name.split(".")[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert imported <= {"os", "launch", "launch_ros", "ament_index_python"}
+    ld = runpy.run_path(str(ROOT / "launch" / "srms.launch.py"))["generate_launch_description"]()
+    actions = ld.args[0]
+    args = {a.args[0]: a.kwargs["default_value"] for a in actions if type(a).__name__ == "DeclareLaunchArgument"}
+    nodes = {a.kwargs["name"]: a.kwargs for a in actions if type(a).__name__ == "Node"}
+    # the shipped params, where setup.py installs them
+    assert args["params_file"] == "/opt/ws/install/srms_modal_ros/share/srms_modal_ros/config/default.yaml"
+    assert args["use_sim_time"] == "true"
+    # both nodes, by their executables (console scripts) and the names their params sections use
+    kw = _setup_kwargs(monkeypatch)
+    scripts = {s.split("=")[0].strip() for s in kw["entry_points"]["console_scripts"]}
+    from srms_core.params import NODE_PARAMETERS
+    assert set(nodes) == set(NODE_PARAMETERS)
+    for name, node in nodes.items():
+        assert node["package"] == "srms_modal_ros" and node["executable"] in scripts
+        first, overrides = node["parameters"]
+        assert type(first).__name__ == "LaunchConfiguration" and first.args == ("params_file",)
+        assert set(overrides) <= set(NODE_PARAMETERS[name]) | {"use_sim_time"}
+    sim, modal = nodes["srms_sim"]["parameters"][1], nodes["srms_modal"]["parameters"][1]
+    # use_sim_time wiring: the simulator owns /clock (its own use_sim_time false), the modal node follows it
+    assert sim["use_sim_time"] is False
+    for value in (sim["publish_clock"], modal["use_sim_time"]):
+        assert value.args[0].args == ("use_sim_time",) and value.kwargs == {"value_type": bool}
+    assert sim["start_paused"].args[0].args == ("start_paused",)
