@@ -7,14 +7,17 @@ import sys
 import pytest
 
 from srms_core.api import frequencies_report
+from installed import console_script
 from srms_core.calibrate import example_measurements_path
 
 MEASURED = str(example_measurements_path())
 
 
+SRMS = console_script("srms", "srms_core")  # the installed `srms` when there is one
+
+
 def run(*args):
-    p = subprocess.run([sys.executable, "-m", "srms_core", *args], capture_output=True, text=True,
-                       env=os.environ.copy(), timeout=300)
+    p = subprocess.run([*SRMS, *args], capture_output=True, text=True, env=os.environ.copy(), timeout=300)
     return p.returncode, p.stdout, p.stderr
 
 
@@ -157,7 +160,7 @@ def test_version_is_the_package_version():
 
 def test_closed_reader_ends_quietly():
     """`srms modes --json | head`: the reader goes away after a few bytes of about 1 MB."""
-    p = subprocess.Popen([sys.executable, "-m", "srms_core", "modes", "--samples", "2001", "--json"],
+    p = subprocess.Popen([*SRMS, "modes", "--samples", "2001", "--json"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=os.environ.copy())
     assert p.stdout.read(100).startswith(b"{")
     p.stdout.close()

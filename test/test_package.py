@@ -12,7 +12,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 ROOT = pathlib.Path(__file__).parents[1]
-LOCAL = {"srms_core", "srms_modal_ros", "fem_reference", "conftest", "ros_helpers"}
+LOCAL = {"srms_core", "srms_modal_ros", "fem_reference", "conftest", "ros_helpers", "installed"}
 #: rosdep keys of the non-ROS modules (ROS packages are their own key)
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "pytest": "python3-pytest",
           "hypothesis": "python3-hypothesis", "matplotlib": "python3-matplotlib",
@@ -128,3 +128,19 @@ def test_launch_file_starts_both_nodes_with_shipped_params_and_sim_time(monkeypa
     for value in (sim["publish_clock"], modal["use_sim_time"]):
         assert value.args[0].args == ("use_sim_time",) and value.kwargs == {"value_type": bool}
     assert sim["start_paused"].args[0].args == ("start_paused",)
+
+
+def test_tests_run_the_installed_executables():
+    """Under colcon (the package installed in a prefix of AMENT_PREFIX_PATH) the tests start
+    <prefix>/lib/srms_modal_ros/<script>, not `python -m` from the source tree."""
+    import os
+    from installed import console_script
+    prefixes = [pathlib.Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    ours = [p for p in prefixes if (p / "share" / "srms_modal_ros" / "package.xml").is_file()]
+    for script, module in (("srms", "srms_core"), ("srms_sim_node", "srms_modal_ros.sim_node"),
+                           ("srms_modal_node", "srms_modal_ros.modal_node"), ("srms-query", "srms_modal_ros.query")):
+        argv = console_script(script, module)
+        if ours:
+            assert argv == [str(ours[0] / "lib" / "srms_modal_ros" / script)]
+        else:
+            assert len(argv) == 1 and pathlib.Path(argv[0]).name == script or argv[1:] == ["-m", module]

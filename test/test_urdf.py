@@ -2,14 +2,14 @@
 parameters, rigid-body kinematics and mass properties computed here independently."""
 import math
 import pathlib
-import subprocess
-import sys
 import os
+import subprocess
 import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
 
+from installed import console_script
 from srms_core.joints import DriveParams
 from srms_core.urdf import DEFAULT_JOINT_NAMES, arm_urdf
 
@@ -151,7 +151,8 @@ def test_cli_urdf_file_and_stdout(tmp_path, changed):
     params = tmp_path / "p.yaml"
     params.write_text(changed.to_yaml())
     out = tmp_path / "arm.urdf"
-    run = lambda *a: subprocess.run([sys.executable, "-m", "srms_core", "urdf", "--params", str(params), *a],  # noqa
+    srms = console_script("srms", "srms_core")
+    run = lambda *a: subprocess.run([*srms, "urdf", "--params", str(params), *a],  # noqa: E731
                                     capture_output=True, text=True, env=os.environ.copy(), timeout=120)
     p = run("--output", str(out), "--joint-names", *NAMES)
     assert p.returncode == 0, p.stderr

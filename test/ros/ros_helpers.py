@@ -10,10 +10,8 @@ from __future__ import annotations
 import json
 import os
 import random
-import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -62,10 +60,7 @@ def make_node(request_cls, context, executor, *args, **kwargs):
     return node
 
 
-def console_script(name: str, module: str) -> list[str]:
-    """The installed console script next to this interpreter, else ``python -m module``."""
-    exe = shutil.which(name, path=str(Path(sys.executable).parent))
-    return [exe] if exe else [sys.executable, "-m", module]
+from installed import console_script  # noqa: E402 -- installed executables first (test/installed.py)
 
 
 class Proc:

@@ -1,12 +1,11 @@
 """Cross-process: srms_modal_node and srms-query as subprocesses, a client here, over DDS."""
 import json
 import subprocess
-import sys
 
 import yaml
 from std_srvs.srv import Trigger
 
-from .ros_helpers import run_query, trigger_json
+from .ros_helpers import console_script, run_query, trigger_json
 
 
 def _params_file(path, changes):
@@ -16,7 +15,7 @@ def _params_file(path, changes):
 
 
 def _cli_frequencies(params_file):
-    out = subprocess.run([sys.executable, "-m", "srms_core", "frequencies", "--json", "--params", str(params_file)],
+    out = subprocess.run(console_script("srms", "srms_core") + ["frequencies", "--json", "--params", str(params_file)],
                          capture_output=True, text=True, timeout=60, check=True)
     return json.loads(out.stdout)
 

@@ -3,7 +3,6 @@ fed parameter files (typos, stack files), and queried while busy."""
 import json
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
@@ -13,7 +12,7 @@ from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from .ros_helpers import DEADLINE, call, spin_until, trigger_json
+from .ros_helpers import DEADLINE, call, console_script, trigger_json
 from srms_core.params import NODE_PARAMETERS, ROS_NODE_PARAMETERS, SPEC_BY_NAME, load_params
 
 NODES = {"srms_modal": ("srms_modal_node", "srms_modal_ros.modal_node"),
@@ -74,7 +73,7 @@ def test_unknown_key_exits_2_naming_it_as_the_cli_does(spawn, tmp_path, node, do
     assert p.popen.wait(60) == 2
     lines = p.output().strip().splitlines()
     assert len(lines) == 1 and f"unknown parameter '{key}'" in lines[0] and hint in lines[0], lines
-    cli = subprocess.run([sys.executable, "-m", "srms_core", "frequencies", "--params", str(f)],
+    cli = subprocess.run(console_script("srms", "srms_core") + ["frequencies", "--params", str(f)],
                          capture_output=True, text=True, timeout=60)
     if node == "srms_modal":  # the CLI reads /** and srms_* sections; srms_sim's keys are srms_sim's
         assert cli.returncode == 2 and f"unknown parameter '{key}'" in cli.stderr and hint in cli.stderr
@@ -110,8 +109,9 @@ def test_stack_file_gives_the_cli_and_both_nodes_one_model(context, tmp_path):
     finally:
         modal.destroy_node()
         sim.destroy_node()
-    out = subprocess.run([sys.executable, "-m", "srms_core", "frequencies", "--json", "--modes", "1",
-                          "--params", str(f)], capture_output=True, text=True, timeout=120)
+    out = subprocess.run(console_script("srms", "srms_core") + ["frequencies", "--json", "--modes", "1",
+                                                                "--params", str(f)],
+                         capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["inputs"]["params"] == cli_model.to_nested()
     # two node sections that would give the nodes different models: the CLI says so
