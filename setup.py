@@ -13,6 +13,7 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(include=["srms_core", "srms_core.*", "srms_modal_ros", "srms_modal_ros.*"]),
+    package_dir={"": "."},  # a flat layout: `pip install -e` then extends sys.path, without a warning
     package_data={"srms_core": ["data/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),

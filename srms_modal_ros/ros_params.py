@@ -238,8 +238,10 @@ class ParameterGuard:
       rejects all of it with the reason, nothing changes;
     * post-set: the new state is stored and ``on_change(arm, values, changed)`` runs.
 
-    Set requests and every other callback of a node run on its executor one at a
-    time, so a service callback always sees one consistent (arm, values) pair.
+    Set requests run one at a time (the node's default callback group). On a
+    single-threaded node every other callback runs between them too, so ``arm`` and
+    ``values`` are one consistent pair; a node that serves from other threads (srms_modal)
+    keeps its own snapshot, replaced whole in ``on_change``.
     """
 
     def __init__(self, node, arm: ArmModel, values: Mapping[str, Any], node_params: Sequence[NodeParam],
