@@ -2,6 +2,7 @@
 import json
 import subprocess
 
+import pytest
 import yaml
 from std_srvs.srv import Trigger
 
@@ -56,6 +57,19 @@ def test_modal_node_matches_cli_follows_changes_rejects_invalid(spawn, tmp_path,
     assert json.loads(r.stdout) == {"payload.mass": 20000.0}
     r = run_query("frequencies", "--set", "query.n_modes=0")
     assert r.returncode == 1 and "query.n_modes" in r.stderr
+
+    # describe: type names, strict JSON (an unbounded range end is null), undeclared names exit 1
+    def strict(text):
+        return json.loads(text, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c} in {text}"))
+    r = run_query("describe", "link1.length", "query.n_modes", "configuration.locked")
+    assert r.returncode == 0, r.stderr
+    d = strict(r.stdout)
+    assert d["link1.length"]["type"] == "double" and d["link1.length"]["range"] == [0.0, None]
+    assert d["query.n_modes"]["type"] == "integer" and d["query.n_modes"]["range"] == [1, 50]
+    assert d["configuration.locked"]["type"] == "bool[]"
+    r = run_query("describe", "link1.length", "link1.lenght")
+    assert r.returncode == 1 and "link1.lenght" in r.stderr
+    assert list(strict(r.stdout)) == ["link1.length"]
     assert node.alive()
     assert node.stop() == 0, node.output()
 
