@@ -1,6 +1,8 @@
 """Shared fixtures: canonical parametrised models reused across the core tests."""
 import pytest
 
+import installed  # noqa: F401 -- under colcon test: the subprocesses run the install (test/installed.py)
+
 from srms_core import default_model
 
 

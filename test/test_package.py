@@ -137,6 +137,8 @@ def test_tests_run_the_installed_executables():
     from installed import console_script
     prefixes = [pathlib.Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
     ours = [p for p in prefixes if (p / "share" / "srms_modal_ros" / "package.xml").is_file()]
+    if "/build/srms_modal_ros/" in os.environ.get("PYTEST_ADDOPTS", ""):  # under colcon test
+        assert ours, "colcon test: the install of the build under test was not found"
     for script, module in (("srms", "srms_core"), ("srms_sim_node", "srms_modal_ros.sim_node"),
                            ("srms_modal_node", "srms_modal_ros.modal_node"), ("srms-query", "srms_modal_ros.query")):
         argv = console_script(script, module)
