@@ -135,31 +135,44 @@ def test_parameters_answer_within_100_ms_during_a_long_query(spawn, executor, cl
         t = time.monotonic()
         call(executor, get, GetParameters.Request(names=["link1.length"]))
         idle.append(time.monotonic() - t)
-    # 20 shapes, all joints free, with the paper model's frequencies beside them: about 3 s of
-    # computing here (a free base: about 10 s); the default 21 samples keep the answer small
-    # (100 kB: its transfer is not what is measured)
+    # 20 shapes, all joints free, with the paper model's frequencies beside them: 1-3 s of
+    # computing each here; the default 21 samples keep the answer small (100 kB: its transfer
+    # is not what is measured). One after the other, each new (the cache cannot answer), for
+    # at least 3 s, probed all the while.
     heavy = [Parameter(n, value=v).to_parameter_msg() for n, v in (
         ("query.n_mode_shapes", 20), ("query.model", "paper"), ("configuration.locked", [False, False, False]))]
+    queries = []
+
+    def start_query():
+        mass = Parameter("payload.mass", value=20000.0 + len(queries)).to_parameter_msg()
+        queries.append([time.monotonic(), None])
+        return long_query.call_async(SetParametersAtomically.Request(parameters=heavy + [mass]))
+
     t0 = time.monotonic()
-    fut = long_query.call_async(SetParametersAtomically.Request(parameters=heavy))
+    fut = start_query()
     lat_get, lat_freq = [], []
-    while not fut.done():
+    while True:
+        if fut.done():
+            queries[-1][1] = time.monotonic()
+            res = fut.result().result
+            assert res.successful, res.reason
+            assert len(json.loads(res.reason)["modes"]) == 20
+            if time.monotonic() - t0 > 3.0:
+                break
+            fut = start_query()
         t = time.monotonic()
         values = call(executor, get, GetParameters.Request(names=["link1.length", "query.n_samples"])).values
         lat_get.append(time.monotonic() - t)
-        assert values[0].double_value == 6.37 and values[1].integer_value == 21  # the query changes nothing
+        assert values[0].double_value == 6.37 and values[1].integer_value == 21  # the queries change nothing
         t = time.monotonic()
         assert trigger_json(executor, freq) == reference  # another report, from the cache
         lat_freq.append(time.monotonic() - t)
-        assert time.monotonic() - t0 < 120, "long query did not finish"
-    busy = time.monotonic() - t0
-    res = fut.result().result
-    assert res.successful, res.reason
-    assert len(json.loads(res.reason)["modes"]) == 20
-    assert busy > 1.5 and len(lat_get) >= 10, (busy, len(lat_get))  # clearly long (> 15x), probed throughout
+        assert time.monotonic() - t0 < 120, "long queries did not finish"
+    busy = [end - begin for begin, end in queries]
     q = lambda v: np.round(1e3 * np.percentile(v, [50, 90, 100]), 1)  # noqa
-    print(f"query {busy:.2f} s, {len(lat_get)} probes; ms p50/p90/max: idle {q(idle)}, get_parameters {q(lat_get)}, "
-          f"get_frequencies {q(lat_freq)}")
+    print(f"queries {np.round(busy, 2)} s, {len(lat_get)} probes; ms p50/p90/max: idle {q(idle)}, "
+          f"get_parameters {q(lat_get)}, get_frequencies {q(lat_freq)}")
+    assert sum(busy) > 3.0 and min(busy) > 0.3 and len(lat_get) >= 10, (busy, len(lat_get))  # long (> 3x)
     # within 100 ms (90 % of the probes: a loaded 2-core machine deschedules a process now
     # and then), never near the query's duration (before: each probe waited for all of it)
     for lat in (lat_get, lat_freq):
