@@ -10,11 +10,11 @@ import pathlib
 import numpy as np
 
 from . import paper_data
-from .eigen import frequencies
+from .api import fundamentals
 from .modes import compute_modes
 from .params import ArmModel, parse_joints
 
-__all__ = ["available", "mode_shapes", "frequency_sweeps", "arm_outline"]
+__all__ = ["available", "mode_shapes", "frequency_sweeps", "arm_outline", "dynamics_comparison"]
 
 #: Configurations of the paper's Figs. 2-9 (first mode, free and fixed base)
 FIGURE_CONFIGS = ("0-1-1", "1-0-1", "1-1-0", "1-1-1")
@@ -109,16 +109,13 @@ def frequency_sweeps(arm: ArmModel, path: pathlib.Path, lagrange=None) -> pathli
     for ax, joints, which, table in ((axes[0], "1-0-1", 1, paper_data.TABLE2),
                                      (axes[1], "1-1-0", 2, paper_data.TABLE3)):
         angles = np.linspace(0.0, 90.0, 19)
-        curves = {"exact, full model": [], "exact, paper model": []}
-        lag = []
-        for ang in angles:
-            theta = [90.0, 0.0, 0.0]
+        thetas = [[90.0, 0.0, 0.0] for _ in angles]
+        for theta, ang in zip(thetas, angles):
             theta[which] = ang
-            case = arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=theta)
-            curves["exact, full model"].append(frequencies(case, 1).omega[0])
-            curves["exact, paper model"].append(frequencies(case, 1, "paper").omega[0])
-            if lagrange is not None:
-                lag.append(lagrange(case, theta))
+        cases = [arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=t) for t in thetas]
+        curves = {"exact, full model": fundamentals(cases, "full"),  # one batch
+                  "exact, paper model": fundamentals(cases, "paper")}
+        lag = [lagrange(c, t) for c, t in zip(cases, thetas)] if lagrange is not None else []
         for (label, vals), style in zip(curves.items(), ("C0-", "C1--")):
             ax.plot(angles, vals, style, label=label)
         if lagrange is not None:
@@ -164,5 +161,31 @@ def slew_response(report: dict, path: pathlib.Path) -> pathlib.Path:
                  f"{inputs.get('base', '')} base, damping {inputs.get('damping_ratio', 0):g}")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return path
+
+
+def dynamics_comparison(cases: dict, path: pathlib.Path) -> pathlib.Path:
+    """Payload-centre deflection of the simulator and of the independent multibody
+    reference, and their difference (error band), one row per case of
+    :func:`srms_core.report.dynamics_reference`."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(len(cases), 2, figsize=(12, 3.2 * len(cases)), squeeze=False)
+    for row, (name, c) in zip(axes, cases.items()):
+        t, ref, ours = c["t"], 1e3 * np.asarray(c["reference"]), 1e3 * np.asarray(c["ours"])
+        row[0].plot(t, np.hypot(*ref.T), "k", lw=1.6, label="reference (rigid finite elements)")
+        row[0].plot(t, np.hypot(*ours.T), "C1", lw=0.8, label="srms simulator, defaults")
+        row[0].set_ylabel("|deflection of G| [mm]")
+        row[0].set_title(f"{c['title']}: peak {100 * c['peak_error']:+.2f} %")
+        row[0].legend(fontsize=8)
+        err = np.hypot(*(ours - ref).T)
+        row[1].fill_between(t, 0.0, err, color="C3", alpha=0.5)
+        row[1].set_ylabel("|ours - reference| [mm]")
+        row[1].set_title(f"RMS {100 * c['rms_error']:.2g} % of the peak")
+        for ax in row:
+            ax.grid(alpha=0.3)
+            ax.set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
     plt.close(fig)
     return path

@@ -361,7 +361,9 @@ NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
     "srms_modal": ("query.model", "query.n_modes", "query.n_mode_shapes", "query.n_samples", "query.tolerance",
                    "markers.frame_id", "markers.amplitude"),
     "srms_sim": ("joints", "command_interface", "publish_rate", "integration_step", "real_time_factor",
-                 "damping_ratio", "modes_per_link", "integrator.method", "integrator.rtol", "integrator.atol",
+                 "damping_ratio", "basis", "max_frequency", "modes_per_link", "high_mode_damping", "foreshortening",
+                 "integrator.method", "integrator.reference_solver", "integrator.step", "integrator.adaptive",
+                 "integrator.rho_inf", "integrator.rtol", "integrator.atol",
                  "start_paused", "publish_clock", "frame_id", "diagnostics_period"),
 }
 #: Declared by rclpy on every node (a stack file may set them under `/**`).

@@ -19,8 +19,16 @@ import signal
 import sys
 
 
+_RCLPY_HANDLES_SIGNALS = False  # set once rclpy.init() has installed its handlers (which chain to ours)
+
+
 def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+    # Before rclpy.init(): stop the start-up. After it, rclpy's handler has already shut the
+    # context down and the spin loop ends on its own; raising here would land in whatever
+    # Python code runs at that moment (a weakref callback of numba, say) and print
+    # "Exception ignored ... KeyboardInterrupt" with a traceback.
+    if not _RCLPY_HANDLES_SIGNALS:
+        raise KeyboardInterrupt
 
 
 def _stop_quietly_on_signals():
@@ -64,8 +72,10 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
     context, and Python would otherwise wait for it and report its failure at exit."""
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    global _RCLPY_HANDLES_SIGNALS
     _stop_quietly_on_signals()
     rclpy.init(args=args)
+    _RCLPY_HANDLES_SIGNALS = True
     node = executor = None
     clean = False
     try:
