@@ -12,6 +12,7 @@ import numpy as np
 from . import paper_data
 from .api import fundamentals
 from .modes import compute_modes
+from .outline import deflected_outline
 from .params import ArmModel, parse_joints
 
 __all__ = ["available", "mode_shapes", "frequency_sweeps", "arm_outline", "dynamics_comparison"]
@@ -37,33 +38,13 @@ def _pyplot():
 
 
 def arm_outline(arm: ArmModel, ms=None, mode: int = 0, scale: float = 0.0, n: int = 41) -> np.ndarray:
-    """Points (p, 2) [m] of the arm centreline O1 -> O2 -> O3 -> G, undeformed
-    (``scale = 0``) or with mode ``mode`` of ``ms`` added ``scale`` times
-    (absolute link displacements along the link normals, Shuttle motion of O1 included)."""
-    th = arm.theta
-    alpha = np.cumsum(th)
-    e = [np.array([np.cos(a), np.sin(a)]) for a in alpha]
-    nrm = [np.array([-np.sin(a), np.cos(a)]) for a in alpha]
-    pts = []
-    origin = np.zeros(2)
-    tip_disp = np.zeros(2)
-    for link, L in ((1, arm.L1), (2, arm.L2)):
-        x = np.linspace(0.0, L, n)
-        base = origin + np.outer(x, e[link - 1])
-        if ms is not None and scale:
-            v = ms.link_shape(mode, link, x)
-            axial = ms.axial_translation(mode)[link - 1]
-            base = base + scale * (np.outer(v, nrm[link - 1]) + axial * e[link - 1])
-        pts.append(base)
-        origin = origin + L * e[link - 1]
-    g = origin + (arm.L3 + arm.a) * e[2]
-    if ms is not None and scale:
-        o3 = ms.o3_translation(mode)
-        tip_disp = ms.payload_motion(mode)[:2]
-        pts.append(np.vstack([origin + scale * o3, g + scale * tip_disp]))
-    else:
-        pts.append(np.vstack([origin, g]))
-    return np.vstack(pts)
+    """Points (2n + 2, 2) [m] of the arm centreline O1 -> O2 -> O3 -> G, undeformed
+    (``scale = 0``) or with mode ``mode`` of ``ms`` added ``scale`` times: the core's
+    :func:`srms_core.outline.deflected_outline` (exact payload motion), as the ROS
+    markers draw it."""
+    if ms is None or not scale:
+        return deflected_outline(arm, n=n).polyline()
+    return deflected_outline(ms, mode, scale, n=n).polyline()
 
 
 def mode_shapes(arm: ArmModel, path: pathlib.Path) -> pathlib.Path:

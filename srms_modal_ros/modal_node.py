@@ -21,10 +21,12 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from srms_core.outline import deflected_outline
+
 from .callback_groups import BoundedCallbackGroup
 from .node_main import spin_node
 from .markers import mode_shape_markers
-from .reports import KINDS, MARKER_PARAMS, QUERY_PARAMS, ReportCache, query_key
+from .reports import KINDS, MARKER_PARAMS, QUERY_PARAMS, ReportCache, mode_outlines, query_key
 from .ros_params import ARM_NAMES, ParameterGuard, apply_changes, declare_arm, declare_node_params, \
     overrides_from_msgs
 
@@ -101,8 +103,15 @@ class ModalNode(Node):
                                "inputs": {"params": arm.to_nested(), "query": values}})
         self._frequencies_pub.publish(String(data=text))
         ok, text = self._report("modes", arm, values, keys["modes"])
-        modes = json.loads(text) if ok else None
-        self._markers_pub.publish(mode_shape_markers(arm, modes, values, None if ok else text))
+        outlines = []
+        if ok:
+            try:  # the core's outlines (exact payload motion), sampled as the modes report
+                outlines = mode_outlines(arm, values["query.n_mode_shapes"], values["markers.amplitude"],
+                                         values["query.n_samples"])
+            except Exception as e:  # noqa: BLE001 -- drawn as the error text
+                ok, text = False, f"mode shapes failed: {type(e).__name__}: {e}"
+        self._markers_pub.publish(mode_shape_markers(deflected_outline(arm, n=values["query.n_samples"]), outlines,
+                                                     values["markers.frame_id"], None if ok else text))
 
 
 def _executor():

@@ -3,19 +3,17 @@ core, the result cache, and mode-shape geometry for the RViz markers."""
 from __future__ import annotations
 
 import json
-import math
 import threading
 from collections import OrderedDict
 from typing import Any, Callable, Mapping
 
-import numpy as np
 
 from srms_core.params import ArmModel
 
 from .ros_params import NodeParam
 
 __all__ = ["QUERY_PARAMS", "MARKER_PARAMS", "KINDS", "ReportCache", "compute_json", "query_key",
-           "arm_polylines"]
+           "mode_outlines"]
 
 #: Query defaults used by the Trigger services and the latched topics.
 QUERY_PARAMS = (
@@ -104,56 +102,12 @@ class ReportCache:
         return len(self._items)
 
 
-# -- geometry for the markers (the model's global frame: O1 at the origin, x along the Shuttle axis)
-def _unit(a: float) -> np.ndarray:
-    return np.array([math.cos(a), math.sin(a)])
-
-
-def arm_polylines(arm: ArmModel) -> dict:
-    """Undeformed arm: joint points O1, O2, O3 and payload centre G, with the link
-    directions (e1, e2, e3) and normals (n1, n2, n3)."""
-    th = arm.theta
-    alpha = np.cumsum(th)
-    e = [_unit(a) for a in alpha]
-    n = [np.array([-v[1], v[0]]) for v in e]
-    o1 = np.zeros(2)
-    o2 = o1 + arm.L1 * e[0]
-    o3 = o2 + arm.L2 * e[1]
-    g = o3 + (arm.L3 + arm.a) * e[2]
-    return {"points": [o1, o2, o3, g], "e": e, "n": n}
-
-
-def mode_polylines(arm: ArmModel, modes_report: Mapping[str, Any] | None, amplitude: float) -> list:
-    """Deformed arm of each mode in ``modes_report``: a list of (index, omega, points (p, 2)).
-
-    Links: sampled transverse displacement (``absolute_m``, along the link normal;
-    the links' small axial motion is not drawn); end effector and payload: a rigid
-    segment from the deformed O3 turned by the payload rotation (slope at the end
-    of link 2 plus the wrist deflection r3).  Each mode is scaled so that its
-    largest drawn deflection is ``amplitude`` metres (mode sign as in the report).
-    """
-    if not modes_report:
-        return []
-    geo = arm_polylines(arm)
-    o, e, n = geo["points"], geo["e"], geo["n"]
-    out = []
-    for mode in modes_report.get("modes", []):
-        pts, defl = [], []
-        for lk in mode["links"]:
-            i = int(lk["link"]) - 1
-            x = np.asarray(lk["x_m"], dtype=float)
-            w = np.asarray(lk["absolute_m"], dtype=float)
-            pts.append(o[i][None, :] + x[:, None] * e[i][None, :])
-            defl.append(w[:, None] * n[i][None, :])
-        x2, w2 = np.asarray(mode["links"][-1]["x_m"]), np.asarray(mode["links"][-1]["absolute_m"])
-        slope = (w2[-1] - w2[-2]) / (x2[-1] - x2[-2]) if len(x2) > 1 else 0.0
-        phi_p = slope + float(mode["joint_deflection_rad"][2])
-        arm_len = arm.L3 + arm.a
-        # payload: rigid, small rotation phi_p about O3 (displacement phi_p * r along n3)
-        pts.append(np.array([o[2], o[3]]))
-        defl.append(np.array([defl[-1][-1], defl[-1][-1] + phi_p * arm_len * n[2]]))
-        peak = max(float(np.max(np.linalg.norm(d, axis=1))) for d in defl)
-        scale = amplitude / peak if peak > 0 and math.isfinite(peak) else 0.0
-        poly = np.vstack([p + scale * d for p, d in zip(pts, defl)])
-        out.append((int(mode["index"]), float(mode["omega_rad_s"]), poly))
-    return out
+# -- geometry for the markers: the core's deflected outline (srms_core.outline), one for all
+def mode_outlines(arm: ArmModel, n_modes: int, amplitude: float, n: int = 41) -> list:
+    """The deformed arm of each of the first ``n_modes`` modes: a list of (index, omega,
+    ArmOutline), each scaled so that its largest drawn displacement is ``amplitude``
+    metres (mode sign as in the modes report), with the exact payload motion."""
+    from srms_core.modes import compute_modes
+    from srms_core.outline import deflected_outline
+    ms = compute_modes(arm, n_modes)
+    return [(m, float(ms.omega[m]), deflected_outline(ms, m, None, amplitude=amplitude, n=n)) for m in range(len(ms))]

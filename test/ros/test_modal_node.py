@@ -1,6 +1,7 @@
 """In-process tests of the srms_modal node (fresh context per test, services over DDS)."""
 import json
 
+import numpy as np
 import pytest
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import DescribeParameters, GetParameters, SetParameters, SetParametersAtomically
@@ -12,7 +13,10 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from .ros_helpers import call, make_node, spin_until, trigger, trigger_json
 from srms_core import api
+from srms_core.modes import compute_modes
+from srms_core.outline import deflected_outline
 from srms_core.params import SCHEMA, default_model
+from srms_modal_ros.markers import OUTLINE_IDS, marker_angle
 from srms_modal_ros.modal_node import ModalNode
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
@@ -139,18 +143,35 @@ def test_query_service_is_per_call_and_leaves_state(modal, executor, client_node
     assert res.successful and len(json.loads(res.reason)["modes"]) == 1
 
 
-def test_mode_shape_markers_latched(modal, executor, client_node):
+def test_mode_shape_markers_latched_equal_the_core_outline(modal, executor, client_node):
+    """~/mode_shapes draws srms_core.outline.deflected_outline: every marker point equals the
+    core's, and mode 3's payload turns by exactly scale * ModeSet.payload_motion(2)[2]."""
     got = []
     client_node.create_subscription(MarkerArray, "/srms_modal/mode_shapes", got.append, LATCHED)
     spin_until(executor, lambda: got, what="latched ~/mode_shapes")
-    ns = [m.ns for m in got[-1].markers]
-    assert got[-1].markers[0].action == Marker.DELETEALL
-    assert ns.count("arm") == 3 and {"mode_1", "mode_2", "mode_3"} <= set(ns)
-    strip = next(m for m in got[-1].markers if m.ns == "mode_1" and m.type == Marker.LINE_STRIP)
-    assert len(strip.points) == 2 * 21 + 2 and strip.header.frame_id == "srms_base"
+    markers = got[-1].markers
+    assert markers[0].action == Marker.DELETEALL
+    ns = {m.ns for m in markers}
+    assert {"arm", "mode_1", "mode_2", "mode_3"} <= ns
     arm = default_model()  # theta1 = 90 deg: the undeformed arm runs along +y
-    base = next(m for m in got[-1].markers if m.ns == "arm" and m.type == Marker.LINE_STRIP)
-    assert base.points[-1].y == pytest.approx(arm.L1 + arm.L2 + arm.L3 + arm.a)
+    ms = compute_modes(arm, 3)
+    by = {(m.ns, m.id): m for m in markers}
+    for ns_, outline in [("arm", deflected_outline(arm, n=21))] + [
+            (f"mode_{k + 1}", deflected_outline(ms, k, None, amplitude=1.0, n=21)) for k in range(3)]:
+        for name, pts in (("link_1", outline.links[0]), ("link_2", outline.links[1]),
+                          ("end_effector", outline.end_effector), ("joints", outline.joints)):
+            m = by[(ns_, OUTLINE_IDS[name])]
+            assert m.header.frame_id == "srms_base"
+            np.testing.assert_allclose([(p.x, p.y) for p in m.points], pts, rtol=0, atol=1e-12)
+        payload = by[(ns_, OUTLINE_IDS["payload"])]
+        np.testing.assert_allclose([payload.pose.position.x, payload.pose.position.y], outline.payload, atol=1e-12)
+        assert marker_angle(payload) == pytest.approx(outline.payload_angle, abs=1e-12)
+    base = by[("arm", OUTLINE_IDS["end_effector"])]
+    assert base.points[0].y == pytest.approx(arm.L1 + arm.L2)
+    outline3 = deflected_outline(ms, 2, None, amplitude=1.0, n=21)  # the scale: from the drawn samples
+    drawn = marker_angle(by[("mode_3", OUTLINE_IDS["payload"])]) - arm.theta.sum()
+    exact = outline3.scale * ms.payload_motion(2)[2]
+    assert drawn == pytest.approx(exact, rel=1e-9, abs=1e-15)
 
 
 def test_core_failure_becomes_error_response(modal, executor, client_node, monkeypatch):
