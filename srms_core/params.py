@@ -364,7 +364,8 @@ NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
                  "damping_ratio", "basis", "max_frequency", "modes_per_link", "high_mode_damping", "foreshortening",
                  "integrator.method", "integrator.reference_solver", "integrator.step", "integrator.adaptive",
                  "integrator.rho_inf", "integrator.rtol", "integrator.atol",
-                 "start_paused", "publish_clock", "frame_id", "diagnostics_period"),
+                 "start_paused", "publish_clock", "frame_id", "diagnostics_period", "arm_shape.rate",
+                 "arm_shape.scale"),
 }
 #: Declared by rclpy on every node (a stack file may set them under `/**`).
 ROS_NODE_PARAMETERS = ("use_sim_time", "start_type_description_service")

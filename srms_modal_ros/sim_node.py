@@ -1,7 +1,7 @@
 """srms_sim: the core's reduced flexible dynamics as a ROS node (see msg_docs/ros.md).
 
-Commands in on joint_commands / ~/commands; joint_states, tip_deflection,
-~/modal_state, /clock and /diagnostics out; fixed integration step paced by
+Commands in on joint_commands / ~/commands / ~/joint_trajectory; joint_states,
+tip_deflection, ~/modal_state, ~/arm_shape, robot_description, /clock and /diagnostics out; fixed integration step paced by
 real_time_factor; ~/reset, ~/pause, ~/step for deterministic use.
 """
 import json
@@ -18,13 +18,16 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 from .description import RobotDescription
+from .markers import arm_shape_markers
 from .node_main import spin_node
 from . import sim_messages as msgs
 from .ros_params import ParameterGuard, declare_arm, declare_node_params
 from .sim_support import SIM_PARAMS, CommandError, Pacer, array_command, joint_state_command, \
-    substeps_per_period
+    substeps_per_period, trajectory_tables
 
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # setpoints: the newest win
@@ -79,7 +82,9 @@ class SimNode(Node):
         self.t_ns, self._since_pub, self.paused = 0, 0, values["start_paused"]
         self.fault = None  # reason of an integration failure, until ~/reset
         self.rebuild_error = None  # reason the last rebuild failed, until one succeeds
-        self._stats = {"commands_received": 0, "commands_rejected": 0, "steps": 0, "step_wall_s": 0.0}
+        self._stats = {"commands_received": 0, "commands_rejected": 0, "steps": 0, "step_wall_s": 0.0,
+                       "trajectories_received": 0, "trajectories_rejected": 0}
+        self._shape_ns = None  # sim time of the last ~/arm_shape
         self._window = (time.monotonic(), 0)
         self._energy_ref, self._passive = None, True
         self._js_pub = self.create_publisher(JointState, "joint_states", RELIABLE)
@@ -87,8 +92,10 @@ class SimNode(Node):
         self._modal_pub = self.create_publisher(Float64MultiArray, "~/modal_state", RELIABLE)
         self._clock_pub = self.create_publisher(Clock, "/clock", RELIABLE)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE)
+        self._shape_pub = self.create_publisher(MarkerArray, "~/arm_shape", RELIABLE)
         self.create_subscription(JointState, "joint_commands", self._on_joint_commands, COMMANDS)
         self.create_subscription(Float64MultiArray, "~/commands", self._on_array_commands, COMMANDS)
+        self.create_subscription(JointTrajectory, "~/joint_trajectory", self._on_trajectory, COMMANDS)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
         self.create_service(Trigger, "~/step", self._on_step)
@@ -187,6 +194,18 @@ class SimNode(Node):
         self._modal_pub.publish(msgs.modal_state(st))
         if v["publish_clock"] and not self.get_parameter("use_sim_time").value:
             self._clock_pub.publish(msgs.clock(self.t_ns))
+        rate = v["arm_shape.rate"]
+        if rate > 0 and (self._shape_ns is None or self.t_ns < self._shape_ns
+                         or self.t_ns - self._shape_ns >= round(1e9 / rate) - self._step_ns // 2):
+            self._shape_ns = self.t_ns
+            self._shape_pub.publish(self.arm_shape())
+
+    def arm_shape(self) -> MarkerArray:
+        """~/arm_shape now: the core's deflected outline of the simulator state."""
+        from srms_core.outline import deflected_outline
+        v = self.guard.values
+        return arm_shape_markers(deflected_outline(self.sim, scale=v["arm_shape.scale"]), v["frame_id"],
+                                 msgs.stamp(self.t_ns))
 
     # -- commands -----------------------------------------------------------------------------
     def _apply(self, commands):
@@ -223,6 +242,33 @@ class SimNode(Node):
             self._apply(array_command(self.guard.values["joints"], msg.data))
         except CommandError as e:
             self._reject(str(e))
+
+    def _reject_trajectory(self, reason):
+        self._stats["trajectories_rejected"] += 1
+        self.get_logger().warning(f"trajectory rejected: {reason}", throttle_duration_sec=1.0)
+
+    def _on_trajectory(self, msg):
+        """A JointTrajectory (positions, as joint_trajectory_controller takes it): linear
+        position tables in sim time from the header stamp (zero: now), starting from the
+        joints' present angles; joints not named keep their commands. All or nothing."""
+        if self._rebuild is not None:
+            return self._reject_trajectory("reset in progress")
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        t0 = self.sim.time + ((stamp_ns - self.t_ns) * 1e-9 if stamp_ns else 0.0)
+        points = [(p.time_from_start.sec + p.time_from_start.nanosec * 1e-9, p.positions, p.velocities)
+                  for p in msg.points]
+        try:
+            tables = trajectory_tables(self.guard.values["joints"], list(msg.joint_names), points, t0,
+                                       self.sim.state().theta)
+            from srms_core.inputs import Table
+            for j, ts, vs in tables:  # every table within the limits before any is applied
+                self.sim.check_command(j, "position", max(vs, key=abs))
+            for j, ts, vs in tables:
+                self.sim.set_profile(j, "position", Table(ts, vs))
+        except (CommandError, ValueError) as e:
+            return self._reject_trajectory(str(e))
+        self._stats["trajectories_received"] += 1
+        self._passive, self._energy_ref = False, None
 
     # -- services -----------------------------------------------------------------------------
     def _busy(self, response):
@@ -336,6 +382,8 @@ class SimNode(Node):
             "overruns": self._pacer.overruns if self._pacer else 0,
             "energy_J": energy, "energy_drift_relative": drift, "passive_since_reference": self._passive,
             "commands_received": s["commands_received"], "commands_rejected": s["commands_rejected"],
+            "trajectories_received": s["trajectories_received"],
+            "trajectories_rejected": s["trajectories_rejected"],
             **{f"integrator_{k}": v for k, v in self.sim.statistics().items()},
             "pending_reset": _build_key(self.guard.arm, v) != self._built,
         }

@@ -8,7 +8,7 @@ from typing import Mapping, Sequence
 from .ros_params import NodeParam
 
 __all__ = ["SIM_PARAMS", "INTERFACES", "CommandError", "joint_state_command", "array_command",
-           "substeps_per_period", "Pacer"]
+           "trajectory_tables", "substeps_per_period", "Pacer"]
 
 INTERFACES = ("effort", "velocity", "position")
 DEFAULT_JOINTS = ["shoulder_pitch", "elbow_pitch", "wrist_pitch"]
@@ -67,6 +67,10 @@ SIM_PARAMS = (
               "Shuttle axis, y in the arm plane; with a fixed base the model's inertial frame)"),
     NodeParam("diagnostics_period", 1.0, "wall seconds between /diagnostics messages", unit="s",
               low=0.05, high=60.0),
+    NodeParam("arm_shape.rate", 10.0, "~/arm_shape (the deflected arm, visualization_msgs/MarkerArray) "
+              "per second of simulated time, at publish times; 0 = not published", unit="Hz", low=0.0, high=1000.0),
+    NodeParam("arm_shape.scale", 1.0, "magnification of the elastic deflection drawn on ~/arm_shape, about "
+              "the rigid arm at the same joint angles (1 = as simulated)", low=0.0, high=1.0e4),
 )
 
 
@@ -108,6 +112,54 @@ def array_command(joints: Sequence[str], data: Sequence[float]) -> list[tuple[in
     if len(data) != len(joints):
         raise CommandError(f"~/commands: {len(data)} values, expected {len(joints)} (order {list(joints)})")
     return list(enumerate(_finite(data, "~/commands")))
+
+
+def trajectory_tables(joints: Sequence[str], names: Sequence[str], points: Sequence[tuple],
+                      t_start: float, current: Sequence[float]) -> list[tuple[int, list, list]]:
+    """A trajectory_msgs/JointTrajectory -> [(joint index, times [s], positions [rad])] of
+    linear position tables in sim time, as joint_trajectory_controller takes it.
+
+    ``points``: (time_from_start [s], positions, velocities) per point; ``t_start``: sim
+    time of time_from_start = 0; ``current``: the joints' positions now, the table's first
+    row when the first point lies after ``t_start`` (the motion starts where the arm is).
+    Rejected (CommandError, nothing applied): no names or points, duplicate or unknown
+    joint names, a point whose positions (or non-empty velocities) do not have one entry
+    per name, a non-finite time or position, times not strictly increasing or negative."""
+    if not names:
+        raise CommandError("~/joint_trajectory: no joint_names")
+    if len(set(names)) != len(names):
+        raise CommandError(f"~/joint_trajectory: duplicate joint names {list(names)}")
+    index = {n: j for j, n in enumerate(joints)}
+    unknown = [n for n in names if n not in index]
+    if unknown:
+        raise CommandError(f"~/joint_trajectory: unknown joint(s) {unknown}; ours are {list(joints)}")
+    if not points:
+        raise CommandError("~/joint_trajectory: no points")
+    times = []
+    for k, (t, positions, velocities) in enumerate(points, start=1):
+        if len(positions) != len(names):
+            raise CommandError(f"~/joint_trajectory: point {k} has {len(positions)} positions for "
+                               f"{len(names)} joint names")
+        if len(velocities) not in (0, len(names)):
+            raise CommandError(f"~/joint_trajectory: point {k} has {len(velocities)} velocities for "
+                               f"{len(names)} joint names")
+        if not math.isfinite(t) or t < 0.0:
+            raise CommandError(f"~/joint_trajectory: point {k} time_from_start {t!r} s (finite, >= 0)")
+        _finite(list(positions) + list(velocities), f"~/joint_trajectory point {k}")
+        if times and t <= times[-1]:
+            raise CommandError(f"~/joint_trajectory: times must increase: point {k} at {t:g} s after "
+                               f"{times[-1]:g} s")
+        times.append(float(t))
+    out = []
+    for i, name in enumerate(names):
+        j = index[name]
+        ts = [t_start + t for t in times]
+        vs = [float(p[i]) for _, p, _ in points]
+        if times[0] > 0.0:
+            ts.insert(0, t_start)
+            vs.insert(0, float(current[j]))
+        out.append((j, ts, vs))
+    return out
 
 
 def substeps_per_period(publish_rate: float, step: float) -> int:
