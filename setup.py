@@ -13,12 +13,15 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(include=["srms_core", "srms_core.*", "srms_modal_ros", "srms_modal_ros.*"]),
+    package_dir={"": "."},  # a flat layout: `pip install -e` then extends sys.path, without a warning
     package_data={"srms_core": ["data/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
-        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name, ["package.xml", "LICENSE"]),
         ("share/" + package_name + "/config", glob("srms_core/data/*.yaml")),
         ("share/" + package_name + "/msg_docs", glob("msg_docs/*.md")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+        ("share/" + package_name + "/urdf", glob("urdf/*.urdf")),
     ],
     python_requires=">=3.10",
     # ROS packages are deliberately absent: on a ROS install they come from
@@ -38,12 +41,11 @@ setup(
     maintainer_email="srms@example.invalid",
     description="Exact modal analysis and reduced flexible dynamics of the SRMS, with ROS 2 nodes",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "srms = srms_core.__main__:main",
-            "srms_modal_node = srms_modal_ros.modal_node:main",
-            "srms_sim_node = srms_modal_ros.sim_node:main",
+            "srms_modal_node = srms_modal_ros.node_main:modal_main",
+            "srms_sim_node = srms_modal_ros.node_main:sim_main",
             "srms-query = srms_modal_ros.query:main",
         ],
     },

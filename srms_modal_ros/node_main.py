@@ -1,27 +1,37 @@
-"""The ``main()`` of both nodes (ros2/examples jazzy pattern), and what guards it.
+"""The ``main()`` of both nodes (ros2/examples jazzy pattern), their console scripts,
+and what guards them.
 
-Bad start-ups end with one line and exit code 2, never a traceback: every
-``--params-file`` is read first with the core's bounded YAML reader
-(:func:`srms_core.yaml_safe.load_yaml`: missing, binary, non-UTF-8, anchor/alias,
-deeply nested or oversized files), rcl's own argument and parameter-file errors are
-caught, and so is any failure while the node is built (invalid overrides: the
-parameter and its allowed range).
+* start-up: bad start-ups end with one line ``label: reason`` and exit code 2, never a
+  traceback: every ``--params-file`` is read first with the core's bounded YAML reader
+  (:func:`srms_core.yaml_safe.load_yaml`: missing, binary, non-UTF-8, anchor/alias,
+  deeply nested or oversized files), rcl's own argument and parameter-file errors are
+  caught, and so is any failure while the node is built (invalid overrides: the
+  parameter and its allowed range). Keys the node does not declare (a typo in a
+  ``--params-file``, ``-p``) are refused the same way, naming the parameter, as the CLI
+  does for the same file (``srms_core.params.check_parameter_names``);
+* a second node with the same fully qualified name is detected on the hidden latched
+  topic ``~/_instance`` (pid, host and start time of each instance): the one started
+  later prints one line and exits with code 2, the earlier one logs a warning and goes
+  on, so services and topics are not served twice;
+* ready: one INFO line saying what the node serves;
+* SIGINT / SIGTERM: a clean stop with exit code 0, whenever the signal comes. rclpy's
+  handler shuts the context down under whatever callback is running; what that
+  callback then does with the context (publish, wait) fails, and such a failure
+  after the shutdown is the stop itself, not an error.
 
-A second node with the same fully qualified name is detected on the hidden latched
-topic ``~/_instance`` (pid, host and start time of each instance): the one started
-later prints one line and exits with code 2, the earlier one logs a warning and goes
-on, so services and topics are not served twice.
+Heavy imports (rclpy) happen inside the entry functions, after the signal handlers are
+set, so that a signal during start-up stops the program quietly too.
 """
 from __future__ import annotations
 
+import importlib
 import json
 import os
+import re
+import signal
 import socket
 import sys
 import time
-
-import rclpy
-from rclpy.executors import ExternalShutdownException
 
 __all__ = ["spin_node", "params_files", "InstanceGuard", "DuplicateNode"]
 
@@ -66,6 +76,8 @@ def _init_quietly(args) -> None:
     standard streams meanwhile (its own "[ERROR] [rcl]: Failed to parse global
     arguments" line) is held back and dropped on failure, written out on success."""
     import tempfile
+
+    import rclpy
     try:
         for stream in (sys.stdout, sys.stderr):
             stream.flush()
@@ -139,32 +151,141 @@ class InstanceGuard:
             "it exits, this one goes on", throttle_duration_sec=10.0)
 
 
-def spin_node(factory, label: str, args=None) -> None:
+_RCLPY_HANDLES_SIGNALS = False  # set once rclpy.init() has installed its handlers (which chain to ours)
+
+
+def _interrupt(signum, frame):
+    # Before rclpy.init(): stop the start-up. After it, rclpy's handler has already shut the
+    # context down and the spin loop ends on its own; raising here would land in whatever
+    # Python code runs at that moment (a weakref callback of numba, say) and print
+    # "Exception ignored ... KeyboardInterrupt" with a traceback.
+    if not _RCLPY_HANDLES_SIGNALS:
+        raise KeyboardInterrupt
+
+
+def _stop_quietly_on_signals():
+    """SIGTERM as SIGINT (KeyboardInterrupt) until rclpy installs its handlers, which chain to these."""
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
+
+
+_HIDDEN = re.compile(r"/(get|set|list|describe)_parameters?(_atomically)?$|/get_parameter_types$"
+                     r"|/get_type_description$|^/parameter_events$|^/rosout$|/_instance$")
+
+
+def ready_line(node) -> str:
+    """``<node> ready: serves ...`` from the node's own services and topics (standard ones left out)."""
+    def names(items, attr):
+        out = [node.resolve_service_name(n) if attr == "srv_name" else n for n in (getattr(i, attr) for i in items)]
+        return ", ".join(sorted(n for n in out if not _HIDDEN.search(n))) or "none"
+    return (f"{node.get_fully_qualified_name()} ready: services {names(node.services, 'srv_name')}; "
+            f"publishes {names(node.publishers, 'topic_name')}; "
+            f"subscribes {names(node.subscriptions, 'topic_name')}")
+
+
+def check_overrides(node) -> None:
+    """ValueError naming the first parameter override (``--params-file``, ``-p``) the node
+    does not declare: it would be silently ignored otherwise."""
+    from srms_core.params import check_parameter_names
+    overrides = getattr(node, "_parameter_overrides", {})  # rclpy has no public accessor
+    declared = node.list_parameters([], 0).names
+    check_parameter_names(overrides, declared, " in the parameter overrides (--params-file / -p)",
+                          node.get_name())
+
+
+def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
     """Init, build the node with ``factory()``, spin until shutdown, clean up.
 
     Bad start-ups (unreadable or hostile ``--params-file``, rcl argument errors,
-    invalid ``-p`` overrides, a failure while building the node) and a second node of
-    the same name print one line ``label: reason`` and exit with code 2.
-    """
+    invalid or undeclared ``-p`` / params-file overrides, a failure while building the
+    node) and a second node of the same name print one line ``label: reason`` to stderr
+    and exit with code 2.
+
+    ``executor_factory``: e.g. a MultiThreadedExecutor for a node whose callback groups
+    let long work run beside the parameter services (default: single-threaded). After a
+    clean stop of such a node the process ends at once (``os._exit(0)``, after the node
+    and the context are shut down): a worker still busy with a long query, or a callback
+    that became ready as the signal came, has nothing left to do but fail on the shut-down
+    context, and Python would otherwise wait for it and report its failure at exit."""
+    global _RCLPY_HANDLES_SIGNALS
+    _stop_quietly_on_signals()
     argv = sys.argv if args is None else args
-    node = None
+    node = executor = None
+    clean = False
+    refused = None  # the one line of a bad start-up or a duplicate node
     try:
-        _check_params_files(argv)
-        _init_quietly(args)
+        import rclpy
+        from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    except KeyboardInterrupt:  # a signal during the imports
+        return
+    try:
+        try:
+            _check_params_files(argv)
+            _init_quietly(args)
+        except ValueError as e:
+            refused = e
+            return
+        _RCLPY_HANDLES_SIGNALS = True
         try:
             node = factory()
-        except ValueError:
-            raise
+            check_overrides(node)
         except Exception as e:  # noqa: BLE001 -- a start-up failure is one line, not a traceback
-            raise ValueError(f"start-up failed: {type(e).__name__}: {_rcl_reason(e)}") from None
+            if not rclpy.ok():
+                clean = True
+                return  # a signal stopped the start-up
+            refused = e if isinstance(e, ValueError) else \
+                f"start-up failed: {type(e).__name__}: {_rcl_reason(e)}"
+            return
         InstanceGuard(node, label)
-        rclpy.spin(node)
+        executor = (executor_factory or SingleThreadedExecutor)()
+        executor.add_node(node)
+        node.get_logger().info(ready_line(node))
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.5)
+        clean = True
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, DuplicateNode) as e:
-        print(f"{label}: {' '.join(str(e).split())}", file=sys.stderr, flush=True)
-        raise SystemExit(2)
+        clean = True
+    except DuplicateNode as e:
+        refused = e
+    except Exception:  # noqa: BLE001
+        if rclpy.ok():
+            raise  # a real failure: show it
+        clean = True  # the context was shut down under a running callback (a signal): the stop itself
     finally:
+        workers = getattr(executor, "_executor", None) is not None  # rclpy's thread pool (multi-threaded)
+        if refused is not None:
+            print(f"{label}: {' '.join(str(refused).split())}", file=sys.stderr, flush=True)
+        if executor is not None:
+            executor.shutdown(timeout_sec=0.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        if refused is not None:
+            if workers:
+                sys.stdout.flush()
+                os._exit(2)
+            raise SystemExit(2)
+    if clean and workers:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
+
+
+def _run(module: str) -> int:
+    _stop_quietly_on_signals()
+    try:
+        importlib.import_module(module).main()
+    except KeyboardInterrupt:  # a signal before rclpy took over
+        pass
+    return 0
+
+
+def modal_main() -> int:
+    """Console script ``srms_modal_node``."""
+    return _run("srms_modal_ros.modal_node")
+
+
+def sim_main() -> int:
+    """Console script ``srms_sim_node``."""
+    return _run("srms_modal_ros.sim_node")
+
