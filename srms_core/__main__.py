@@ -144,6 +144,7 @@ def _progress_bar():
 def _cmd_simulate(args):
     if not 0.0 < args.duration <= MAX_DURATION:  # also NaN
         raise ValueError(f"--duration must be a finite number in (0, {MAX_DURATION:g}] [s], got {args.duration:g}")
+    arm = arm_from_args(args)  # bad input answered before the simulator (scipy) is imported
     from .simulate import simulate_report, series_to_csv
     kw = {}
     for name in ("basis", "max_frequency", "modes_per_link", "damping_ratio", "high_mode_damping", "method",
@@ -154,7 +155,7 @@ def _cmd_simulate(args):
             kw[name] = v
     if args.no_foreshortening:
         kw["foreshortening"] = False
-    rep = simulate_report(arm_from_args(args), args.duration, bang_bang=args.bang_bang, rate=args.rate,
+    rep = simulate_report(arm, args.duration, bang_bang=args.bang_bang, rate=args.rate,
                           smooth_bang_bang=args.smooth_bang_bang, command_file=args.command_file,
                           initial_modal=args.initial_modal, initial_static_load=args.initial_static_load,
                           sample_dt=args.sample_dt, progress=_progress_bar(), **kw)

@@ -288,4 +288,3 @@ def modal_main() -> int:
 def sim_main() -> int:
     """Console script ``srms_sim_node``."""
     return _run("srms_modal_ros.sim_node")
-

@@ -34,9 +34,13 @@ def _write(tmp_path, name):
     return str(p)
 
 
-def _one_line_exit_2(proc, fragments):
+def _one_line_exit_2(proc, fragments, started=False):
+    """``started``: the node got as far as its ready line (issue 10) before it learned of the
+    duplicate; that INFO line is left out, the refusal itself must be one line."""
     proc.popen.wait(60)
     out = proc.output().strip().splitlines()
+    if started:
+        out = [line for line in out if not (line.startswith("[INFO]") and " ready: services " in line)]
     assert proc.popen.returncode == 2, proc.output()[-2000:]
     assert len(out) == 1 and "Traceback" not in out[0], proc.output()[-2000:]
     assert all(f in out[0] for f in fragments), out[0]
@@ -69,7 +73,7 @@ def test_second_sim_node_with_the_same_name_exits_first_keeps_serving(spawn, exe
     step = client_node.create_client(Trigger, "/srms_sim/step")
     spin_until(executor, step.service_is_ready, what="first sim node")
     second = spawn("srms_sim_node", "srms_modal_ros.sim_node", "--ros-args", "-p", "start_paused:=true")
-    _one_line_exit_2(second, ["already running", "/srms_sim"])
+    _one_line_exit_2(second, ["already running", "/srms_sim"], started=True)
     spin_until(executor, lambda: client_node.count_services("/srms_sim/step") == 1, what="one step server")
     res = trigger(executor, step)
     assert res.success and json.loads(res.message)["sim_time_ns"] == 10_000_000  # one node, one step
