@@ -69,7 +69,9 @@ def test_json_doc_modes_keys_are_the_output_keys_and_fixed_base_shuttle_motion()
     rep = api.modes_report(arm, 2, "paper", n_samples=3)
     doc = _doc_keys("srms.modes/1")
     top = {k for k in doc if not k.startswith(("modes[", "..."))}
-    assert top | {"modes"} == set(rep) - {"schema", "inputs", "omega_rad_s", "near_zero_rad_s"}  # as frequencies
+    as_frequencies = set(_doc_keys("srms.frequencies/1"))  # "Everything in srms.frequencies/1, plus"
+    assert {"omega_rad_s", "near_zero_rad_s", "count_checked", "warnings"} <= as_frequencies
+    assert top | {"modes"} == set(rep) - {"schema", "inputs"} - as_frequencies
     mode = {k.split(".", 1)[1] for k in doc if k.startswith("modes[i].") and not k.startswith("modes[i].links")}
     assert mode == set(rep["modes"][0]) - {"index", "links"}
     link = {k[3:] for k in doc if k.startswith("...")} | {"x_m"}
