@@ -355,30 +355,32 @@ def _check_resume(old, study, base, inputs, output, chunk_size) -> int:
 def add_arguments(p) -> None:
     """The ``sweep`` subcommand's options (argparse)."""
     src = p.add_argument_group("cases (one of)")
-    src.add_argument("--study", metavar="FILE.csv|FILE.yaml", help="one row per case (columns: msg_docs/json.md)")
+    src.add_argument("--study", metavar="FILE.csv|FILE.yaml", help="one row per case (columns: msg_docs/json.md) (default: none)")
     src.add_argument("--grid", action="append", metavar="NAME=VALUES",
                      help="a grid axis: START:STOP:COUNT, a comma list, or 'all' for joints/base; repeat for "
-                          "the product (the first varies slowest)")
-    src.add_argument("--random", type=int, metavar="N", help="N random configurations (brakes, base, angles)")
-    p.add_argument("--seed", type=int, default=0, help="seed of --random and --samples (default 0)")
-    p.add_argument("--params", metavar="FILE", help="parameter YAML for every column a case does not give")
-    p.add_argument("--modes", type=int, default=1, metavar="K", help="flexible frequencies per case (default 1)")
-    p.add_argument("--output", metavar="FILE.csv|FILE.json",
-                   help="written in chunks as they finish; an existing output of the same study is continued")
-    p.add_argument("--restart", action="store_true", help="discard an existing --output instead of continuing it")
-    p.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK, metavar="M", help="cases per chunk")
+                          "the product (the first varies slowest) (default: none)")
+    src.add_argument("--random", type=int, metavar="N", help="N random configurations (brakes, base, angles) (default: none)")
+    p.add_argument("--seed", type=int, default=0, help="seed of --random and --samples (default: %(default)s)")
+    p.add_argument("--params", metavar="FILE", help="parameter YAML for every column a case does not give (default: shipped data set)")
+    p.add_argument("--modes", type=int, default=1, metavar="K", help="flexible frequencies per case (default: %(default)s)")
+    p.add_argument("--output", metavar="FILE.csv|FILE.json|-",
+                   help="written in chunks as they finish; an existing output of the same study is continued; "
+                        "- = the rows on stdout (default: stdout)")
+    p.add_argument("--restart", action="store_true", help="discard an existing --output instead of continuing it (default: continue)")
+    p.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK, metavar="M", help="cases per chunk (default: %(default)s)")
     p.add_argument("--scheduler", metavar="processes|ADDRESS",
                    help="Dask: a local cluster of worker processes, or a running scheduler (tcp://host:8786); "
-                        "needs the extra 'scale'")
+                        "needs the extra 'scale' (default: this process)")
     p.add_argument("--workers", type=int, metavar="W", help="workers of --scheduler processes (default: CPUs)")
     u = p.add_argument_group("uncertainty propagation")
-    u.add_argument("--samples", type=int, metavar="N", help="draws of the fitted parameters per configuration")
+    u.add_argument("--samples", type=int, metavar="N", help="draws of the fitted parameters per configuration (default: none)")
     u.add_argument("--from-calibration", metavar="FIT.json",
-                   help="the report of `calibrate --json` (fitted values, sigma, correlation)")
-    u.add_argument("--scaled-sigma", action="store_true", help="draw with sigma_scaled (inflated by the misfit)")
-    u.add_argument("--percentiles", type=float, nargs="+", default=[5.0, 50.0, 95.0], metavar="P")
-    u.add_argument("--figure", metavar="FILE.png", help="plot of the distributions (matplotlib)")
-    p.add_argument("--json", action="store_true", help="print JSON (the rows, or the summary with --output)")
+                   help="the report of `calibrate --json` (fitted values, sigma, correlation) (default: none)")
+    u.add_argument("--scaled-sigma", action="store_true", help="draw with sigma_scaled (inflated by the misfit) (default: sigma)")
+    u.add_argument("--percentiles", type=float, nargs="+", default=[5.0, 50.0, 95.0], metavar="P",
+                   help="percentiles of each distribution (default: %(default)s)")
+    u.add_argument("--figure", metavar="FILE.png", help="plot of the distributions (matplotlib) (default: none)")
+    p.add_argument("--json", action="store_true", help="print JSON (the rows, or the summary with --output) (default: text/CSV)")
 
 
 def _configs(args, required: bool) -> Study | None:
@@ -414,6 +416,8 @@ def cli(args, progress=None):
 def _cli(args, progress):
     import sys
     from .params import load_params
+    if args.output == "-":  # as every command's --output -: stdout
+        args.output = None
     if args.samples is not None or args.from_calibration is not None:
         return _cli_uncertainty(args, progress)
     for opt in ("figure",):

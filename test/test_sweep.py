@@ -145,7 +145,9 @@ def test_interrupted_json_study_resumes_to_the_same_rows(tmp_path, arm):
 @pytest.mark.parametrize("how", ["processes", "address"])
 def test_dask_two_workers_equal_the_single_process_run(tmp_path, arm, how):
     """A local cluster of 2 worker processes (dask.distributed, in the test extra): started
-    by the sweep (--scheduler processes), or running already (--scheduler ADDRESS)."""
+    by the sweep (--scheduler processes), or running already (--scheduler ADDRESS); skipped
+    where the optional 'scale' extra is absent (a colcon venv of package.xml's test_depends)."""
+    pytest.importorskip("distributed")
     from srms_core.distributed import local_cluster
     study = random_study(240, 9)
     one, two = tmp_path / "one.csv", tmp_path / "two.csv"
