@@ -203,8 +203,8 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
 
     ``executor_factory``: e.g. a MultiThreadedExecutor for a node whose callback groups
     let long work run beside the parameter services (default: single-threaded). After a
-    clean stop of such a node the process ends at once (``os._exit(0)``, after the node
-    and the context are shut down): a worker still busy with a long query, or a callback
+    clean stop of such a node the process ends at once (``os._exit(0)``, once the
+    executor is shut down; the context already is): a worker still busy with a long query, or a callback
     that became ready as the signal came, has nothing left to do but fail on the shut-down
     context, and Python would otherwise wait for it and report its failure at exit."""
     global _RCLPY_HANDLES_SIGNALS
@@ -257,6 +257,12 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
             print(f"{label}: {' '.join(str(refused).split())}", file=sys.stderr, flush=True)
         if executor is not None:
             executor.shutdown(timeout_sec=0.0)
+        if clean and workers and refused is None:
+            # stopped by a signal with rclpy's worker threads: nothing is left to release that
+            # the exit does not release, and destroying the node could wait on a busy worker
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
