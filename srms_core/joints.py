@@ -58,8 +58,8 @@ import scipy.linalg
 
 from .inputs import Constant, Profile
 
-__all__ = ["DRIVE_MODES", "DriveParams", "Drives", "saturate", "SATURATION_KNEE", "modal_damping_matrix", "carry_over", "projection_matrix",
-           "check_joint", "check_damping_ratio"]
+__all__ = ["DRIVE_MODES", "DriveParams", "Drives", "saturate", "SATURATION_KNEE", "modal_damping_matrix",
+           "carry_over", "projection_matrix", "check_joint", "check_damping_ratio"]
 
 #: Drive modes of :meth:`Drives.set_command`.
 DRIVE_MODES = ("effort", "velocity", "position", "none")
