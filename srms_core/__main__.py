@@ -128,7 +128,8 @@ def _cmd_lagrange(args):
     i = rep["inputs"]
     return "\n".join([f"Lagrange (Eq. 28), joints {i['joints']}, {i['base']} base, modes at {i['modes_at_deg']} deg, "
                       f"theta = {i['theta_deg']} deg, {i['modes_per_link']} mode(s) per link"]
-                     + [f"omega_{k + 1:<3d} {w:14.8f} rad/s" for k, w in enumerate(rep["omega_rad_s"])])
+                     + [f"omega_{k + 1:<3d} {w:14.8f} rad/s" for k, w in enumerate(rep["omega_rad_s"])]
+                     + [f"warning: {w}" for w in rep["warnings"]])
 
 
 def _progress_bar():
@@ -166,7 +167,7 @@ def _cmd_simulate(args):
     where = "stdout" if args.output == "-" else args.output
     lines = [f"simulated {args.duration:g} s" + (f", written to {where}" if args.output else "")]
     lines += [f"  {k}: {v}" for k, v in summary.items()]
-    return "\n".join(lines)
+    return "\n".join(lines + [f"warning: {w}" for w in rep["warnings"]])
 
 
 def _cmd_calibrate(args):

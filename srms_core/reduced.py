@@ -1139,8 +1139,8 @@ def lagrange_report(arm: ArmModel, modes_at_deg=(90.0, 0.0, 0.0), theta_deg=None
     Returns
     -------
     dict with ``omega_rad_s`` (flexible frequencies, ascending), ``near_zero_rad_s``,
-    ``modal_labels``, ``polynomial_max_deviation``, ``mode_set_omega_rad_s`` and
-    ``inputs``.
+    ``modal_labels``, ``polynomial_max_deviation``, ``mode_set_omega_rad_s``,
+    ``warnings`` (parameters outside the certified domain) and ``inputs``.
     """
     modes_at = _theta3(modes_at_deg, "modes_at_deg")
     theta = _theta3(arm.theta_deg if theta_deg is None else theta_deg, "theta_deg")
@@ -1157,4 +1157,12 @@ def lagrange_report(arm: ArmModel, modes_at_deg=(90.0, 0.0, 0.0), theta_deg=None
         "modal_labels": list(basis.labels),
         "mode_set_omega_rad_s": [float(v) for v in basis.omega_ref],
         "polynomial_max_deviation": float(basis.max_deviation),
+        "warnings": _domain_warnings(arm),
     }
+
+
+def _domain_warnings(arm) -> list[str]:
+    """Parameters outside the certified domain of the exact solver (srms_core.certify),
+    which the mode sets and the reduced model come from."""
+    from .certify import domain_warnings
+    return list(domain_warnings(arm))

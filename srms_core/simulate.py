@@ -317,6 +317,8 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     if t_quiet < duration and np.count_nonzero(ser.t >= t_quiet) >= 6:
         summary["residual_vibration"] = residual_vibration(ser, t_quiet)
     out["summary"] = summary
+    from .certify import domain_warnings
+    out["warnings"] = list(domain_warnings(arm))     # parameters outside the certified domain
     return out
 
 

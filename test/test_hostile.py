@@ -2,6 +2,7 @@
 one line naming the file (and the parameter where one is to blame), no traceback,
 within a bounded time and memory (issue 12; the loader is srms_core/yaml_safe.py)."""
 import os
+import json
 import subprocess
 import sys
 import time
@@ -260,3 +261,19 @@ def test_numerical_failure_names_the_parameters_outside_the_domain(tmp_path, arm
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].endswith(
         "(parameters outside the certified domain: link1.flexural_rigidity, link2.flexural_rigidity)"), err
+
+
+@pytest.mark.parametrize("cmd", [["lagrange"], ["simulate", "--duration", "0.5"]])
+def test_reduced_model_results_outside_the_domain_carry_the_warning(tmp_path, cmd):
+    """lagrange and simulate answer with the certified-domain warning of their parameters
+    (JSON ``warnings`` and a text line); the shipped data set gives none."""
+    p = tmp_path / "stiff.yaml"
+    p.write_text("/**:\n  ros__parameters:\n    link1:\n      flexural_rigidity: 1.0e+300\n")
+    for params, expected in ((str(p), 1), (None, 0)):
+        args = [sys.executable, "-m", "srms_core", *cmd, "--json"] + (["--params", params] if params else [])
+        out = subprocess.run(args, capture_output=True, text=True, timeout=120)
+        assert out.returncode == 0, out.stderr
+        warnings = json.loads(out.stdout)["warnings"]
+        assert len(warnings) == expected, warnings
+        if expected:
+            assert "link1.flexural_rigidity" in warnings[0] and "certified domain" in warnings[0]
