@@ -12,6 +12,8 @@ from srms_core.batch import BatchModel, batch_frequencies
 from srms_core.cases import CaseSet
 from srms_core.eigen import frequencies, mode_count
 
+from strategies import arm_values
+
 
 def _random_cases(arm, n, seed):
     rng = np.random.default_rng(seed)
@@ -92,20 +94,7 @@ def test_random_batch_equals_scalar_without_fallback(arm, n_modes):
                                                     for i in range(len(cases))])
 
 
-_pos = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)
-_case = st.fixed_dictionaries({
-    "link1.length": _pos(3, 10), "link2.length": _pos(3, 10),
-    "link1.mass_per_length": _pos(1, 20), "link2.mass_per_length": _pos(1, 20),
-    "link1.flexural_rigidity": _pos(1e5, 1e7), "link2.flexural_rigidity": _pos(1e5, 1e7),
-    "end_effector.length": _pos(0, 3), "payload.mass": _pos(10, 5e4), "payload.inertia": _pos(10, 1e6),
-    "payload.offset": _pos(0, 3), "shuttle.mass": _pos(1e3, 1e5), "shuttle.inertia": _pos(1e4, 1e7),
-    "shuttle.offset": _pos(0, 20),
-    "joints.locked_stiffness": st.tuples(_pos(1e4, 1e8), _pos(1e4, 1e8), _pos(1e4, 1e8)),
-    "joints.gear_inertia": st.tuples(_pos(0, 5e3), _pos(0, 5e3), _pos(0, 5e3)),
-    "configuration.locked": st.tuples(st.booleans(), st.booleans(), st.booleans()),
-    "configuration.base": st.sampled_from(["fixed", "free"]),
-    "configuration.theta_deg": st.tuples(_pos(-180, 180), _pos(-150, 150), _pos(-150, 150)),
-})
+_case = arm_values(joints=True)
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -10,6 +10,8 @@ from srms_core import paper_data, parse_joints
 from srms_core.assembly import FullModel
 from srms_core.eigen import frequencies, mode_count, n_near_zero
 
+from strategies import arm_values
+
 
 def _beam_roots(f, n):
     """First n roots x > 0.5 of f by sign change on a fine grid and brentq."""
@@ -99,18 +101,7 @@ def test_dynamic_stiffness_is_symmetric_and_singular_at_roots(arm):
 
 
 # -- property-based: random valid models and angles ---------------------------------
-_pos = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)
-models = st.fixed_dictionaries({
-    "link1.length": _pos(3, 10), "link2.length": _pos(3, 10),
-    "link1.mass_per_length": _pos(1, 20), "link2.mass_per_length": _pos(1, 20),
-    "link1.flexural_rigidity": _pos(1e5, 1e7), "link2.flexural_rigidity": _pos(1e5, 1e7),
-    "end_effector.length": _pos(0, 3), "payload.mass": _pos(10, 5e4), "payload.inertia": _pos(10, 1e6),
-    "payload.offset": _pos(0, 3), "shuttle.mass": _pos(1e3, 1e5), "shuttle.inertia": _pos(1e4, 1e7),
-    "shuttle.offset": _pos(0, 20),
-    "configuration.locked": st.tuples(st.booleans(), st.booleans(), st.booleans()),
-    "configuration.base": st.sampled_from(["fixed", "free"]),
-    "configuration.theta_deg": st.tuples(_pos(-180, 180), _pos(-150, 150), _pos(-150, 150)),
-})
+models = arm_values(joints=False)
 STIFFNESSES = ["link1.flexural_rigidity", "link2.flexural_rigidity", "joints.locked_stiffness"]
 MASSES = ["link1.mass_per_length", "link2.mass_per_length", "payload.mass", "payload.inertia",
           "shuttle.mass", "shuttle.inertia", "joints.gear_inertia"]

@@ -13,7 +13,7 @@ import pytest
 
 ROOT = pathlib.Path(__file__).parents[1]
 LOCAL = {"srms_core", "srms_modal_ros", "fem_reference", "multibody_reference", "conftest", "ros_helpers",
-         "installed", "certify_sweep", "rigid_reference"}
+         "installed", "certify_sweep", "rigid_reference", "strategies"}
 #: rosdep keys of the non-ROS modules (ROS packages are their own key)
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "pytest": "python3-pytest",
           "hypothesis": "python3-hypothesis", "matplotlib": "python3-matplotlib",
