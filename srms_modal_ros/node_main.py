@@ -128,22 +128,6 @@ class InstanceGuard:
         self._sub = node.create_subscription(String, "~/_instance", self._on_instance, qos)
         self._pub.publish(String(data=json.dumps(self.me)))
 
-    def linger(self, executor, timeout: float = 3.0) -> None:
-        """Before a duplicate exits: spin until the first instance's subscription has
-        matched this announcement (then briefly, for its delivery), at most ``timeout``
-        [s], so that the first one can say that a second was started."""
-        deadline = time.monotonic() + timeout
-        settle = None
-        while time.monotonic() < (deadline if settle is None else min(deadline, settle)):
-            try:
-                executor.spin_once(timeout_sec=0.05)
-            except DuplicateNode:
-                pass
-            except Exception:  # noqa: BLE001 -- shutting down: nothing more to wait for
-                return
-            if settle is None and self._pub.get_subscription_count() >= 2:   # ours and the first's
-                settle = time.monotonic() + 0.3
-
     @staticmethod
     def _key(d):
         return (int(d["start_ns"]), str(d["host"]), int(d["pid"]))
@@ -252,7 +236,7 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
             refused = e if isinstance(e, ValueError) else \
                 f"start-up failed: {type(e).__name__}: {_rcl_reason(e)}"
             return
-        guard = InstanceGuard(node, label)
+        InstanceGuard(node, label)
         executor = (executor_factory or SingleThreadedExecutor)()
         executor.add_node(node)
         node.get_logger().info(ready_line(node))
@@ -263,7 +247,6 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
         clean = True
     except DuplicateNode as e:
         refused = e
-        guard.linger(executor)
     except Exception:  # noqa: BLE001
         if rclpy.ok():
             raise  # a real failure: show it
