@@ -125,7 +125,11 @@ class InstanceGuard:
         qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          reliability=ReliabilityPolicy.RELIABLE)
         self._pub = node.create_publisher(String, "~/_instance", qos)
-        self._sub = node.create_subscription(String, "~/_instance", self._on_instance, qos)
+        # the reader's history is shared by all writers (one keyless instance): with depth 1
+        # our own announcement, arriving last, could overwrite the first instance's
+        readers = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        self._sub = node.create_subscription(String, "~/_instance", self._on_instance, readers)
         self._pub.publish(String(data=json.dumps(self.me)))
 
     @staticmethod
