@@ -62,6 +62,7 @@ from .integrators import GeneralizedAlpha, NewtonFailure
 from .joints import DriveParams, Drives, carry_over, check_damping_ratio, check_joint, modal_damping_matrix
 from .link_basis import DEFAULT_MAX_FREQUENCY, craig_bampton_basis
 from .params import ArmModel
+from .yaml_safe import excerpt
 from .reduced import ReducedModel, SHAPE_SOURCES, _theta3, mode_basis
 
 __all__ = ["SimState", "Simulator", "METHODS", "REFERENCE_SOLVERS", "BASES", "MODE_SETS", "IntegrationError"]
@@ -155,6 +156,20 @@ class SimState:
     @property
     def angular_momentum(self) -> float:
         return self._charges()[1]
+
+
+def _floats(value, shape=None):
+    """``value`` as a finite float array (of ``shape`` if given), or None: the callers
+    raise the ValueError that names their parameter (numpy's own would not)."""
+    if isinstance(value, (str, bytes)):
+        return None
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    if (shape is not None and a.shape != shape) or not np.all(np.isfinite(a)):
+        return None
+    return a
 
 
 def _check_pos(name, value, low, high, unit):
@@ -629,13 +644,13 @@ class Simulator:
         for name, v in (("modal values", values), ("modal rates", rates)):
             if v is None:
                 continue
-            a = np.asarray(v, dtype=float) if not isinstance(v, (str, bytes)) else None
-            if a is None or a.shape != (k,) or not np.all(np.isfinite(a)):
-                raise ValueError(f"{name} must be {k} finite numbers ({', '.join(m.basis.labels)}), got {v!r}")
+            if _floats(v, (k,)) is None:
+                raise ValueError(f"{name} must be {k} finite numbers ({', '.join(m.basis.labels)}), "
+                                 f"got {excerpt(v)}")
         q, qd = self._q.copy(), self._v.copy()
-        q[idx] = np.asarray(values, dtype=float)
+        q[idx] = _floats(values, (k,))
         if rates is not None:
-            qd[idx] = np.asarray(rates, dtype=float)
+            qd[idx] = _floats(rates, (k,))
         self._install(self._key, q, qd)
 
     def excite_mode(self, amplitude: float, mode: int = 0) -> None:
@@ -666,9 +681,9 @@ class Simulator:
         The Shuttle is held while the load acts (on the free base the deflection is
         the one relative to the Shuttle); every joint must be locked or held by a
         position servo (an unlocked joint has no static equilibrium)."""
-        f = np.asarray(force, dtype=float) if not isinstance(force, (str, bytes)) else None
-        if f is None or f.shape != (2,) or not np.all(np.isfinite(f)):
-            raise ValueError(f"static load must be 2 finite numbers (FX, FY) [N], got {force!r}")
+        f = _floats(force, (2,))
+        if f is None:
+            raise ValueError(f"static load must be 2 finite numbers (FX, FY) [N], got {excerpt(force)}")
         free = [j + 1 for j in range(3) if not self._locked[j] and self.drives.mode[j] != "position"]
         if free:
             raise ValueError(f"static load: joint(s) {free} are released without a position servo; "
@@ -718,12 +733,13 @@ class Simulator:
         t0, t1 = self.time, self.time + float(dt)
         te = None
         if sample_times is not None:
-            te = np.atleast_1d(np.asarray(sample_times, dtype=float))
+            te = _floats(sample_times)
+            te = None if te is None else np.atleast_1d(te)
             tol_t = 1e-9 * max(1.0, abs(t1))
-            if te.ndim != 1 or np.any(~np.isfinite(te)) or np.any(te <= t0 - tol_t) \
+            if te is None or te.ndim != 1 or np.any(te <= t0 - tol_t) \
                     or np.any(te > t1 + tol_t) or np.any(np.diff(te) < 0):
                 raise ValueError(f"sample_times must be increasing times in ({t0:g}, {t1:g}] s, "
-                                 f"got {sample_times!r}")
+                                 f"got {excerpt(sample_times)}")
             te = np.clip(te, t0, t1)
         if dt == 0:
             return None if te is None else [self.state() for _ in te]

@@ -434,6 +434,11 @@ def test_drive_params_are_validated():
     (lambda s: s.set_profile(0, "effort", Table([0, 1], [0, 2e4])), "torque_limit"),
     (lambda s: s.set_modal([1.0]), "modal values"), (lambda s: s.set_modal([1.0] * 7 + [float("inf")]), "modal values"),
     (lambda s: s.excite_mode(1.0, mode=99), "mode"),
+    # not numbers at all, and huge arrays: named, and answered with a short excerpt
+    (lambda s: s.advance(1.0, ["a", "b"]), "sample_times"), (lambda s: s.advance(1.0, [[0.5]]), "sample_times"),
+    (lambda s: s.set_modal(["x"] * 8), "modal values"), (lambda s: s.set_modal([0.0] * 8, [None] * 8), "modal rates"),
+    (lambda s: s.set_static_load(["a", "b"]), "static load"),
+    (lambda s: s.set_static_load([0.0] * 10**6), r"static load.*\(1000000 items\)"),
 ])
 def test_simulator_bad_inputs(call, match):
     sim = Simulator(_arm())
