@@ -53,7 +53,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.integrate
 import scipy.linalg
 
 from . import fast_step
@@ -90,6 +89,13 @@ ERROR_MODES_MOVE = 0.001
 AMPLITUDE_FLOOR = 1e-2
 #: default damping ratio of the modes above the cut-off
 HIGH_MODE_DAMPING = 0.01
+
+
+def _scipy_integrate():
+    """scipy.integrate, imported when the reference method first runs (0.3-0.4 s of
+    the CLI's start-up otherwise)."""
+    import scipy.integrate
+    return scipy.integrate
 
 
 class IntegrationError(RuntimeError):
@@ -177,6 +183,32 @@ def _check_pos(name, value, low, high, unit):
             or not math.isfinite(value) or not low < value <= high:
         raise ValueError(f"{name} must be a number in ({low:g}, {high:g}] [{unit}], got {value!r}")
     return float(value)
+
+
+def error_ratio(w, B, nf, nr, q, q_ref, qd, e, atol, rtol, floor_frac):
+    """The local error ``e`` (nq,) against the tolerance in the modal energy norm
+    (see Simulator._error_norm); numpy form of ``fast_step.error_ratio``.
+
+    w (nf + nh,) [rad/s]: the kept flexible modes, then those above the cut-off;
+    B (nf + nr + nh, nq): their rows of Phi^T M, the nr rigid/mechanism rows in
+    between.  Returns max over the modes of |error| / tolerance (1: at tolerance).
+    """
+    z, zd, ez = B @ (q - q_ref), B @ qd, B @ e
+    amp_f = np.hypot(w[:nf] * z[:nf], zd[:nf])                       # sqrt(2 E) of each mode
+    amp_h = np.hypot(w[nf:] * z[nf + nr:], zd[nf + nr:])
+    top = max(float(amp_f.max(initial=0.0)), float(amp_h.max(initial=0.0)))
+    floor = floor_frac * top
+    r, size = 0.0, 0.0
+    if nf:
+        sig = amp_f >= floor
+        if np.any(sig):
+            r = float(np.max(w[:nf][sig] * np.abs(ez[:nf][sig]) / (atol + rtol * amp_f[sig])))
+        size = float(np.max(amp_f / w[:nf]))
+    if nr:
+        zr = np.abs(z[nf:nf + nr])
+        size = max(size, float(zr.max()))
+        r = max(r, float(np.max(np.abs(ez[nf:nf + nr]) / (atol + rtol * np.maximum(zr, floor_frac * size)))))
+    return r
 
 
 class _Equations:
@@ -767,24 +799,8 @@ class Simulator:
             self._modal = self._error_modes(theta)
             self._eq.set_high_damping(self._modal[4])
         w, B, (nf, nr), _, _ = self._modal
-        z, zd, ez = B @ (q - self._q_ref()), B @ qd, B @ e
-        wh = w[nf:]
-        amp_f = np.hypot(w[:nf] * z[:nf], zd[:nf])                       # sqrt(2 E) of each mode
-        amp_h = np.hypot(wh * z[nf + nr:], zd[nf + nr:])
-        top = max(float(amp_f.max(initial=0.0)), float(amp_h.max(initial=0.0)))
-        floor = AMPLITUDE_FLOOR * top
-        r, size = 0.0, 0.0
-        if nf:
-            sig = amp_f >= floor
-            if np.any(sig):
-                r = float(np.max(w[:nf][sig] * np.abs(ez[:nf][sig]) / (self.atol + self.rtol * amp_f[sig])))
-            size = float(np.max(amp_f / w[:nf]))
-        if nr:
-            zr = np.abs(z[nf:nf + nr])
-            size = max(size, float(zr.max()))
-            r = max(r, float(np.max(np.abs(ez[nf:nf + nr]) /
-                                    (self.atol + self.rtol * np.maximum(zr, AMPLITUDE_FLOOR * size)))))
-        return r
+        ratio = fast_step.error_ratio if self._eq.compiled is not None else error_ratio
+        return ratio(w, B, nf, nr, q, self._q_ref(), qd, e, self.atol, self.rtol, AMPLITUDE_FLOOR)
 
     def _servo_mask(self):
         """Coordinates under a rate or position servo (boolean, (nq,))."""
@@ -795,7 +811,11 @@ class Simulator:
         return mask
 
     def _q_ref(self):
-        return self._model.q_reference(self._held)
+        """The model's rest coordinates at the held angles (cached: read every step)."""
+        key = (id(self._model), tuple(np.asarray(self._held, dtype=float).ravel()))
+        if getattr(self, "_q_ref_key", None) != key:
+            self._q_ref_key, self._q_ref_value = key, self._model.q_reference(self._held)
+        return self._q_ref_value
 
     def _advance_alpha(self, t_end, te, samples):
         ga, eq = self.integrator, self._eq
@@ -916,7 +936,7 @@ class Simulator:
             if solver is None or getattr(self, "_solver_stop", None) != stop:
                 y0 = np.concatenate([self._q - qr, self._v])
                 kw = {"jac": jac} if self.reference_solver in _IMPLICIT else {}
-                solver = getattr(scipy.integrate, self.reference_solver)(fun, self.time, y0, stop,
+                solver = getattr(_scipy_integrate(), self.reference_solver)(fun, self.time, y0, stop,
                                                                           rtol=self.rtol, atol=self.atol, **kw)
                 self._solver, self._solver_stop = solver, stop
             while solver.t < stop:

@@ -17,7 +17,7 @@ import numpy as np
 from . import kernels
 from .joints import SATURATION_KNEE
 
-__all__ = ["AVAILABLE", "Compiled"]
+__all__ = ["AVAILABLE", "Compiled", "error_ratio"]
 
 AVAILABLE = kernels.AVAILABLE
 #: drive modes as integers
@@ -98,7 +98,7 @@ def _eom(q, v, a, short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, 
         R[2] = p[2] + q[0] * p[1] - q[1] * p[0] - p0[2]
 
 
-def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, min_it, theta, early,
+def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, min_it, theta, early, refresh,
             short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
             K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, out):
     """The chord iteration of one step.  Returns (iterations, status, theta):
@@ -152,7 +152,7 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
             break
         if it >= 2 and size >= prev and size <= roundoff * tol:
             break
-        if it >= max_it or (it >= 2 and theta > 0.05):
+        if it >= max_it or (it >= 2 and theta > refresh):
             status = 1
             break
         prev = size
@@ -165,11 +165,57 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
     return it, status, theta
 
 
+def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac):
+    """The local error against the tolerance in the modal energy norm: the
+    arithmetic of :meth:`srms_core.engine.Simulator._error_norm` (its docstring)
+    as one compiled call.  w (nf + nh,) [rad/s], B (nf + nr + nh, n)."""
+    k, n = B.shape
+    z = np.empty(k)
+    zd = np.empty(k)
+    ez = np.empty(k)
+    for i in range(k):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for j in range(n):
+            b = B[i, j]
+            s0 += b * (q[j] - qref[j])
+            s1 += b * qd[j]
+            s2 += b * e[j]
+        z[i] = s0
+        zd[i] = s1
+        ez[i] = s2
+    amp = np.zeros(k)
+    top = 0.0
+    for i in range(k):
+        if i < nf:
+            amp[i] = math.hypot(w[i] * z[i], zd[i])
+        elif i >= nf + nr:
+            amp[i] = math.hypot(w[i - nr] * z[i], zd[i])
+        if amp[i] > top:
+            top = amp[i]
+    floor = floor_frac * top
+    r = 0.0
+    size = 0.0
+    for i in range(nf):
+        if amp[i] >= floor:
+            r = max(r, w[i] * abs(ez[i]) / (atol + rtol * amp[i]))
+        size = max(size, amp[i] / w[i])
+    for i in range(nf, nf + nr):
+        size = max(size, abs(z[i]))
+    for i in range(nf, nf + nr):
+        r = max(r, abs(ez[i]) / (atol + rtol * max(abs(z[i]), floor_frac * size)))
+    return r
+
+
 if AVAILABLE:  # pragma: no branch
     import numba
     _lu_solve = numba.njit(cache=True)(_lu_solve)
     _eom = numba.njit(cache=True)(_eom)
     _newton_c = numba.njit(cache=True)(_newton)
+    error_ratio = numba.njit(cache=True)(_error_ratio)
+else:
+    error_ratio = None
 
 
 class Compiled:
@@ -203,13 +249,13 @@ class Compiled:
         self.has_c = C is not None
         self.C = np.ascontiguousarray(C) if self.has_c else np.zeros((1, 1))
 
-    def newton(self, q, v, qdd, a, h, t1, coef, lu, tol, roundoff, max_it, min_it, theta, early):
+    def newton(self, q, v, qdd, a, h, t1, coef, lu, tol, roundoff, max_it, min_it, theta, early, refresh):
         d = self.drives
         modes = np.array([MODE_CODE[x] for x in d.mode], dtype=np.int64)
         setp = np.array([d.profile[j](t1) for j in range(3)])
         out = np.empty((4, len(q)))
         it, status, theta = _newton_c(q, v, qdd, a, h, *coef, lu[0], lu[1],
-                                      tol, roundoff, max_it, min_it, theta, early, self.short, self.i1, self.i2, self.D1,
+                                      tol, roundoff, max_it, min_it, theta, early, refresh, self.short, self.i1, self.i2, self.D1,
                                       self.D2, *self.arrays, self.K, self.qh, self.C, self.has_c, self.th,
                                       self.unlocked, modes, setp, self.kv, self.kp, self.kd, self.lim,
                                       SATURATION_KNEE, self.free, self.p0, out)

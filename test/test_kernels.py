@@ -60,6 +60,31 @@ def test_compiled_newton_gives_the_python_trajectory(base):
     assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a))       # achieved 1.7e-12 fixed, 3.2e-11 free
 
 
+@needs_numba
+@pytest.mark.parametrize("base", ["fixed", "free"])
+def test_compiled_error_ratio_equals_the_numpy_form(base):
+    """The step-size control's error measure, on the modal data of a slewing arm and
+    errors spanning the floors of every branch (flexible, rigid, below the floor), with
+    and without velocities that put the largest amplitude in a mode above the cut-off."""
+    from srms_core import engine, fast_step
+    arm = srms_core.default_model().with_configuration(locked=(False, True, True), base=base)
+    sim = Simulator(arm)
+    sim.set_profile(0, "effort", StepBangBang(500.0, 1.0))
+    sim.advance(1.5)
+    w, B, (nf, nr), _, _ = sim._modal
+    assert nf > 0 and nr > 0 and len(w) > nf          # all three kinds of rows are exercised
+    rng = np.random.default_rng(3)
+    q, qd, q_ref = sim._q, sim._v, sim._q_ref()
+    for scale in (1e-12, 1e-9, 1e-6, 1e-3):
+        for _ in range(50):
+            e = scale * rng.standard_normal(len(q))
+            qd_k = qd * rng.uniform(0.0, 2.0) + rng.choice([0.0, 1e-4]) * rng.standard_normal(len(q))
+            q_k = q + rng.choice([0.0, 1e-5, 1e-3]) * rng.standard_normal(len(q))
+            got = fast_step.error_ratio(w, B, nf, nr, q_k, q_ref, qd_k, e, 1e-9, 1e-6, engine.AMPLITUDE_FLOOR)
+            ref = engine.error_ratio(w, B, nf, nr, q_k, q_ref, qd_k, e, 1e-9, 1e-6, engine.AMPLITUDE_FLOOR)
+            assert abs(got - ref) <= 1e-13 * ref                # achieved 4e-15 fixed, 6e-15 free
+
+
 _SCRIPT = """
 import json, numpy as np, srms_core
 from srms_core.engine import Simulator
