@@ -144,7 +144,7 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
         if not math.isfinite(size):
             status = 2
             break
-        if it == 2:
+        if it == 2 and prev > roundoff * tol:      # a ratio of rounding errors is no rate
             theta = max(size / prev, 1e-8)
         if size <= tol and it >= min_it:
             break

@@ -181,6 +181,8 @@ class GeneralizedAlpha:
         it = 0
         prev = math.inf
         theta = self._theta                             # convergence rate of the chord iteration
+        min_it = getattr(system, "min_iterations", 1)
+        tol = getattr(system, "newton_tol", None) or self.newton_tol
         while True:
             a1 = a_hist + k * x
             q1 = base_q + (h * h * bet) * a1
@@ -196,14 +198,12 @@ class GeneralizedAlpha:
             size = float(np.max(scale * np.abs(dx)))
             if not math.isfinite(size):
                 raise NewtonFailure(f"Newton iteration diverged at t = {t1:.6g} s")
-            if it == 2:                                 # the chord's contraction (later ratios: roundoff)
-                theta = self._theta = max(size / prev, 1e-8)
+            if it == 2 and prev > self.ROUNDOFF * tol:  # the chord's contraction (a ratio of
+                theta = self._theta = max(size / prev, 1e-8)      # rounding errors is no rate)
                 self._checked = 0
             # stop when the remaining error of the iterate, size theta / (1 - theta), is below
             # the tolerance (Hairer and Wanner's criterion, with the rate of the last measured
             # iterations); the rate is measured again at least every CHECK_EVERY steps
-            min_it = getattr(system, "min_iterations", 1)
-            tol = getattr(system, "newton_tol", None) or self.newton_tol
             if it >= min_it and (size <= tol or (min_it == 1 and theta < 0.5 and size * theta / (1.0 - theta) <= tol
                                                  and (it >= 2 or self._checked < self.CHECK_EVERY))):
                 break
@@ -216,8 +216,9 @@ class GeneralizedAlpha:
                 lu = None                               # refresh the Jacobian at the current iterate
             prev = size
         self._checked += 1
-        if self._theta > self.REFRESH_RATE and updates == 0:
+        if self._theta > self.REFRESH_RATE and updates == 0 and it >= 2:
             self._jac = None                            # slow chord: a fresh Jacobian next step
+            # (not after a one-iteration step: at rest the rate is never measured)
         a1 = a_hist + k * x
         q1 = base_q + (h * h * bet) * a1
         v1 = base_v + (h * gam) * a1
@@ -302,7 +303,7 @@ class GeneralizedAlpha:
             self._theta = theta
             if status == 0:
                 self._checked += 1
-                if theta > self.REFRESH_RATE and updates == 0:
+                if theta > self.REFRESH_RATE and updates == 0 and it >= 2:
                     self._jac = None
                 return StepResult(out[0], out[1], out[2], out[3], its, updates)
             if updates >= 2:
