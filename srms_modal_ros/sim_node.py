@@ -5,9 +5,11 @@ tip_deflection, ~/modal_state, ~/arm_shape, robot_description, /clock and /diagn
 real_time_factor; ~/reset, ~/pause, ~/step for deterministic use.
 """
 import json
+import math
 import time
 from concurrent.futures import ThreadPoolExecutor
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.clock import Clock as RclpyClock, ClockType
@@ -32,6 +34,11 @@ from .sim_support import SIM_PARAMS, CommandError, Pacer, array_command, joint_s
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # setpoints: the newest win
 WALL = RclpyClock(clock_type=ClockType.STEADY_TIME)  # pacing timers: wall time even with use_sim_time
+#: real_time_factor 0: wall time [s] of one executor turn's batch of publish periods (commands and
+#: services wait at most this long), and the largest batch: the publishers' queue depth, so that
+#: a subscriber of that depth that is served between turns misses no message
+FREE_RUN_WALL = 0.02
+FREE_RUN_MAX_PERIODS = RELIABLE.depth
 # besides the arm parameters (but brakes act at once), these take effect at ~/reset
 REBUILD = ("damping_ratio", "high_mode_damping", "basis", "max_frequency", "modes_per_link", "foreshortening", "integrator.method",
            "integrator.reference_solver", "integrator.step", "integrator.adaptive", "integrator.rho_inf",
@@ -84,7 +91,8 @@ class SimNode(Node):
         self.rebuild_error = None  # reason the last rebuild failed, until one succeeds
         self._stats = {"commands_received": 0, "commands_rejected": 0, "steps": 0, "step_wall_s": 0.0,
                        "trajectories_received": 0, "trajectories_rejected": 0}
-        self._shape_ns = None  # sim time of the last ~/arm_shape
+        self._shape_ns, self._shape_wall = None, -math.inf  # sim and wall time of the last ~/arm_shape
+        self._batch = 1  # publish periods per executor turn at real_time_factor 0 (adapted)
         self._window = (time.monotonic(), 0)
         self._energy_ref, self._passive = None, True
         self._js_pub = self.create_publisher(JointState, "joint_states", RELIABLE)
@@ -151,17 +159,22 @@ class SimNode(Node):
             self._tick_timer.cancel()
 
     # -- stepping -----------------------------------------------------------------------------
+    def _core_advance(self, dt, sample_times=None):
+        """The core's advance; None (and paused, with the reason kept) if it fails."""
+        try:
+            return True, self.sim.advance(dt, sample_times)
+        except Exception as e:  # noqa: BLE001 -- integration failure: stop, say why, keep serving
+            self.fault = f"integration failed at t = {self.t_ns * 1e-9:.6g} s: {type(e).__name__}: {e}"
+            self.get_logger().error(self.fault + " (paused; ~/reset to recover)")
+            self._set_running(False)
+            return False, None
+
     def _advance(self, n):
         """n clock steps up to (at most) the next publication, in one call of the core
         (its integrator takes its own steps inside); False (and paused, with the
         reason kept) if the core fails."""
         t0 = time.perf_counter()
-        try:
-            self.sim.advance(n * self._step)
-        except Exception as e:  # noqa: BLE001 -- integration failure: stop, say why, keep serving
-            self.fault = f"integration failed at t = {self.t_ns * 1e-9:.6g} s: {type(e).__name__}: {e}"
-            self.get_logger().error(self.fault + " (paused; ~/reset to recover)")
-            self._set_running(False)
+        if not self._core_advance(n * self._step)[0]:
             return False
         self.t_ns += n * self._step_ns
         self._since_pub += n
@@ -172,11 +185,32 @@ class SimNode(Node):
         self._stats["step_wall_s"] += time.perf_counter() - t0
         return True
 
+    def _free_run(self):
+        """real_time_factor 0: as many publish periods as fit in FREE_RUN_WALL seconds of
+        wall time in one call of the core, their states read out together (vectorised)
+        and published in order; commands and services are served between turns."""
+        t0 = time.perf_counter()
+        sub, first = self._substeps, self._substeps - self._since_pub
+        counts = [first] + [sub] * (self._batch - 1)
+        offsets = np.cumsum(counts)
+        ok, states = self._core_advance(self._step * float(offsets[-1]), self.sim.time + self._step * offsets)
+        if not ok:
+            return
+        for n, st in zip(counts, states):
+            self.t_ns += n * self._step_ns
+            self._publish(st, shape=False)
+        self._since_pub = 0
+        self._publish_shape(wall_cap=True)
+        self._stats["steps"] += int(offsets[-1])
+        wall = time.perf_counter() - t0
+        self._stats["step_wall_s"] += wall
+        self._batch = max(1, min(FREE_RUN_MAX_PERIODS, int(FREE_RUN_WALL * len(counts) / max(wall, 1e-9))))
+
     def _tick(self):
         if self._rebuild is not None:
             return
-        if self._pacer is None:  # as fast as possible: one publish period per executor turn
-            self._advance(self._substeps - self._since_pub)
+        if self._pacer is None:  # as fast as possible: publish periods in batches
+            self._free_run()
             return
         # at most up to the next publish boundary per turn, so that commands and calls are
         # served between periods even when the simulation runs behind
@@ -184,8 +218,10 @@ class SimNode(Node):
         self._pacer.took(n)
         self._advance(n)
 
-    def _publish(self):
-        st = self.sim.state()
+    def _publish(self, st=None, shape=True):
+        """joint_states, tip_deflection, ~/modal_state and /clock of state ``st`` (default
+        the present one) at the node's time; ~/arm_shape too when due (``shape``)."""
+        st = self.sim.state() if st is None else st
         v = self.guard.values
         if self._energy_ref is None:
             self._energy_ref = float(msgs.get(st, "energy"))
@@ -194,10 +230,21 @@ class SimNode(Node):
         self._modal_pub.publish(msgs.modal_state(st))
         if v["publish_clock"] and not self.get_parameter("use_sim_time").value:
             self._clock_pub.publish(msgs.clock(self.t_ns))
-        rate = v["arm_shape.rate"]
-        if rate > 0 and (self._shape_ns is None or self.t_ns < self._shape_ns
-                         or self.t_ns - self._shape_ns >= round(1e9 / rate) - self._step_ns // 2):
-            self._shape_ns = self.t_ns
+        if shape:
+            self._publish_shape()
+
+    def _publish_shape(self, wall_cap=False):
+        """~/arm_shape of the present state if arm_shape.rate says it is due in sim time
+        (and, with ``wall_cap``, at most 2 arm_shape.rate per wall second: faster than
+        real time, a display needs no more)."""
+        rate = self.guard.values["arm_shape.rate"]
+        if rate <= 0:
+            return
+        due = self._shape_ns is None or self.t_ns < self._shape_ns \
+            or self.t_ns - self._shape_ns >= round(1e9 / rate) - self._step_ns // 2
+        wall = time.monotonic()
+        if due and (not wall_cap or wall - self._shape_wall >= 0.5 / rate):
+            self._shape_ns, self._shape_wall = self.t_ns, wall
             self._shape_pub.publish(self.arm_shape())
 
     def arm_shape(self) -> MarkerArray:

@@ -68,7 +68,8 @@ SIM_PARAMS = (
     NodeParam("diagnostics_period", 1.0, "wall seconds between /diagnostics messages", unit="s",
               low=0.05, high=60.0),
     NodeParam("arm_shape.rate", 10.0, "~/arm_shape (the deflected arm, visualization_msgs/MarkerArray) "
-              "per second of simulated time, at publish times; 0 = not published", unit="Hz", low=0.0, high=1000.0),
+              "per second of simulated time, at publish times (at real_time_factor 0 also at most 2 "
+              "arm_shape.rate per wall second); 0 = not published", unit="Hz", low=0.0, high=1000.0),
     NodeParam("arm_shape.scale", 1.0, "magnification of the elastic deflection drawn on ~/arm_shape, about "
               "the rigid arm at the same joint angles (1 = as simulated)", low=0.0, high=1.0e4),
 )

@@ -284,3 +284,58 @@ def test_step_output_equals_the_core_simulator(context, executor, client_node):
     assert np.max(np.abs(got - ref) / np.maximum(np.abs(ref), 1e-9)) <= 1e-12
     assert np.max(np.abs(tip - st.tip_deflection[:2])) <= 1e-12 * np.max(np.abs(st.tip_deflection))
     assert abs(st.theta_dot[0]) > 1e-3                              # it moved
+
+
+def test_free_run_publishes_every_period_what_the_core_computes(context, executor, client_node):
+    """real_time_factor 0: periods are integrated in batches (one core call, samples
+    read out together), yet every publish period gets its joint_states, stamped at
+    the period, equal to the core simulator advanced period by period."""
+    seen = {}
+
+    def factory(arm, values):
+        seen["arm"], seen["values"] = arm, dict(values)
+        return _default_factory(arm, values)
+
+    r = Rig(context, executor, client_node, extra=LIGHT + ["configuration.locked:=[false,true,true]",
+                                                            "real_time_factor:=0.0"], factory=factory)
+    try:
+        r.run(1)
+        r.deliver(lambda: r.cmd.publish(JointState(name=["shoulder_pitch"], effort=[0.0], velocity=[0.02])))
+        t_cmd = _ns(r.states[-1].header.stamp)
+        published, publish = [], r.node._js_pub.publish
+        r.node._js_pub.publish = lambda m: (published.append(_ns(m.header.stamp)), publish(m))
+        assert call(r.ex, r.pause_cli, SetBool.Request(data=False)).message == "running"
+        spin_until(r.ex, lambda: r.node.t_ns >= t_cmd + 2_000_000_000, what="2 s of simulated time")
+        assert call(r.ex, r.pause_cli, SetBool.Request(data=True)).message == "paused"
+        assert r.node._batch > 1                                     # the batches were used
+        spin_until(r.ex, lambda: _ns(r.states[-1].header.stamp) == r.node.t_ns, what="the last joint_states")
+    finally:
+        executor.remove_node(r.node)
+        r.node.destroy_node()
+    # every period published, in order (a subscriber in the same single-threaded executor takes
+    # one message per turn, so it sees a subset: those are compared with the core below)
+    assert published == list(range(t_cmd + 10_000_000, r.node.t_ns + 1, 10_000_000))
+    got = {_ns(m.header.stamp): np.array(m.position + m.velocity + m.effort) for m in r.states}
+    stamps = sorted(t for t in got if t > t_cmd)
+    assert len(stamps) >= 20 and set(stamps) <= set(published)
+    sim = _default_factory(seen["arm"], seen["values"])
+    sim.advance(0.01)
+    sim.set_commands([(0, "velocity", 0.02)], ramp=0.01)
+    t, refs = t_cmd, []
+    for t_next in stamps:
+        while t < t_next:
+            sim.advance(0.01)
+            t += 10_000_000
+        st = sim.state()
+        refs.append(np.concatenate([st.theta, st.theta_dot, st.effort]))
+    refs, gots = np.array(refs), np.array([got[t] for t in stamps])
+    # per quantity (angle, rate, effort of each joint), against its range over the run: the
+    # batches take other integrator steps (landing on the samples), so they agree to the
+    # integration tolerance, not to rounding
+    span = np.ptp(refs, axis=0) + 1e-12
+    worst = np.max(np.abs(gots - refs) / span, axis=0)
+    assert np.all(worst[[0, 1, 2, 6, 7, 8]] <= 1e-5)      # angles and efforts: achieved 7e-10 .. 5.4e-6
+    # rates of the locked joints carry the joint-spring modes above the cut-off, which the
+    # error control leaves unresolved (achieved 5.4e-6 shoulder, 3.4e-4 elbow, 3.4e-5 wrist)
+    assert np.all(worst[[3, 4, 5]] <= 1e-3)
+    assert abs(st.theta_dot[0]) > 1e-3                               # it moved
