@@ -101,8 +101,9 @@ def _eom(q, v, a, short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, 
 def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, min_it, theta, early, refresh,
             short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
             K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, out):
-    """The chord iteration of one step.  Returns (iterations, status, theta):
+    """The chord iteration of one step.  Returns (iterations, status, theta, measured):
     status 0 converged, 1 slow (a fresh Jacobian is wanted), 2 diverged.
+    measured: the contraction theta was measured in this call.
     out (4, n) receives q1, q'1, q''1, a1."""
     n = q.shape[0]
     k = np.empty(n)
@@ -124,6 +125,7 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
     prev = 1e300
     it = 0
     status = 0
+    measured = False
     while True:
         for i in range(n):
             a1[i] = a_hist[i] + k[i] * x[i]
@@ -146,6 +148,7 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
             break
         if it == 2 and prev > roundoff * tol:      # a ratio of rounding errors is no rate
             theta = max(size / prev, 1e-8)
+            measured = True
         if size <= tol and it >= min_it:
             break
         if min_it < 2 and theta < 0.5 and size * theta / (1.0 - theta) <= tol and it >= min_it and (it >= 2 or early):
@@ -162,7 +165,7 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
         out[1, i] = base_v[i] + h * gam[i] * a1[i]
         out[2, i] = x[i]
         out[3, i] = a1[i]
-    return it, status, theta
+    return it, status, theta, measured
 
 
 def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac):
@@ -254,9 +257,9 @@ class Compiled:
         modes = np.array([MODE_CODE[x] for x in d.mode], dtype=np.int64)
         setp = np.array([d.profile[j](t1) for j in range(3)])
         out = np.empty((4, len(q)))
-        it, status, theta = _newton_c(q, v, qdd, a, h, *coef, lu[0], lu[1],
+        it, status, theta, measured = _newton_c(q, v, qdd, a, h, *coef, lu[0], lu[1],
                                       tol, roundoff, max_it, min_it, theta, early, refresh, self.short, self.i1, self.i2, self.D1,
                                       self.D2, *self.arrays, self.K, self.qh, self.C, self.has_c, self.th,
                                       self.unlocked, modes, setp, self.kv, self.kp, self.kd, self.lim,
                                       SATURATION_KNEE, self.free, self.p0, out)
-        return out, it, status, theta
+        return out, it, status, theta, measured

@@ -288,7 +288,7 @@ class GeneralizedAlpha:
                 lu = self.newton_matrix(system, t1, q1, v1, qdd, h)
                 updates += 1
             early = self._checked < self.CHECK_EVERY
-            out, it, status, theta = comp.newton(q, qd, qdd, a, h, t_in,
+            out, it, status, theta, measured = comp.newton(q, qd, qdd, a, h, t_in,
                                                  self.coefficients(len(q), getattr(system, "algebraic", ())),
                                                  lu, getattr(system, "newton_tol", None) or self.newton_tol,
                                                  self.ROUNDOFF,
@@ -298,7 +298,7 @@ class GeneralizedAlpha:
             its += it
             if status == 2:
                 break
-            if it >= 2:
+            if measured:
                 self._checked = 0
             self._theta = theta
             if status == 0:
