@@ -109,6 +109,8 @@ def cli_slew(repeats):
         cmd = [sys.executable, "-m", "srms_core", "simulate", *SLEW_ARGS, "--output", str(Path(d) / "s.csv")]
         subprocess.run(cmd, check=True, capture_output=True)     # warm: numba's cache on disk
         w, _ = _best(lambda: subprocess.run(cmd, check=True, capture_output=True), repeats)
+        short = [c if c != "600" else "0.001" for c in cmd]       # the same command for 1 ms: start-up
+        w_start, _ = _best(lambda: subprocess.run(short, check=True, capture_output=True), repeats)
     _slew_in_process()
     w_in, stats = _best(_slew_in_process, repeats)
     script = ("import time, sys; sys.path.insert(0, %r); import bench_simulate as b; b._slew_in_process(); "
@@ -116,7 +118,8 @@ def cli_slew(repeats):
     out = subprocess.run([sys.executable, "-c", script], env=dict(os.environ, SRMS_NUMBA="0"), check=True,
                          capture_output=True, text=True)
     w_numpy = float(out.stdout.strip().splitlines()[-1])
-    return {"cli_wall_s": w, "cli_real_time_factor": 600.0 / w, "in_process_wall_s": w_in,
+    return {"cli_wall_s": w, "cli_real_time_factor": 600.0 / w, "cli_startup_s": w_start,
+            "cli_real_time_factor_bound": 600.0 / w_start, "in_process_wall_s": w_in,
             "in_process_real_time_factor": 600.0 / w_in, "integrator": stats,
             "numpy_path_wall_s": w_numpy, "numba_speedup": w_numpy / w_in}
 
@@ -153,6 +156,8 @@ def main(argv=None):
     print(f"600 s loaded slew: CLI {s['cli_wall_s']:.2f} s = {s['cli_real_time_factor']:.0f}x real time "
           f"(goal >= 1000); in-process {s['in_process_wall_s']:.2f} s = {s['in_process_real_time_factor']:.0f}x; "
           f"{s['integrator']['steps']} steps")
+    print(f"  CLI start-up (the same command for 1 ms) {s['cli_startup_s']:.2f} s: alone it bounds the CLI "
+          f"at {s['cli_real_time_factor_bound']:.0f}x on 600 s")
     print(f"  numpy path (SRMS_NUMBA=0) {s['numpy_path_wall_s']:.2f} s: numba {s['numba_speedup']:.1f}x faster")
     print(f"state readout: {res['readout']['per_sample_us']:.0f} us per sample")
     if a.json:
