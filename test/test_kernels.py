@@ -57,7 +57,7 @@ def test_compiled_newton_gives_the_python_trajectory(base):
         runs.append((np.array([s.tip_deflection for s in out]), sim.n_steps))
     (a, na), (b, nb) = runs
     assert na == nb
-    assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a))       # achieved 1.7e-12 fixed, 3.2e-11 free
+    assert np.max(np.abs(a - b)) <= 2e-10 * np.max(np.abs(a))      # achieved 1.7e-12 fixed, 3.2e-11 free
 
 
 @needs_numba
@@ -105,4 +105,4 @@ def test_the_numpy_path_without_numba_gives_the_same_simulation():
         runs[flag] = json.loads(out.stdout.strip().splitlines()[-1])
     assert runs["0"]["numba"] is False and runs["1"]["numba"] is kernels.AVAILABLE
     a, b = np.array(runs["0"]["d"]), np.array(runs["1"]["d"])
-    assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(a))                   # achieved 5e-14
+    assert np.max(np.abs(a - b)) <= 1e-11 * np.max(np.abs(a))                  # achieved 3.9e-13
