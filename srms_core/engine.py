@@ -87,6 +87,11 @@ FREE_BASE_NEWTON_TOL = 1e-13
 ERROR_MODES_MOVE = 0.001
 #: Modes whose amplitude is below this fraction of the largest one do not limit the step.
 AMPLITUDE_FLOOR = 1e-2
+#: A mode above the cut-off whose amplitude is at least this fraction of the largest one is
+#: the motion itself, not the quasi-static response to loads: it limits the step like the kept
+#: modes (a joint-spring mode excited alone vibrates at its frequency; in slews and after
+#: brakes the modes above the cut-off stay below it and are left to the dissipation)
+RESOLVE_FRACTION = 0.5
 #: default damping ratio of the modes above the cut-off
 HIGH_MODE_DAMPING = 0.01
 
@@ -185,7 +190,7 @@ def _check_pos(name, value, low, high, unit):
     return float(value)
 
 
-def error_ratio(w, B, nf, nr, q, q_ref, qd, e, atol, rtol, floor_frac):
+def error_ratio(w, B, nf, nr, q, q_ref, qd, e, atol, rtol, floor_frac, resolve_frac):
     """The local error ``e`` (nq,) against the tolerance in the modal energy norm
     (see Simulator._error_norm); numpy form of ``fast_step.error_ratio``.
 
@@ -199,10 +204,13 @@ def error_ratio(w, B, nf, nr, q, q_ref, qd, e, atol, rtol, floor_frac):
     top = max(float(amp_f.max(initial=0.0)), float(amp_h.max(initial=0.0)))
     floor = floor_frac * top
     r, size = 0.0, 0.0
+    big = amp_h >= resolve_frac * top                                # modes above the cut-off that
+    if top > 0.0 and np.any(big):                                    # carry the motion
+        r = float(np.max(w[nf:][big] * np.abs(ez[nf + nr:][big]) / (atol + rtol * amp_h[big])))
     if nf:
         sig = amp_f >= floor
         if np.any(sig):
-            r = float(np.max(w[:nf][sig] * np.abs(ez[:nf][sig]) / (atol + rtol * amp_f[sig])))
+            r = max(r, float(np.max(w[:nf][sig] * np.abs(ez[:nf][sig]) / (atol + rtol * amp_f[sig]))))
         size = float(np.max(amp_f / w[:nf]))
     if nr:
         zr = np.abs(z[nf:nf + nr])
@@ -792,15 +800,18 @@ class Simulator:
         root of twice its energy), so every mode that matters keeps its own phase;
         modes whose amplitude is below AMPLITUDE_FLOOR of the largest one (of all
         modes, those above the cut-off included) are left to the integrator's
-        dissipation, as the modes above the cut-off are.  Rigid-body and mechanism
-        modes: |e_k| against atol + rtol |z_k|."""
+        dissipation, as the modes above the cut-off are, unless one of those holds at
+        least RESOLVE_FRACTION of the largest amplitude (then it is the motion: held to
+        the same tolerance).  Rigid-body and mechanism modes: |e_k| against
+        atol + rtol |z_k|."""
         theta = q[self._model.layout.theta]
         if np.max(np.abs(theta - self._modal[3])) > ERROR_MODES_MOVE:
             self._modal = self._error_modes(theta)
             self._eq.set_high_damping(self._modal[4])
         w, B, (nf, nr), _, _ = self._modal
         ratio = fast_step.error_ratio if self._eq.compiled is not None else error_ratio
-        return ratio(w, B, nf, nr, q, self._q_ref(), qd, e, self.atol, self.rtol, AMPLITUDE_FLOOR)
+        return ratio(w, B, nf, nr, q, self._q_ref(), qd, e, self.atol, self.rtol, AMPLITUDE_FLOOR,
+                     RESOLVE_FRACTION)
 
     def _servo_mask(self):
         """Coordinates under a rate or position servo (boolean, (nq,))."""

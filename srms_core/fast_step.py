@@ -168,7 +168,7 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
     return it, status, theta, measured
 
 
-def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac):
+def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac, resolve_frac):
     """The local error against the tolerance in the modal energy norm: the
     arithmetic of :meth:`srms_core.engine.Simulator._error_norm` (its docstring)
     as one compiled call.  w (nf + nh,) [rad/s], B (nf + nr + nh, n)."""
@@ -200,6 +200,10 @@ def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac):
     floor = floor_frac * top
     r = 0.0
     size = 0.0
+    if top > 0.0:
+        for i in range(nf + nr, k):
+            if amp[i] >= resolve_frac * top:
+                r = max(r, w[i - nr] * abs(ez[i]) / (atol + rtol * amp[i]))
     for i in range(nf):
         if amp[i] >= floor:
             r = max(r, w[i] * abs(ez[i]) / (atol + rtol * amp[i]))

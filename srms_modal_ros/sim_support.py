@@ -34,7 +34,7 @@ SIM_PARAMS = (
               "of the servo-held configuration, modes_per_link per link), clamped-free (applied at ~/reset)",
               choices=("craig-bampton", "modes", "clamped-free")),
     NodeParam("max_frequency", 30.0, "cut-off: modes below it are resolved (adaptive step), above it "
-              "quasi-static; fixed-interface link modes below it join the basis (applied at ~/reset)",
+              "quasi-static unless one holds half of the largest amplitude; fixed-interface link modes below it join the basis (applied at ~/reset)",
               unit="rad/s", low=0.1, high=1e5),
     NodeParam("modes_per_link", 1, "shapes per link of the modes and clamped-free bases (applied at ~/reset)",
               low=1, high=4),

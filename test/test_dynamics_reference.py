@@ -129,12 +129,13 @@ def test_free_vibration_history_follows_the_reference():
     assert abs(peak) <= 1e-4 and rms <= 1e-4, (peak, rms)                # achieved 1.3e-5, 2.1e-5
 
 
-@pytest.mark.parametrize("max_frequency,n_modes", [(None, 2), (150.0, 3)])
+@pytest.mark.parametrize("max_frequency,n_modes", [(None, 3), (150.0, 3)])
 def test_free_vibration_frequencies_of_the_simulation(max_frequency, n_modes):
-    """Each mode excited alone vibrates at the exact solver's frequency.  At the
-    defaults the first two (the third, the shoulder joint-spring mode at 66 rad/s,
-    lies above the 30 rad/s cut-off: quasi-static there); with the cut-off in the
-    spectral gap (150 rad/s) the first three."""
+    """Each mode excited alone vibrates at the exact solver's frequency, the first
+    three: at the defaults the third (the shoulder joint-spring mode, 66 rad/s) lies
+    above the 30 rad/s cut-off, and is resolved because it carries the motion
+    (engine.RESOLVE_FRACTION; without that rule it came out 3.9 % low); with the
+    cut-off in the spectral gap (150 rad/s) it is below the cut-off."""
     arm = srms_core.default_model()
     exact = srms_core.frequencies(arm, n_modes).omega
     kw = {} if max_frequency is None else {"max_frequency": max_frequency}
@@ -147,5 +148,5 @@ def test_free_vibration_frequencies_of_the_simulation(max_frequency, n_modes):
         y = y[:, np.argmax(np.abs(y).max(axis=0))]
         w = scipy.optimize.least_squares(lambda p: p[1] * np.cos(p[0] * ts) + p[2] * np.sin(p[0] * ts) - y,
                                          [exact[k], y[0], 0.0]).x[0]
-        # achieved: -2.3e-5, -6.4e-5, -4.0e-4
+        # achieved: -2.3e-5, -6.4e-5, -3.0e-4 (defaults) / -4.0e-4 (150 rad/s)
         assert abs(w / exact[k] - 1.0) <= 1e-3, (k, w / exact[k] - 1.0)
