@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import paper_data
-from .eigen import frequencies, MODELS
-from .modes import compute_modes
-from .params import ArmModel, default_model, parse_joints
+from .. import paper_data
+from ..eigen import frequencies, MODELS
+from ..modes import compute_modes
+from ..params import ArmModel, default_model, parse_joints
 
 __all__ = ["frequencies_report", "modes_report", "table1_report", "inputs_of", "json_safe", "fundamentals"]
 
@@ -117,7 +117,7 @@ def fundamentals(cases, model: str = "full") -> np.ndarray:
     if model not in MODELS:
         raise ValueError(f"model must be one of {MODELS}, got {model!r}")
     if model == "full":
-        from .batch import batch_frequencies
+        from ..batch import batch_frequencies
         res = batch_frequencies(cases, 1)
         if not res.checked.all():  # the scalar fallback failed too: say so, never a silent NaN
             raise RuntimeError("; ".join(res.stats.get("errors", {}).values()) or "a case could not be solved")
@@ -142,7 +142,7 @@ def table1_report(model: str = "full", params: ArmModel | None = None) -> dict:
             cases.append(arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=theta))
             sweeps.append((which, angle, det, lag))
     w = fundamentals(cases, model)
-    from .certify import domain_warnings
+    from ..certify import domain_warnings
     warnings = dict.fromkeys(x for c in cases for x in domain_warnings(c))  # ordered set
     rows = [{"joints": j, "base": b, "omega_rad_s": float(x), "paper_rad_s": ref,
              "relative_difference": _rel(x, ref)} for (j, b, ref), x in zip(t1, w)]

@@ -1,0 +1,12 @@
+"""The API layer: every JSON report (schemas in msg_docs/json.md) and CLI helper.
+
+The numerical modules below it return arrays and dataclasses only; the CLI
+(``srms_core.__main__``) and the ROS nodes call these functions and print or
+serve what they return.  One module per subject:
+
+- ``modal``: frequencies, modes, Table 1 (the exact modal analysis)
+"""
+from .modal import *          # noqa: F401,F403
+from .modal import __all__ as _modal_all
+
+__all__ = list(_modal_all)

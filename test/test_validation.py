@@ -1,0 +1,42 @@
+"""srms_core.validation: every rejected value names the parameter and the range."""
+import math
+
+import numpy as np
+import pytest
+
+from srms_core import validation as v
+
+
+@pytest.mark.parametrize("value", [True, "1", None, math.nan, math.inf, -math.inf, [1.0], 0.0, 1e7 + 1])
+def test_number_rejects_with_name_range_and_unit(value):
+    with pytest.raises(ValueError, match=r"^duration must be a finite number in \(0, 1e\+07\] \[s\], got "):
+        v.number("duration", value, 0.0, 1e7, low_open=True, unit="s")
+
+
+def test_number_bounds_are_inclusive_unless_open():
+    assert v.number("x", 0, 0.0, 1.0) == 0.0 and v.number("x", np.float32(1.0), 0.0, 1.0) == 1.0
+    with pytest.raises(ValueError, match=r"x must be a finite number in \[0, 1\), got 1"):
+        v.number("x", 1, 0.0, 1.0, high_open=True)
+    with pytest.raises(ValueError, match=r"omega must be a finite number > 0 \[rad/s\]"):
+        v.number("omega", -1.0, 0.0, low_open=True, unit="rad/s")
+    assert v.number("t", -5.0) == -5.0
+
+
+@pytest.mark.parametrize("value", [True, 1.0, "2", 0, 201, np.int64(-1)])
+def test_integer_rejects(value):
+    with pytest.raises(ValueError, match=r"^n_modes must be a finite integer in \[1, 200\], got "):
+        v.integer("n_modes", value, 1, 200)
+    assert v.integer("n_modes", np.int64(200), 1, 200) == 200
+
+
+def test_floats_and_choice():
+    assert v.floats("1") is None and v.floats([1.0, math.nan]) is None and v.floats([1, 2], (3,)) is None
+    np.testing.assert_array_equal(v.floats([1, 2], (2,)), [1.0, 2.0])
+    assert v.choice("base", "free", ("fixed", "free")) == "free"
+    for bad in ("Free", [1], np.zeros(2), None):
+        with pytest.raises(ValueError, match=r"^base must be one of fixed, free, got "):
+            v.choice("base", bad, ("fixed", "free"))
+    huge = list(range(10**5))
+    with pytest.raises(ValueError) as e:
+        v.choice("base", huge, ("fixed", "free"))
+    assert len(str(e.value)) < 200
