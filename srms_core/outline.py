@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .geometry import rigid_arm, to_base_frame, unit_vectors
 from .params import ArmModel
 
 __all__ = ["ArmOutline", "deflected_outline"]
@@ -69,37 +70,23 @@ class ArmOutline:
         return np.vstack([self.links[0], self.links[1], self.end_effector[:1], self.payload[None]])
 
 
-def _e(a):
-    return np.array([math.cos(a), math.sin(a)])
-
-
-def _n(a):
-    return np.array([-math.sin(a), math.cos(a)])
-
-
 def _rigid(arm: ArmModel, theta, n: int):
     """Undeformed geometry at joint angles theta: link samples, joints, ee tip, G, angles."""
-    alpha = np.cumsum(theta)
-    o = [np.zeros(2)]
-    o.append(o[0] + arm.L1 * _e(alpha[0]))
-    o.append(o[1] + arm.L2 * _e(alpha[1]))
-    xs = (np.linspace(0.0, arm.L1, n), np.linspace(0.0, arm.L2, n))
-    links = tuple(o[i] + np.outer(xs[i], _e(alpha[i])) for i in range(2))
-    ee = o[2] + arm.L3 * _e(alpha[2])
-    g = o[2] + (arm.L3 + arm.a) * _e(alpha[2])
-    return links, np.array(o), ee, g, alpha, xs
+    r = rigid_arm(arm, theta)
+    links, xs = r.centre_lines(arm, n)
+    return links, r.joints, r.end_effector_tip, r.payload_centre, r.alpha, xs
 
 
 def _mode(ms, mode: int, scale: float | None, amplitude: float | None, n: int) -> ArmOutline:
     arm = ms.arm
     links, o, ee, g, alpha, xs = _rigid(arm, arm.theta, n)
     axial = ms.axial_translation(mode)
-    d_links = [np.outer(ms.link_shape(mode, k + 1, xs[k]), _n(alpha[k])) + axial[k] * _e(alpha[k])
-               for k in range(2)]
+    E, N = zip(*(unit_vectors(a) for a in alpha))
+    d_links = [np.outer(ms.link_shape(mode, k + 1, xs[k]), N[k]) + axial[k] * E[k] for k in range(2)]
     d_o3 = np.asarray(ms.o3_translation(mode), float)
     ux, uy, phi_p = (float(v) for v in ms.payload_motion(mode))
     d_g = np.array([ux, uy])
-    d_ee = d_o3 + phi_p * arm.L3 * _n(alpha[2])  # the end effector turns with the payload (rigid)
+    d_ee = d_o3 + phi_p * arm.L3 * N[2]  # the end effector turns with the payload (rigid)
     if scale is None:
         peak = max(float(np.max(np.linalg.norm(d, axis=-1))) for d in d_links + [d_o3, d_ee, d_g])
         scale = amplitude / peak if peak > 0 and math.isfinite(peak) else 0.0
@@ -116,16 +103,10 @@ def _state(model, q, scale: float, n: int) -> ArmOutline:
     q = np.asarray(q, float)
     p = model.points(q)
     alpha = p["alpha"]
-    if model.free:
-        phi = float(q[2])
-        o1 = np.asarray(q[:2]) - arm.dy * _e(phi)
-    else:
-        phi, o1 = 0.0, np.zeros(2)
-    c, s = math.cos(phi), math.sin(phi)
-    to_body = np.array([[c, s], [-s, c]])
+    phi = float(q[2]) if model.free else 0.0
 
     def body(pts):
-        return (np.atleast_2d(pts) - o1) @ to_body.T
+        return to_base_frame(pts, p["O1"], phi)
 
     theta = q[lay.theta]
     r_links, r_o, r_ee, r_g, r_alpha, xs = _rigid(arm, theta, n)
@@ -135,7 +116,8 @@ def _state(model, q, scale: float, n: int) -> ArmOutline:
     for k, (eta, shapes) in enumerate(((q[lay.eta1], model.basis.shapes[0]), (q[lay.eta2], model.basis.shapes[1]))):
         x = xs[k]
         w = sum((e * sh(x) for e, sh in zip(eta, shapes)), np.zeros_like(x))
-        line = roots[k] + np.outer(x, _e(alpha[k])) + np.outer(w, _n(alpha[k]))
+        along, normal = unit_vectors(alpha[k])
+        line = roots[k] + np.outer(x, along) + np.outer(w, normal)
         # foreshortening moves the tip back along the link; spread it as the slope does
         # (0 at the root), so that the line ends at the next joint exactly
         short = line[-1] - tips[k]
@@ -145,7 +127,7 @@ def _state(model, q, scale: float, n: int) -> ArmOutline:
             share = cum / cum[-1] if cum[-1] > 0 else x / x[-1]
             line = line - np.outer(share, short)
         lines.append(body(line))
-    rigid_angle = float(np.sum(theta))
+    rigid_angle = float(r_alpha[2])
     exact = {"links": lines, "joints": body(np.array([p["O1"], p["O2"], p["O3"]])),
              "ee": body(np.array([p["O3"], p["ee"]])), "G": body(p["G"])[0], "angle": float(alpha[2] - phi)}
     if scale != 1.0:  # magnify the elastic part about the rigid arm at the same joint angles
