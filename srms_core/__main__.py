@@ -118,7 +118,7 @@ def _cmd_table1(args):
 
 
 def _cmd_lagrange(args):
-    from .reduced import lagrange_report
+    from .api import lagrange_report
     arm = load_params(args.params).with_configuration(
         locked=parse_joints(args.joints) if args.joints is not None else None, base=args.base)
     rep = lagrange_report(arm, modes_at_deg=tuple(args.modes_at_deg), theta_deg=args.theta_deg,

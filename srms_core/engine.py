@@ -62,7 +62,9 @@ from .joints import DriveParams, Drives, carry_over, check_damping_ratio, check_
 from .link_basis import DEFAULT_MAX_FREQUENCY, craig_bampton_basis
 from .params import ArmModel
 from .yaml_safe import excerpt
-from .reduced import ReducedModel, SHAPE_SOURCES, _theta3, mode_basis
+from .mode_basis import SHAPE_SOURCES, mode_basis
+from .reduced_model import ReducedModel
+from .validation import angles_deg
 
 __all__ = ["SimState", "Simulator", "METHODS", "REFERENCE_SOLVERS", "BASES", "MODE_SETS", "IntegrationError"]
 
@@ -418,7 +420,7 @@ class Simulator:
         self.integrator = GeneralizedAlpha(rho_inf)
         self.mode_set = mode_set
         self.source, self.tol = source, tol
-        self.modes_at_deg = _theta3(arm.theta_deg if modes_at_deg is None else modes_at_deg, "modes_at_deg")
+        self.modes_at_deg = angles_deg("modes_at_deg", arm.theta_deg if modes_at_deg is None else modes_at_deg)
         self.drives = Drives(drive_params)
         self._cache: dict = {}
         self._bases: dict = {}

@@ -31,7 +31,7 @@ import math
 import numpy as np
 from numpy.polynomial import Polynomial
 
-from .reduced import ModeBasis, Shape
+from .mode_basis import ModeBasis, Shape
 from .params import ArmModel
 
 __all__ = ["constraint_shapes", "fixed_interface_beta", "fixed_interface_modes", "residual_shapes",

@@ -166,7 +166,7 @@ def deflected_outline(source, mode: int = 0, scale: float | None = 1.0, *, ampli
     """
     from .engine import Simulator
     from .modes import ModeSet
-    from .reduced import ReducedModel
+    from .reduced_model import ReducedModel
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
         raise ValueError(f"n must be an integer >= 2, got {n!r}")
     if scale is None and amplitude is None:

@@ -35,7 +35,7 @@ LOW = ("0-1-1", "1-0-1", "1-1-0", "1-1-1")
 
 def lagrange_fundamental(arm: ArmModel, theta_deg) -> float:
     """First flexible omega_Lag [rad/s] of the reduced model, modes at (90, 0, 0) deg."""
-    from .reduced import omega_lag
+    from .api.lagrange import omega_lag
     return float(omega_lag(arm, (90.0, 0.0, 0.0), theta_deg)[0][0])
 
 

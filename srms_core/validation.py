@@ -82,3 +82,20 @@ def choice(name: str, value, allowed):
     if not ok:
         raise ValueError(f"{name} must be one of {', '.join(map(str, allowed))}, got {excerpt(value)}")
     return value
+
+
+# -- added by the reduced-model area
+__all__ += ["angles_deg"]
+
+
+def angles_deg(name: str, value, count: int = 3) -> tuple:
+    """``value`` as a tuple of ``count`` finite angles in [-360, 360] deg, or ValueError
+    naming ``name`` (the whole value) or ``name[i]`` (one angle)."""
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != count:
+        raise ValueError(f"{name} must be {count} finite angles in [-360, 360] deg, got {value!r}")
+    out = []
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, _REAL) or not math.isfinite(v) or abs(v) > 360.0:
+            raise ValueError(f"{name}[{i}] must be a finite angle in [-360, 360] deg, got {v!r}")
+        out.append(float(v))
+    return tuple(out)

@@ -8,7 +8,7 @@ import scipy.linalg
 import srms_core
 from srms_core.eigen import frequencies
 from srms_core.link_basis import craig_bampton_basis, fixed_interface_modes, residual_shapes
-from srms_core.reduced import ReducedModel
+from srms_core.reduced_model import ReducedModel
 
 from fem_reference import beam_matrices
 

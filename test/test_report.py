@@ -28,7 +28,7 @@ def test_report_tables_match_json_and_committed_doc(arm):
     sweeps = _rows(md, r"\d+ \| \d\.\d\d \| \d\.\d\d")
     expected = full["table2"] + full["table3"]
     assert [float(r[3]) for r in sweeps] == [round(e["omega_det_rad_s"], 4) for e in expected]
-    from srms_core.reduced import lagrange_report
+    from srms_core.api import lagrange_report
     for r, e, joints, which in zip(sweeps, expected, ["1-0-1"] * 4 + ["1-1-0"] * 4, [1] * 4 + [2] * 4):
         theta = [90.0, 0.0, 0.0]
         theta[which] = float(r[0])

@@ -40,3 +40,14 @@ def test_floats_and_choice():
     with pytest.raises(ValueError) as e:
         v.choice("base", huge, ("fixed", "free"))
     assert len(str(e.value)) < 200
+
+
+# -- added by the reduced-model area
+def test_angles_deg_name_the_parameter_or_the_angle():
+    assert v.angles_deg("theta_deg", (90, np.float32(-360.0), 0.5)) == (90.0, -360.0, 0.5)
+    for bad in ((90, 0), "90 0 0", 90.0, None):
+        with pytest.raises(ValueError, match=r"^theta_deg must be 3 finite angles in \[-360, 360\] deg, got "):
+            v.angles_deg("theta_deg", bad)
+    for bad, i in (((90, math.nan, 0), 1), ((0, 0, 360.5), 2), ((True, 0, 0), 0), (("1", 0, 0), 0)):
+        with pytest.raises(ValueError, match=rf"^modes_at_deg\[{i}\] must be a finite angle in \[-360, 360\] deg"):
+            v.angles_deg("modes_at_deg", bad)
