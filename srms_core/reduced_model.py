@@ -80,8 +80,9 @@ class ReducedModel(ChainKinematics):
     """Tangent-frame Lagrange model (Eq. 27) of one arm configuration and mode set.
 
     The brake states, the base and all parameters come from ``arm``; the joint
-    angles of ``arm`` are only the default linearisation point.  Immutable: a
-    change of the brakes builds a new model (see :mod:`srms_core.joints`).
+    angles of ``arm`` are only the default linearisation point.  Immutable: no
+    method changes a model; a change of the brakes (see :mod:`srms_core.joints`) or
+    of the shape integrals builds a new one.
 
     Parameters
     ----------
@@ -93,6 +94,9 @@ class ReducedModel(ChainKinematics):
     quadrature : int, optional
         Force Gauss quadrature with this many points for the shape integrals even
         for polynomial shapes (default: exact polynomial integrals).
+    integrals : (LinkIntegrals, LinkIntegrals), optional
+        Shape integrals of link 1 and link 2 of ``basis`` to use instead of computing
+        them (``quadrature`` is then unused); every matrix of the model follows them.
     foreshortening : bool
         Include the second-order axial shortening of each bent link at its tip,
         s_i = 1/2 int_0^L w_i'^2 dx = 1/2 eta_i^T D_i eta_i: the tip sits at
@@ -113,7 +117,7 @@ class ReducedModel(ChainKinematics):
     """
 
     def __init__(self, arm: ArmModel, basis: ModeBasis, quadrature: int | None = None,
-                 foreshortening: bool = False):
+                 foreshortening: bool = False, integrals: tuple | None = None):
         self.arm = arm
         self.basis = basis
         self.foreshortening = bool(foreshortening)
@@ -129,9 +133,15 @@ class ReducedModel(ChainKinematics):
         self.n_modal = n1 + n2
         self.c = arm.L3 + arm.a
         self.quadrature = quadrature
-        self.set_integrals(
-            LinkIntegrals.compute(basis.shapes[0], arm.L1, arm.m1, arm.EI1, quadrature),
-            LinkIntegrals.compute(basis.shapes[1], arm.L2, arm.m2, arm.EI2, quadrature))
+        if integrals is None:
+            integrals = (LinkIntegrals.compute(basis.shapes[0], arm.L1, arm.m1, arm.EI1, quadrature),
+                         LinkIntegrals.compute(basis.shapes[1], arm.L2, arm.m2, arm.EI2, quadrature))
+        elif not (isinstance(integrals, (tuple, list)) and len(integrals) == 2
+                  and all(isinstance(i, LinkIntegrals) and len(i.tip_slope) == n for i, n in zip(integrals, (n1, n2)))):
+            raise ValueError(f"integrals must be 2 LinkIntegrals of the basis's links ({n1} and {n2} shapes), "
+                             f"got {type(integrals).__name__}")
+        self.i1, self.i2 = integrals
+        self.g1, self.g2, self.g3 = self._angle_gradients()
         self.lam = np.asarray(arm.joint_stiffness, dtype=float)
         self.Ig = np.asarray(arm.joint_inertia, dtype=float)
         # constant mass: Shuttle, gear inertias on relative joint rates, payload rotation
@@ -154,10 +164,14 @@ class ReducedModel(ChainKinematics):
             short = (e1, e2, self.i1.D, self.i2.D) if self.foreshortening else None
             self._sparse = kernels.SparseExpansion(self._view, self.expansion, short)
 
-    def set_integrals(self, i1: LinkIntegrals, i2: LinkIntegrals) -> None:
-        """Install shape integrals (and the angle gradients that depend on the tip slopes)."""
-        lay = self.layout
-        self.i1, self.i2 = i1, i2
+    def with_integrals(self, i1: LinkIntegrals, i2: LinkIntegrals) -> "ReducedModel":
+        """A new model of the same arm, basis and options with the shape integrals
+        ``i1``, ``i2`` of link 1 and link 2 (this model is unchanged)."""
+        return ReducedModel(self.arm, self.basis, self.quadrature, self.foreshortening, integrals=(i1, i2))
+
+    def _angle_gradients(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """g1, g2, g3 (nq,) with alpha_i = g_i . q (they hold the tip slopes of the shapes)."""
+        lay, i1, i2 = self.layout, self.i1, self.i2
         g1 = np.zeros(lay.nq)
         if self.free:
             g1[2] = 1.0
@@ -169,7 +183,7 @@ class ReducedModel(ChainKinematics):
         g3[lay.theta[2]] = 1.0
         g3[lay.eta2] = i2.tip_slope
         # alpha_i = g_i . q exactly (absolute angles are linear in q)
-        self.g1, self.g2, self.g3 = g1, g2, g3
+        return g1, g2, g3
 
     # -- state helpers ---------------------------------------------------------
     def q_reference(self, theta=None) -> np.ndarray:

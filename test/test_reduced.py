@@ -2,6 +2,7 @@
 chain_kinematics, reduced_model; api.lagrange): shapes, integrals, mass matrix and
 velocity terms, linearisation (Eq. 28) against the exact modal analysis, Tables 2-3,
 convergence, the foreshortened kinematics and the analytic Jacobian, bad inputs."""
+import dataclasses
 import json
 import math
 
@@ -144,6 +145,43 @@ def test_kinetic_energy_of_a_rigid_rotation_about_the_shoulder():
     L, c = a.L1 + a.L2, a.L3 + a.a
     I = a.m1 * a.L1**3 / 3 + a.m2 * (a.L2**3 / 3 + a.L2**2 * a.L1 + a.L2 * a.L1**2) + a.Mp * (L + c)**2 + a.Ip
     assert math.isclose(0.5 * qd @ m.mass_matrix(q) @ qd, 0.5 * I, rel_tol=1e-12)
+
+
+def test_new_integrals_build_a_new_consistent_model_and_leave_the_old_one():
+    """ReducedModel is immutable: other shape integrals (here a coarse 4-point quadrature
+    of clamped-free shapes, K off by 2 %) give a new model whose every matrix follows
+    them; the former set_integrals replaced i1, i2 and g_i in place and left K, M_const
+    and the expansion of the old integrals."""
+    arm = ARM.with_configuration(locked=(True, False, True), base="free")
+    basis = clamped_free_basis(arm, 2)
+    m = ReducedModel(arm, basis)
+    K0 = m.K.copy()
+    coarse = (LinkIntegrals.compute(basis.shapes[0], arm.L1, arm.m1, arm.EI1, quadrature=4),
+              LinkIntegrals.compute(basis.shapes[1], arm.L2, arm.m2, arm.EI2, quadrature=4))
+    new = m.with_integrals(*coarse)
+    ref = ReducedModel(arm, basis, quadrature=4)                  # the integrals computed inside
+    assert new is not m and new.i1 is coarse[0] and not hasattr(m, "set_integrals")
+    assert np.abs(ref.K - m.K).max() > 1e-2 * np.abs(m.K).max()   # the test can tell them apart (2.1 %)
+    rng = np.random.default_rng(2)
+    q, qd = m.q_reference() + 0.3 * rng.normal(size=m.nq), rng.normal(size=m.nq)
+    np.testing.assert_array_equal(new.K, ref.K)
+    for a, r in zip(new.mass_and_bias(q, qd), ref.mass_and_bias(q, qd)):
+        np.testing.assert_array_equal(a, r)
+    np.testing.assert_array_equal(new.eigen()[0], ref.eigen()[0])
+    np.testing.assert_array_equal(m.K, K0)                        # the old model keeps its own
+    np.testing.assert_array_equal(m.mass_matrix(q), ReducedModel(arm, basis).mass_matrix(q))
+    # tip slopes: the angles, the expansion and the Jacobian form all follow the new ones
+    slope = dataclasses.replace(m.i1, tip_slope=m.i1.tip_slope + 0.01)
+    bent = m.with_integrals(slope, m.i2)
+    lay = bent.layout
+    alpha2 = q[2] + q[lay.theta[0]] + q[lay.theta[1]] + (m.i1.tip_slope + 0.01) @ q[lay.eta1]   # by hand
+    assert bent.points(q)["alpha"][1] == pytest.approx(alpha2, rel=1e-14)
+    M, h = bent.mass_and_bias(q, qd)
+    Md, hd = bent.mass_and_bias_direct(q, qd)
+    assert np.allclose(M, Md, rtol=0, atol=1e-13 * np.abs(Md).max())           # achieved 2e-16 (h: 5e-16)
+    assert np.allclose(h, hd, rtol=0, atol=1e-12 * np.abs(hd).max())
+    with pytest.raises(ValueError, match="integrals must be 2 LinkIntegrals"):
+        ReducedModel(arm, basis, integrals=(m.i1,))
 
 
 # -- linearisation (Eq. 28) ------------------------------------------------------------
