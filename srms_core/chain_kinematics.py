@@ -37,6 +37,7 @@ import math
 import numpy as np
 
 from .geometry import rigid_arm, shoulder_position, unit_vectors
+from .validation import choice
 
 __all__ = ["ChainKinematics"]
 
@@ -168,8 +169,7 @@ class ChainKinematics:
 
     def point_jacobian(self, q, point: str = "G") -> np.ndarray:
         """Velocity Jacobian (2, nq) of the payload centre ``'G'`` at q."""
-        if point != "G":
-            raise ValueError(f"point must be 'G', got {point!r}")
+        choice("point", point, ("G",))
         q = np.asarray(q, float)
         return self._chain(q, np.zeros(self.nq))[2][0]
 

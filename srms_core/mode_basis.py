@@ -17,11 +17,15 @@ import numpy as np
 from numpy.polynomial import Polynomial
 
 from .params import ArmModel
+from .validation import choice, integer, number
 
 __all__ = ["Shape", "ModeBasis", "mode_basis", "clamped_free_basis", "clamped_free_beta", "SHAPE_SOURCES"]
 
 #: How the mode shapes of a basis are represented (see :func:`mode_basis`).
 SHAPE_SOURCES = ("poly", "exact", "clamped-free")
+#: Most shapes per link a basis takes: a bound on the input, the same as the simulator's
+#: ``modes_per_link`` (srms_core.engine).
+MAX_MODES_PER_LINK = 40
 
 
 class Shape:
@@ -88,12 +92,6 @@ class ModeBasis:
         return len(self.shapes[0]), len(self.shapes[1])
 
 
-def _check_count(name: str, value, high: int = 40) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= high:
-        raise ValueError(f"{name} must be an integer in [1, {high}], got {value!r}")
-    return int(value)
-
-
 def mode_basis(arm: ArmModel, modes_per_link: int = 1, source: str = "poly", tol: float = 1e-3,
                mode_set=None) -> ModeBasis:
     """Mode shapes of the exact modal analysis at the arm's configuration.
@@ -120,13 +118,11 @@ def mode_basis(arm: ArmModel, modes_per_link: int = 1, source: str = "poly", tol
     -------
     ModeBasis
     """
-    n = _check_count("modes_per_link", modes_per_link)
-    if source not in SHAPE_SOURCES:
-        raise ValueError(f"source must be one of {SHAPE_SOURCES}, got {source!r}")
+    n = integer("modes_per_link", modes_per_link, 1, MAX_MODES_PER_LINK)
+    choice("source", source, SHAPE_SOURCES)
     if source == "clamped-free":
         return clamped_free_basis(arm, n)
-    if not (isinstance(tol, (int, float)) and math.isfinite(tol) and 0.0 < tol < 1.0):
-        raise ValueError(f"tol must be a number in (0, 1), got {tol!r}")
+    number("tol", tol, 0.0, 1.0, low_open=True, high_open=True)
     if mode_set is None:
         from .modes import compute_modes
         mode_set = compute_modes(arm, n)
@@ -202,7 +198,7 @@ def clamped_free_basis(arm: ArmModel, n_per_link: int) -> ModeBasis:
     ModeBasis (source ``'clamped-free'``); ``omega_ref`` holds the clamped-free
     frequencies of link 1 then link 2 [rad/s].
     """
-    n = _check_count("n_per_link", n_per_link)
+    n = integer("n_per_link", n_per_link, 1, MAX_MODES_PER_LINK)
     beta = clamped_free_beta(n)
     shapes, labels, om = ([], []), [], []
     for link, (L, m, EI) in ((1, (arm.L1, arm.m1, arm.EI1)), (2, (arm.L2, arm.m2, arm.EI2))):

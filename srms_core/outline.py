@@ -26,6 +26,7 @@ import numpy as np
 
 from .geometry import rigid_arm, to_base_frame, unit_vectors
 from .params import ArmModel
+from .validation import integer, number
 
 __all__ = ["ArmOutline", "deflected_outline"]
 
@@ -167,12 +168,13 @@ def deflected_outline(source, mode: int = 0, scale: float | None = 1.0, *, ampli
     from .engine import Simulator
     from .modes import ModeSet
     from .reduced_model import ReducedModel
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
-        raise ValueError(f"n must be an integer >= 2, got {n!r}")
+    n = integer("n", n, 2)
     if scale is None and amplitude is None:
         raise ValueError("give scale or amplitude")
-    if scale is not None and (isinstance(scale, bool) or not math.isfinite(scale)):
-        raise ValueError(f"scale must be a finite number, got {scale!r}")
+    if scale is not None:
+        scale = number("scale", scale)
+    elif isinstance(source, ModeSet):
+        amplitude = number("amplitude", amplitude, 0.0, low_open=True, unit="m")
     if isinstance(source, ArmModel):
         links, o, ee, g, alpha, _ = _rigid(source, source.theta, n)
         return ArmOutline(links=links, joints=o, end_effector=np.array([o[2], ee]), payload=g,

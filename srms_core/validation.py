@@ -92,10 +92,5 @@ def angles_deg(name: str, value, count: int = 3) -> tuple:
     """``value`` as a tuple of ``count`` finite angles in [-360, 360] deg, or ValueError
     naming ``name`` (the whole value) or ``name[i]`` (one angle)."""
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != count:
-        raise ValueError(f"{name} must be {count} finite angles in [-360, 360] deg, got {value!r}")
-    out = []
-    for i, v in enumerate(value):
-        if isinstance(v, bool) or not isinstance(v, _REAL) or not math.isfinite(v) or abs(v) > 360.0:
-            raise ValueError(f"{name}[{i}] must be a finite angle in [-360, 360] deg, got {v!r}")
-        out.append(float(v))
-    return tuple(out)
+        raise ValueError(f"{name} must be {count} finite angles in [-360, 360] deg, got {excerpt(value)}")
+    return tuple(number(f"{name}[{i}]", v, -360.0, 360.0, unit="deg") for i, v in enumerate(value))

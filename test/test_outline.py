@@ -1,4 +1,6 @@
 """srms_core.outline: one deflected outline for the figures, ~/mode_shapes and ~/arm_shape."""
+import math
+
 import numpy as np
 import pytest
 
@@ -65,3 +67,9 @@ def test_bad_arguments(arm):
         deflected_outline("arm")
     with pytest.raises(ValueError, match="n must"):
         deflected_outline(arm, n=1)
+    ms = compute_modes(arm, 1)
+    for kwargs, match in (({"scale": "2"}, r"^scale must be a finite number"),
+                          ({"scale": None, "amplitude": -1.0}, r"^amplitude must be a finite number > 0 \[m\]"),
+                          ({"scale": None, "amplitude": math.nan}, "amplitude")):
+        with pytest.raises(ValueError, match=match):
+            deflected_outline(ms, 0, **kwargs)

@@ -262,3 +262,8 @@ def test_bad_inputs_name_the_parameter(kwargs, match):
 def test_bad_basis_inputs():
     with pytest.raises(ValueError, match="n_per_link"):
         clamped_free_basis(ARM, 0)
+
+
+def test_point_jacobian_takes_only_the_payload_centre():
+    with pytest.raises(ValueError, match=r"^point must be one of G, got 'ee'"):
+        _model().point_jacobian(_model().q_reference(), "ee")

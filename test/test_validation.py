@@ -49,5 +49,5 @@ def test_angles_deg_name_the_parameter_or_the_angle():
         with pytest.raises(ValueError, match=r"^theta_deg must be 3 finite angles in \[-360, 360\] deg, got "):
             v.angles_deg("theta_deg", bad)
     for bad, i in (((90, math.nan, 0), 1), ((0, 0, 360.5), 2), ((True, 0, 0), 0), (("1", 0, 0), 0)):
-        with pytest.raises(ValueError, match=rf"^modes_at_deg\[{i}\] must be a finite angle in \[-360, 360\] deg"):
+        with pytest.raises(ValueError, match=rf"^modes_at_deg\[{i}\] must be a finite number in \[-360, 360\] \[deg\]"):
             v.angles_deg("modes_at_deg", bad)
