@@ -36,6 +36,7 @@ import numpy as np
 
 from . import members
 from .cases import CaseSet
+from .validation import MAX_MODES, integer
 
 __all__ = ["BatchResult", "batch_frequencies", "BatchModel"]
 
@@ -48,6 +49,9 @@ _HI_MARGIN = 1e-9
 _RTOL = 4 * np.finfo(float).eps
 _MAX_ISOLATE = 80
 _MAX_REFINE = 60
+#: Most Hermite elements per link of the starting Ritz model (ritz_elements gives
+#: 50 for MAX_MODES; more only adds work)
+MAX_RITZ_ELEMENTS = 64
 
 
 @dataclass(frozen=True)
@@ -491,7 +495,7 @@ def batch_frequencies(cases, n_modes: int = 5, fallback: bool = True,
     cases : CaseSet or sequence of ArmModel
         B configurations (any mix of lock patterns, bases, angles, parameters).
     n_modes : int
-        Flexible frequencies per case, 1..200.
+        Flexible frequencies per case, 1..MAX_MODES (200).
     fallback : bool
         Solve cases whose batched check fails with the scalar solver (default).
         With False their rows are NaN and ``checked`` is False.
@@ -503,12 +507,9 @@ def batch_frequencies(cases, n_modes: int = 5, fallback: bool = True,
     -------
     BatchResult
     """
-    from .eigen import _check_n
-    n_modes = _check_n(n_modes)
+    n_modes = integer("n_modes", n_modes, 1, MAX_MODES)
     cs = cases if isinstance(cases, CaseSet) else CaseSet.from_arms(cases)
-    ne = ritz_elements(n_modes) if n_elements is None else int(n_elements)
-    if not 1 <= ne <= 64:
-        raise ValueError(f"n_elements must be an integer in [1, 64], got {n_elements!r}")
+    ne = ritz_elements(n_modes) if n_elements is None else integer("n_elements", n_elements, 1, MAX_RITZ_ELEMENTS)
     bm = BatchModel(cs)
     stats = {"counts": 0, "determinants": 0}
     case, j, lo, hi, delta = _initial_brackets(bm, n_modes, ne)

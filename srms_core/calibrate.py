@@ -33,6 +33,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .eigen import MODELS, frequencies
+from .validation import MAX_MODES, choice, integer, number
 from .yaml_safe import excerpt
 from .params import (BASES, read_yaml, SCHEMA, SPEC_BY_NAME, ArmModel, format_joints, parse_joints,
                      validate_value)
@@ -53,6 +54,8 @@ DEFAULT_RANGE = 1e3
 JAC_STEP = 1e-5
 #: Singular values below RCOND * largest count as zero (rank deficiency).
 RCOND = 1e-6
+#: Most starts of one fit (each a full least-squares run).
+MAX_STARTS = 100
 
 _CASE_KEYS = ("joints", "base", "theta_deg", "mode", "omega_rad_s", "sigma_rad_s", "weight", "label")
 _MEMBER = re.compile(r"^([A-Za-z0-9_]+\.[A-Za-z0-9_]+)(?:\[(\d+)\])?$")
@@ -61,11 +64,8 @@ _MEMBER = re.compile(r"^([A-Za-z0-9_]+\.[A-Za-z0-9_]+)(?:\[(\d+)\])?$")
 # --------------------------------------------------------------------------
 # measurements
 # --------------------------------------------------------------------------
-def _finite_positive(value, what: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(float(value)) or float(value) <= 0.0:
-        raise ValueError(f"{what} must be a finite number > 0, got {excerpt(value)}")
-    return float(value)
+def _positive(what: str, value) -> float:
+    return number(what, value, 0.0, low_open=True)
 
 
 @dataclass(frozen=True)
@@ -100,15 +100,11 @@ class Measurement:
 
     def __post_init__(self):
         object.__setattr__(self, "joints", format_joints(parse_joints(self.joints)))
-        if self.base not in BASES:
-            raise ValueError(f"base must be one of {', '.join(repr(b) for b in BASES)}, got {excerpt(self.base)}")
+        choice("base", self.base, BASES)
         object.__setattr__(self, "theta_deg", validate_value("configuration.theta_deg", self.theta_deg))
-        m = self.mode
-        if isinstance(m, bool) or not isinstance(m, (int, np.integer)) or not 1 <= m <= 200:
-            raise ValueError(f"mode must be an integer in [1, 200] (1-based flexible mode number), got {excerpt(m)}")
-        object.__setattr__(self, "mode", int(m))
-        object.__setattr__(self, "omega_rad_s", _finite_positive(self.omega_rad_s, "omega_rad_s"))
-        object.__setattr__(self, "sigma_rad_s", _finite_positive(self.sigma_rad_s, "sigma_rad_s"))
+        object.__setattr__(self, "mode", integer("mode (1-based flexible mode number)", self.mode, 1, MAX_MODES))
+        object.__setattr__(self, "omega_rad_s", _positive("omega_rad_s", self.omega_rad_s))
+        object.__setattr__(self, "sigma_rad_s", _positive("sigma_rad_s", self.sigma_rad_s))
         object.__setattr__(self, "label", str(self.label))
 
     @property
@@ -138,9 +134,9 @@ def _case_from_mapping(raw: Any, default_sigma: float) -> Measurement:
         raise ValueError("give sigma_rad_s or weight, not both")
     sigma = default_sigma
     if "sigma_rad_s" in raw:
-        sigma = _finite_positive(raw["sigma_rad_s"], "sigma_rad_s")
+        sigma = _positive("sigma_rad_s", raw["sigma_rad_s"])
     elif "weight" in raw:
-        sigma = default_sigma / math.sqrt(_finite_positive(raw["weight"], "weight"))
+        sigma = default_sigma / math.sqrt(_positive("weight", raw["weight"]))
     return Measurement(joints=str(raw["joints"]), base=raw["base"], theta_deg=raw["theta_deg"],
                        mode=raw["mode"], omega_rad_s=raw["omega_rad_s"], sigma_rad_s=sigma,
                        label=str(raw.get("label", "")))
@@ -175,7 +171,7 @@ def parse_measurements(doc: Any, source: str = "measurements") -> list[Measureme
         if extra:
             raise ValueError(f"{source}: unknown top-level key(s) {excerpt(extra)}; allowed: sigma_rad_s, cases")
         if "sigma_rad_s" in doc:
-            default_sigma = _finite_positive(doc["sigma_rad_s"], f"{source}: sigma_rad_s")
+            default_sigma = _positive(f"{source}: sigma_rad_s", doc["sigma_rad_s"])
         cases = doc.get("cases")
     else:
         cases = doc
@@ -318,12 +314,10 @@ def _bounds_of(name: str, bounds: Mapping | None, start: float, unit: str, low_o
         b = bounds[name]
         if isinstance(b, (str, bytes)) or not hasattr(b, "__len__") or len(b) != 2:
             raise ValueError(f"bounds of {name} must be (low, high) [{unit}], got {b!r}")
-        lo, hi = b
-        for v in (lo, hi):
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                    or not math.isfinite(float(v)):
-                raise ValueError(f"bounds of {name} must be two finite numbers [{unit}], got {b!r}")
-        lo, hi = float(lo), float(hi)
+        try:
+            lo, hi = (number(f"bounds of {name}", v) for v in b)
+        except ValueError:
+            raise ValueError(f"bounds of {name} must be two finite numbers [{unit}], got {b!r}") from None
         if not lo < hi:
             raise ValueError(f"impossible bounds for {name}: low {lo:g} >= high {hi:g} [{unit}]")
         if not low_ok(lo):
@@ -523,8 +517,7 @@ def _starts(coords: _Coords, lb, ub, p0: np.ndarray, starts, seed, params) -> li
     if isinstance(starts, bool):
         raise ValueError(f"starts must be an integer >= 1 or a list of {{name: value}}, got {starts!r}")
     if isinstance(starts, (int, np.integer)):
-        if not 1 <= starts <= 100:
-            raise ValueError(f"starts must be an integer in [1, 100] or a list of {{name: value}}, got {starts!r}")
+        integer("starts (or a list of {name: value})", starts, 1, MAX_STARTS)
         rng = np.random.default_rng(seed)
         u0 = coords.to_u(p0)
         out = [(p0.copy(), u0)]
@@ -547,11 +540,7 @@ def _starts(coords: _Coords, lb, ub, p0: np.ndarray, starts, seed, params) -> li
         p = p0.copy()
         for j, n in enumerate(names):
             if n in s:
-                v = s[n]
-                if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                        or not math.isfinite(float(v)):
-                    raise ValueError(f"start {k + 1}: {n} must be a finite number, got {v!r}")
-                p[j] = float(v)
+                p[j] = number(f"start {k + 1}: {n}", s[n])
             if not params[j].low <= p[j] <= params[j].high:
                 raise ValueError(f"start {k + 1}: {n} = {p[j]:g} is outside its bounds "
                                  f"[{params[j].low:g}, {params[j].high:g}] {params[j].unit}")
@@ -626,10 +615,9 @@ def calibrate(arm: ArmModel, cases, fit_names, model: str = "full", starts=3,
     """
     if not isinstance(arm, ArmModel):
         raise ValueError(f"arm must be an ArmModel, got {type(arm).__name__}")
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
+    choice("model", model, MODELS)
     for v, what in ((max_relative_sigma, "max_relative_sigma"), (max_correlation, "max_correlation")):
-        _finite_positive(v, what)
+        _positive(what, v)
     if isinstance(cases, (Mapping, str, bytes)) or cases is None or not all(isinstance(c, Measurement)
                                                                            for c in cases):
         cases = parse_measurements(cases)

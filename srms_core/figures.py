@@ -15,7 +15,7 @@ from .modes import compute_modes
 from .outline import deflected_outline
 from .params import ArmModel, parse_joints
 
-__all__ = ["available", "mode_shapes", "frequency_sweeps", "arm_outline", "dynamics_comparison"]
+__all__ = ["available", "pyplot", "mode_shapes", "frequency_sweeps", "arm_outline", "dynamics_comparison"]
 
 #: Configurations of the paper's Figs. 2-9 (first mode, free and fixed base)
 FIGURE_CONFIGS = ("0-1-1", "1-0-1", "1-1-0", "1-1-1")
@@ -30,7 +30,8 @@ def available() -> bool:
     return True
 
 
-def _pyplot():
+def pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend (files only, no display)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -49,7 +50,7 @@ def arm_outline(arm: ArmModel, ms=None, mode: int = 0, scale: float = 0.0, n: in
 
 def mode_shapes(arm: ArmModel, path: pathlib.Path) -> pathlib.Path:
     """First mode of the configurations of the paper's Figs. 2-9, free and fixed base."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 4, figsize=(14, 8), sharex=True, sharey=True)
     for col, joints in enumerate(FIGURE_CONFIGS):
         for row, base in enumerate(("free", "fixed")):
@@ -85,7 +86,7 @@ def frequency_sweeps(arm: ArmModel, path: pathlib.Path, lagrange=None) -> pathli
     """Fundamental vs theta2 (1-0-1) and theta3 (1-1-0), fixed base: exact full model,
     paper model, the paper's printed omega_det / omega_Lag, and optionally the
     reduced Lagrange model (``lagrange(case, theta_deg) -> omega``)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
     for ax, joints, which, table in ((axes[0], "1-0-1", 1, paper_data.TABLE2),
                                      (axes[1], "1-1-0", 2, paper_data.TABLE3)):
@@ -117,7 +118,7 @@ def frequency_sweeps(arm: ArmModel, path: pathlib.Path, lagrange=None) -> pathli
 
 def slew_response(report: dict, path: pathlib.Path) -> pathlib.Path:
     """Joint angle and tip deflection of a simulated slew (``simulate_report`` output)."""
-    plt = _pyplot()
+    plt = pyplot()
     t = np.asarray(report["t"])
     theta = np.degrees(np.asarray(report["theta"]))
     tip = 1e3 * np.asarray(report["tip_deflection"])
@@ -150,7 +151,7 @@ def dynamics_comparison(cases: dict, path: pathlib.Path) -> pathlib.Path:
     """Payload-centre deflection of the simulator and of the independent multibody
     reference, and their difference (error band), one row per case of
     :func:`srms_core.report.dynamics_reference`."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(len(cases), 2, figsize=(12, 3.2 * len(cases)), squeeze=False)
     for row, (name, c) in zip(axes, cases.items()):
         t, ref, ours = c["t"], 1e3 * np.asarray(c["reference"]), 1e3 * np.asarray(c["ours"])

@@ -22,18 +22,13 @@ import math
 
 import numpy as np
 
+from .validation import number
+
 __all__ = ["Profile", "Constant", "Ramp", "Table", "StepBangBang", "SmoothBangBang", "read_command_file",
            "COMMAND_FILE_LIMITS"]
 
 #: Bounds of a command file: rows, columns, bytes.
 COMMAND_FILE_LIMITS = {"rows": 1_000_000, "columns": 64, "bytes": 64 * 1024 * 1024}
-
-
-def _finite(name, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value):
-        raise ValueError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
 
 
 class Profile:
@@ -55,7 +50,7 @@ class Constant(Profile):
     """value for all t."""
 
     def __init__(self, value: float):
-        self.value = _finite("command value", value)
+        self.value = number("command value", value)
 
     def __call__(self, t):
         return self.value
@@ -111,9 +106,8 @@ class StepBangBang(Profile):
     """+peak on [t0, t0 + t_half), -peak on [t0 + t_half, t0 + 2 t_half), 0 elsewhere."""
 
     def __init__(self, peak, t_half, t0=0.0):
-        self.peak, self.t_half, self.t0 = _finite("peak", peak), _finite("t_half", t_half), _finite("t0", t0)
-        if self.t_half <= 0:
-            raise ValueError(f"t_half must be > 0 [s], got {t_half!r}")
+        self.peak, self.t0 = number("peak", peak), number("t0", t0, unit="s")
+        self.t_half = number("t_half", t_half, 0.0, low_open=True, unit="s")
         self.breaks = self.jumps = (self.t0, self.t0 + self.t_half, self.t0 + 2 * self.t_half)
 
     def __call__(self, t):
@@ -132,9 +126,8 @@ class SmoothBangBang(Profile):
     first derivative)."""
 
     def __init__(self, peak, t_half, t0=0.0):
-        self.peak, self.t_half, self.t0 = _finite("peak", peak), _finite("t_half", t_half), _finite("t0", t0)
-        if self.t_half <= 0:
-            raise ValueError(f"t_half must be > 0 [s], got {t_half!r}")
+        self.peak, self.t0 = number("peak", peak), number("t0", t0, unit="s")
+        self.t_half = number("t_half", t_half, 0.0, low_open=True, unit="s")
         self.breaks = (self.t0, self.t0 + self.t_half, self.t0 + 2 * self.t_half)
         self.jumps = ()
 

@@ -21,6 +21,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .validation import number
 from .yaml_safe import excerpt, load_yaml
 
 __all__ = [
@@ -104,21 +105,15 @@ SCHEMA: tuple[ParamSpec, ...] = (
 SPEC_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in SCHEMA}
 
 
-def _check_number(spec: ParamSpec, value: Any, label: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{label} must be {spec.range_text()} [{spec.unit}], got {excerpt(value)}")
+def _spec_number(spec: ParamSpec, value: Any, label: str) -> float:
+    """:func:`srms_core.validation.number` in the spec's range; the message is the schema's
+    (its range text, as msg_docs/parameters.md and the ROS parameter descriptors print it)."""
+    low = -math.inf if spec.low is None else spec.low
+    high = math.inf if spec.high is None else spec.high
     try:
-        v = float(value)
-    except OverflowError:  # an integer beyond the float range
-        v = math.inf
-    ok = math.isfinite(v)
-    if ok and spec.low is not None:
-        ok = v >= spec.low if spec.low_inclusive else v > spec.low
-    if ok and spec.high is not None:
-        ok = v <= spec.high
-    if not ok:
-        raise ValueError(f"{label} must be {spec.range_text()} [{spec.unit}], got {excerpt(value)}")
-    return v
+        return number(label, value, low, high, low_open=not spec.low_inclusive)
+    except (ValueError, OverflowError):  # OverflowError: an integer beyond the float range
+        raise ValueError(f"{label} must be {spec.range_text()} [{spec.unit}], got {excerpt(value)}") from None
 
 
 def validate_value(name: str, value: Any) -> Any:
@@ -130,7 +125,7 @@ def validate_value(name: str, value: Any) -> Any:
     if spec is None:
         raise ValueError(f"unknown parameter {excerpt(name)}; known: {', '.join(SPEC_BY_NAME)}")
     if spec.kind == "float":
-        return _check_number(spec, value, name)
+        return _spec_number(spec, value, name)
     if spec.kind == "choice":
         if not isinstance(value, str) or value not in spec.choices:
             raise ValueError(f"{name} must be {spec.range_text()}, got {excerpt(value)}")
@@ -144,7 +139,7 @@ def validate_value(name: str, value: Any) -> Any:
                 raise ValueError(f"{name} (joint {i + 1}) must be a boolean (true = locked), got {excerpt(v)}")
             out.append(bool(v))
         return tuple(out)
-    return tuple(_check_number(spec, v, f"{name} (joint {i + 1})") for i, v in enumerate(value))
+    return tuple(_spec_number(spec, v, f"{name} (joint {i + 1})") for i, v in enumerate(value))
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ import numpy as np
 
 from .cases import CaseSet
 from .params import BASES, SPEC_BY_NAME, ArmModel, format_joints, parse_joints, read_yaml
+from .validation import integer
 
 __all__ = ["Study", "CONFIG_COLUMNS", "column_spec", "load_study", "grid_study", "random_study",
            "product_study", "parse_grid", "JOINT_PATTERNS"]
@@ -442,8 +443,7 @@ def random_study(n: int, seed: int = 0) -> Study:
     """``n`` random configurations: each brake on or off with probability 1/2, base
     fixed or free with probability 1/2, theta1 uniform in [-180, 180] deg, theta2 and
     theta3 in [-150, 150] deg (numpy's default_rng(seed))."""
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"--random must be an integer >= 1, got {n!r}")
+    n = integer("--random", n, 1)
     rng = np.random.default_rng(seed)
     locked = rng.integers(0, 2, (n, 3)).astype(bool)
     free = rng.integers(0, 2, n).astype(bool)

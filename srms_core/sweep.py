@@ -22,6 +22,7 @@ import numpy as np
 
 from .params import ArmModel
 from .study import Study
+from .validation import MAX_MODES, integer
 
 __all__ = ["solve_chunk", "run_sweep", "output_columns", "SCHEMA", "DEFAULT_CHUNK"]
 
@@ -258,10 +259,8 @@ def run_sweep(study: Study, base: ArmModel, n_modes: int = 1, output=None, chunk
         ``fallback`` (rows the scalar solver gave), ``elapsed_s``, ``rows_per_s``,
         ``scheduler``, ``workers``, ``chunk_size``, ``first_errors`` (up to 20 messages).
     """
-    from .eigen import _check_n
-    n_modes = _check_n(n_modes)
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
-        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
+    n_modes = integer("n_modes", n_modes, 1, MAX_MODES)
+    chunk_size = integer("chunk_size", chunk_size, 1)
     n = len(study)
     if n < 1:
         raise ValueError("the study has no rows")

@@ -24,6 +24,7 @@ import numpy as np
 
 from .params import ArmModel, SPEC_BY_NAME, read_yaml
 from .study import Study, column_spec, product_study
+from .validation import integer, number
 
 __all__ = ["FittedDistribution", "load_calibration", "distribution_from_report", "summarize",
            "run_uncertainty", "uncertainty_text", "uncertainty_figure", "SCHEMA"]
@@ -62,8 +63,7 @@ class FittedDistribution:
     def sample(self, n: int, rng: np.random.Generator) -> tuple[dict, int]:
         """``n`` parameter sets: {column: (n,) values} and how many draws outside a
         parameter's allowed range were redrawn."""
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise ValueError(f"--samples must be an integer >= 1, got {n!r}")
+        n = integer("--samples", n, 1)
         mean = np.where(self.log, np.log(self.values), self.values)
         out = np.empty((n, len(mean)))
         todo = np.arange(n)
@@ -214,9 +214,9 @@ def run_uncertainty(configs: Study, dist: FittedDistribution, n_samples: int, n_
     """
     from .batch import batch_frequencies
     from .sweep import run_sweep
-    pct = [float(p) for p in percentiles]
-    if not pct or any(not (math.isfinite(p) and 0.0 <= p <= 100.0) for p in pct):
-        raise ValueError(f"--percentiles must be numbers in [0, 100], got {list(percentiles)!r}")
+    pct = [number("--percentiles", p, 0.0, 100.0) for p in percentiles]
+    if not pct:
+        raise ValueError("--percentiles: give at least one number in [0, 100]")
     clash = sorted(set(configs.columns) & {c for t in dist.targets for c in t})
     if clash:
         raise ValueError(f"the study sets fitted parameter(s) {clash}: they are drawn from the calibration; "
@@ -310,10 +310,10 @@ def uncertainty_figure(report: Mapping, omega: np.ndarray, checked: np.ndarray, 
     """Violin plot of each configuration's draws relative to its nominal frequency
     (omega / nominal - 1, in %), up to 3 modes, with the outer percentile band marked;
     ``omega`` (C, S, K), ``checked`` (C, S)."""
-    from .figures import _pyplot, available
+    from .figures import pyplot, available
     if not available():
         raise ValueError("--figure needs matplotlib: pip install 'srms_modal_ros[plots]'")
-    plt = _pyplot()
+    plt = pyplot()
     rows = report["configurations"]
     K = min(3, omega.shape[2])
     fig, axes = plt.subplots(K, 1, figsize=(max(6.0, 0.6 * len(rows) + 3), 3.2 * K), squeeze=False)

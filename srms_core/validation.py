@@ -94,3 +94,10 @@ def angles_deg(name: str, value, count: int = 3) -> tuple:
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != count:
         raise ValueError(f"{name} must be {count} finite angles in [-360, 360] deg, got {excerpt(value)}")
     return tuple(number(f"{name}[{i}]", v, -360.0, 360.0, unit="deg") for i, v in enumerate(value))
+
+
+# -- added by the tools area (calibration, batch, sweep) --------------------------------------
+#: Most flexible modes per case that a solver returns (the limit of
+#: :func:`srms_core.eigen.frequencies`, shared by the batched solver, the sweep and the
+#: calibration's mode numbers).
+MAX_MODES = 200

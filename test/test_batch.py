@@ -183,7 +183,7 @@ def test_bad_case_arrays_name_the_parameter_and_row(arm, column, value, fragment
 def test_unknown_column_and_bad_n_modes(arm):
     with pytest.raises(ValueError, match="unknown parameter.*payload.weight"):
         CaseSet.from_arrays(arm, payload__weight=[1.0])
-    with pytest.raises(ValueError, match=r"n_modes must be an integer in \[1, 200\]"):
+    with pytest.raises(ValueError, match=r"n_modes must be a finite integer in \[1, 200\]"):
         batch_frequencies([arm], 0)
     with pytest.raises(ValueError, match="at least one"):
         batch_frequencies([], 1)

@@ -267,9 +267,9 @@ def test_empty_measurement_file(tmp_path):
 
 
 @pytest.mark.parametrize("change, match", [
-    ({"mode": 0}, r"case 1.*mode must be an integer in \[1, 200\]"),
-    ({"mode": -1}, "mode must be an integer"),
-    ({"mode": 1.5}, "mode must be an integer"),
+    ({"mode": 0}, r"case 1.*mode \(1-based flexible mode number\) must be a finite integer in \[1, 200\]"),
+    ({"mode": -1}, "mode .* must be a finite integer"),
+    ({"mode": 1.5}, "mode .* must be a finite integer"),
     ({"omega_rad_s": float("nan")}, "omega_rad_s must be a finite number > 0"),
     ({"omega_rad_s": -1.0}, "omega_rad_s must be a finite number > 0"),
     ({"omega_rad_s": 0.0}, "omega_rad_s must be a finite number > 0"),
@@ -313,7 +313,7 @@ def test_bad_starts_and_options(dataset):
         calibrate(dataset, [GOOD], [EI1], starts=[{EI1: 1e8}], bounds={EI1: (1e6, 1e7)})
     with pytest.raises(ValueError, match="not fitted"):
         calibrate(dataset, [GOOD], [EI1], starts=[{EI2: 1e6}])
-    with pytest.raises(ValueError, match="starts must be an integer"):
+    with pytest.raises(ValueError, match=r"starts \(or a list of \{name: value\}\) must be a finite integer in \[1, 100\]"):
         calibrate(dataset, [GOOD], [EI1], starts=0)
     with pytest.raises(ValueError, match="empty list"):
         calibrate(dataset, [GOOD], [EI1], starts=[])

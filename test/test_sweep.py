@@ -172,8 +172,8 @@ def test_cli_errors_are_one_line_exit_2(tmp_path):
                            ((), "no cases: give --study FILE"),
                            (("--random", "3", "--output", "x.txt"), "--output must end in .csv or .json"),
                            (("--study", "missing.csv"), "study file missing.csv: No such file"),
-                           (("--random", "0"), "--random must be an integer >= 1"),
-                           (("--random", "2", "--modes", "0"), "n_modes must be an integer in [1, 200]")]:
+                           (("--random", "0"), "--random must be a finite integer >= 1"),
+                           (("--random", "2", "--modes", "0"), "n_modes must be a finite integer in [1, 200]")]:
         rc, out, err = run("sweep", *args, cwd=tmp_path)
         assert rc == 2 and err.count("\n") == 1 and fragment in err, (args, err)
 

@@ -51,3 +51,19 @@ def test_angles_deg_name_the_parameter_or_the_angle():
     for bad, i in (((90, math.nan, 0), 1), ((0, 0, 360.5), 2), ((True, 0, 0), 0), (("1", 0, 0), 0)):
         with pytest.raises(ValueError, match=rf"^modes_at_deg\[{i}\] must be a finite number in \[-360, 360\] \[deg\]"):
             v.angles_deg("modes_at_deg", bad)
+
+
+# -- added by the tools area (calibration, batch, sweep) --------------------------------------
+def test_max_modes_is_the_limit_of_every_solver(arm):
+    """MAX_MODES is accepted by the checks of the scalar and the batched solver and the
+    calibration's mode numbers, MAX_MODES + 1 refused by each, naming n_modes / mode."""
+    from srms_core.batch import batch_frequencies
+    from srms_core.calibrate import Measurement
+    from srms_core.eigen import frequencies
+    assert v.MAX_MODES == 200
+    for solve in (lambda n: frequencies(arm, n), lambda n: batch_frequencies([arm], n)):
+        with pytest.raises(ValueError, match=r"n_modes must be a.* integer in \[1, 200\]"):
+            solve(v.MAX_MODES + 1)
+    assert Measurement("1-1-1", "fixed", (90, 0, 0), v.MAX_MODES, 1.0).mode == 200
+    with pytest.raises(ValueError, match=r"mode \(1-based flexible mode number\) must be a finite integer"):
+        Measurement("1-1-1", "fixed", (90, 0, 0), v.MAX_MODES + 1, 1.0)
