@@ -171,7 +171,7 @@ def _cmd_simulate(args):
 
 
 def _cmd_calibrate(args):
-    from .calibrate import run_calibration, calibration_text
+    from .api.calibration import run_calibration, calibration_text
     to_stdout = args.output == "-"
     rep = run_calibration(args.params, args.measured, args.fit, args.model, None if to_stdout else args.output)
     if to_stdout:

@@ -97,7 +97,7 @@ def distribution_from_report(report: Mapping, scaled: bool = False,
     Parameters
     ----------
     report : mapping
-        What ``calibrate --json`` prints (:func:`srms_core.calibrate.calibration_report`).
+        What ``calibrate --json`` prints (:func:`srms_core.api.calibration.calibration_report`).
     scaled : bool
         Use ``sigma_scaled`` (inflated by sqrt(chi2 / dof)) instead of ``sigma``.
     source : str

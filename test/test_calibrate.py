@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from srms_core import load_params, parse_joints
-from srms_core.calibrate import (DEFAULT_SIGMA_RAD_S, Measurement, calibrate, calibration_report,
-                                 calibration_text, example_measurements_path, fittable_names,
-                                 load_measurements, parse_measurements, run_calibration, write_params)
+from srms_core.api.calibration import calibration_report, calibration_text, run_calibration, write_params
+from srms_core.calibrate import (DEFAULT_SIGMA_RAD_S, Measurement, calibrate, example_measurements_path,
+                                 fittable_names, load_measurements, parse_measurements)
 from srms_core.eigen import frequencies
 from srms_core import paper_data
 

@@ -9,7 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from srms_core.calibrate import calibrate, calibration_report, example_measurements_path, load_measurements
+from srms_core.api.calibration import calibration_report
+from srms_core.calibrate import calibrate, example_measurements_path, load_measurements
 from srms_core.eigen import frequencies
 from srms_core.study import grid_study
 from srms_core.uncertainty import distribution_from_report, load_calibration, run_uncertainty

@@ -6,10 +6,13 @@ serve what they return.  One module per subject:
 
 - ``modal``: frequencies, modes, Table 1 (the exact modal analysis)
 - ``lagrange``: frequencies of the linearised reduced model (Eq. 28), ``omega_lag``
+- ``calibration``: the calibration report, its text, the fitted parameter file
 """
-from .modal import *          # noqa: F401,F403
+from .modal import *  # noqa: F401,F403
 from .modal import __all__ as _modal_all
-from .lagrange import *       # noqa: F401,F403
+from .lagrange import *  # noqa: F401,F403
 from .lagrange import __all__ as _lagrange_all
+from .calibration import *  # noqa: F401,F403
+from .calibration import __all__ as _calibration_all
 
-__all__ = list(_modal_all) + list(_lagrange_all)
+__all__ = list(_modal_all) + list(_lagrange_all) + list(_calibration_all)
