@@ -1,8 +1,10 @@
 """Arm description: typed, validated parameters in SI units.
 
-One schema (:data:`SCHEMA`) is the single source of truth for parameter names,
-units, allowed ranges and descriptions.  The YAML loader, the CLI overrides and
-the ROS parameter declarations (``srms_modal_ros.ros_params``) all use it.
+:class:`ArmModel` holds one value of every parameter of the schema
+(:data:`srms_core.param_schema.SCHEMA`, the single source of truth for parameter names,
+units, allowed ranges and descriptions), validated on construction; :func:`load_params`
+reads a ROS 2 parameter file (the sections the srms nodes take:
+:mod:`srms_core.node_params`), :func:`default_model` the shipped data set.
 
 Names are dotted paths of the nested ROS-style parameter file::
 
@@ -14,14 +16,16 @@ Angles are radians inside the code; only names ending in ``_deg`` hold degrees.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from importlib import resources
 from typing import Any, Mapping
 
 import numpy as np
 
-from .validation import number
+from .node_params import (NODE_PARAMETERS, ROS_NODE_PARAMETERS, check_parameter_names,  # noqa: F401
+                          is_parameter_file, node_parameters, section_nodes, unknown_parameter)
+from .param_schema import (BASES, SCHEMA, SPEC_BY_NAME, ParamSpec, flatten, format_joints,  # noqa: F401
+                           parse_joints, validate_value)
 from .yaml_safe import excerpt, load_yaml
 
 __all__ = [
@@ -29,117 +33,6 @@ __all__ = [
     "parse_joints", "format_joints", "BASES",
     "NODE_PARAMETERS", "ROS_NODE_PARAMETERS", "check_parameter_names", "node_parameters", "stack_values",
 ]
-
-BASES = ("fixed", "free")
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One model parameter.
-
-    ``kind`` is ``"float"``, ``"float3"``, ``"bool3"`` or ``"choice"``.
-    ``low`` is the lower bound (``low_inclusive`` says whether it is allowed);
-    ``high`` the upper bound (inclusive) or None.
-    """
-
-    name: str
-    kind: str
-    unit: str
-    description: str
-    low: float | None = None
-    low_inclusive: bool = False
-    high: float | None = None
-    choices: tuple[str, ...] = ()
-
-    def range_text(self) -> str:
-        """Human-readable allowed range, used in every error message."""
-        if self.kind == "choice":
-            return "one of " + ", ".join(repr(c) for c in self.choices)
-        if self.kind == "bool3":
-            return "3 booleans (true = locked)"
-        lo = "(-inf" if self.low is None else ("[" if self.low_inclusive else "(") + f"{self.low:g}"
-        hi = "inf)" if self.high is None else f"{self.high:g}]"
-        span = f"{lo}, {hi}"
-        return ("3 finite numbers, each in " if self.kind == "float3" else "a finite number in ") + span
-
-
-def _pos(name, unit, desc):
-    return ParamSpec(name, "float", unit, desc, low=0.0)
-
-
-def _nonneg(name, unit, desc):
-    return ParamSpec(name, "float", unit, desc, low=0.0, low_inclusive=True)
-
-
-#: The parameter schema (order = order of documentation and ROS declaration).
-SCHEMA: tuple[ParamSpec, ...] = (
-    _pos("link1.length", "m", "length L1 of link 1 (upper arm), O1 to O2"),
-    _pos("link1.mass_per_length", "kg/m", "mass per unit length m_b1 of link 1"),
-    _pos("link1.flexural_rigidity", "N m^2", "bending stiffness EI1 of link 1"),
-    _pos("link2.length", "m", "length L2 of link 2 (lower arm), O2 to O3"),
-    _pos("link2.mass_per_length", "kg/m", "mass per unit length m_b2 of link 2"),
-    _pos("link2.flexural_rigidity", "N m^2", "bending stiffness EI2 of link 2"),
-    _nonneg("end_effector.length", "m", "length L3 of the rigid, massless end effector, O3 onwards"),
-    _pos("payload.mass", "kg", "payload mass Mp"),
-    _pos("payload.inertia", "kg m^2", "payload moment of inertia Ip about its centre of mass G"),
-    _nonneg("payload.offset", "m", "distance a of G beyond the end of the end effector"),
-    _pos("shuttle.mass", "kg", "Shuttle mass Ms (free base)"),
-    _pos("shuttle.inertia", "kg m^2", "Shuttle moment of inertia Is about its centre of mass (free base)"),
-    _nonneg("shuttle.offset", "m", "distance Delta_y of the Shuttle centre of mass from O1, along the Shuttle axis"),
-    ParamSpec("joints.locked_stiffness", "float3", "N m/rad",
-              "torsional stiffness lambda of each joint with its brake on", low=0.0),
-    ParamSpec("joints.unlocked_stiffness", "float3", "N m/rad",
-              "residual torsional stiffness of each back-driven (unlocked) joint", low=0.0),
-    ParamSpec("joints.gear_inertia", "float3", "kg m^2",
-              "reflected gear inertia Ig on the relative rotation of each unlocked joint",
-              low=0.0, low_inclusive=True),
-    ParamSpec("configuration.locked", "bool3", "",
-              "brake state of joints 1-3 (true = locked; paper notation 1-1-1)"),
-    ParamSpec("configuration.base", "choice", "",
-              "'fixed' (Shuttle held) or 'free' (free-floating Shuttle)", choices=BASES),
-    ParamSpec("configuration.theta_deg", "float3", "deg",
-              "joint angles: Shuttle axis to link 1, link 1 to link 2, link 2 to end effector",
-              low=-360.0, low_inclusive=True, high=360.0),
-)
-
-SPEC_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in SCHEMA}
-
-
-def _spec_number(spec: ParamSpec, value: Any, label: str) -> float:
-    """:func:`srms_core.validation.number` in the spec's range; the message is the schema's
-    (its range text, as msg_docs/parameters.md and the ROS parameter descriptors print it)."""
-    low = -math.inf if spec.low is None else spec.low
-    high = math.inf if spec.high is None else spec.high
-    try:
-        return number(label, value, low, high, low_open=not spec.low_inclusive)
-    except (ValueError, OverflowError):  # OverflowError: an integer beyond the float range
-        raise ValueError(f"{label} must be {spec.range_text()} [{spec.unit}], got {excerpt(value)}") from None
-
-
-def validate_value(name: str, value: Any) -> Any:
-    """Validate and normalise one parameter value; raise ValueError naming it.
-
-    Returns a float, a tuple of 3 floats, a tuple of 3 bools or a str.
-    """
-    spec = SPEC_BY_NAME.get(name)
-    if spec is None:
-        raise ValueError(f"unknown parameter {excerpt(name)}; known: {', '.join(SPEC_BY_NAME)}")
-    if spec.kind == "float":
-        return _spec_number(spec, value, name)
-    if spec.kind == "choice":
-        if not isinstance(value, str) or value not in spec.choices:
-            raise ValueError(f"{name} must be {spec.range_text()}, got {excerpt(value)}")
-        return str(value)
-    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
-        raise ValueError(f"{name} must be {spec.range_text()}, got {excerpt(value)}")
-    if spec.kind == "bool3":
-        out = []
-        for i, v in enumerate(value):
-            if not isinstance(v, (bool, np.bool_)):
-                raise ValueError(f"{name} (joint {i + 1}) must be a boolean (true = locked), got {excerpt(v)}")
-            out.append(bool(v))
-        return tuple(out)
-    return tuple(_spec_number(spec, v, f"{name} (joint {i + 1})") for i, v in enumerate(value))
 
 
 @dataclass(frozen=True)
@@ -174,7 +67,7 @@ class ArmModel:
         Keys missing from ``nested`` are taken from ``base`` (default: the
         shipped data set).
         """
-        flat = _flatten(nested)
+        flat = flatten(nested)
         merged = dict((base or default_model()).values)
         for k, v in flat.items():
             if k not in SPEC_BY_NAME:
@@ -262,37 +155,13 @@ class ArmModel:
         return format_joints(self.locked)
 
 
-def _flatten(nested: Mapping[str, Any], prefix: str = "") -> dict:
-    out = {}
-    for k, v in nested.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, Mapping):
-            out.update(_flatten(v, key + "."))
-        else:
-            out[key] = v
-    return out
-
-
-def parse_joints(text: str) -> tuple[bool, bool, bool]:
-    """Parse the paper's joint notation ``'1-0-1'`` (1 = locked, joint 1 first)."""
-    parts = str(text).strip().split("-")
-    if len(parts) != 3 or any(p not in ("0", "1") for p in parts):
-        raise ValueError(f"joints must be three 0/1 digits joined by '-' (1 = locked, joint 1 first), "
-                         f"e.g. '1-0-1'; got {excerpt(text)}")
-    return tuple(p == "1" for p in parts)
-
-
-def format_joints(locked) -> str:
-    """Inverse of :func:`parse_joints`."""
-    return "-".join("1" if b else "0" for b in locked)
-
 
 def default_params_path():
     """Path-like of the shipped default parameter file (``srms_core/data/default.yaml``)."""
     return resources.files("srms_core") / "data" / "default.yaml"
 
 
-def _ros_parameters(doc: Any, source: str) -> Mapping[str, Any]:
+def ros_parameters(doc: Any, source: str) -> Mapping[str, Any]:
     """Extract the ``ros__parameters`` block from a ROS 2 parameter file."""
     if not isinstance(doc, Mapping):
         raise ValueError(f"{source}: expected a mapping at top level")
@@ -313,8 +182,8 @@ def default_model() -> ArmModel:
     global _DEFAULT
     if _DEFAULT is None:
         with resources.as_file(default_params_path()) as path:
-            params = _ros_parameters(load_yaml(path, "shipped params file"), "default.yaml")
-        _DEFAULT = ArmModel(_flatten(params))
+            params = ros_parameters(load_yaml(path, "shipped params file"), "default.yaml")
+        _DEFAULT = ArmModel(flatten(params))
     return _DEFAULT
 
 
@@ -339,7 +208,7 @@ def load_params(path=None) -> ArmModel:
     doc = read_yaml(path) or {}
     if is_parameter_file(doc):  # `/**:` and node sections: what the srms nodes take (stack_values)
         return ArmModel(stack_values(doc, source))
-    params = _ros_parameters(doc, source)
+    params = ros_parameters(doc, source)
     if not isinstance(params, Mapping):
         raise ValueError(f"{source}: ros__parameters must be a mapping, got {excerpt(params)}")
     try:
@@ -348,92 +217,6 @@ def load_params(path=None) -> ArmModel:
         raise ValueError(f"{source}: {e}") from None
 
 
-# -- ROS 2 parameter files: one behaviour for the CLI and the nodes -----------------------------
-# A node started with `--ros-args --params-file F` takes, in file order (later wins), the
-# `ros__parameters` of every section whose name matches it: `/**`, `/*`, `srms_sim`,
-# `/srms_sim`, `/<ns>/srms_sim`, `/**/srms_sim` (rcl's rules; other nodes' sections are
-# ignored). Both srms nodes reject a key they do not declare (start-up exits 2 naming it);
-# the CLI takes the same sections and applies the same check, so one file gives one model
-# everywhere.
-
-#: Parameters of the srms nodes besides the arm model, by node name. The nodes define them
-#: (srms_modal_ros.reports / sim_support); test/ros/test_params_files.py checks these lists
-#: against the parameters the nodes declare.
-NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
-    "srms_modal": ("query.model", "query.n_modes", "query.n_mode_shapes", "query.n_samples", "query.tolerance",
-                   "markers.frame_id", "markers.amplitude"),
-    "srms_sim": ("joints", "command_interface", "publish_rate", "integration_step", "real_time_factor",
-                 "damping_ratio", "basis", "max_frequency", "modes_per_link", "high_mode_damping", "foreshortening",
-                 "integrator.method", "integrator.reference_solver", "integrator.step", "integrator.adaptive",
-                 "integrator.rho_inf", "integrator.rtol", "integrator.atol",
-                 "start_paused", "publish_clock", "frame_id", "diagnostics_period", "arm_shape.rate",
-                 "arm_shape.scale"),
-}
-#: Declared by rclpy on every node (a stack file may set them under `/**`).
-ROS_NODE_PARAMETERS = ("use_sim_time", "start_type_description_service")
-_IGNORED_PREFIXES = ("qos_overrides.",)  # rclpy's QoS overrides: accepted, our publishers take none
-
-
-def unknown_parameter(name: str, known, where: str = "", node: str | None = None) -> ValueError:
-    """The one-line error for an undeclared parameter ``name``: a close match if any,
-    and which srms node declares it if another one does."""
-    import difflib
-    msg = f"unknown parameter {excerpt(name)}{where}"
-    owners = [n for n, names in NODE_PARAMETERS.items() if name in names and n != node]
-    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.75)
-    if owners:
-        msg += f" (a {owners[0]} parameter: put it under {owners[0]}:)"
-    elif close:
-        msg += f" (did you mean {close[0]!r}?)"
-    else:
-        msg += f"; known: {', '.join(sorted(known))}"
-    return ValueError(msg)
-
-
-def check_parameter_names(names, known, where: str = "", node: str | None = None) -> None:
-    """ValueError (:func:`unknown_parameter`) for the first of ``names`` not in ``known``."""
-    known = set(known)
-    for name in names:
-        if name not in known and not name.startswith(_IGNORED_PREFIXES):
-            raise unknown_parameter(name, known, where, node)
-
-
-def is_parameter_file(doc: Any) -> bool:
-    """True for a ROS 2 parameter file (top-level sections holding ``ros__parameters``)."""
-    return isinstance(doc, Mapping) and "ros__parameters" not in doc and \
-        any(isinstance(v, Mapping) and "ros__parameters" in v for v in doc.values())
-
-
-def _section_nodes(key: str) -> tuple[bool, tuple[str, ...]]:
-    """(wildcard?, the srms nodes a section name matches)."""
-    last = str(key).rstrip("/").rsplit("/", 1)[-1]
-    if last in ("*", "**"):
-        return True, tuple(NODE_PARAMETERS)
-    return False, (last,) if last in NODE_PARAMETERS else ()
-
-
-def node_parameters(doc: Mapping[str, Any], source: str, node: str) -> dict:
-    """Flat ``{dotted name: value}`` that ``node`` (srms_sim or srms_modal) takes from a
-    parameter file, keys checked as the node checks them."""
-    arm = set(SPEC_BY_NAME)
-    out: dict = {}
-    for key, block in doc.items():
-        if not isinstance(block, Mapping) or "ros__parameters" not in block:
-            raise ValueError(f"{source}: section {excerpt(key)} has no ros__parameters (a ROS 2 parameter file "
-                             f"has NODE: {{ros__parameters: {{...}}}} sections)")
-        wildcard, nodes = _section_nodes(key)
-        if node not in nodes:
-            continue  # another node's section
-        params = block["ros__parameters"] or {}
-        if not isinstance(params, Mapping):
-            raise ValueError(f"{source}: section {excerpt(key)}: ros__parameters must be a mapping, "
-                             f"got {excerpt(params)}")
-        flat = _flatten(params)
-        known = arm | set(ROS_NODE_PARAMETERS) | (set() if wildcard else set(NODE_PARAMETERS[node]))
-        check_parameter_names(flat, known, f" under {excerpt(key)} in {source}", None if wildcard else node)
-        out.update(flat)
-    return out
-
 
 def stack_values(doc: Mapping[str, Any], source: str) -> dict:
     """Arm values (dotted names, validated) of a parameter file as the srms nodes see it.
@@ -441,7 +224,7 @@ def stack_values(doc: Mapping[str, Any], source: str) -> dict:
     The nodes with a section of their own are compared (both when neither has one): an
     arm parameter they would get with different values is an error, since the CLI has
     one model."""
-    own = [n for n in NODE_PARAMETERS if any(not w and n in ns for w, ns in map(_section_nodes, doc))]
+    own = [n for n in NODE_PARAMETERS if any(not w and n in ns for w, ns in map(section_nodes, doc))]
     models = {}
     for node in own or NODE_PARAMETERS:
         flat = node_parameters(doc, source, node)
