@@ -1,4 +1,4 @@
-"""Design studies (srms_core.study, srms_core.sweep, srms_core.distributed): study files
+"""Design studies (srms_core.study, srms_core.api.sweep, srms_core.distributed): study files
 with bad rows, grids, random studies, chunked resumable output, the Dask scheduler;
 every computed number compared with the scalar solver."""
 import csv
@@ -13,7 +13,7 @@ import pytest
 from srms_core import parse_joints
 from srms_core.eigen import frequencies
 from srms_core.study import grid_study, load_study, random_study
-from srms_core.sweep import run_sweep
+from srms_core.api.sweep import run_sweep
 
 
 def run(*args, cwd=None):

@@ -13,7 +13,8 @@ from srms_core.api.calibration import calibration_report
 from srms_core.calibrate import calibrate, example_measurements_path, load_measurements
 from srms_core.eigen import frequencies
 from srms_core.study import grid_study
-from srms_core.uncertainty import distribution_from_report, load_calibration, run_uncertainty
+from srms_core.api.uncertainty import run_uncertainty
+from srms_core.uncertainty import distribution_from_report, load_calibration
 
 FIT = ["end_effector.length", "link2.flexural_rigidity", "joints.locked_stiffness[2]"]
 

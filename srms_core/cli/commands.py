@@ -1,0 +1,180 @@
+"""The CLI's command handlers: each takes the parsed options, calls the API layer
+(:mod:`srms_core.api`; imported only after the inputs are read, so bad input is answered
+before the solvers, numpy's and scipy's, are loaded) and returns the JSON-ready dict
+(``--json``) or the text to print, or None when it wrote its own output.
+"""
+from __future__ import annotations
+
+import json
+import sys
+
+from ..params import load_params, parse_joints
+
+__all__ = ["arm_from_args", "MAX_DURATION"] + [f"cmd_{c}" for c in (
+    "frequencies", "modes", "table1", "lagrange", "simulate", "calibrate", "sweep", "report", "urdf")]
+
+#: Longest simulated time the CLI accepts [s] (samples every 0.5 s are kept in memory).
+MAX_DURATION = 1e5
+
+
+def arm_from_args(args):
+    """The ArmModel of --params with --joints, --base, --theta-deg applied."""
+    arm = load_params(args.params)
+    return arm.with_configuration(
+        locked=parse_joints(args.joints) if args.joints is not None else None,
+        base=args.base,
+        theta_deg=args.theta_deg,
+    )
+
+
+def cmd_frequencies(args):
+    arm = arm_from_args(args)  # bad input answered before the solver (scipy) is imported
+    from .. import api
+    rep = api.frequencies_report(arm, args.modes, args.model)
+    if args.json:
+        return rep
+    i = rep["inputs"]
+    lines = [f"joints {i['joints']}, {i['base']} base, theta = {i['theta_deg']} deg, model {i['model']}",
+             "near-zero modes [rad/s]: " + (", ".join(f"{w:.3e}" for w in rep["near_zero_rad_s"]) or "none")]
+    lines += [f"omega_{k + 1:<3d} {w:14.8f} rad/s" for k, w in enumerate(rep["omega_rad_s"])]
+    return "\n".join(lines + [f"warning: {w}" for w in rep["warnings"]])
+
+
+def cmd_modes(args):
+    arm = arm_from_args(args)
+    from .. import api
+    rep = api.modes_report(arm, args.modes, args.model, args.samples, args.tolerance)
+    if args.json:
+        return rep
+    paper = rep.get("paper_omega_rad_s")
+    i = rep["inputs"]
+    lines = [f"joints {i['joints']}, {i['base']} base, theta = {i['theta_deg']} deg",
+             "shapes, omega, polynomial fits, orthogonality: full model (exact)"
+             + ("; omega paper: the paper's determinant (Eqs. 1-25)" if paper is not None else ""),
+             f"{'mode':>4} {'omega full [rad/s]':>19}" + (f" {'omega paper [rad/s]':>20}" if paper else "")
+             + f" {'poly deg L1/L2':>15} {'max rel dev L1/L2':>22}"]
+    for k, m in enumerate(rep["modes"]):
+        p1, p2 = (lk["polynomial"] for lk in m["links"])
+        lines.append(f"{m['index'] + 1:>4} {m['omega_rad_s']:19.8f}"
+                     + (f" {paper[k]:20.8f}" if paper is not None and k < len(paper) else "")
+                     + f" {p1['degree']:>7}/{p2['degree']:<7} "
+                     f"{p1['max_relative_deviation']:10.2e}/{p2['max_relative_deviation']:.2e}")
+    lines.append(f"orthogonality max |M_mn|/sqrt(M_mm M_nn) = {rep['orthogonality']:.2e}")
+    return "\n".join(lines + [f"warning: {w}" for w in rep["warnings"]])
+
+
+def cmd_table1(args):
+    arm = load_params(args.params)
+    from .. import api
+    rep = api.table1_report(args.model, arm)
+    if args.json:
+        return rep
+    lines = [f"Table 1: fundamental frequency [rad/s], theta = (90, 0, 0) deg, model {args.model}",
+             f"{'joints':<8}{'base':<7}{'model':>10}{'paper':>8}{'diff':>9}"]
+    for r in rep["table1"]:
+        lines.append(f"{r['joints']:<8}{r['base']:<7}{r['omega_rad_s']:10.4f}{r['paper_rad_s']:8.2f}"
+                     f"{100 * r['relative_difference']:+8.1f}%")
+    for name, key, title in (("table2", "theta2_deg", "Table 2: fixed base, 1-0-1, theta2 sweep"),
+                             ("table3", "theta3_deg", "Table 3: fixed base, 1-1-0, theta3 sweep")):
+        lines += ["", title, f"{'angle':>6}{'omega_det':>11}{'paper det':>11}{'paper Lag':>11}{'diff':>9}"]
+        for r in rep[name]:
+            lines.append(f"{r[key]:6.0f}{r['omega_det_rad_s']:11.4f}{r['paper_det_rad_s']:11.2f}"
+                         f"{r['paper_lag_rad_s']:11.2f}{100 * r['relative_difference']:+8.1f}%")
+    lines += ["", "Entries that no consistent model reproduces are explained in docs/reproduction.md."]
+    return "\n".join(lines)
+
+
+def cmd_lagrange(args):
+    from ..api import lagrange_report
+    arm = load_params(args.params).with_configuration(
+        locked=parse_joints(args.joints) if args.joints is not None else None, base=args.base)
+    rep = lagrange_report(arm, modes_at_deg=tuple(args.modes_at_deg), theta_deg=args.theta_deg,
+                          modes_per_link=args.modes_per_link)
+    if args.json:
+        return rep
+    i = rep["inputs"]
+    return "\n".join([f"Lagrange (Eq. 28), joints {i['joints']}, {i['base']} base, modes at {i['modes_at_deg']} deg, "
+                      f"theta = {i['theta_deg']} deg, {i['modes_per_link']} mode(s) per link"]
+                     + [f"omega_{k + 1:<3d} {w:14.8f} rad/s" for k, w in enumerate(rep["omega_rad_s"])]
+                     + [f"warning: {w}" for w in rep["warnings"]])
+
+
+def _progress_bar():
+    def show(fraction):
+        n = int(40 * fraction)
+        sys.stderr.write(f"\r[{'#' * n}{'.' * (40 - n)}] {100 * fraction:5.1f} %")
+        if fraction >= 1.0:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return show if sys.stderr.isatty() else None
+
+
+def cmd_simulate(args):
+    if not 0.0 < args.duration <= MAX_DURATION:  # also NaN
+        raise ValueError(f"--duration must be a finite number in (0, {MAX_DURATION:g}] [s], got {args.duration:g}")
+    arm = arm_from_args(args)  # bad input answered before the simulator (numba, scipy) is imported
+    from ..simulate import simulate_report, series_to_csv
+    kw = {}
+    for name in ("basis", "max_frequency", "modes_per_link", "damping_ratio", "high_mode_damping", "method",
+                 "step", "rho_inf", "rtol", "atol", "max_step"):
+        v = getattr(args, name)
+        if v is not None:
+            kw[name] = v
+    if args.no_foreshortening:
+        kw["foreshortening"] = False
+    rep = simulate_report(arm, args.duration, bang_bang=args.bang_bang, rate=args.rate,
+                          smooth_bang_bang=args.smooth_bang_bang, command_file=args.command_file,
+                          initial_modal=args.initial_modal, initial_static_load=args.initial_static_load,
+                          sample_dt=args.sample_dt, progress=_progress_bar(), **kw)
+    if args.output:
+        _write_output(args.output, series_to_csv(rep) if args.output.endswith(".csv") else json.dumps(rep))
+    if args.json:
+        return rep
+    summary = rep.get("summary", {})
+    where = "stdout" if args.output == "-" else args.output
+    lines = [f"simulated {args.duration:g} s" + (f", written to {where}" if args.output else "")]
+    lines += [f"  {k}: {v}" for k, v in summary.items()]
+    return "\n".join(lines + [f"warning: {w}" for w in rep["warnings"]])
+
+
+def cmd_calibrate(args):
+    from ..api.calibration import run_calibration, calibration_text
+    to_stdout = args.output == "-"
+    rep = run_calibration(args.params, args.measured, args.fit, args.model, None if to_stdout else args.output)
+    if to_stdout:
+        from ..params import ArmModel
+        _write_output("-", ArmModel.from_dict(rep["params"]).to_yaml())
+    return rep if args.json else calibration_text(rep)
+
+
+def cmd_sweep(args):
+    from ..api.sweep import sweep_cli
+    return sweep_cli(args, _progress_bar())
+
+
+def cmd_report(args):
+    from .. import figures
+    from ..report import write_report
+    if args.output == "-":
+        raise ValueError("report --output must be a folder (it writes reproduction.md and figures/), got '-'")
+    path = write_report(args.output, load_params(args.params))
+    if not figures.available():
+        print("srms report: warning: matplotlib is not installed: figures skipped, reproduction.md written "
+              "without them (install the 'plots' extra: pip install matplotlib)", file=sys.stderr)
+    return f"wrote {path}"
+
+
+def cmd_urdf(args):
+    from ..urdf import arm_urdf
+    _write_output(args.output, arm_urdf(load_params(args.params), args.joint_names, args.base_link))
+    return None if args.output == "-" else f"wrote {args.output}"
+
+
+def _write_output(path: str, text: str) -> None:
+    """The text of an output file: to ``path``, or to stdout for ``-``."""
+    if path == "-":
+        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+        sys.stdout.flush()
+        return
+    with open(path, "w") as f:
+        f.write(text)

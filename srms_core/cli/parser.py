@@ -1,0 +1,196 @@
+"""The CLI's argument parser (``python -m srms_core SUBCOMMAND ...``): every subcommand,
+its options and their help with defaults; usage errors as one line and exit code 2.
+Only argparse and the parameter names are needed here: the handlers
+(:mod:`srms_core.cli.commands`) load the solvers when they run.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..params import BASES
+from ..sweep import DEFAULT_CHUNK
+from ..urdf import DEFAULT_BASE_LINK as URDF_BASE, DEFAULT_JOINT_NAMES as URDF_JOINTS
+from . import commands
+
+__all__ = ["build_parser", "add_sweep_arguments", "MODELS", "PARAMS_HELP", "DESCRIPTION"]
+
+#: First line of ``srms --help``
+DESCRIPTION = "Command line: ``python -m srms_core SUBCOMMAND ...`` (also the ``srms`` script)."
+MODELS = ("full", "paper")
+PARAMS_HELP = "ROS 2 parameter file (/**: ros__parameters:, or a stack file with srms_sim:/srms_modal: " \
+              "sections; msg_docs/parameters.md) (default: the shipped data set srms_core/data/default.yaml)"
+
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line (``srms SUB: error: ...``) and exit code 2."""
+
+    def error(self, message):
+        print(f"{self.prog}: error: {message.splitlines()[0] if message else 'bad usage'}"
+              f" (see {self.prog.split()[0]} -h)", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _add_model_options(p: argparse.ArgumentParser, modes_default: int | None = 5) -> None:
+    p.add_argument("--params", metavar="FILE", help=PARAMS_HELP)
+    p.add_argument("--joints", metavar="J1-J2-J3", help="brakes in paper notation, 1 = locked, joint 1 first "
+                   "(e.g. 1-0-1) (default: the params file's configuration.locked)")
+    p.add_argument("--base", choices=BASES, help="fixed or free-floating Shuttle "
+                   "(default: the params file's configuration.base)")
+    p.add_argument("--theta-deg", nargs=3, type=float, metavar=("T1", "T2", "T3"),
+                   help="joint angles of joints 1-3 [deg] (default: the params file's configuration.theta_deg)")
+    p.add_argument("--model", choices=MODELS, default="full",
+                   help="full (exact) or paper (the paper's determinant) formulation (default: %(default)s)")
+    if modes_default is not None:
+        p.add_argument("--modes", type=int, default=modes_default, metavar="N",
+                       help="number of flexible modes (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print JSON (msg_docs/json.md) (default: text)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _OneLineParser(prog="srms", description=DESCRIPTION)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("frequencies", help="natural frequencies of one configuration")
+    _add_model_options(p)
+    p.set_defaults(func=commands.cmd_frequencies)
+    p = sub.add_parser("modes", help="mode shapes, polynomial fits, generalised mass")
+    _add_model_options(p, modes_default=3)
+    p.add_argument("--samples", type=int, default=21, help="points per link in the sampled shapes (default: %(default)s)")
+    p.add_argument("--tolerance", type=float, default=1e-3,
+                   help="max relative deviation of the polynomial fit (default: %(default)s)")
+    p.set_defaults(func=commands.cmd_modes)
+    p = sub.add_parser("table1", help="the paper's Tables 1-3 beside the model")
+    p.add_argument("--params", metavar="FILE", help=PARAMS_HELP + "; the configurations are the paper's")
+    p.add_argument("--model", choices=MODELS, default="full",
+                   help="full (exact) or paper (the paper's determinant) formulation (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print JSON (msg_docs/json.md) (default: text)")
+    p.set_defaults(func=commands.cmd_table1)
+    p = sub.add_parser("lagrange", help="frequencies of the linearised reduced model (Eq. 28)")
+    p.add_argument("--params", metavar="FILE", help=PARAMS_HELP)
+    p.add_argument("--joints", metavar="J1-J2-J3", help="brakes in paper notation, 1 = locked, joint 1 first "
+                   "(default: the params file's configuration.locked)")
+    p.add_argument("--base", choices=BASES, help="fixed or free-floating Shuttle "
+                   "(default: the params file's configuration.base)")
+    p.add_argument("--modes-at-deg", nargs=3, type=float, default=(90.0, 0.0, 0.0), metavar=("T1", "T2", "T3"),
+                   help="configuration where the mode set is computed [deg] (default: 90 0 0)")
+    p.add_argument("--theta-deg", nargs=3, type=float, metavar=("T1", "T2", "T3"),
+                   help="configuration of the linearisation [deg] (default: the params file's configuration.theta_deg)")
+    p.add_argument("--modes-per-link", type=int, default=1,
+                   help="assumed modes per link in the reduced model (default: %(default)s)")
+    p.add_argument("--json", action="store_true", help="print JSON (msg_docs/json.md) (default: text)")
+    p.set_defaults(func=commands.cmd_lagrange)
+    p = sub.add_parser("simulate", help="time simulation of the reduced flexible dynamics")
+    _add_model_options(p, modes_default=None)
+    p.add_argument("--duration", type=float, required=True, metavar="S", help="simulated time [s]")
+    p.add_argument("--bang-bang", metavar="JOINT:TORQUE_NM:T_HALF_S",
+                   help="JOINT (1-3) torque +T for T_HALF_S, then -T for T_HALF_S (joint brake released) "
+                        "(default: none)")
+    p.add_argument("--smooth-bang-bang", metavar="JOINT:TMAX_NM:T_HALF_S",
+                   help="JOINT (1-3) torque TMAX/2 (1 - cos(2 pi t/T_HALF_S)) for T_HALF_S, then its negative "
+                        "(brake released) (default: none)")
+    p.add_argument("--rate", metavar="JOINT:RAD_S:T_S[:T_BRAKE_S]",
+                   help="JOINT (1-3) rate command for T_S, then 0 (brake on again at T_BRAKE_S) (default: none)")
+    p.add_argument("--command-file", metavar="FILE.csv",
+                   help="time-varying commands: a t column and <joint>.<effort|velocity|position> columns, "
+                        "linear between rows (msg_docs/json.md) (default: none)")
+    p.add_argument("--initial-modal", nargs="+", type=float, metavar="Q",
+                   help="initial elastic coordinates (default: at rest)")
+    p.add_argument("--initial-static-load", nargs=2, type=float, metavar=("FX", "FY"),
+                   help="start from the static deflection under this force at the payload centre "
+                        "[N, Shuttle frame], all joints locked (default: undeformed)")
+    p.add_argument("--sample-dt", type=float, metavar="S", help="output interval [s] (default: duration/1000, <= 0.5)")
+    p.add_argument("--basis", choices=("craig-bampton", "modes", "clamped-free"),
+                   help="link shapes (default: craig-bampton)")
+    p.add_argument("--modes-per-link", type=int,
+                   help="shapes per link of the modes/clamped-free bases (default: 1)")
+    p.add_argument("--max-frequency", type=float, metavar="RAD_S",
+                   help="cut-off: modes below are resolved, above quasi-static (default: 30)")
+    p.add_argument("--no-foreshortening", action="store_true",
+                   help="drop the links' axial shortening (default: kept)")
+    p.add_argument("--damping-ratio", type=float, help="modal damping ratio (default: 0)")
+    p.add_argument("--high-mode-damping", type=float,
+                   help="damping ratio of the modes above the cut-off (default: 0.01)")
+    p.add_argument("--method", help="generalized-alpha, reference, or a scipy solver "
+                                    "(DOP853, RK45, Radau, BDF, LSODA) for the reference method "
+                                    "(default: generalized-alpha)")
+    p.add_argument("--step", type=float, metavar="S", help="fixed generalised-alpha step [s] (default: adaptive)")
+    p.add_argument("--rho-inf", type=float, help="generalised-alpha spectral radius at infinity (default: 0.98)")
+    p.add_argument("--rtol", type=float, help="relative tolerance (default: 1e-6; reference 1e-9)")
+    p.add_argument("--atol", type=float, help="absolute tolerance (default: 1e-9 m of payload motion)")
+    p.add_argument("--max-step", type=float, metavar="S", help="largest adaptive step [s] (default: 0.1)")
+    p.add_argument("--output", metavar="FILE.json|FILE.csv|-",
+                   help="write the time series: CSV for *.csv, else JSON; - = JSON on stdout (default: not written)")
+    p.set_defaults(func=commands.cmd_simulate)
+    p = sub.add_parser("calibrate", help="fit named parameters to measured frequencies")
+    p.add_argument("--params", metavar="FILE", help="starting parameters: " + PARAMS_HELP)
+    p.add_argument("--measured", required=True, metavar="MEASURED.yaml",
+                   help="measured cases (format: msg_docs/calibration.md)")
+    p.add_argument("--fit", required=True, nargs="+", metavar="NAME",
+                   help="parameters to fit, by YAML name (e.g. link1.flexural_rigidity)")
+    p.add_argument("--model", choices=MODELS, default="full",
+                   help="full (exact) or paper (the paper's determinant) formulation (default: %(default)s)")
+    p.add_argument("--output", metavar="FITTED.yaml|-",
+                   help="write the fitted parameter file; - = stdout (default: not written)")
+    p.add_argument("--json", action="store_true", help="print JSON (msg_docs/calibration.md) (default: text)")
+    p.set_defaults(func=commands.cmd_calibrate)
+    p = sub.add_parser("sweep", help="design study: batched frequencies of many cases (study file, grid, "
+                       "random), uncertainty propagation from a calibration")
+    add_sweep_arguments(p)
+    p.set_defaults(func=commands.cmd_sweep)
+    p = sub.add_parser("report", help="write the reproduction report (Markdown) into a folder")
+    p.add_argument("--params", metavar="FILE", help=PARAMS_HELP)
+    p.add_argument("--output", required=True, metavar="DIR",
+                   help="folder for reproduction.md and figures/ (required; no default)")
+    p.set_defaults(func=commands.cmd_report)
+    p = sub.add_parser("urdf", help="URDF of the arm (robot_description) from the parameters")
+    p.add_argument("--params", metavar="FILE", help="ROS-style parameter YAML (default: shipped data set)")
+    p.add_argument("--joint-names", nargs=3, default=list(URDF_JOINTS), metavar=("J1", "J2", "J3"),
+                   help="names of joints 1-3, as the simulator's joints parameter (default: %(default)s)")
+    p.add_argument("--base-link", default=URDF_BASE, metavar="NAME",
+                   help="root link, the simulator's frame_id (default: %(default)s)")
+    p.add_argument("--output", default="-", metavar="FILE|-", help="where to write it (default: - = stdout)")
+    p.set_defaults(func=commands.cmd_urdf)
+    return parser
+
+
+def add_sweep_arguments(p) -> None:
+    """The ``sweep`` subcommand's options (argparse)."""
+    src = p.add_argument_group("cases (one of)")
+    src.add_argument("--study", metavar="FILE.csv|FILE.yaml", help="one row per case (columns: msg_docs/json.md) (default: none)")
+    src.add_argument("--grid", action="append", metavar="NAME=VALUES",
+                     help="a grid axis: START:STOP:COUNT, a comma list, or 'all' for joints/base; repeat for "
+                          "the product (the first varies slowest) (default: none)")
+    src.add_argument("--random", type=int, metavar="N", help="N random configurations (brakes, base, angles) (default: none)")
+    p.add_argument("--seed", type=int, default=0, help="seed of --random and --samples (default: %(default)s)")
+    p.add_argument("--params", metavar="FILE", help="parameter YAML for every column a case does not give (default: shipped data set)")
+    p.add_argument("--modes", type=int, default=1, metavar="K", help="flexible frequencies per case (default: %(default)s)")
+    p.add_argument("--output", metavar="FILE.csv|FILE.json|-",
+                   help="written in chunks as they finish; an existing output of the same study is continued; "
+                        "- = the rows on stdout (default: stdout)")
+    p.add_argument("--restart", action="store_true", help="discard an existing --output instead of continuing it (default: continue)")
+    p.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK, metavar="M", help="cases per chunk (default: %(default)s)")
+    p.add_argument("--scheduler", metavar="processes|ADDRESS",
+                   help="Dask: a local cluster of worker processes, or a running scheduler (tcp://host:8786); "
+                        "needs the extra 'scale' (default: this process)")
+    p.add_argument("--workers", type=int, metavar="W", help="workers of --scheduler processes (default: CPUs)")
+    u = p.add_argument_group("uncertainty propagation")
+    u.add_argument("--samples", type=int, metavar="N", help="draws of the fitted parameters per configuration (default: none)")
+    u.add_argument("--from-calibration", metavar="FIT.json",
+                   help="the report of `calibrate --json` (fitted values, sigma, correlation) (default: none)")
+    u.add_argument("--scaled-sigma", action="store_true", help="draw with sigma_scaled (inflated by the misfit) (default: sigma)")
+    u.add_argument("--percentiles", type=float, nargs="+", default=[5.0, 50.0, 95.0], metavar="P",
+                   help="percentiles of each distribution (default: %(default)s)")
+    u.add_argument("--figure", metavar="FILE.png", help="plot of the distributions (matplotlib) (default: none)")
+    p.add_argument("--json", action="store_true", help="print JSON (the rows, or the summary with --output) (default: text/CSV)")
+
+
+
+def _version() -> str:
+    from importlib import metadata
+    try:
+        return metadata.version("srms_modal_ros")
+    except metadata.PackageNotFoundError:  # a source tree without an install
+        from .. import __version__
+        return __version__
