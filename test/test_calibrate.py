@@ -93,17 +93,53 @@ def test_recovers_dataset_from_plus_minus_30_percent(which, request, dataset):
         assert abs(res.values[j] - truth) <= K_SIGMA * res.sigma[j], (name, res.values[j], res.sigma[j])
         assert res.start[j] != pytest.approx(truth, rel=0.2)  # it really started 30 % away
     assert res.identifiable.all() and res.rank == 3
-    assert np.all(res.relative_sigma < 0.1)
+    assert np.all(res.relative_sigma < 0.07)  # achieved 0.040, 0.026, 0.058 (the uncertainty itself: below)
     # the data set reproduces the entries within rounding, so the misfit is about sigma
     assert res.chi2 < 2 * res.dof and np.all(np.abs(res.normalized_residuals) < 2)
 
 
 def test_both_directions_and_all_starts_reach_one_optimum(fit_up, fit_down):
-    np.testing.assert_allclose(fit_up.values, fit_down.values, rtol=1e-5)
+    np.testing.assert_allclose(fit_up.values, fit_down.values, rtol=1e-7)  # achieved 1.9e-8
     assert len(fit_up.starts) == 3 and len(fit_down.starts) == 1
     costs = [s["cost"] for s in fit_up.starts]
-    assert fit_up.cost == pytest.approx(min(costs), rel=1e-9)
-    assert max(costs) == pytest.approx(min(costs), rel=1e-6)
+    assert fit_up.cost == min(costs)
+    assert max(costs) == pytest.approx(min(costs), rel=1e-10)  # achieved 1.8e-12
+
+
+def _weighted_jacobian(arm, cases, names, values, h=1e-4):
+    """d r_i / d p_j of the weighted log residuals r_i = ln(omega_i) / (sigma_i / omega_meas_i)
+    in the parameters' own units, by central differences (relative step h) of the scalar
+    solver called directly: independent of the fit's coordinates, its evaluator and its
+    own (in-coordinates, step 1e-5) Jacobian."""
+    def omega(v):
+        a = arm.with_values(dict(zip(names, v)))
+        return np.array([frequencies(a.with_configuration(locked=parse_joints(c.joints), base=c.base,
+                                                          theta_deg=c.theta_deg), c.mode).omega[c.mode - 1]
+                         for c in cases])
+    rel_sigma = np.array([c.sigma_rad_s / c.omega_rad_s for c in cases])
+    J = np.empty((len(cases), len(names)))
+    for j in range(len(names)):
+        up, down = np.array(values, float), np.array(values, float)
+        up[j] *= 1 + h
+        down[j] *= 1 - h
+        J[:, j] = (np.log(omega(up)) - np.log(omega(down))) / (2 * h * values[j]) / rel_sigma
+    return J
+
+
+def test_uncertainties_equal_an_independent_linearised_covariance(fit_up, cases):
+    """sigma = sqrt(diag((J^T W J)^-1)) with the stated measurement sigmas (W), J by
+    central differences of the scalar solver in the parameters' units: the reported
+    1-sigma, its relative value and the correlation agree to 1e-6 (achieved 1e-8, the
+    difference quotients' truncation); a sigma off by a factor 2 fails by 50 %."""
+    J = _weighted_jacobian(fit_up.arm, cases, NAMES, fit_up.values)
+    cov = np.linalg.inv(J.T @ J)
+    sigma = np.sqrt(np.diag(cov))
+    np.testing.assert_allclose(fit_up.sigma, sigma, rtol=1e-6)
+    np.testing.assert_allclose(fit_up.relative_sigma, sigma / fit_up.values, rtol=1e-6)
+    np.testing.assert_allclose(fit_up.covariance, cov, rtol=3e-6)
+    np.testing.assert_allclose(fit_up.correlation, cov / np.outer(sigma, sigma), atol=1e-6)
+    # not rescaled by the misfit; sigma_scaled is, by sqrt(chi2 / dof) when that exceeds 1
+    assert fit_up.chi2 / fit_up.dof < 1.0 and np.array_equal(fit_up.sigma_scaled, fit_up.sigma)
 
 
 def test_mass_per_length_tied_is_weakly_identified(fit_mb, dataset):
@@ -140,11 +176,11 @@ def test_synthetic_exact_data_recovered_to_high_precision(dataset):
                                "joints.locked_stiffness": (1e6, 1e6, 3.0e5 * 1.25)})
     res = calibrate(start, cases, names, starts=1)
     want = np.array([2.3, 3.1e6, 2.6e6, 3.0e5])
-    np.testing.assert_allclose(res.values, want, rtol=1e-7)
+    np.testing.assert_allclose(res.values, want, rtol=1e-12)  # achieved 2.0e-14
     assert np.all(np.abs(res.values - want) <= 3 * res.sigma + 1e-12 * want)
-    assert np.all(res.relative_sigma < 1e-6) and res.identifiable.all()
+    assert np.all(res.relative_sigma < 2e-8) and res.identifiable.all()  # achieved 5.5e-9 (data sigma 1e-9)
     assert res.arm.values["joints.locked_stiffness"][:2] == (1e6, 1e6)  # only element [2] fitted
-    assert res.chi2 < 1.0
+    assert res.chi2 < 1e-8  # achieved 5.9e-11 (the solver's rounding against a 1e-9 sigma)
 
 
 def test_paper_model_fit_agrees_with_full_model(dataset, cases):
@@ -217,7 +253,7 @@ def test_same_configuration_solved_once_for_two_modes(dataset):
     cases = [Measurement("1-1-1", "fixed", (90, 0, 0), m, float(w[m - 1]), 1e-6 * float(w[m - 1]))
              for m in (1, 2)]
     res = calibrate(dataset.with_values({EI1: 4.4e6}), cases, [EI1], starts=1)
-    assert res.values[0] == pytest.approx(4.0e6, rel=1e-7) and res.dof == 1
+    assert res.values[0] == pytest.approx(4.0e6, rel=1e-11) and res.dof == 1  # achieved 3.9e-14
 
 
 # -- bad input -------------------------------------------------------------------
@@ -331,4 +367,4 @@ def test_linear_fit_of_a_non_negative_parameter(dataset):
     start = dataset.with_values({"payload.offset": 3.0})
     res = calibrate(start, cases, ["payload.offset"], bounds={"payload.offset": (0.0, 10.0)}, starts=1)
     assert not res.parameters[0].log
-    assert res.values[0] == pytest.approx(2.0, rel=1e-6)
+    assert res.values[0] == pytest.approx(2.0, rel=1e-11)  # achieved 2.4e-15
