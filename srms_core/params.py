@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from importlib import resources
+from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
@@ -43,6 +44,9 @@ class ArmModel:
     :meth:`replace` (re-validated).  Attribute names follow the paper:
     ``L1, m1, EI1`` for link 1, ``L2, m2, EI2`` for link 2, ``L3`` end effector,
     ``Mp, Ip, a`` payload, ``Ms, Is, dy`` Shuttle.
+
+    Immutable: ``values`` (dotted name -> validated value) is a read-only mapping, and
+    :meth:`with_values` / :meth:`with_configuration` / :meth:`replace` return new models.
     """
 
     values: Mapping[str, Any] = field(default_factory=dict)
@@ -57,7 +61,11 @@ class ArmModel:
         if extra:
             raise ValueError(f"unknown parameter(s) {excerpt(sorted(map(str, extra)))}; known: "
                              f"{', '.join(SPEC_BY_NAME)}")
-        object.__setattr__(self, "values", checked)
+        object.__setattr__(self, "values", MappingProxyType(checked))  # read-only: the model is immutable
+
+    def __reduce__(self):
+        """Pickled as its plain values (a read-only mapping view cannot be pickled)."""
+        return ArmModel, (dict(self.values),)
 
     # -- construction -------------------------------------------------------
     @classmethod

@@ -77,7 +77,29 @@ def test_effective_joint_properties(arm):
     assert validate_value("configuration.theta_deg", [90, 0, 0]) == (90.0, 0.0, 0.0)
 
 
-def test_model_is_immutable_and_validated_on_construction():
+def test_model_is_immutable_and_validated_on_construction(arm):
+    """No assignment changes a model (the shipped data set is one cached instance shared by
+    every caller); the with_* methods return a new model and leave the original as it was."""
+    import dataclasses
+    before = dict(arm.values)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        arm.values = {}
+    with pytest.raises(AttributeError):
+        arm.L1 = 7.0
+    with pytest.raises(TypeError):
+        arm.values["link1.length"] = 7.0
+    with pytest.raises(AttributeError):
+        arm.values.update({"link1.length": 7.0})
+    other = arm.with_configuration(locked=(False, True, True), base="free", theta_deg=(0, 45, 0))
+    assert other is not arm and other != arm
+    assert (other.locked, other.base, other.theta_deg) == ((False, True, True), "free", (0.0, 45.0, 0.0))
+    changed = arm.with_values({"link1.length": 7.5})
+    assert changed.L1 == 7.5 and changed.m1 == arm.m1
+    assert dict(arm.values) == before and arm == ArmModel(before)  # the original unchanged
+    given = dict(before)
+    copy = ArmModel(given)
+    given["link1.length"] = 99.0                                  # the caller's dict is not aliased
+    assert copy.L1 == before["link1.length"]
     with pytest.raises(ValueError, match="missing parameter"):
         ArmModel({"link1.length": 1.0})
 

@@ -96,7 +96,8 @@ def run_sweep(study: Study, base: ArmModel, n_modes: int = 1, output=None, chunk
     if start >= n and isinstance(writer, CsvOutput):  # nothing left (a JSON file gets its summary again)
         summary.update(elapsed_s=0.0, rows_per_s=None, first_errors=[])
         return summary
-    jobs = [(base.values, study.slice(a, min(a + chunk_size, n)), n_modes, a) for a in range(start, n, chunk_size)]
+    values = dict(base.values)  # plain, picklable for the Dask workers
+    jobs = [(values, study.slice(a, min(a + chunk_size, n)), n_modes, a) for a in range(start, n, chunk_size)]
     if scheduler is None:
         results = _local_map(solve_chunk, jobs)
     else:  # connects (or starts the local cluster) before any output is touched
