@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from srms_core.api import frequencies_report
@@ -53,16 +54,84 @@ def test_modes_json(arm):
     rep = json.loads(out)
     assert rep["schema"] == "srms.modes/1"
     assert len(rep["generalized_mass"]) == 2 and len(rep["modes"]) == 2
+    from srms_core.eigen import frequencies
+    np.testing.assert_allclose(rep["omega_rad_s"], frequencies(arm, 2).omega, rtol=1e-12)  # achieved 0 (same roots)
+    assert [m["omega_rad_s"] for m in rep["modes"]] == rep["omega_rad_s"]
     link1 = rep["modes"][0]["links"][0]
     assert len(link1["x_m"]) == 5 and link1["polynomial"]["max_relative_deviation"] <= 1e-3
 
 
-def test_table1_text_and_json():
+#: Regression check of the calibrated data set (msg_docs/dataset.md) through the CLI: the
+#: entries it reproduces, printed omega within the paper's two-decimal rounding (0.005 rad/s),
+#: two of them (marked) within 1 % plus that rounding, as the data set is documented to.
+#: Achieved |model - paper| [rad/s] in the comments.
+AGREES = {("0-1-1", "free"): 0.01,   # 0.0057 (-0.7 %)
+          ("0-1-1", "fixed"): 0.0,   # 0.0031
+          ("1-0-1", "free"): 0.0,    # 0.0030
+          ("1-0-1", "fixed"): 0.0,   # 0.0001
+          ("1-1-0", "fixed"): 0.0,   # 0.0002
+          ("1-1-1", "fixed"): 0.0}   # 0.0008
+AGREES_T2 = {0.0: 0.0, 30.0: 0.01, 60.0: 0.0, 90.0: 0.0}  # 0.0001, 0.0057 (+0.6 %), 0.0023, 0.0020
+AGREES_T3 = {0.0: 0.0, 90.0: 0.0}                          # 0.0002, 0.0004 (30, 60 deg: docs/reproduction.md)
+
+
+def _within_rounding(model, paper, rel):
+    from srms_core import paper_data
+    return abs(model - paper) <= rel * paper + paper_data.ROUNDING
+
+
+def test_table1_json_against_the_papers_tables_and_the_scalar_solver(arm):
+    """Every printed number: the paper columns are paper_data's, the model column is the
+    scalar solver's (eigen.frequencies, case by case; the CLI solves them in one batch) to
+    1e-12 (achieved 1.3e-13), and the entries of the data set's calibration agree with the
+    paper within its rounding."""
+    from srms_core import paper_data
+    from srms_core.eigen import frequencies
+    rc, out, err = run("table1", "--json")
+    assert rc == 0, err
+    rep = json.loads(out)
+    assert [(r["joints"], r["base"]) for r in rep["table1"]] == [(j, b) for j in paper_data.TABLE1 for b in ("free", "fixed")]
+    for r in rep["table1"]:
+        assert r["paper_rad_s"] == paper_data.TABLE1[r["joints"]][r["base"] == "fixed"]
+        case = arm.with_configuration(locked=tuple(c == "1" for c in r["joints"].split("-")), base=r["base"],
+                                      theta_deg=(90, 0, 0))
+        assert abs(r["omega_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12
+        assert r["relative_difference"] == pytest.approx(r["omega_rad_s"] / r["paper_rad_s"] - 1, rel=1e-12)
+        if (r["joints"], r["base"]) in AGREES:
+            assert _within_rounding(r["omega_rad_s"], r["paper_rad_s"], AGREES[(r["joints"], r["base"])]), r
+    for key, table, agrees, which, joints in (("table2", paper_data.TABLE2, AGREES_T2, 1, (True, False, True)),
+                                              ("table3", paper_data.TABLE3, AGREES_T3, 2, (True, True, False))):
+        assert [r[f"theta{which + 1}_deg"] for r in rep[key]] == list(table)
+        for r in rep[key]:
+            angle = r[f"theta{which + 1}_deg"]
+            assert (r["paper_det_rad_s"], r["paper_lag_rad_s"]) == table[angle]
+            theta = [90.0, 0.0, 0.0]
+            theta[which] = angle
+            case = arm.with_configuration(locked=joints, base="fixed", theta_deg=theta)
+            assert abs(r["omega_det_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12
+            if angle in agrees:
+                assert _within_rounding(r["omega_det_rad_s"], r["paper_det_rad_s"], agrees[angle]), r
+
+
+def test_table1_text_prints_the_json_numbers():
+    """The text table is the JSON's numbers, rounded as printed (4 decimals, the paper's 2,
+    the difference in % to 1 decimal)."""
     rc, out, _ = run("table1", "--json")
     rep = json.loads(out)
-    assert rc == 0 and len(rep["table1"]) == 16 and len(rep["table2"]) == 4 and len(rep["table3"]) == 4
-    rc, text, _ = run("table1")
-    assert rc == 0 and "1-1-1" in text and "Table 2" in text
+    rc, text, err = run("table1")
+    assert rc == 0, err
+    rows = [ln.split() for ln in text.splitlines() if ln[:5] in {r["joints"] for r in rep["table1"]}]
+    assert len(rows) == 16
+    for (joints, base, model, paper, diff), r in zip(rows, rep["table1"]):
+        assert (joints, base) == (r["joints"], r["base"])
+        assert model == f"{r['omega_rad_s']:.4f}" and paper == f"{r['paper_rad_s']:.2f}"
+        assert diff == f"{100 * r['relative_difference']:+.1f}%"
+    sweeps = [ln.split() for ln in text.splitlines() if ln.strip()[:1].isdigit() and "-" not in ln.split()[0]]
+    assert len(sweeps) == 8
+    for (angle, det, pdet, plag, diff), r in zip(sweeps, rep["table2"] + rep["table3"]):
+        assert float(angle) == r.get("theta2_deg", r.get("theta3_deg"))
+        assert det == f"{r['omega_det_rad_s']:.4f}" and pdet == f"{r['paper_det_rad_s']:.2f}"
+        assert plag == f"{r['paper_lag_rad_s']:.2f}" and diff == f"{100 * r['relative_difference']:+.1f}%"
 
 
 @pytest.mark.parametrize("args, fragment", [
@@ -88,18 +157,26 @@ def test_bad_parameter_in_file(tmp_path):
     assert rc == 2 and "link1.mass_per_length" in err
 
 
-def test_calibrate_cli_writes_fitted_params(tmp_path):
+def test_calibrate_cli_writes_fitted_params(tmp_path, arm):
+    """The printed fit is the library's (same inputs, 1e-12), the written file holds it, and
+    it is the data set's L3 = 2.0 m within its 1-sigma (achieved 1.9880 +- 0.0388 m: -0.31 sigma)."""
+    from srms_core import load_params
+    from srms_core.calibrate import calibrate, load_measurements
     out = tmp_path / "fitted.yaml"
     rc, text, err = run("calibrate", "--measured", MEASURED,
                         "--fit", "end_effector.length", "--output", str(out), "--json")
     assert rc == 0, err
     rep = json.loads(text)
     assert rep["schema"] == "srms.calibration/1"
-    from srms_core import load_params
-    fitted = load_params(out)
-    assert abs(fitted.L3 - 2.0) < 0.2
-    rc, _, err = run("calibrate", "--measured", MEASURED, "--fit", "configuration.base")
-    assert rc == 2 and "configuration.base" in err
+    (p,) = rep["parameters"]
+    lib = calibrate(arm, load_measurements(MEASURED), ["end_effector.length"])
+    assert p["value"] == pytest.approx(lib.values[0], rel=1e-12) and p["sigma"] == pytest.approx(lib.sigma[0], rel=1e-9)
+    assert load_params(out).L3 == p["value"]
+    assert abs(p["value"] - arm.L3) < p["sigma"]
+    for name, fragment in (("configuration.base", "configuration.base is not a model parameter"),
+                           ("link1.stiffness", "unknown parameter 'link1.stiffness'")):
+        rc, _, err = run("calibrate", "--measured", MEASURED, "--fit", name)
+        assert rc == 2 and fragment in err and len(err.strip().splitlines()) == 1, err
 
 
 def test_lagrange_cli_matches_exact_at_reference():
@@ -109,7 +186,7 @@ def test_lagrange_cli_matches_exact_at_reference():
     rc, out2, _ = run("frequencies", "--joints", "1-0-1", "--modes", "1", "--json")
     exact = json.loads(out2)["omega_rad_s"][0]
     lag = min(w for w in rep["omega_rad_s"] if w > 1e-2)
-    assert abs(lag / exact - 1) < 1e-5  # polynomial modes (1e-3 fit) perturb the Ritz value at second order
+    assert abs(lag / exact - 1) < 1e-8  # polynomial modes (1e-3 fit) perturb the Ritz value at second order: 2.1e-9
 
 
 def test_simulate_cli_csv_and_bad_joint(tmp_path):
