@@ -22,12 +22,7 @@ _NUMERIC = tuple(s.name for s in SCHEMA if s.kind in ("float", "float3"))
 
 def _bad_rows(spec: ParamSpec, v: np.ndarray) -> np.ndarray:
     """Boolean (B,) of rows whose value(s) violate the spec's range."""
-    with np.errstate(invalid="ignore"):
-        ok = np.isfinite(v)
-        if spec.low is not None:
-            ok &= (v >= spec.low) if spec.low_inclusive else (v > spec.low)
-        if spec.high is not None:
-            ok &= v <= spec.high
+    ok = spec.admits(v)
     return ~ok if v.ndim == 1 else ~ok.all(axis=1)
 
 

@@ -166,8 +166,7 @@ def fit_parameters(arm: ArmModel, fit_names, bounds: Mapping | None) -> list[Fit
         start = value_of(arm, members[0])
 
         def low_ok(v, specs=specs):
-            return all((v >= s.low if s.low_inclusive else v > s.low) if s.low is not None else True
-                       for s in specs) and all(s.high is None or v <= s.high for s in specs)
+            return all(bool(s.admits(v)) for s in specs)
 
         lo, hi = _bounds_of(whole, bounds, start, spec.unit, low_ok)
         if any(s.high is not None and hi > s.high for s in specs):

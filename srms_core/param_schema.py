@@ -43,6 +43,19 @@ class ParamSpec:
     high: float | None = None
     choices: tuple[str, ...] = ()
 
+    def admits(self, value) -> np.ndarray:
+        """Element-wise: ``value`` (a number or an array of numbers) finite and within
+        the allowed range, as a bool array of its shape (the one range check of the
+        schema: ArmModel, the batched cases, study rows, the fit bounds, the draws)."""
+        x = np.asarray(value, dtype=float)
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(x)
+            if self.low is not None:
+                ok &= (x >= self.low) if self.low_inclusive else (x > self.low)
+            if self.high is not None:
+                ok &= x <= self.high
+        return ok
+
     def range_text(self) -> str:
         """Human-readable allowed range, used in every error message."""
         if self.kind == "choice":

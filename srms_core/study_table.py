@@ -16,7 +16,6 @@ validated on its own (:meth:`Study.cases`): a bad row gets an error naming the r
 from __future__ import annotations
 
 import itertools
-import math
 import re
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -235,12 +234,7 @@ def parse_column(col: str, raw) -> tuple[np.ndarray, list, list]:
         if any(isinstance(v, (bool, np.bool_)) or v is None or (isinstance(v, str) and not v.strip()) for v in raw):
             raise ValueError
         out = np.asarray(raw, dtype=object).astype(float)
-        ok = np.isfinite(out)
-        if spec.low is not None:
-            ok &= (out >= spec.low) if spec.low_inclusive else (out > spec.low)
-        if spec.high is not None:
-            ok &= out <= spec.high
-        if ok.all():
+        if spec.admits(out).all():
             return out, bad, [repr(x) for x in out.tolist()]
     except (ValueError, TypeError):
         pass
@@ -248,7 +242,7 @@ def parse_column(col: str, raw) -> tuple[np.ndarray, list, list]:
     txt = []
     for i, v in enumerate(raw):
         x, why = _number(v)
-        if why is None and not _in_range(spec, x):
+        if why is None and not spec.admits(x):
             why = f"must be {spec.range_text().replace('3 finite numbers, each', 'a finite number')}" \
                   f" [{spec.unit}], got {_fmt(v) if not isinstance(v, str) else v.strip()}"
         if why is not None:
@@ -271,14 +265,6 @@ def _number(v):
         return float(str(v).strip()), None
     except ValueError:
         return None, f"must be a number, got {str(v).strip()!r}"
-
-
-def _in_range(spec, x: float) -> bool:
-    if not math.isfinite(x):
-        return False
-    if spec.low is not None and not (x >= spec.low if spec.low_inclusive else x > spec.low):
-        return False
-    return spec.high is None or x <= spec.high
 
 
 def ordered_columns(columns: Sequence[str], tags=()) -> list:

@@ -75,7 +75,7 @@ class FittedDistribution:
             ok = np.ones(len(todo), dtype=bool)
             for k, cols in enumerate(self.targets):
                 spec = SPEC_BY_NAME[column_spec(cols[0])[0]]
-                ok &= np.isfinite(p[:, k]) & ((p[:, k] >= spec.low) if spec.low_inclusive else (p[:, k] > spec.low))
+                ok &= spec.admits(p[:, k])
             out[todo[ok]] = p[ok]
             todo = todo[~ok]
             if not len(todo):
