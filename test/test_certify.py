@@ -84,6 +84,10 @@ def test_count_is_monotone_and_non_negative_in_the_minimal_example(arm):
     assert beam.clamped_count(0.27, 0.03, 2.7, 3e10) == 0
     s = frequencies(case, 3)
     assert s.count_checked and 0.25 < s.omega[0] < 0.36
+    # and it is where the (now monotone) count steps, within 1e-8 of it (achieved: between
+    # 1e-9 and 1e-8 above it: the conditioning of the 3 cm link of EI 3e10)
+    k = len(s.near_zero)
+    assert mode_count(case, s.omega[0] * (1 - 1e-8)) == k and mode_count(case, s.omega[0] * (1 + 1e-8)) == k + 1
 
 
 def test_overflow_is_a_clear_error_naming_the_parameter(arm, tmp_path):
