@@ -22,7 +22,7 @@ from math import factorial
 
 import numpy as np
 
-__all__ = ["nu_of", "basis", "dynamic_stiffness", "clamped_count", "end_to_coefficients",
+__all__ = ["nu_of", "basis", "basis_derivatives", "dynamic_stiffness", "clamped_count", "end_to_coefficients",
            "evaluate", "NU_SWITCH", "split_stiffness_hat", "member_stiffness", "P_HAT", "P_INV"]
 
 #: Basis switch point (dimensionless frequency parameter nu = k L).
@@ -37,47 +37,85 @@ def nu_of(omega, L, m, EI):
     return L * np.sqrt(np.abs(omega)) * (m / EI) ** 0.25
 
 
-def basis(nu: float, xi, deriv: int = 0) -> np.ndarray:
+def basis(nu, xi, deriv: int = 0) -> np.ndarray:
     """Basis functions and their xi-derivatives.
 
     Parameters
     ----------
-    nu : float
-        k L, dimensionless.
+    nu : float or array_like, shape (p,)
+        k L, dimensionless: one member frequency, or one per position.
     xi : array_like, shape (p,)
-        Positions x / L in [0, 1].
+        Positions x / L in [0, 1] (a scalar is broadcast against ``nu``).
     deriv : int
         Order of the derivative with respect to xi (0..4).
 
     Returns
     -------
     ndarray, shape (p, 4)
-        Column j is d^deriv/dxi^deriv of basis function j.
+        Column j is d^deriv/dxi^deriv of basis function j; row i at (nu[i], xi[i]).
+        Each row uses the exponential basis where nu >= ``NU_SWITCH``, else the
+        Krylov-Duncan series.
+    """
+    return basis_derivatives(nu, xi, (deriv,))[:, 0, :]
+
+
+def basis_derivatives(nu, xi, orders=(0, 1, 2, 3)) -> np.ndarray:
+    """Several xi-derivatives of the basis functions at once (each as :func:`basis`).
+
+    Returns
+    -------
+    ndarray, shape (p, len(orders), 4)
+        ``[:, k, j]``: d^orders[k]/dxi^orders[k] of basis function j.
     """
     xi = np.atleast_1d(np.asarray(xi, dtype=float))
-    if nu >= NU_SWITCH:
-        z = nu * xi
-        c, s = np.cos(z), np.sin(z)
-        e0, e1 = np.exp(-z), np.exp(-nu * (1.0 - xi))
+    if np.ndim(nu) == 0:  # one frequency: scalar powers (numpy's array power rounds differently)
+        nu = float(nu)
+        return (_exponential_basis if nu >= NU_SWITCH else _krylov_duncan_basis)(nu, xi, orders)
+    nu, xi = np.broadcast_arrays(np.asarray(nu, dtype=float), xi)
+    exponential = nu >= NU_SWITCH
+    if exponential.all():
+        return _exponential_basis(nu, xi, orders)
+    if not exponential.any():
+        return _krylov_duncan_basis(nu, xi, orders)
+    out = np.empty(xi.shape + (len(orders), 4))
+    out[exponential] = _exponential_basis(nu[exponential], xi[exponential], orders)
+    out[~exponential] = _krylov_duncan_basis(nu[~exponential], xi[~exponential], orders)
+    return out
+
+
+def _exponential_basis(nu, xi: np.ndarray, orders) -> np.ndarray:
+    """[cos nu xi, sin nu xi, exp(-nu xi), exp(-nu (1 - xi))] and xi-derivatives, (p, k, 4)."""
+    z = nu * xi
+    c, s = np.cos(z), np.sin(z)
+    e0, e1 = np.exp(-z), np.exp(-nu * (1.0 - xi))
+    out = np.empty((xi.size, len(orders), 4))
+    for k, deriv in enumerate(orders):
         # d/dxi cos = -nu sin, sin -> nu cos, exp(-nu xi) -> -nu, exp(-nu(1-xi)) -> +nu
         trig = [(c, s), (-s, c), (-c, -s), (s, -c)][deriv % 4]
         f = nu ** deriv
-        return np.column_stack([f * trig[0], f * trig[1], f * (-1) ** deriv * e0, f * e1])
-    # psi_j(xi) = sum_n nu^(4n) xi^(4n+j) / (4n+j)!, and d/dxi psi_j = psi_{j-1},
-    # d/dxi psi_0 = nu^4 psi_3: so the d-th derivative of psi_j is nu^{4 ceil((d-j)/4)}
-    # times psi_{(j-d) mod 4}.
+        out[:, k] = np.column_stack([f * trig[0], f * trig[1], f * (-1) ** deriv * e0, f * e1])
+    return out
+
+
+def _krylov_duncan_basis(nu, xi: np.ndarray, orders) -> np.ndarray:
+    """psi_j(xi) = sum_n nu^(4n) xi^(4n+j) / (4n+j)! and xi-derivatives, (p, k, 4).
+
+    d/dxi psi_j = psi_{j-1} and d/dxi psi_0 = nu^4 psi_3: so the d-th derivative of
+    psi_j is nu^{4 ceil((d-j)/4)} times psi_{(j-d) mod 4}."""
     n = np.arange(_N_SERIES)
-    out = np.empty((xi.size, 4))
     nu4 = nu ** 4
-    for j in range(4):
-        jj = j - deriv
-        lift = 0
-        while jj < 0:
-            jj += 4
-            lift += 1
-        powers = 4 * n[None, :] + jj
-        terms = (nu4 ** n)[None, :] * xi[:, None] ** powers / _SERIES_FACT[:, jj][None, :]
-        out[:, j] = nu4 ** lift * terms.sum(axis=1)
+    nu4n = (nu4 ** n)[None, :] if np.ndim(nu4) == 0 else nu4[:, None] ** n[None, :]
+    psi = [(nu4n * xi[:, None] ** (4 * n[None, :] + r) / _SERIES_FACT[:, r][None, :]).sum(axis=1)
+           for r in range(4)]
+    out = np.empty((xi.size, len(orders), 4))
+    for k, deriv in enumerate(orders):
+        for j in range(4):
+            jj = j - deriv
+            lift = 0
+            while jj < 0:
+                jj += 4
+                lift += 1
+            out[:, k, j] = nu4 ** lift * psi[jj]
     return out
 
 

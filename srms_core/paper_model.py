@@ -24,14 +24,16 @@ Simplifications of the paper, kept on purpose (this is the *paper* model):
 - gear inertias on the slopes W1'(0) and W2'(0) (Eqs. 22, 24); none at joint 3.
 
 Basis (equivalent to Eq. 1, chosen per link and per frequency; the zeros of
-the determinant do not depend on the basis):
+the determinant do not depend on the basis): the scaled basis of the full model,
+:func:`srms_core.beam.basis` in xi = x / L with nu = k L (derivatives in x are its
+xi-derivatives over L^d):
 
-- beta = k L <= ``BETA_SWITCH``: scaled Krylov-Duncan functions
-  ``psi_j(x) = j! F_j(k x) / beta^j`` with ``F_0 = (cosh + cos)/2``,
+- nu < ``beam.NU_SWITCH``: scaled Krylov-Duncan functions
+  ``psi_j(x) = F_j(k x) / nu^j`` with ``F_0 = (cosh + cos)/2``,
   ``F_1 = (sinh + sin)/2``, ``F_2 = (cosh - cos)/2``, ``F_3 = (sinh - sin)/2``
   summed as power series of positive terms (no cancellation), which tend to
-  ``1, x/L, (x/L)^2, (x/L)^3`` as k -> 0 (so the near-zero modes are resolved);
-- beta > ``BETA_SWITCH``: ``cos kx, sin kx, exp(-kx), exp(-k(L - x))`` (the
+  ``1, x/L, (x/L)^2/2, (x/L)^3/6`` as k -> 0 (so the near-zero modes are resolved);
+- nu >= ``beam.NU_SWITCH``: ``cos kx, sin kx, exp(-kx), exp(-k(L - x))`` (the
   hyperbolic pair as exponentials decaying from each end: no overflow).
 
 :func:`paper_coefficients` converts back to the paper's A_i, B_i, C_i, D_i.
@@ -88,16 +90,16 @@ signs of the I_p and (a + L3)^2 M_p terms: both should be negative), d73
 from __future__ import annotations
 
 import math
-from math import factorial
 
 import numpy as np
 from scipy import linalg, optimize
 
+from . import beam
 from .params import ArmModel
 
 __all__ = [
     "paper_matrix", "paper_determinant", "paper_frequencies", "paper_mode",
-    "paper_coefficients", "w_rows", "NEAR_ZERO_RAD_S", "BETA_SWITCH", "ROW_EQUATIONS",
+    "paper_coefficients", "w_rows", "NEAR_ZERO_RAD_S", "ROW_EQUATIONS",
 ]
 
 #: Roots below this frequency are near-zero (mechanism) modes, reported apart [rad/s].
@@ -106,8 +108,6 @@ NEAR_ZERO_RAD_S = 1e-2
 OMEGA_SCAN_MIN = 1e-7
 #: Highest frequency searched when ``omega_max`` is None [rad/s].
 OMEGA_SEARCH_CAP = 1e6
-#: Basis switch point in beta = k L (Krylov-Duncan below, exponentials above).
-BETA_SWITCH = 2.5
 #: Grid densities of the scans (points per decade).
 _PTS_NEAR_ZERO = 40
 _PTS_MAIN = 300
@@ -120,17 +120,12 @@ ROW_EQUATIONS = {
               "Eq. 13", "Eq. 14", "Eq. 16 / Eq. 24", "Eq. 18", "Eq. 19", "Eq. 15"),
 }
 
-_NSER = 10  # series terms: beta <= 2.5, (2.5)^40 / 40! ~ 1e-32
-_POW = np.array([[4 * n + j for j in range(4)] for n in range(_NSER)], dtype=float)  # (n, j)
-_FACT = np.array([[float(factorial(4 * n + j)) for j in range(4)] for n in range(_NSER)])
-_JFACT = np.array([1.0, 1.0, 2.0, 6.0])
-
 # Coefficient vectors (A, B, C, D) of sin, cos, sinh, cosh for each basis function.
 _KD_TO_PAPER = 0.5 * np.array([[0.0, 1.0, 0.0, -1.0],   # A  (columns: F0, F1, F2, F3)
                                [1.0, 0.0, -1.0, 0.0],   # B
                                [0.0, 1.0, 0.0, 1.0],    # C
                                [1.0, 0.0, 1.0, 0.0]])   # D
-_SIGN_KD = float(np.sign(np.linalg.det(_KD_TO_PAPER)))     # times positive j!/beta^j
+_SIGN_KD = float(np.sign(np.linalg.det(_KD_TO_PAPER)))     # times positive 1/nu^j
 _SIGN_EXP = float(np.sign(np.linalg.det(np.array(          # e^{-beta} -> 1: same sign
     [[0.0, 1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 1.0], [0.0, 0.0, 1.0, 1.0]]))))
 
@@ -162,62 +157,37 @@ def _check_n_modes(n_modes) -> int:
 # ----------------------------------------------------------------------------
 # basis functions of one link (vectorised over frequencies)
 # ----------------------------------------------------------------------------
-def _wavenumbers(arm: ArmModel, omega: np.ndarray):
-    """k_1, k_2 of Eq. 2 for an array of omega [rad/s]."""
-    s = np.sqrt(omega)
-    return s * (arm.m1 / arm.EI1) ** 0.25, s * (arm.m2 / arm.EI2) ** 0.25
+def _nu(arm: ArmModel, omega, link: int):
+    """nu_i = k_i L_i of Eq. 2 for link i (1 or 2), for an array of omega [rad/s]."""
+    return beam.nu_of(omega, *((arm.L1, arm.m1, arm.EI1) if link == 1 else (arm.L2, arm.m2, arm.EI2)))
 
 
-def _basis(k: np.ndarray, L: float, x, kind: str = "scaled"):
-    """Derivatives 0..3 (axis 1) of the 4 basis functions (axis 2) at x
-    (a scalar, or an array shaped like k).
+def _scaled_basis(nu: np.ndarray, L: float, x) -> np.ndarray:
+    """(N, 4, 4): x-derivatives 0..3 (axis 1) of the 4 functions (axis 2) of
+    :func:`srms_core.beam.basis` at x (a scalar, or an array shaped like nu)."""
+    return beam.basis_derivatives(nu, np.asarray(x, dtype=float) / L) / (L ** np.arange(4.0))[None, :, None]
 
-    ``kind='scaled'`` chooses per frequency the Krylov-Duncan (beta <= BETA_SWITCH)
-    or the exponential basis; ``kind='paper'`` is sin, cos, sinh, cosh (Eq. 1).
-    Returns (values (N, 4, 4), kd (N,) bool: Krylov-Duncan basis used).
-    """
+
+def _paper_basis(k: np.ndarray, x) -> np.ndarray:
+    """(N, 4, 4): derivatives 0..3 (axis 1) of sin, cos, sinh, cosh (Eq. 1, axis 2) at x."""
     k = np.asarray(k, dtype=float)
-    N = k.shape[0]
     n = np.arange(4.0)
-    out = np.empty((N, 4, 4))
+    out = np.empty((k.shape[0], 4, 4))
     kn = k[:, None] ** n[None, :]                      # (N, 4): k^n
     s = k * x
-    if kind == "paper":
-        ph = s[:, None] + 0.5 * np.pi * n[None, :]
-        out[:, :, 0] = kn * np.sin(ph)
-        out[:, :, 1] = kn * np.cos(ph)
-        out[:, :, 2] = kn * np.where(n % 2 == 0, np.sinh(s)[:, None], np.cosh(s)[:, None])
-        out[:, :, 3] = kn * np.where(n % 2 == 0, np.cosh(s)[:, None], np.sinh(s)[:, None])
-        return out, np.zeros(N, dtype=bool)
-    beta = k * L
-    kd = beta <= BETA_SWITCH
-    # Krylov-Duncan: psi_j^(n)(x) = j! k^n F_{(j - n) mod 4}(s) / beta^j, F_m' = F_{m-1}
-    sc = np.where(kd, s, 0.0)
-    bc = np.where(kd, beta, 1.0)
-    F = np.sum(sc[:, None, None] ** _POW[None] / _FACT[None], axis=1)   # (N, 4): F_0..F_3
-    for j in range(4):
-        for d in range(4):
-            out[:, d, j] = _JFACT[j] * kn[:, d] * F[:, (j - d) % 4] / bc ** j
-    # exponential basis
-    kx = np.where(kd, 0.0, k)
-    se = kx * x
-    ph = se[:, None] + 0.5 * np.pi * n[None, :]
-    ex = np.empty((N, 4, 4))
-    knx = kx[:, None] ** n[None, :]
-    ex[:, :, 0] = knx * np.cos(ph)
-    ex[:, :, 1] = knx * np.sin(ph)
-    ex[:, :, 2] = ((-kx[:, None]) ** n[None, :]) * np.exp(-se)[:, None]
-    ex[:, :, 3] = knx * np.exp(-kx * (L - x))[:, None]
-    out = np.where(kd[:, None, None], out, ex)
-    return out, kd
+    ph = s[:, None] + 0.5 * np.pi * n[None, :]
+    out[:, :, 0] = kn * np.sin(ph)
+    out[:, :, 1] = kn * np.cos(ph)
+    out[:, :, 2] = kn * np.where(n % 2 == 0, np.sinh(s)[:, None], np.cosh(s)[:, None])
+    out[:, :, 3] = kn * np.where(n % 2 == 0, np.cosh(s)[:, None], np.sinh(s)[:, None])
+    return out
 
 
-def _to_paper(k: float, L: float, kd: bool) -> np.ndarray:
-    """4x4 T with (A, B, C, D) = T @ basis coefficients, for one link."""
-    beta = k * L
-    if kd:
-        return _KD_TO_PAPER * (_JFACT / beta ** np.arange(4))[None, :]
-    e = math.exp(-beta)
+def _to_paper(nu: float) -> np.ndarray:
+    """4x4 T with (A, B, C, D) = T @ basis coefficients, for one link at nu = k L."""
+    if nu < beam.NU_SWITCH:
+        return _KD_TO_PAPER / nu ** np.arange(4)[None, :]
+    e = math.exp(-nu)
     return np.array([[0.0, 1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0],
                      [0.0, 0.0, -1.0, e], [0.0, 0.0, 1.0, e]])
 
@@ -225,9 +195,8 @@ def _to_paper(k: float, L: float, kd: bool) -> np.ndarray:
 def _w_rows(arm: ArmModel, omega: np.ndarray, link: int, x: float, kind: str = "scaled", ncol: int = 8):
     """(N, 4, ncol): row d is W_link^(d)(x) as a row vector in the coefficients
     (8 basis coefficients, then any extra unknowns)."""
-    k1, k2 = _wavenumbers(arm, omega)
-    k, L = (k1, arm.L1) if link == 1 else (k2, arm.L2)
-    B, _ = _basis(k, L, x, kind)
+    nu, L = _nu(arm, omega, link), (arm.L1 if link == 1 else arm.L2)
+    B = _scaled_basis(nu, L, x) if kind == "scaled" else _paper_basis(nu / L, x)
     R = np.zeros((omega.shape[0], 4, ncol))
     R[:, :, 4 * (link - 1):4 * link] = B
     return R
@@ -343,9 +312,8 @@ def _scaled(arm: ArmModel, omega: np.ndarray):
     """Equilibrated augmented matrices (N, 9, 9) and the sign factor that makes
     sign(det) equal to the sign of the paper-basis determinant of Eq. 4."""
     A = _equilibrate(_raw_matrix(arm, omega, augmented=True))
-    k1, k2 = _wavenumbers(arm, omega)
-    s1 = np.where(k1 * arm.L1 <= BETA_SWITCH, _SIGN_KD, _SIGN_EXP)
-    s2 = np.where(k2 * arm.L2 <= BETA_SWITCH, _SIGN_KD, _SIGN_EXP)
+    s1 = np.where(_nu(arm, omega, 1) < beam.NU_SWITCH, _SIGN_KD, _SIGN_EXP)
+    s2 = np.where(_nu(arm, omega, 2) < beam.NU_SWITCH, _SIGN_KD, _SIGN_EXP)
     return A, s1 * s2
 
 
@@ -496,10 +464,9 @@ def paper_coefficients(arm: ArmModel, omega: float, coefficients) -> np.ndarray:
     _check_arm(arm)
     w = _check_omega(omega)
     c = np.asarray(coefficients, dtype=float).reshape(8)
-    k1, k2 = _wavenumbers(arm, np.array([w]))
     out = np.empty(8)
-    for i, (k, L) in enumerate(((k1[0], arm.L1), (k2[0], arm.L2))):
-        out[4 * i:4 * i + 4] = _to_paper(k, L, k * L <= BETA_SWITCH) @ c[4 * i:4 * i + 4]
+    for i in range(2):
+        out[4 * i:4 * i + 4] = _to_paper(float(_nu(arm, w, i + 1))) @ c[4 * i:4 * i + 4]
     return out
 
 
@@ -526,13 +493,12 @@ def paper_mode(arm: ArmModel, omega: float, n_samples: int = 101) -> dict:
     _, s, vh = np.linalg.svd(As)
     nullity = int(linalg.null_space(As, rcond=1e-9).shape[1])
     z = vh[-1] * col                                 # (8 basis coefficients, Delta_theta3)
-    k1, k2 = _wavenumbers(arm, om)
-    kl = {1: (k1[0], arm.L1), 2: (k2[0], arm.L2)}
+    kl = {1: (float(_nu(arm, w, 1)), arm.L1), 2: (float(_nu(arm, w, 2)), arm.L2)}
     # normalise: largest sampled |W| = +1
     peak = 0.0
-    for link, (k, L) in kl.items():
+    for link, (nu, L) in kl.items():
         x = np.linspace(0.0, L, n_samples)
-        vals = _basis(np.full(x.shape, k), L, x)[0][:, 0, :] @ z[4 * (link - 1):4 * link]
+        vals = beam.basis(nu, x / L) @ z[4 * (link - 1):4 * link]
         j = int(np.argmax(np.abs(vals)))
         if abs(vals[j]) > abs(peak):
             peak = vals[j]
@@ -540,20 +506,20 @@ def paper_mode(arm: ArmModel, omega: float, n_samples: int = 101) -> dict:
     c = z[:8]
     out = {"omega": w, "coefficients": c, "paper_coefficients": paper_coefficients(arm, w, c),
            "singular_ratio": float(s[-1] / s[-2]), "nullity": nullity}
-    for link, (k, L) in kl.items():
+    for link, (nu, L) in kl.items():
         ci = c[4 * (link - 1):4 * link]
 
-        def W(x, deriv=0, _k=k, _L=L, _c=ci):
+        def W(x, deriv=0, _nu=nu, _L=L, _c=ci):
             if isinstance(deriv, bool) or deriv not in (0, 1, 2, 3):
                 raise ValueError(f"deriv must be 0, 1, 2 or 3, got {deriv!r}")
             xa = np.atleast_1d(np.asarray(x, dtype=float))
-            v = _basis(np.full(xa.shape, _k), _L, xa)[0][:, deriv, :] @ _c
+            v = beam.basis(_nu, xa / _L, deriv) @ _c / _L ** deriv
             return v if np.ndim(x) else float(v[0])
 
         x = np.linspace(0.0, L, n_samples)
         out[f"link{link}"] = {"coefficients": ci,
                               "paper_coefficients": out["paper_coefficients"][4 * (link - 1):4 * link],
-                              "basis": "krylov-duncan" if k * L <= BETA_SWITCH else "exponential",
+                              "basis": "krylov-duncan" if nu < beam.NU_SWITCH else "exponential",
                               "W": W, "x": x, "w": W(x)}
     # derived quantities
     rows = {(l, xx): _w_rows(arm, om, l, xx)[0] @ c for l, xx in ((1, 0.0), (1, arm.L1), (2, 0.0), (2, arm.L2))}

@@ -254,7 +254,7 @@ def test_mode_satisfies_each_boundary_condition(joints, base, theta):
 def test_w_rows_and_coefficient_conversion_are_consistent():
     arm = case("1-1-1", "fixed")
     rng = np.random.default_rng(1)
-    for w in (1e-4, 0.5, 30.0, 3000.0):        # both bases (k L switches above ~2.5)
+    for w in (1e-4, 0.5, 30.0, 3000.0):        # both bases (k L switches at beam.NU_SWITCH = 2)
         c = rng.normal(size=8)
         p = paper_coefficients(arm, w, c)
         for link, L in ((1, arm.L1), (2, arm.L2)):
