@@ -17,15 +17,43 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.linalg import eigh
 
+from . import validation
 from .assembly import FullModel
 from .certify import TIME_LIMIT, VARIANTS, Counter, NumericalError, blame, domain_warnings
 from .params import ArmModel
 
-__all__ = ["Spectrum", "frequencies", "n_near_zero", "mode_count", "MODELS"]
+__all__ = ["Spectrum", "frequencies", "n_near_zero", "mode_count", "check_n_modes", "MODELS", "MAX_MODES"]
 
 MODELS = ("full", "paper")
+#: Largest number of flexible modes of one call (the interface's bound since the first
+#: version; 200 modes of the shipped arm take about 2.5 s, well inside TIME_LIMIT).
+MAX_MODES = 200
 #: Frequencies below this are reported as exactly 0 (rigid-body modes; numerical floor) [rad/s]
 OMEGA_FLOOR = 1e-6
+#: Planar rigid-body modes of a free base (two translations and a rotation).
+RIGID_BODY_MODES = 3
+#: A bracket narrower than this (relative) has collapsed: ~50 eps, the resolution of omega.
+COLLAPSED_BRACKET = 1e-14
+#: Brackets wider than this ratio are split at their geometric mean, narrower ones at the middle.
+GEOMETRIC_SPLIT = 4.0
+#: Relative tolerance of the refinement of a flexible root: 4 eps, the resolution of omega.
+ROOT_RTOL = 4 * np.finfo(float).eps
+#: Relative tolerance of a near-zero root (their conditioning limits them to ~1e-6 anyway).
+NEAR_ZERO_RTOL = 1e-9
+#: Iteration bound of brentq (it converges in far fewer at these tolerances).
+BRENT_MAXITER = 200
+#: Shift of the quasi-static Ritz pencil, relative to its mean eigenvalue trace(K) / trace(M).
+RITZ_SHIFT = 1e-6
+#: The near-zero modes are taken from the Ritz model only when the next frequency lies at
+#: least this factor above them (else every root is bracketed from the floor).
+RITZ_SEPARATION = 100.0
+#: First upper end of the search [rad/s], its growth factor, and where the search gives up.
+SEARCH_START, SEARCH_GROWTH, SEARCH_LIMIT = 1.0, 4.0, 1e20
+#: Estimated relative root error above which the root is refined again on another coordinate
+#: variant, and the factor by which that variant's estimate must be smaller (msg_docs/model.md).
+REREFINE_ERROR, REREFINE_GAIN = 1e-11, 0.1
+#: Near-zero modes above this fraction of the first flexible frequency are "not well separated".
+SEPARATION_RATIO = 1e-2
 
 
 @dataclass(frozen=True)
@@ -58,14 +86,13 @@ class Spectrum:
 def n_near_zero(arm: ArmModel, model: str = "full") -> int:
     """Number of near-zero modes: one per unlocked joint, plus 3 rigid-body modes
     for a free base (2 in the paper model, whose Shuttle has no motion along link 1)."""
-    rigid = (3 if model == "full" else 2) if arm.base == "free" else 0
+    rigid = (RIGID_BODY_MODES if model == "full" else 2) if arm.base == "free" else 0
     return int(sum(not b for b in arm.locked)) + rigid
 
 
-def _check_n(n_modes) -> int:
-    if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) or not 1 <= n_modes <= 200:
-        raise ValueError(f"n_modes must be an integer in [1, 200], got {n_modes!r}")
-    return int(n_modes)
+def check_n_modes(n_modes) -> int:
+    """``n_modes`` as an int in [1, MAX_MODES], or the ValueError naming it."""
+    return validation.integer("n_modes", n_modes, 1, MAX_MODES)
 
 
 def mode_count(arm: ArmModel, omega: float) -> int:
@@ -86,11 +113,11 @@ def _isolate(fm: FullModel, lo, hi, c_lo, c_hi, want, out):
         if c_lo[0] >= want or c_hi[0] == c_lo[0]:
             continue
         single = c_hi[0] - c_lo[0] == 1 and c_hi[1] == c_lo[1]
-        if single or hi - lo <= 1e-14 * hi:
+        if single or hi - lo <= COLLAPSED_BRACKET * hi:
             for k in range(c_hi[0] - c_lo[0]):  # (a multiple root if the bracket collapsed)
                 out.append((lo, hi, c_lo[0] + k, c_lo[0] - c_lo[1], single))
             continue
-        mid = np.sqrt(lo * hi) if hi > 4 * lo else 0.5 * (lo + hi)
+        mid = np.sqrt(lo * hi) if hi > GEOMETRIC_SPLIT * lo else 0.5 * (lo + hi)
         c_mid = fm.count(mid)
         if not c_lo[0] <= c_mid[0] <= c_hi[0] and hasattr(fm, "note_non_monotone"):
             fm.note_non_monotone()
@@ -98,7 +125,7 @@ def _isolate(fm: FullModel, lo, hi, c_lo, c_hi, want, out):
         stack.append((lo, mid, c_lo, c_mid))
 
 
-def _refine(fm: FullModel, lo, hi, s_lo, rtol=4 * np.finfo(float).eps) -> float:
+def _refine(fm: FullModel, lo, hi, s_lo, rtol=ROOT_RTOL) -> float:
     """Root in a bracket holding one natural frequency and no pole: the (s_lo)-th
     eigenvalue of D(omega) (ascending) changes sign there."""
     from scipy.optimize import brentq  # lazily: importing scipy.optimize costs more than scipy.linalg
@@ -109,7 +136,7 @@ def _refine(fm: FullModel, lo, hi, s_lo, rtol=4 * np.finfo(float).eps) -> float:
         return lo
     if fhi == 0.0 or np.sign(flo) == np.sign(fhi):
         return hi if abs(fhi) < abs(flo) else lo
-    return brentq(f, lo, hi, xtol=rtol * lo, rtol=rtol, maxiter=200)
+    return brentq(f, lo, hi, xtol=rtol * lo, rtol=rtol, maxiter=BRENT_MAXITER)
 
 
 def _near_zero_ritz(fm: FullModel, k: int, alt: FullModel | None = None) -> tuple[np.ndarray | None, float]:
@@ -126,7 +153,7 @@ def _near_zero_ritz(fm: FullModel, k: int, alt: FullModel | None = None) -> tupl
         K, M = model.static_matrices()
         s = model.scale if model.relative is None else 1.0 / np.sqrt(np.diag(M))
         K, M = s[:, None] * K * s[None, :], s[:, None] * M * s[None, :]
-        shift = 1e-6 * np.trace(K) / np.trace(M)
+        shift = RITZ_SHIFT * np.trace(K) / np.trace(M)
         try:
             mu = eigh(M, K + shift * M, eigvals_only=True)[::-1]  # mu = 1 / (lambda + shift)
         except (np.linalg.LinAlgError, ValueError):
@@ -138,7 +165,7 @@ def _near_zero_ritz(fm: FullModel, k: int, alt: FullModel | None = None) -> tupl
     w = np.sqrt(np.clip(lam, 0.0, None))
     nz = np.where(w[:k] < OMEGA_FLOOR, 0.0, w[:k])
     if fm.free:
-        nz[:3] = 0.0  # the planar rigid-body modes, exactly
+        nz[:RIGID_BODY_MODES] = 0.0  # the planar rigid-body modes, exactly
     return nz, float(w[k]) if k < len(w) else np.inf
 
 
@@ -172,32 +199,34 @@ def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
     if n_coarse:
         nz, next_ritz = _near_zero_ritz(fm_default, n_coarse, counter.model(counter.primary))
         split = np.sqrt(max(nz[-1], OMEGA_FLOOR) * next_ritz) if nz is not None else np.inf
-        if np.isfinite(split) and split > 100 * max(nz[-1], OMEGA_FLOOR):
+        if np.isfinite(split) and split > RITZ_SEPARATION * max(nz[-1], OMEGA_FLOOR):
             c_split = fm.count(split)
             if c_split[0] == n_coarse and counter.count_ex(split)[2]:
                 lo, c_lo, start = split, c_split, n_coarse
                 omega[:n_coarse] = nz
     if c_lo is None:
         c_lo = fm.count(lo)
-    hi = 1.0 if lo < 1.0 else 2.0 * lo
+    hi = SEARCH_START if lo < SEARCH_START else 2.0 * lo
     c_hi = fm.count(hi)
     while c_hi[0] < n_total:
-        hi *= 4.0
-        if hi > 1e20:
-            raise NumericalError(f"the mode count did not reach {n_total} modes below 1e20 rad/s{blame(arm)}")
+        hi *= SEARCH_GROWTH
+        if hi > SEARCH_LIMIT:
+            raise NumericalError(f"the mode count did not reach {n_total} modes below {SEARCH_LIMIT:g} rad/s"
+                                 f"{blame(arm)}")
         c_hi = fm.count(hi)
     brackets: list = []
     _isolate(fm, lo, hi, c_lo, c_hi, n_total, brackets)
     brackets.sort(key=lambda b: b[2])
     # rigid-body modes of a free base are exactly 0 (their count at the floor can
     # be lost in rounding), and so are reported any other modes below the floor
-    below_floor = max(start, min(max(c_lo[0], 3 if fm.free else 0), n_total))
-    if below_floor > max(n_coarse, 3 if fm.free else 0):
-        counter.cert.failures.append(f"{below_floor - max(n_coarse, 3 if fm.free else 0)} flexible mode(s) "
+    rigid = RIGID_BODY_MODES if fm.free else 0
+    below_floor = max(start, min(max(c_lo[0], rigid), n_total))
+    if below_floor > max(n_coarse, rigid):
+        counter.cert.failures.append(f"{below_floor - max(n_coarse, rigid)} flexible mode(s) "
                                      f"below {OMEGA_FLOOR:g} rad/s reported as 0")
     for b_lo, b_hi, idx, s_lo, single in brackets:
         if idx >= below_floor:
-            rtol = 1e-9 if idx < n_coarse else 4 * np.finfo(float).eps
+            rtol = NEAR_ZERO_RTOL if idx < n_coarse else ROOT_RTOL
             omega[idx] = _refine(counter.model(counter.primary), b_lo, b_hi, s_lo, rtol) if single \
                 else 0.5 * (b_lo + b_hi)
             if idx >= n_coarse:
@@ -214,10 +243,10 @@ def _certify(counter: Counter, omega, idx, bracket, rtol, n_coarse):
     tried = {counter.primary}
     if single:  # refine again where another coordinate variant is much better conditioned
         err0 = counter.root_error(counter.primary, omega[idx], s_lo)
-        if err0 > 1e-11:
+        if err0 > REREFINE_ERROR:
             errs = {key: counter.root_error(key, omega[idx], s_lo) for key in VARIANTS[1:3]}
             best = min(errs, key=errs.get)
-            if errs[best] < 0.1 * err0:
+            if errs[best] < REREFINE_GAIN * err0:
                 omega[idx] = _refine(counter.model(best), b_lo, b_hi, s_lo, rtol)
                 tried.add(best)
     ok, key, reason = counter.check_root(omega[idx], idx)
@@ -247,7 +276,7 @@ def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full",
     ----------
     arm : ArmModel
     n_modes : int
-        Number of flexible frequencies, 1..200.
+        Number of flexible frequencies, 1..MAX_MODES (200).
     model : {'full', 'paper'}
     time_limit : float
         Bound on the computation [s] (:class:`srms_core.certify.NumericalError` beyond).
@@ -258,9 +287,8 @@ def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full",
         ``count_checked`` only when every check of :mod:`srms_core.certify` passed and
         the parameters lie in its declared domain; otherwise ``warnings`` say why.
     """
-    n_modes = _check_n(n_modes)
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    n_modes = check_n_modes(n_modes)
+    validation.choice("model", model, MODELS)
     k = n_near_zero(arm, model)
     if model == "paper":
         from .paper_model import paper_frequencies
@@ -275,7 +303,7 @@ def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full",
 
 
 def _separation_warning(nz, omega) -> tuple:
-    if len(nz) and len(omega) and nz[-1] > 1e-2 * omega[0]:
+    if len(nz) and len(omega) and nz[-1] > SEPARATION_RATIO * omega[0]:
         return (f"near-zero modes are not well separated from the first flexible mode "
                 f"({nz[-1]:.3g} vs {omega[0]:.3g} rad/s): check joints.unlocked_stiffness",)
     return ()

@@ -56,7 +56,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg
 
+from . import validation
 from .inputs import Constant, Profile
+from .yaml_safe import excerpt
 
 __all__ = ["DRIVE_MODES", "DriveParams", "Drives", "saturate", "SATURATION_KNEE", "modal_damping_matrix",
            "carry_over", "projection_matrix", "check_joint", "check_damping_ratio"]
@@ -67,23 +69,19 @@ DRIVE_MODES = ("effort", "velocity", "position", "none")
 
 def check_joint(j) -> int:
     """Validate a joint index (0-based, 0..2)."""
-    if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 0 <= j <= 2:
-        raise ValueError(f"joint index must be an integer in 0..2 (0 = shoulder O1), got {j!r}")
-    return int(j)
+    return validation.integer("joint index (0 = shoulder O1)", j, 0, 2)
 
 
 def check_damping_ratio(zeta) -> float:
     """Validate a modal damping ratio, [0, 1)."""
-    if isinstance(zeta, bool) or not isinstance(zeta, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(zeta) or not 0.0 <= zeta < 1.0:
-        raise ValueError(f"damping_ratio must be a number in [0, 1), got {zeta!r}")
-    return float(zeta)
+    return validation.number("damping_ratio", zeta, 0.0, 1.0, high_open=True)
 
 
-def _vec3(name, value, unit, positive=True):
-    a = np.asarray(value, dtype=float) if not isinstance(value, (str, bytes)) else None
-    if a is None or a.shape != (3,) or not np.all(np.isfinite(a)) or (positive and np.any(a <= 0)):
-        raise ValueError(f"{name} must be 3 finite numbers {'> 0 ' if positive else ''}[{unit}], got {value!r}")
+def _positive3(name, value, unit):
+    """``value`` as a read-only float array (3,) of finite numbers > 0, or ValueError naming ``name``."""
+    a = validation.floats(value, (3,))
+    if a is None or np.any(a <= 0):
+        raise ValueError(f"{name} must be 3 finite numbers > 0 [{unit}], got {excerpt(value)}")
     a.setflags(write=False)
     return a
 
@@ -117,7 +115,7 @@ class DriveParams:
         units = {"torque_limit": "N m", "rate_limit": "rad/s", "rate_gain": "N m s/rad",
                  "position_kp": "N m/rad", "position_kd": "N m s/rad"}
         for name, unit in units.items():
-            object.__setattr__(self, name, _vec3(name, getattr(self, name), unit))
+            object.__setattr__(self, name, _positive3(name, getattr(self, name), unit))
 
 
 #: Servo outputs are linear up to this fraction of the torque limit, then saturate smoothly.
@@ -163,23 +161,14 @@ class Drives:
     def check(self, j, mode: str, value: float = 0.0) -> tuple[int, str, float]:
         """Validate one command without applying it; returns (j, mode, value)."""
         j = check_joint(j)
-        if mode not in DRIVE_MODES:
-            raise ValueError(f"drive mode must be one of {DRIVE_MODES}, got {mode!r}")
+        validation.choice("drive mode", mode, DRIVE_MODES)
         if mode == "none":
-            value = 0.0
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(value):
-            raise ValueError(f"command value for joint {j + 1} must be a finite number, got {value!r}")
-        value = float(value)
+            return j, mode, 0.0
         p = self.params
-        if mode == "effort" and abs(value) > p.torque_limit[j]:
-            raise ValueError(f"effort command for joint {j + 1} must be within +-{p.torque_limit[j]:g} N m "
-                             f"(torque_limit), got {value!r}")
-        if mode == "velocity" and abs(value) > p.rate_limit[j]:
-            raise ValueError(f"velocity command for joint {j + 1} must be within +-{p.rate_limit[j]:g} rad/s "
-                             f"(rate_limit), got {value!r}")
-        if mode == "position" and abs(value) > 2.0 * math.pi:
-            raise ValueError(f"position command for joint {j + 1} must be within +-2 pi rad, got {value!r}")
+        limit, unit, which = {"effort": (p.torque_limit[j], "N m", "torque_limit"),
+                              "velocity": (p.rate_limit[j], "rad/s", "rate_limit"),
+                              "position": (2.0 * math.pi, "rad", "2 pi")}[mode]
+        value = validation.number(f"{mode} command for joint {j + 1} ({which})", value, -limit, limit, unit=unit)
         return j, mode, value
 
     def set_command(self, j, mode: str, value: float = 0.0) -> None:

@@ -27,10 +27,10 @@ import numpy as np
 from numpy.polynomial import Polynomial
 from numpy.polynomial import polynomial as P
 
-from . import beam
+from . import beam, validation
 from .assembly import FullModel
 from .certify import TIME_LIMIT, Counter, domain_warnings
-from .eigen import full_roots, n_near_zero, _check_n
+from .eigen import check_n_modes, full_roots, n_near_zero
 from .params import ArmModel
 
 __all__ = ["ModeSet", "compute_modes", "poly_fit", "SHAPE_KINDS"]
@@ -77,15 +77,12 @@ class ModeSet:
         return len(self._modes)
 
     def _link(self, link: int):
-        if link not in (1, 2):
-            raise ValueError(f"link must be 1 or 2, got {link!r}")
+        validation.integer("link", link, 1, 2)
         a = self.arm
         return (a.L1, a.m1, a.EI1) if link == 1 else (a.L2, a.m2, a.EI2)
 
     def _mode(self, m: int) -> _Mode:
-        if not isinstance(m, (int, np.integer)) or not 0 <= m < len(self._modes):
-            raise ValueError(f"mode index must be an integer in [0, {len(self._modes) - 1}], got {m!r}")
-        return self._modes[m]
+        return self._modes[validation.integer("mode index", m, 0, len(self._modes) - 1)]
 
     def q(self, m: int) -> np.ndarray:
         """Independent coordinates of mode m (see :mod:`srms_core.assembly`), shape (ndof,)."""
@@ -109,8 +106,7 @@ class ModeSet:
         -------
         ndarray, shape (p,)
         """
-        if kind not in SHAPE_KINDS:
-            raise ValueError(f"kind must be one of {SHAPE_KINDS}, got {kind!r}")
+        validation.choice("kind", kind, SHAPE_KINDS)
         md = self._mode(m)
         L, mb, EI = self._link(link)
         x = np.atleast_1d(np.asarray(x, dtype=float))
@@ -175,9 +171,7 @@ class ModeSet:
         q_m^T K_c q_n (joint springs). For exact modes M is the identity and K is
         diag(omega^2) up to rounding (the paper's Eq. 26 / Table 4).
         """
-        n = len(self) if n is None else int(n)
-        if not 1 <= n <= len(self):
-            raise ValueError(f"n must be in [1, {len(self)}], got {n}")
+        n = len(self) if n is None else validation.integer("n", n, 1, len(self))
         Q = np.array([md.q for md in self._modes[:n]])
         M = Q @ self._fm.M_c @ Q.T
         K = Q @ self._fm.K_c @ Q.T
@@ -243,8 +237,7 @@ def poly_fit(x, y, tol: float = 1e-3, min_power: int = 0, max_degree: int = 24) 
     -------
     (Polynomial, float) : the fit in x and the deviation achieved.
     """
-    if not (np.isfinite(tol) and 0.0 < tol < 1.0):
-        raise ValueError(f"tolerance must be in (0, 1), got {tol!r}")
+    tol = validation.number("tolerance", tol, 0.0, 1.0, low_open=True, high_open=True)
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     scale_x = np.max(np.abs(x)) or 1.0
@@ -271,7 +264,7 @@ def compute_modes(arm: ArmModel, n_modes: int = 3, time_limit: float = TIME_LIMI
     ----------
     arm : ArmModel
     n_modes : int
-        Number of flexible modes, 1..200.
+        Number of flexible modes, 1..MAX_MODES (200).
     time_limit : float
         Bound on the computation [s].
 
@@ -281,7 +274,7 @@ def compute_modes(arm: ArmModel, n_modes: int = 3, time_limit: float = TIME_LIMI
         With ``count_checked`` (frequencies certified, parameters in the declared
         domain, orthogonality <= 1e-8) and ``warnings`` saying what failed.
     """
-    n_modes = _check_n(n_modes)
+    n_modes = check_n_modes(n_modes)
     counter = Counter(arm, time_limit=time_limit)
     fm = counter.fm
     k = n_near_zero(arm)

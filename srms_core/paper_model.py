@@ -94,23 +94,41 @@ import math
 import numpy as np
 from scipy import linalg, optimize
 
-from . import beam
+from . import beam, validation
 from .params import ArmModel
+from .yaml_safe import excerpt
 
 __all__ = [
     "paper_matrix", "paper_determinant", "paper_frequencies", "paper_mode",
     "paper_coefficients", "w_rows", "NEAR_ZERO_RAD_S", "ROW_EQUATIONS",
 ]
 
-#: Roots below this frequency are near-zero (mechanism) modes, reported apart [rad/s].
+#: Roots below this frequency are near-zero (mechanism) modes, reported apart [rad/s]: the
+#: 1e-3 N m/rad residual stiffness of an unlocked joint puts them near 1e-5..1e-3 rad/s,
+#: the lowest flexible frequency of the paper's cases is 0.17 rad/s.
 NEAR_ZERO_RAD_S = 1e-2
 #: Lowest frequency scanned for near-zero roots [rad/s].
 OMEGA_SCAN_MIN = 1e-7
 #: Highest frequency searched when ``omega_max`` is None [rad/s].
 OMEGA_SEARCH_CAP = 1e6
-#: Grid densities of the scans (points per decade).
+#: Grid densities of the scans (points per decade); roots closer than one grid cell are
+#: found by the singular-value minima of :func:`_roots_in`.
 _PTS_NEAR_ZERO = 40
 _PTS_MAIN = 300
+#: First upper end of the search above NEAR_ZERO_RAD_S [rad/s], and its growth factor (decades).
+SEARCH_START, SEARCH_GROWTH = 10.0, 10.0
+#: Relative tolerances of brentq on the determinant (~5 eps and ~20 eps: the resolution of omega).
+ROOT_XTOL, ROOT_RTOL = 1e-15, 4e-15
+#: Iteration bound of brentq (it converges in far fewer at these tolerances).
+BRENT_MAXITER = 200
+#: A sign change is a root only where the smallest singular value drops below this fraction
+#: of its value at the grid points (a pole or a jump of the determinant does not), or below
+#: SMIN_ROOT outright; a minimum below SMIN_DOUBLE without a sign change is a double root.
+SMIN_DROP, SMIN_ROOT, SMIN_DOUBLE = 1e-5, 1e-12, 1e-10
+#: Relative x-tolerance of the search for a minimum of the smallest singular value.
+SMIN_XATOL = 1e-12
+#: Singular values below this fraction of the largest count towards the nullity of a mode.
+NULLITY_RCOND = 1e-9
 
 #: The boundary condition of each row of :func:`paper_matrix`, per base.
 ROW_EQUATIONS = {
@@ -128,30 +146,6 @@ _KD_TO_PAPER = 0.5 * np.array([[0.0, 1.0, 0.0, -1.0],   # A  (columns: F0, F1, F
 _SIGN_KD = float(np.sign(np.linalg.det(_KD_TO_PAPER)))     # times positive 1/nu^j
 _SIGN_EXP = float(np.sign(np.linalg.det(np.array(          # e^{-beta} -> 1: same sign
     [[0.0, 1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 1.0], [0.0, 0.0, 1.0, 1.0]]))))
-
-
-# ----------------------------------------------------------------------------
-# validation
-# ----------------------------------------------------------------------------
-def _check_arm(arm) -> ArmModel:
-    if not isinstance(arm, ArmModel):
-        raise ValueError(f"arm must be an srms_core.ArmModel, got {type(arm).__name__}")
-    return arm
-
-
-def _check_omega(omega, name="omega") -> float:
-    if isinstance(omega, bool) or not isinstance(omega, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a finite number > 0 [rad/s], got {omega!r}")
-    w = float(omega)
-    if not (math.isfinite(w) and w > 0.0):
-        raise ValueError(f"{name} must be a finite number > 0 [rad/s], got {omega!r}")
-    return w
-
-
-def _check_n_modes(n_modes) -> int:
-    if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) or n_modes < 1:
-        raise ValueError(f"n_modes must be a positive integer, got {n_modes!r}")
-    return int(n_modes)
 
 
 # ----------------------------------------------------------------------------
@@ -209,12 +203,10 @@ def w_rows(arm: ArmModel, omega: float, link: int, x: float, basis: str = "scale
     the coefficient vector c of :func:`paper_matrix` (``basis='scaled'``) or of
     the paper's (A1, B1, C1, D1, A2, B2, C2, D2) (``basis='paper'``).
     """
-    _check_arm(arm)
-    w = _check_omega(omega)
-    if link not in (1, 2):
-        raise ValueError(f"link must be 1 or 2, got {link!r}")
-    if basis not in ("scaled", "paper"):
-        raise ValueError(f"basis must be 'scaled' or 'paper', got {basis!r}")
+    validation.instance("arm", arm, ArmModel)
+    w = validation.number("omega", omega, 0.0, low_open=True, unit="rad/s")
+    validation.integer("link", link, 1, 2)
+    validation.choice("basis", basis, ("scaled", "paper"))
     return _w_rows(arm, np.array([w]), link, float(x), basis)[0]
 
 
@@ -327,10 +319,9 @@ def paper_matrix(arm: ArmModel, omega: float, basis: str = "scaled", scaled: boo
     ``scaled=True`` normalises each row, then each column, to unit 2-norm (this
     changes the determinant by a positive factor only).
     """
-    _check_arm(arm)
-    w = _check_omega(omega)
-    if basis not in ("scaled", "paper"):
-        raise ValueError(f"basis must be 'scaled' or 'paper', got {basis!r}")
+    validation.instance("arm", arm, ArmModel)
+    w = validation.number("omega", omega, 0.0, low_open=True, unit="rad/s")
+    validation.choice("basis", basis, ("scaled", "paper"))
     A = _raw_matrix(arm, np.array([w]), basis)[0]
     if scaled:
         A = _equilibrate(A, 1)
@@ -344,10 +335,11 @@ def paper_determinant(arm: ArmModel, omega):
     :func:`_raw_matrix`), vectorised over ``omega``.  Returns (det, smin) arrays:
     the signed determinant and the smallest singular value of the scaled matrix.
     """
-    _check_arm(arm)
-    om = np.atleast_1d(np.asarray(omega, dtype=float))
-    if not np.all(np.isfinite(om) & (om > 0)):
-        raise ValueError("omega must be finite and > 0 [rad/s]")
+    validation.instance("arm", arm, ArmModel)
+    om = validation.floats(omega)
+    if om is None or not np.all(om > 0):
+        raise ValueError(f"omega must be finite numbers > 0 [rad/s], got {excerpt(omega)}")
+    om = np.atleast_1d(om)
     A, sg = _scaled(arm, om)
     det = sg * np.linalg.det(A)
     smin = np.linalg.svd(A, compute_uv=False)[:, -1]
@@ -378,13 +370,14 @@ def _roots_in(arm: ArmModel, lo: float, hi: float, pts_per_decade: int) -> list:
 
     def accept(r, a, b):
         # a true root makes the scaled matrix singular; a pole or jump does not
-        return _smin(arm, r) <= 1e-5 * max(smin[a], smin[b], 1e-300) or _smin(arm, r) < 1e-12
+        return _smin(arm, r) <= SMIN_DROP * max(smin[a], smin[b], 1e-300) or _smin(arm, r) < SMIN_ROOT
 
     for i in range(n - 1):
         if sgn[i] == 0.0:
             roots.append(grid[i])
         elif sgn[i] * sgn[i + 1] < 0:
-            r = optimize.brentq(lambda w: _f(arm, w), grid[i], grid[i + 1], xtol=1e-15 * grid[i], rtol=4e-15, maxiter=200)
+            r = optimize.brentq(lambda w: _f(arm, w), grid[i], grid[i + 1], xtol=ROOT_XTOL * grid[i], rtol=ROOT_RTOL,
+                                maxiter=BRENT_MAXITER)
             if accept(r, i, i + 1):
                 roots.append(r)
     # second indicator: smallest singular value, local minima without a sign change
@@ -394,13 +387,13 @@ def _roots_in(arm: ArmModel, lo: float, hi: float, pts_per_decade: int) -> list:
         if sgn[i - 1] != sgn[i] or sgn[i] != sgn[i + 1]:
             continue                               # next to a root already bracketed
         res = optimize.minimize_scalar(lambda w: _smin(arm, w), bounds=(grid[i - 1], grid[i + 1]),
-                                       method="bounded", options={"xatol": 1e-12 * grid[i]})
+                                       method="bounded", options={"xatol": SMIN_XATOL * grid[i]})
         wm = float(res.x)
         fm = _f(arm, wm)
         if np.sign(fm) != sgn[i]:                  # two roots in the cell pair
             for a, b in ((grid[i - 1], wm), (wm, grid[i + 1])):
-                roots.append(optimize.brentq(lambda w: _f(arm, w), a, b, xtol=1e-15 * a, rtol=4e-15))
-        elif res.fun < 1e-10:                      # a double root
+                roots.append(optimize.brentq(lambda w: _f(arm, w), a, b, xtol=ROOT_XTOL * a, rtol=ROOT_RTOL))
+        elif res.fun < SMIN_DOUBLE:                # a double root
             roots.extend([wm, wm])
     return sorted(roots)
 
@@ -437,22 +430,20 @@ def paper_frequencies(arm: ArmModel, n_modes: int = 5, omega_max: float | None =
         stiffness), and 0.0 for each mode at exactly zero frequency
         (free base: see :func:`_n_zero_modes`), ascending.
     """
-    _check_arm(arm)
-    n_modes = _check_n_modes(n_modes)
-    if omega_max is not None:
-        omega_max = _check_omega(omega_max, "omega_max")
-        if omega_max <= NEAR_ZERO_RAD_S:
-            raise ValueError(f"omega_max must be > {NEAR_ZERO_RAD_S} rad/s (the near-zero limit), got {omega_max!r}")
+    validation.instance("arm", arm, ArmModel)
+    n_modes = validation.integer("n_modes", n_modes, 1)
+    if omega_max is not None:  # above the near-zero limit
+        omega_max = validation.number("omega_max", omega_max, NEAR_ZERO_RAD_S, low_open=True, unit="rad/s")
     nz = _roots_in(arm, OMEGA_SCAN_MIN, NEAR_ZERO_RAD_S, _PTS_NEAR_ZERO)
     near_zero = np.array(sorted([0.0] * _n_zero_modes(arm) + nz))
     found = []
     lo = NEAR_ZERO_RAD_S
-    hi = omega_max if omega_max is not None else 10.0
+    hi = omega_max if omega_max is not None else SEARCH_START
     while True:
         found += _roots_in(arm, lo, hi, _PTS_MAIN)
         if len(found) >= n_modes or omega_max is not None or hi >= OMEGA_SEARCH_CAP:
             break
-        lo, hi = hi, min(hi * 10.0, OMEGA_SEARCH_CAP)
+        lo, hi = hi, min(hi * SEARCH_GROWTH, OMEGA_SEARCH_CAP)
     return np.array(found[:n_modes]), near_zero
 
 
@@ -461,8 +452,8 @@ def paper_frequencies(arm: ArmModel, n_modes: int = 5, omega_max: float | None =
 # ----------------------------------------------------------------------------
 def paper_coefficients(arm: ArmModel, omega: float, coefficients) -> np.ndarray:
     """Convert scaled-basis coefficients (8,) to the paper's (A1, B1, C1, D1, A2, B2, C2, D2)."""
-    _check_arm(arm)
-    w = _check_omega(omega)
+    validation.instance("arm", arm, ArmModel)
+    w = validation.number("omega", omega, 0.0, low_open=True, unit="rad/s")
     c = np.asarray(coefficients, dtype=float).reshape(8)
     out = np.empty(8)
     for i in range(2):
@@ -484,14 +475,13 @@ def paper_mode(arm: ArmModel, omega: float, n_samples: int = 101) -> dict:
       smallest singular value: small at a root) and ``nullity``.
     Normalisation: the largest |W| over both links' samples is 1, and positive.
     """
-    _check_arm(arm)
-    w = _check_omega(omega)
-    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 2:
-        raise ValueError(f"n_samples must be an integer >= 2, got {n_samples!r}")
+    validation.instance("arm", arm, ArmModel)
+    w = validation.number("omega", omega, 0.0, low_open=True, unit="rad/s")
+    validation.integer("n_samples", n_samples, 2)
     om = np.array([w])
     As, col = _equilibrate(_raw_matrix(arm, om, augmented=True)[0], 2, return_columns=True)
     _, s, vh = np.linalg.svd(As)
-    nullity = int(linalg.null_space(As, rcond=1e-9).shape[1])
+    nullity = int(linalg.null_space(As, rcond=NULLITY_RCOND).shape[1])
     z = vh[-1] * col                                 # (8 basis coefficients, Delta_theta3)
     kl = {1: (float(_nu(arm, w, 1)), arm.L1), 2: (float(_nu(arm, w, 2)), arm.L2)}
     # normalise: largest sampled |W| = +1
@@ -510,8 +500,7 @@ def paper_mode(arm: ArmModel, omega: float, n_samples: int = 101) -> dict:
         ci = c[4 * (link - 1):4 * link]
 
         def W(x, deriv=0, _nu=nu, _L=L, _c=ci):
-            if isinstance(deriv, bool) or deriv not in (0, 1, 2, 3):
-                raise ValueError(f"deriv must be 0, 1, 2 or 3, got {deriv!r}")
+            validation.integer("deriv", deriv, 0, 3)
             xa = np.atleast_1d(np.asarray(x, dtype=float))
             v = beam.basis(_nu, xa / _L, deriv) @ _c / _L ** deriv
             return v if np.ndim(x) else float(v[0])

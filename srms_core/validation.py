@@ -101,3 +101,14 @@ def angles_deg(name: str, value, count: int = 3) -> tuple:
 #: :func:`srms_core.eigen.frequencies`, shared by the batched solver, the sweep and the
 #: calibration's mode numbers).
 MAX_MODES = 200
+
+# -- added by the modal area (eigen, modes, paper model)
+__all__ += ["instance"]
+
+
+def instance(name: str, value, cls: type):
+    """``value`` if it is an instance of ``cls``, or ValueError naming ``name``, the
+    class wanted and the type given."""
+    if not isinstance(value, cls):
+        raise ValueError(f"{name} must be an instance of {cls.__name__}, got {type(value).__name__}")
+    return value

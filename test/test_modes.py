@@ -104,13 +104,13 @@ def test_polynomial_fit_is_lowest_degree_meeting_tolerance(modeset, tol):
 
 def test_bad_inputs(arm):
     ms = compute_modes(arm, 2)
-    with pytest.raises(ValueError, match="link must be 1 or 2"):
+    with pytest.raises(ValueError, match=r"link must be a finite integer in \[1, 2\]"):
         ms.link_shape(0, 3, [0.0])
     with pytest.raises(ValueError, match="mode index"):
         ms.link_shape(5, 1, [0.0])
     with pytest.raises(ValueError, match="kind must be one of"):
         ms.link_shape(0, 1, [0.0], kind="global")
-    with pytest.raises(ValueError, match="tolerance must be in"):
+    with pytest.raises(ValueError, match=r"tolerance must be a finite number in \(0, 1\)"):
         ms.poly(0, 1, tol=float("nan"))
     with pytest.raises(ValueError, match="n_modes"):
         compute_modes(arm, -1)

@@ -67,3 +67,10 @@ def test_max_modes_is_the_limit_of_every_solver(arm):
     assert Measurement("1-1-1", "fixed", (90, 0, 0), v.MAX_MODES, 1.0).mode == 200
     with pytest.raises(ValueError, match=r"mode \(1-based flexible mode number\) must be a finite integer"):
         Measurement("1-1-1", "fixed", (90, 0, 0), v.MAX_MODES + 1, 1.0)
+
+# -- added by the modal area
+def test_instance_names_the_class_and_the_type_given():
+    assert v.instance("arm", 1.5, float) == 1.5
+    with pytest.raises(ValueError, match=r"^arm must be an instance of ArmModel, got dict$"):
+        from srms_core import ArmModel
+        v.instance("arm", {}, ArmModel)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import paper_data
+from .. import paper_data, validation
 from ..eigen import frequencies, MODELS
 from ..modes import compute_modes
 from ..params import ArmModel, default_model, parse_joints
@@ -12,6 +12,8 @@ from ..params import ArmModel, default_model, parse_joints
 __all__ = ["frequencies_report", "modes_report", "table1_report", "inputs_of", "json_safe", "fundamentals"]
 
 SCHEMA_VERSION = 1
+#: Largest number of shape samples per link in a modes report (bounds the JSON size).
+MAX_SAMPLES = 10001
 
 
 def inputs_of(arm: ArmModel, **query) -> dict:
@@ -56,10 +58,8 @@ def modes_report(arm: ArmModel, n_modes: int = 3, model: str = "full", n_samples
     Shapes are exact modes of the full model; with ``model='paper'`` the
     frequencies of the paper's determinant are reported beside them.
     """
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
-    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or not 2 <= n_samples <= 10001:
-        raise ValueError(f"n_samples must be an integer in [2, 10001], got {n_samples!r}")
+    validation.choice("model", model, MODELS)
+    validation.integer("n_samples", n_samples, 2, MAX_SAMPLES)
     ms = compute_modes(arm, n_modes)
     M, K = ms.generalized_matrices()
     modes = []
@@ -114,8 +114,7 @@ def fundamentals(cases, model: str = "full") -> np.ndarray:
     """First flexible natural frequency [rad/s] of each ArmModel in ``cases``, shape (n,):
     batched (:func:`srms_core.batch.batch_frequencies`) for the full model, one by one
     for the paper's determinant."""
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    validation.choice("model", model, MODELS)
     if model == "full":
         from ..batch import batch_frequencies
         res = batch_frequencies(cases, 1)
