@@ -9,6 +9,9 @@ crosses zero there.  No root can be missed or counted twice.
 Near-zero modes (one mechanism mode per unlocked joint, with its residual
 stiffness of about 1e-3 N m/rad, and three rigid-body modes for a free base) are
 identified by count, the lowest ``n_near_zero(arm)`` roots, and reported apart.
+
+This is the full model only; the API (:func:`srms_core.api.frequencies`) chooses
+between it and the paper's determinant (:mod:`srms_core.paper_model`).
 """
 from __future__ import annotations
 
@@ -22,9 +25,9 @@ from .assembly import FullModel
 from .certify import TIME_LIMIT, VARIANTS, Counter, NumericalError, blame, domain_warnings
 from .params import ArmModel
 
-__all__ = ["Spectrum", "frequencies", "n_near_zero", "mode_count", "check_n_modes", "MODELS", "MAX_MODES"]
+__all__ = ["Spectrum", "frequencies", "n_near_zero", "mode_count", "check_n_modes", "separation_warnings",
+           "MAX_MODES"]
 
-MODELS = ("full", "paper")
 #: Largest number of flexible modes of one call (the interface's bound since the first
 #: version; 200 modes of the shipped arm take about 2.5 s, well inside TIME_LIMIT).
 MAX_MODES = 200
@@ -67,7 +70,7 @@ class Spectrum:
     near_zero : ndarray, shape (k,)
         Mechanism and rigid-body frequencies [rad/s] (0.0 below ``OMEGA_FLOOR``).
     model : str
-        ``'full'`` or ``'paper'``.
+        ``'full'`` (this module) or ``'paper'`` (:func:`srms_core.api.frequencies`).
     count_checked : bool
         True when the Wittrick-Williams count confirmed that omega[i] is the
         (k + i + 1)-th natural frequency to within ``certify.DELTA`` (1e-8 relative),
@@ -83,10 +86,10 @@ class Spectrum:
     warnings: tuple = field(default_factory=tuple)
 
 
-def n_near_zero(arm: ArmModel, model: str = "full") -> int:
-    """Number of near-zero modes: one per unlocked joint, plus 3 rigid-body modes
-    for a free base (2 in the paper model, whose Shuttle has no motion along link 1)."""
-    rigid = (RIGID_BODY_MODES if model == "full" else 2) if arm.base == "free" else 0
+def n_near_zero(arm: ArmModel) -> int:
+    """Number of near-zero modes of the full model: one per unlocked joint, plus 3
+    rigid-body modes for a free base."""
+    rigid = RIGID_BODY_MODES if arm.base == "free" else 0
     return int(sum(not b for b in arm.locked)) + rigid
 
 
@@ -268,16 +271,14 @@ def _certify(counter: Counter, omega, idx, bracket, rtol, n_coarse):
         counter.cert.failures.append(f"flexible mode {idx - n_coarse + 1}: {reason}")
 
 
-def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full",
-                time_limit: float = TIME_LIMIT) -> Spectrum:
-    """First ``n_modes`` flexible natural frequencies and the near-zero modes.
+def frequencies(arm: ArmModel, n_modes: int = 5, *, time_limit: float = TIME_LIMIT) -> Spectrum:
+    """First ``n_modes`` flexible natural frequencies of the full model and its near-zero modes.
 
     Parameters
     ----------
     arm : ArmModel
     n_modes : int
         Number of flexible frequencies, 1..MAX_MODES (200).
-    model : {'full', 'paper'}
     time_limit : float
         Bound on the computation [s] (:class:`srms_core.certify.NumericalError` beyond).
 
@@ -288,22 +289,19 @@ def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full",
         the parameters lie in its declared domain; otherwise ``warnings`` say why.
     """
     n_modes = check_n_modes(n_modes)
-    validation.choice("model", model, MODELS)
-    k = n_near_zero(arm, model)
-    if model == "paper":
-        from .paper_model import paper_frequencies
-        omega, nz = paper_frequencies(arm, n_modes=n_modes)
-        return Spectrum(np.asarray(omega), np.asarray(nz), "paper", False, _separation_warning(nz, omega))
+    k = n_near_zero(arm)
     counter = Counter(arm, time_limit=time_limit)
     with np.errstate(all="ignore"), counter.linalg_errors():  # overflow: NumericalError
         roots, _ = full_roots(arm, k + n_modes, n_coarse=k, counter=counter)
     nz, omega = roots[:k], roots[k:]
     flags = domain_warnings(arm) + counter.cert.messages()
-    return Spectrum(omega, nz, "full", not flags, tuple(flags) + _separation_warning(nz, omega))
+    return Spectrum(omega, nz, "full", not flags, tuple(flags) + separation_warnings(nz, omega))
 
 
-def _separation_warning(nz, omega) -> tuple:
-    if len(nz) and len(omega) and nz[-1] > SEPARATION_RATIO * omega[0]:
+def separation_warnings(near_zero, omega) -> tuple:
+    """The warning (a 1-tuple) when the near-zero modes [rad/s] come within SEPARATION_RATIO
+    of the first flexible frequency ``omega[0]`` [rad/s], else ()."""
+    if len(near_zero) and len(omega) and near_zero[-1] > SEPARATION_RATIO * omega[0]:
         return (f"near-zero modes are not well separated from the first flexible mode "
-                f"({nz[-1]:.3g} vs {omega[0]:.3g} rad/s): check joints.unlocked_stiffness",)
+                f"({near_zero[-1]:.3g} vs {omega[0]:.3g} rad/s): check joints.unlocked_stiffness",)
     return ()

@@ -271,7 +271,7 @@ def test_modes_paper_says_which_model_each_number_comes_from(arm):
     header = out.splitlines()
     assert "full model (exact)" in header[1] and "omega paper: the paper's determinant" in header[1]
     assert "omega full [rad/s]" in header[2] and "omega paper [rad/s]" in header[2]
-    from srms_core.eigen import frequencies
+    from srms_core import frequencies
     paper = frequencies(arm, 2, "paper").omega
     row = header[3].split()
     assert float(row[2]) == pytest.approx(paper[0], abs=1e-8)  # the paper column is the paper model's

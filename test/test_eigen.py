@@ -141,6 +141,16 @@ def test_bad_n_modes(arm, bad, fragment):
     assert fragment in str(e.value)
 
 
-def test_bad_model_name(arm):
-    with pytest.raises(ValueError, match="model must be one of"):
-        frequencies(arm, 1, model="exact")
+def test_the_api_chooses_the_model(arm):
+    """srms_core.frequencies (the API) dispatches; eigen.frequencies is the full model only."""
+    from srms_core import frequencies as api_frequencies
+    from srms_core.paper_model import paper_frequencies
+    with pytest.raises(ValueError, match="model must be one of full, paper"):
+        api_frequencies(arm, 1, model="exact")
+    with pytest.raises(TypeError):
+        frequencies(arm, 1, "paper")
+    paper = api_frequencies(arm, 2, model="paper")
+    assert paper.model == "paper" and not paper.count_checked
+    np.testing.assert_array_equal(paper.omega, paper_frequencies(arm, 2)[0])
+    full = api_frequencies(arm, 2)
+    assert full.model == "full" and np.array_equal(full.omega, frequencies(arm, 2).omega)
