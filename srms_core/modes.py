@@ -21,7 +21,9 @@ Shape families, for link i at x in [0, L_i] (m per unit modal coordinate):
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.polynomial import Polynomial
@@ -33,10 +35,28 @@ from .certify import TIME_LIMIT, Counter, domain_warnings
 from .eigen import check_n_modes, full_roots, n_near_zero
 from .params import ArmModel
 
-__all__ = ["ModeSet", "compute_modes", "poly_fit", "SHAPE_KINDS"]
+__all__ = ["ModeSet", "compute_modes", "poly_fit", "gauss_rule", "SHAPE_KINDS"]
 
 SHAPE_KINDS = ("absolute", "paper", "tangent")
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(160)
+#: Gauss-Legendre points per link for the generalised mass and stiffness: at least this
+#: many, exact to rounding for shapes up to nu = k L ~ 240 (measured: the integrals of
+#: products of two shapes converge once the rule has about 0.6 nu points) ...
+GAUSS_MIN_POINTS = 160
+#: ... and above that GAUSS_POINTS_PER_NU * nu + 32, in steps of 32 (a margin over 0.6 nu).
+GAUSS_POINTS_PER_NU = 0.75
+
+
+@lru_cache(maxsize=16)
+def _gauss_legendre(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.polynomial.legendre.leggauss(n)
+
+
+def gauss_rule(nu_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [-1, 1], shape (n,) each, enough to integrate the
+    product of two member shapes (or of their derivatives) of wavenumber up to ``nu_max``
+    (= k L, dimensionless) to rounding: n = GAUSS_MIN_POINTS, or more for large nu_max."""
+    n = max(GAUSS_MIN_POINTS, 32 * math.ceil((GAUSS_POINTS_PER_NU * nu_max + 32) / 32))
+    return _gauss_legendre(n)
 
 
 @dataclass(frozen=True)
@@ -169,7 +189,9 @@ class ModeSet:
         M_mn = sum_links int m_b v_m v_n dx + q_m^T M_c q_n (axial link translation,
         Shuttle, payload, gear inertias); K_mn = sum_links int EI v_m'' v_n'' dx +
         q_m^T K_c q_n (joint springs). For exact modes M is the identity and K is
-        diag(omega^2) up to rounding (the paper's Eq. 26 / Table 4).
+        diag(omega^2) up to rounding (the paper's Eq. 26 / Table 4). The integrals are
+        Gauss-Legendre rules sized from the highest mode's wavenumber (:func:`gauss_rule`),
+        exact to rounding for any number of modes.
         """
         n = len(self) if n is None else validation.integer("n", n, 1, len(self))
         Q = np.array([md.q for md in self._modes[:n]])
@@ -177,8 +199,9 @@ class ModeSet:
         K = Q @ self._fm.K_c @ Q.T
         for link in (1, 2):
             L, mb, EI = self._link(link)
-            x = 0.5 * L * (_GL_X + 1.0)
-            w = 0.5 * L * _GL_W
+            gl_x, gl_w = gauss_rule(float(beam.nu_of(self._modes[n - 1].omega, L, mb, EI)))
+            x = 0.5 * L * (gl_x + 1.0)
+            w = 0.5 * L * gl_w
             V = np.array([self.link_shape(i, link, x) for i in range(n)])
             C = np.array([self.link_shape(i, link, x, 2) for i in range(n)])
             M += mb * (V * w) @ V.T
@@ -316,9 +339,10 @@ def _null_mode(fm: FullModel, omega: float, q: np.ndarray | None = None) -> _Mod
     # generalised mass of this mode
     mass = q @ fm.M_c @ q
     for (L, mb, EI), c in zip(links, coeffs):
-        x = 0.5 * L * (_GL_X + 1.0)
+        gl_x, gl_w = gauss_rule(float(beam.nu_of(omega, L, mb, EI)))
+        x = 0.5 * L * (gl_x + 1.0)
         v = beam.evaluate(omega, L, mb, EI, c, x)
-        mass += mb * np.sum(0.5 * L * _GL_W * v * v)
+        mass += mb * np.sum(0.5 * L * gl_w * v * v)
     s = 1.0 / np.sqrt(mass)
     # sign: payload centre along +n3 (else the link-2 tip along +n2)
     n3 = np.array([-np.sin(arm.theta.sum()), np.cos(arm.theta.sum())])

@@ -3,6 +3,7 @@ orthogonality (Section 4), polynomial fits (Section 6.2), Link-1 correction (6.4
 import numpy as np
 import pytest
 
+from srms_core.eigen import MAX_MODES
 from srms_core.modes import compute_modes, poly_fit
 
 CONFIGS = [
@@ -12,6 +13,43 @@ CONFIGS = [
     {"locked": (False, True, True), "theta_deg": (60, 45, -30)},
     {"locked": (True, True, False), "base": "free", "theta_deg": (120, -60, 90)},
 ]
+
+
+def energy_matrices(ms, n=None, panels=16, points=24):
+    """Generalised mass and stiffness of the first n modes, each (n, n), from the physics
+    and the public readouts only: kinetic energy of the payload (Mp, Ip), the Shuttle
+    (Ms, Is), the links' rigid axial translation (m L), the gear inertias on the joint
+    deflections and int m v_m v_n dx; strain energy of the joint springs and
+    int EI v_m'' v_n'' dx.  The integrals use a composite Gauss-Legendre rule (``panels``
+    panels of ``points`` points per link), independent of the solver's rule."""
+    a = ms.arm
+    n = len(ms) if n is None else n
+    xg, wg = np.polynomial.legendre.leggauss(points)
+    M, K = np.zeros((n, n)), np.zeros((n, n))
+    P = np.array([ms.payload_motion(i) for i in range(n)])
+    S = np.array([ms.shuttle_motion(i) for i in range(n)])
+    A = np.array([ms.axial_translation(i) for i in range(n)])
+    R = np.array([ms.joint_deflection(i) for i in range(n)])
+    M += (P * [a.Mp, a.Mp, a.Ip]) @ P.T + (S * [a.Ms, a.Ms, a.Is]) @ S.T
+    M += (A * [a.m1 * a.L1, a.m2 * a.L2]) @ A.T + (R * a.joint_inertia) @ R.T
+    K += (R * a.joint_stiffness) @ R.T
+    for link, L, mb, EI in ((1, a.L1, a.m1, a.EI1), (2, a.L2, a.m2, a.EI2)):
+        edges = np.linspace(0.0, L, panels + 1)
+        h = np.diff(edges)[:, None]
+        x = (edges[:-1, None] + 0.5 * h * (xg[None, :] + 1.0)).ravel()
+        w = (0.5 * h * wg[None, :]).ravel()
+        V = np.array([ms.link_shape(i, link, x) for i in range(n)])
+        C = np.array([ms.link_shape(i, link, x, 2) for i in range(n)])
+        M += mb * (V * w) @ V.T
+        K += EI * (C * w) @ C.T
+    return M, K
+
+
+def normalised_off_diagonal(M):
+    d = np.sqrt(np.diag(M))
+    R = np.abs(M) / np.outer(d, d)
+    np.fill_diagonal(R, 0.0)
+    return R.max()
 
 
 @pytest.fixture(scope="module", params=range(len(CONFIGS)))
@@ -27,6 +65,21 @@ def test_orthogonality_10_modes(modeset):
     assert np.allclose(np.diag(K), modeset.omega**2, rtol=1e-8)
     off = K - np.diag(np.diag(K))
     assert np.abs(off).max() <= 1e-8 * modeset.omega[-1] ** 2
+
+
+def test_generalised_mass_exact_at_the_largest_mode_count(arm):
+    """At MAX_MODES (200) modes, wavenumbers up to nu = 352 per link: the shapes are mass-
+    normalised and orthogonal, checked with an independent composite rule (16 x 24 points
+    per link; with the fixed 160-point rule of old, the diagonal was off by 0.23 and
+    orthogonality() reported 0.27).  Achieved: diagonal 5.5e-13 (2.7e-14 with 32 x 32
+    points), off-diagonal 2.2e-9, stiffness diagonal 6.5e-13."""
+    ms = compute_modes(arm, MAX_MODES)
+    assert ms.count_checked, ms.warnings
+    assert ms.orthogonality() <= 1e-8
+    M, K = energy_matrices(ms)
+    assert np.abs(np.diag(M) - 1.0).max() <= 1e-12
+    assert normalised_off_diagonal(M) <= 1e-8
+    assert np.abs(np.diag(K) / ms.omega**2 - 1.0).max() <= 2e-12
 
 
 def test_beam_equation_inside_links(modeset):
