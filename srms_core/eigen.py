@@ -77,6 +77,8 @@ class Spectrum:
         with every sign of the count beyond its rounding bound, and the parameters are
         in the declared domain (:data:`srms_core.certify.DOMAIN`).
     warnings : tuple of str
+        Why a result is not certified, each root reported unrefined (it may still be
+        certified by the count), and near-zero modes too close to the first flexible one.
     """
 
     omega: np.ndarray
@@ -128,18 +130,24 @@ def _isolate(fm: FullModel, lo, hi, c_lo, c_hi, want, out):
         stack.append((lo, mid, c_lo, c_mid))
 
 
-def _refine(fm: FullModel, lo, hi, s_lo, rtol=ROOT_RTOL) -> float:
-    """Root in a bracket holding one natural frequency and no pole: the (s_lo)-th
-    eigenvalue of D(omega) (ascending) changes sign there."""
+def _refine(fm: FullModel, lo, hi, s_lo, rtol=ROOT_RTOL) -> tuple[float, bool]:
+    """(root, refined) in a bracket holding one natural frequency and no pole: the
+    (s_lo)-th eigenvalue of D(omega) (ascending) changes sign there.
+
+    ``refined`` is False when that eigenvalue has the same sign at both ends (rounding
+    against the count): the end where it is smaller in magnitude is returned, and the
+    caller reports it (:func:`full_roots`)."""
     from scipy.optimize import brentq  # lazily: importing scipy.optimize costs more than scipy.linalg
 
     f = lambda w: np.linalg.eigvalsh(fm.matrix(w))[s_lo]
     flo, fhi = f(lo), f(hi)
     if flo == 0.0:
-        return lo
-    if fhi == 0.0 or np.sign(flo) == np.sign(fhi):
-        return hi if abs(fhi) < abs(flo) else lo
-    return brentq(f, lo, hi, xtol=rtol * lo, rtol=rtol, maxiter=BRENT_MAXITER)
+        return lo, True
+    if fhi == 0.0:
+        return hi, True
+    if np.sign(flo) == np.sign(fhi):
+        return (hi if abs(fhi) < abs(flo) else lo), False
+    return brentq(f, lo, hi, xtol=rtol * lo, rtol=rtol, maxiter=BRENT_MAXITER), True
 
 
 def _near_zero_ritz(fm: FullModel, k: int, alt: FullModel | None = None) -> tuple[np.ndarray | None, float]:
@@ -173,7 +181,7 @@ def _near_zero_ritz(fm: FullModel, k: int, alt: FullModel | None = None) -> tupl
 
 
 def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
-               n_coarse: int = 0, counter: Counter | None = None) -> tuple[np.ndarray, list]:
+               n_coarse: int = 0, counter: Counter | None = None) -> tuple[np.ndarray, list, list]:
     """The lowest n_total natural frequencies of the full model (near-zero ones included).
 
     The lowest ``n_coarse`` (the near-zero modes, whose conditioning limits them to
@@ -187,6 +195,11 @@ def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
         Ascending [rad/s].
     brackets : list of (lo, hi, index, s_lo, single)
         The isolating brackets of the roots found by counting (index 0-based).
+    notes : list of str
+        One per root reported unrefined: the midpoint of a bracket that collapsed (a
+        multiple root, or a root at a member's clamped-clamped frequency) or a bracket end
+        where the crossing eigenvalue did not change sign.  Whether such a root is still
+        certified is decided by the count check, as for every root.
 
     Counts come from ``counter`` (:class:`srms_core.certify.Counter`, built if not
     given), whose signs are checked; every flexible root is then checked against the
@@ -227,21 +240,36 @@ def full_roots(arm: ArmModel, n_total: int, fm: FullModel | None = None,
     if below_floor > max(n_coarse, rigid):
         counter.cert.failures.append(f"{below_floor - max(n_coarse, rigid)} flexible mode(s) "
                                      f"below {OMEGA_FLOOR:g} rad/s reported as 0")
+    notes: list = []
     for b_lo, b_hi, idx, s_lo, single in brackets:
-        if idx >= below_floor:
-            rtol = NEAR_ZERO_RTOL if idx < n_coarse else ROOT_RTOL
-            omega[idx] = _refine(counter.model(counter.primary), b_lo, b_hi, s_lo, rtol) if single \
-                else 0.5 * (b_lo + b_hi)
-            if idx >= n_coarse:
-                _certify(counter, omega, idx, (b_lo, b_hi, s_lo, single), rtol, n_coarse)
+        if idx < below_floor:
+            continue
+        rtol = NEAR_ZERO_RTOL if idx < n_coarse else ROOT_RTOL
+        if single:
+            for key in [counter.primary] + VARIANTS[1:3]:  # a sign change lost in rounding: the next variant
+                omega[idx], refined = _refine(counter.model(key), b_lo, b_hi, s_lo, rtol)
+                if refined:
+                    break
+        else:
+            omega[idx], refined = 0.5 * (b_lo + b_hi), False
+        if idx >= n_coarse:
+            refined = _certify(counter, omega, idx, (b_lo, b_hi, s_lo, single), rtol, n_coarse, refined)
+        if not refined:
+            label = f"flexible mode {idx - n_coarse + 1}" if idx >= n_coarse else f"near-zero mode {idx + 1}"
+            why = (f"the crossing eigenvalue does not change sign in its bracket [{b_lo:.9g}, {b_hi:.9g}] rad/s, "
+                   "the bracket end") if single else \
+                ("its bracket collapsed (a multiple root, or a root at a clamped-clamped frequency of a member), "
+                 "the midpoint")
+            notes.append(f"{label}: {why} {omega[idx]:.9g} rad/s is reported unrefined")
     if len(brackets) < n_total - below_floor:
         counter.cert.failures.append(f"{n_total - below_floor - len(brackets)} root(s) not isolated by the count")
-    return omega, brackets
+    return omega, brackets, notes
 
 
-def _certify(counter: Counter, omega, idx, bracket, rtol, n_coarse):
+def _certify(counter: Counter, omega, idx, bracket, rtol, n_coarse, refined: bool) -> bool:
     """Check root idx against the count; where that fails, refine it again on the
-    coordinate variants (in the order of certify.VARIANTS) until one passes."""
+    coordinate variants (in the order of certify.VARIANTS) until one passes.  Returns
+    whether the root finally kept was refined (``refined``: the first one was)."""
     b_lo, b_hi, s_lo, single = bracket
     tried = {counter.primary}
     if single:  # refine again where another coordinate variant is much better conditioned
@@ -250,7 +278,7 @@ def _certify(counter: Counter, omega, idx, bracket, rtol, n_coarse):
             errs = {key: counter.root_error(key, omega[idx], s_lo) for key in VARIANTS[1:3]}
             best = min(errs, key=errs.get)
             if errs[best] < REREFINE_GAIN * err0:
-                omega[idx] = _refine(counter.model(best), b_lo, b_hi, s_lo, rtol)
+                omega[idx], refined = _refine(counter.model(best), b_lo, b_hi, s_lo, rtol)
                 tried.add(best)
     ok, key, reason = counter.check_root(omega[idx], idx)
     for cand in [key] + VARIANTS[:3]:
@@ -259,16 +287,17 @@ def _certify(counter: Counter, omega, idx, bracket, rtol, n_coarse):
         if cand in tried:
             continue
         tried.add(cand)
-        w = _refine(counter.model(cand), b_lo, b_hi, s_lo, rtol)
+        w, w_refined = _refine(counter.model(cand), b_lo, b_hi, s_lo, rtol)
         ok, key2, reason2 = counter.check_root(w, idx)
         if ok:
-            omega[idx], key = w, key2
+            omega[idx], key, refined = w, key2, w_refined
         else:
             reason = reason2
     if ok:
         counter.cert.variant[idx] = key
     else:
         counter.cert.failures.append(f"flexible mode {idx - n_coarse + 1}: {reason}")
+    return refined
 
 
 def frequencies(arm: ArmModel, n_modes: int = 5, *, time_limit: float = TIME_LIMIT) -> Spectrum:
@@ -287,15 +316,16 @@ def frequencies(arm: ArmModel, n_modes: int = 5, *, time_limit: float = TIME_LIM
     Spectrum
         ``count_checked`` only when every check of :mod:`srms_core.certify` passed and
         the parameters lie in its declared domain; otherwise ``warnings`` say why.
+        ``warnings`` also name every root reported unrefined (:func:`full_roots`).
     """
     n_modes = check_n_modes(n_modes)
     k = n_near_zero(arm)
     counter = Counter(arm, time_limit=time_limit)
     with np.errstate(all="ignore"), counter.linalg_errors():  # overflow: NumericalError
-        roots, _ = full_roots(arm, k + n_modes, n_coarse=k, counter=counter)
+        roots, _, notes = full_roots(arm, k + n_modes, n_coarse=k, counter=counter)
     nz, omega = roots[:k], roots[k:]
     flags = domain_warnings(arm) + counter.cert.messages()
-    return Spectrum(omega, nz, "full", not flags, tuple(flags) + separation_warnings(nz, omega))
+    return Spectrum(omega, nz, "full", not flags, tuple(flags + notes) + separation_warnings(nz, omega))
 
 
 def separation_warnings(near_zero, omega) -> tuple:

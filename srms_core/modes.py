@@ -78,8 +78,9 @@ class ModeSet:
     near_zero : ndarray, shape (k,)
         Near-zero (mechanism, rigid-body) frequencies [rad/s], not included.
     count_checked : bool
-        Frequencies certified (as :class:`srms_core.eigen.Spectrum`) and the shapes
-        orthogonal to 1e-8 (set by :func:`compute_modes`).
+        Frequencies certified (as :class:`srms_core.eigen.Spectrum`), every root refined
+        (an unrefined one, e.g. a multiple root, leaves its shape undetermined) and the
+        shapes orthogonal to 1e-8 (set by :func:`compute_modes`).
     warnings : tuple of str
         What was not certified, and why.
     """
@@ -294,19 +295,19 @@ def compute_modes(arm: ArmModel, n_modes: int = 3, time_limit: float = TIME_LIMI
     Returns
     -------
     ModeSet
-        With ``count_checked`` (frequencies certified, parameters in the declared
-        domain, orthogonality <= 1e-8) and ``warnings`` saying what failed.
+        With ``count_checked`` (frequencies certified and refined, parameters in the
+        declared domain, orthogonality <= 1e-8) and ``warnings`` saying what failed.
     """
     n_modes = check_n_modes(n_modes)
     counter = Counter(arm, time_limit=time_limit)
     fm = counter.fm
     k = n_near_zero(arm)
     with np.errstate(all="ignore"), counter.linalg_errors():
-        roots, _ = full_roots(arm, k + n_modes, fm, n_coarse=k, counter=counter)
+        roots, _, notes = full_roots(arm, k + n_modes, fm, n_coarse=k, counter=counter)
         # each null vector on the coordinate variant whose count certified its frequency
         modes = [_null_mode(fm, w, counter.null_vector(w)[0]) for w in roots[k:]]
         ms = ModeSet(arm, modes, roots[:k], fm)
-        ms.warnings = tuple(domain_warnings(arm) + counter.cert.messages() + _shape_warnings(ms))
+        ms.warnings = tuple(domain_warnings(arm) + counter.cert.messages() + notes + _shape_warnings(ms))
     ms.count_checked = not ms.warnings
     return ms
 

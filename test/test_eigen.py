@@ -154,3 +154,77 @@ def test_the_api_chooses_the_model(arm):
     np.testing.assert_array_equal(paper.omega, paper_frequencies(arm, 2)[0])
     full = api_frequencies(arm, 2)
     assert full.model == "full" and np.array_equal(full.omega, frequencies(arm, 2).omega)
+
+
+# -- no silent degradation: every unrefined root is reported ------------------------
+class _OneEigenvalue:
+    """A stand-in model whose dynamic stiffness is the 1x1 matrix [f(omega)]."""
+
+    def __init__(self, f):
+        self.f = f
+
+    def matrix(self, omega):
+        return np.array([[self.f(omega)]])
+
+
+def test_refine_reports_a_bracket_without_sign_change():
+    from srms_core.eigen import _refine
+    w, refined = _refine(_OneEigenvalue(lambda w: w - 3.0), 1.0, 5.0, 0)
+    assert refined and w == pytest.approx(3.0, rel=1e-15)
+    w, refined = _refine(_OneEigenvalue(lambda w: (w - 3.0) ** 2 + 1e-3), 1.0, 3.5, 0)
+    assert not refined and w == 3.5          # the end where |f| is smaller, flagged
+
+
+def test_near_zero_mode_is_refined_where_the_default_coordinates_lose_its_sign(arm):
+    """A case of the wide sweep (test/certify_sweep.py, seed 1, case 71, rounded): on the
+    default coordinates the mechanism mode's eigenvalue has no sign change in its bracket
+    [1e-6, 3.2e-5] rad/s, and the bracket end 3.16e-5 rad/s was reported without a word
+    (25 times the true value, and with a false 'not well separated' warning).  Now it is
+    refined on another coordinate variant.  FE reference (test/fem_reference.py, 16
+    elements per link): 1.27411e-6 rad/s; achieved 1.27417e-6 (4.4e-5)."""
+    import fem_reference as fem
+    case = arm.with_values({
+        "link1.length": 0.0277, "link2.length": 191.4, "link1.flexural_rigidity": 5.86e5,
+        "link2.flexural_rigidity": 7.47, "link1.mass_per_length": 0.988, "link2.mass_per_length": 0.666,
+        "end_effector.length": 0.986, "payload.mass": 54.1, "payload.inertia": 4.27e-4, "payload.offset": 129.6,
+        "shuttle.offset": 105.9, "shuttle.mass": 4289.0, "shuttle.inertia": 7335.0,
+        "joints.locked_stiffness": (6611.0, 5.91e10, 13393.0), "joints.unlocked_stiffness": (1.14e-5, 2.54e-6, 2.69e-3),
+        "joints.gear_inertia": (0.148, 5527.0, 0.0142), "configuration.locked": (True, False, True),
+        "configuration.base": "free", "configuration.theta_deg": (-21.8, 104.1, -124.4)})
+    spec = frequencies(case, 4)
+    assert spec.count_checked and not spec.warnings, spec.warnings
+    ref = np.sort(fem.fem_frequencies(case, 16))[:4]
+    assert spec.near_zero[3] == pytest.approx(ref[3], rel=1e-4)
+
+
+def test_roots_without_sign_change_are_in_the_warnings(arm, monkeypatch):
+    """Fault injection: every eigenvalue the refinement sees is shifted positive (the count
+    is not), so no bracket has a sign change; each root falls back to a bracket end,
+    which the warnings name, and the count check then fails (count_checked false)."""
+    from srms_core.modes import compute_modes
+    real = FullModel.matrix
+    monkeypatch.setattr(FullModel, "matrix",
+                        lambda self, w: real(self, w) + 1e3 * np.abs(real(self, w)).max() * np.eye(self.ndof))
+    for result in (frequencies(arm, 2), compute_modes(arm, 2)):
+        notes = [w for w in result.warnings if "reported unrefined" in w]
+        assert len(notes) == 2 and all("does not change sign" in w for w in notes), result.warnings
+        assert not result.count_checked
+
+
+def test_a_collapsed_bracket_is_in_the_warnings(arm, monkeypatch):
+    """Fault injection: the bisection's count is made to step by two at the second root (a
+    double root), so that bracket collapses and its midpoint is reported for both roots:
+    the warnings say so, and the count check of the first one fails."""
+    from srms_core.certify import Counter
+    w = frequencies(arm, 2).omega
+    real = Counter.count
+
+    def merged(self, omega):
+        J, J0 = real(self, omega)
+        return (J - 1, J0) if w[0] <= omega < w[1] else (J, J0)
+
+    monkeypatch.setattr(Counter, "count", merged)
+    spec = frequencies(arm, 2)
+    notes = [m for m in spec.warnings if "collapsed" in m]
+    assert len(notes) == 2 and not spec.count_checked, spec.warnings
+    np.testing.assert_allclose(spec.omega, [w[1], w[1]], rtol=1e-13)
