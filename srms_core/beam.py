@@ -22,9 +22,13 @@ from math import factorial
 
 import numpy as np
 
+from . import validation
+from .yaml_safe import excerpt
+
 __all__ = ["nu_of", "basis", "basis_derivatives", "dynamic_stiffness", "clamped_count", "end_to_coefficients",
            "evaluate", "NU_SWITCH", "split_stiffness_hat", "member_stiffness", "P_HAT", "P_INV"]
 
+_REAL = (int, float, np.integer, np.floating)
 #: Basis switch point (dimensionless frequency parameter nu = k L).
 NU_SWITCH = 2.0
 _N_SERIES = 12  # nu < 2: (4n+j)! grows fast; 12 terms reach 2^48/48! ~ 1e-47
@@ -33,8 +37,17 @@ _SERIES_FACT = np.array([[float(factorial(4 * n + j)) for j in range(4)] for n i
 
 
 def nu_of(omega, L, m, EI):
-    """Dimensionless frequency parameter nu = k L with k^4 = omega^2 m / EI (Eq. 2)."""
-    return L * np.sqrt(np.abs(omega)) * (m / EI) ** 0.25
+    """Dimensionless frequency parameter nu = k L with k^4 = omega^2 m / EI (Eq. 2).
+
+    ``omega`` [rad/s] is a number or an array, finite and >= 0: anything else is the
+    ValueError naming omega (a negative frequency is a caller's error, not |omega|)."""
+    if isinstance(omega, _REAL):
+        validation.number("omega", omega, 0.0, unit="rad/s")
+    else:
+        w = validation.floats(omega)
+        if w is None or np.any(w < 0.0):
+            raise ValueError(f"omega must be finite numbers >= 0 [rad/s], got {excerpt(omega)}")
+    return L * np.sqrt(omega) * (m / EI) ** 0.25
 
 
 def basis(nu, xi, deriv: int = 0) -> np.ndarray:

@@ -228,3 +228,13 @@ def test_a_collapsed_bracket_is_in_the_warnings(arm, monkeypatch):
     notes = [m for m in spec.warnings if "collapsed" in m]
     assert len(notes) == 2 and not spec.count_checked, spec.warnings
     np.testing.assert_allclose(spec.omega, [w[1], w[1]], rtol=1e-13)
+
+
+@pytest.mark.parametrize("bad", [-1.0, -1e-300, float("nan"), float("inf"), True, "1", np.array([1.0, -2.0])])
+def test_nu_of_rejects_a_negative_or_non_finite_frequency(bad):
+    """nu = k L of Eq. 2 took |omega| without a word; a negative omega is a caller's error."""
+    from srms_core import beam
+    with pytest.raises(ValueError, match=r"^omega must be (a )?finite numbers? >= 0 \[rad/s\]"):
+        beam.nu_of(bad, 6.37, 2.7, 4e6)
+    assert beam.nu_of(0.0, 6.37, 2.7, 4e6) == 0.0
+    np.testing.assert_allclose(beam.nu_of(np.array([0.0, 4.0]), 1.0, 1.0, 1.0), [0.0, 2.0], rtol=1e-15)
