@@ -1,16 +1,26 @@
 """Exact frequencies of the full model: independent closed forms, the paper's
-tables, completeness of the root count, and monotonicity over random models."""
+tables (regression checks of the calibrated data set, and a validation on entries it
+was not fitted to), completeness checked by counts independent of the solver's own
+(sign changes of the frequency determinant, a finite-element model), reciprocity of
+the member stiffness, and monotonicity over random models."""
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st, HealthCheck
 from scipy.optimize import brentq
 
+import fem_reference as fem
 from conftest import beam_limit
-from srms_core import paper_data, parse_joints
+from srms_core import beam, paper_data, parse_joints
 from srms_core.assembly import FullModel
-from srms_core.eigen import frequencies, mode_count, n_near_zero
+from srms_core.eigen import frequencies
 
 from strategies import arm_values
+
+# Tolerances, each near what is achieved:
+TOL_SYMMETRY = 4e-15      # member stiffness from its shapes, asymmetry: achieved 6.7e-16
+TOL_DYNAMIC = 1e-11       # ... against beam.dynamic_stiffness: 8e-16, 2.5e-12 at the pole nu = 4.73
+TOL_STATIC = 1e-14        # ... against K - omega^2 M at nu = 0.05: 1.1e-15
+TOL_FE_RANDOM = 5e-9      # random models against the FE reference: 8.3e-10 over 120 examples
 
 
 def _beam_roots(f, n):
@@ -50,22 +60,51 @@ def test_first_20_frequencies_match_uniform_beam_to_1e_8(arm, case, equation, cf
     assert np.max(np.abs(omega_inf / exact - 1)) < 1e-8
 
 
-def _within_rounding(model, printed, rel=0.01):
-    """|model - printed| within 1 % of the printed value plus its 0.005 rounding."""
+def _within_rounding(model, printed, rel=0.0):
+    """|model - printed| within the printed value's 0.005 rounding plus ``rel`` of it."""
     return abs(model - printed) <= rel * printed + paper_data.ROUNDING
 
 
+# Regression checks of the calibrated data set: L3, EI1, EI2 and m_b of
+# srms_core/data/default.yaml were fitted to exactly these entries (fixed-base Table 1
+# for 0-1-1, 1-0-1, 1-1-0, 1-1-1 and Table 2's sweep; msg_docs/dataset.md,
+# srms_core/data/measured_table1.yaml), so agreement here shows that the data set and
+# the solver still reproduce the fit, not that the model is validated.  Achieved:
+# |model - printed| <= 0.0031 in Table 1 (0-1-1: 0.8269 vs 0.83; tolerance: the rounding
+# 0.005), 0.0057 in Table 2 (30 deg: 0.9857 vs 0.98, the fit's worst entry; tolerance:
+# the rounding plus 0.1 %, 0.0060).
 @pytest.mark.parametrize("joints", ["0-1-1", "1-0-1", "1-1-0", "1-1-1"])
-def test_table1_fixed_base_low_frequency_entries(arm, joints):
+def test_regression_of_the_calibrated_data_set_table1_fixed_base(arm, joints):
     case = arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=(90, 0, 0))
     omega = frequencies(case, 1).omega[0]
     assert _within_rounding(omega, paper_data.TABLE1[joints][1])
 
 
 @pytest.mark.parametrize("theta2", sorted(paper_data.TABLE2))
-def test_table2_sweep(arm, theta2):
+def test_regression_of_the_calibrated_data_set_table2_sweep(arm, theta2):
     case = arm.with_configuration(locked=(True, False, True), base="fixed", theta_deg=(90, theta2, 0))
-    assert _within_rounding(frequencies(case, 1).omega[0], paper_data.TABLE2[theta2][0])
+    assert _within_rounding(frequencies(case, 1).omega[0], paper_data.TABLE2[theta2][0], rel=0.001)
+
+
+def test_calibration_validated_on_entries_it_was_not_fitted_to(arm):
+    """Validation of the data set's calibration on printed entries that were not used in
+    the fit (the fit used the fixed-base Table 1 entries of 0-1-1, 1-0-1, 1-1-0, 1-1-1 and
+    Table 2): Table 1 free base 1-0-1 (1.05; model 1.0530) and Table 3 at theta3 = 90 deg
+    (0.27; model 0.2696), each within the paper's two-decimal rounding (0.005); Table 1
+    free base 0-1-1 (0.84; model 0.8343, 0.0057 off) within the rounding plus 0.1 %.
+
+    Not usable as validation, because the paper's entries are inconsistent: the free-base
+    values of 0-0-0, 0-0-1, 0-1-0, 1-0-0 lie below their fixed-base ones (impossible by
+    eigenvalue interlacing); 1-1-1 free (0.31) is matched neither by this model (0.300)
+    nor by the paper's own equations (0.240); 1-1-0 free (0.46) depends on the paper's
+    Shuttle equations (Eqs. 8-9, no motion of O1 along link 1: 0.4667; the 3-DOF Shuttle
+    gives 0.5175); Table 3 at 30 and 60 deg resist any consistent parameter set
+    (docs/reproduction.md).  Table 3 at 0 deg is the fitted 1-1-0 fixed-base case."""
+    free = lambda j: arm.with_configuration(locked=parse_joints(j), base="free", theta_deg=(90, 0, 0))  # noqa: E731
+    wrist = arm.with_configuration(locked=parse_joints("1-1-0"), base="fixed", theta_deg=(90, 0, 90))
+    assert _within_rounding(frequencies(free("1-0-1"), 1).omega[0], paper_data.TABLE1["1-0-1"][0])
+    assert _within_rounding(frequencies(wrist, 1).omega[0], paper_data.TABLE3[90.0][0])
+    assert _within_rounding(frequencies(free("0-1-1"), 1).omega[0], paper_data.TABLE1["0-1-1"][0], rel=0.001)
 
 
 @pytest.mark.parametrize("joints", list(paper_data.TABLE1))
@@ -78,26 +117,75 @@ def test_free_base_fundamental_not_below_fixed_base(arm, joints):
     assert free >= fixed * (1 - 1e-12)
 
 
-def test_each_root_is_where_the_count_steps(arm):
+def _expected_near_zero(case):
+    """One mechanism mode per unlocked joint, three planar rigid-body modes for a free base."""
+    return sum(not b for b in case.locked) + (3 if case.base == "free" else 0)
+
+
+def _frequency_determinant(case, omegas):
+    """det D(omega) times each member's 1/cosh(nu) - cos(nu) (the sign of its clamped-
+    clamped frequency equation 1 - cos nu cosh nu): D's entries have that denominator, so
+    the product stays finite through the members' poles and changes sign only at the
+    natural frequencies -- a count that uses neither the eigenvalue count nor J0."""
+    fm = FullModel(case)
+    out = np.empty(len(omegas))
+    for i, w in enumerate(omegas):
+        f = np.linalg.det(fm.matrix(w))
+        for L, m, EI in ((case.L1, case.m1, case.EI1), (case.L2, case.m2, case.EI2)):
+            nu = beam.nu_of(w, L, m, EI)
+            f *= 1.0 / np.cosh(nu) - np.cos(nu)
+        out[i] = f
+    return out
+
+
+def test_roots_are_the_sign_changes_of_a_brute_force_determinant_scan(arm):
+    """Completeness without the solver's count: on a grid of 500 points per decade from
+    between the near-zero modes and the first flexible one to just above the 12th, the
+    frequency determinant changes sign exactly 12 times, once in the grid cell of each
+    computed root (the closest roots are 5 % apart, 10 cells)."""
     for cfg in ({}, {"base": "free", "locked": (False, True, False)}, {"theta_deg": (30, 120, -60)}):
         case = arm.with_configuration(**cfg)
         spec = frequencies(case, 12)
-        k = len(spec.near_zero)
-        assert k == n_near_zero(case)
-        assert np.all(np.diff(spec.omega) > 0)
-        for i, w in enumerate(spec.omega):
-            assert mode_count(case, w * (1 - 1e-7)) == k + i
-            assert mode_count(case, w * (1 + 1e-7)) == k + i + 1
+        assert len(spec.near_zero) == _expected_near_zero(case)
+        lo = np.sqrt(max(spec.near_zero.max(initial=0.0), 1e-6) * spec.omega[0])
+        hi = 1.001 * spec.omega[-1]
+        grid = np.geomspace(lo, hi, int(500 * np.log10(hi / lo)) + 2)
+        f = _frequency_determinant(case, grid)
+        cells = np.nonzero(np.sign(f[:-1]) != np.sign(f[1:]))[0]
+        assert len(cells) == 12, (cfg, len(cells))
+        np.testing.assert_array_equal(np.searchsorted(grid, spec.omega) - 1, cells)
 
 
-def test_dynamic_stiffness_is_symmetric_and_singular_at_roots(arm):
+def test_singular_at_the_roots(arm):
     case = arm.with_configuration(base="free", theta_deg=(70, 20, 40))
     fm = FullModel(case)
     for w in frequencies(case, 5).omega:
-        D = fm.matrix(w)
-        assert np.allclose(D, D.T, rtol=0, atol=1e-12 * np.abs(D).max())
-        sv = np.linalg.svd(D, compute_uv=False)
+        sv = np.linalg.svd(fm.matrix(w), compute_uv=False)
         assert sv[-1] < 1e-9 * sv[0]
+
+
+@pytest.mark.parametrize("nu", [0.05, 1.9, 2.1, 4.73, 7.0, 40.0])   # both bases, near a pole
+def test_member_stiffness_is_reciprocal_before_symmetrisation(nu):
+    """beam.dynamic_stiffness returns (D + D^T) / 2, so its symmetry proves nothing.  Here
+    each column is the end loads [EI v3(0), -EI v2(0), -EI v3(L), EI v2(L)] (vk: the k-th
+    derivative) of the exact shape of a unit end displacement, from the shape's own
+    derivatives: reciprocity (Maxwell-Betti) makes the matrix symmetric, and it must equal
+    dynamic_stiffness; at nu = 0.05 it must also be the static stiffness minus omega^2
+    times the consistent mass (Hermite elements, test/fem_reference.py) to O(nu^8)."""
+    L, m, EI = 6.37, 2.7, 4e6
+    omega = (nu / L) ** 2 * np.sqrt(EI / m)
+    D = np.empty((4, 4))
+    for j in range(4):
+        c = beam.end_to_coefficients(omega, L, m, EI, np.eye(4)[j])
+        d3_0, d2_0, d3_L, d2_L = (beam.evaluate(omega, L, m, EI, c, [x], k)[0]
+                                  for x, k in ((0.0, 3), (0.0, 2), (L, 3), (L, 2)))
+        D[:, j] = EI * np.array([d3_0, -d2_0, -d3_L, d2_L])
+    scale = np.abs(D).max()
+    assert np.abs(D - D.T).max() <= TOL_SYMMETRY * scale
+    assert np.abs(D - beam.dynamic_stiffness(omega, L, m, EI)).max() <= TOL_DYNAMIC * scale
+    if nu < 0.1:
+        K, M = fem.beam_element(EI, m, L)
+        assert np.abs(D - (K - omega ** 2 * M)).max() <= TOL_STATIC * scale
 
 
 # -- property-based: random valid models and angles ---------------------------------
@@ -117,13 +205,13 @@ def _scaled(case, name, factor):
 def test_random_models_complete_count_and_monotone(arm, values, which):
     case = arm.with_values(values)
     spec = frequencies(case, 4)
-    k = len(spec.near_zero)
-    assert k == n_near_zero(case)
-    # no missed or duplicated roots: the count steps by one at each root
-    assert np.all(np.diff(spec.omega) > 0)
-    for i, w in enumerate(spec.omega):
-        assert mode_count(case, w * (1 - 1e-6)) == k + i
-        assert mode_count(case, w * (1 + 1e-6)) == k + i + 1
+    assert len(spec.near_zero) == _expected_near_zero(case)
+    # no missed or duplicated roots: one-to-one with an independent finite-element model
+    # (test/fem_reference.py, 12/24/48 elements per link, Richardson-extrapolated), whose
+    # near-zero modes are split off at the gap below the first flexible frequency
+    gap = np.sqrt(max(spec.near_zero.max(initial=0.0), 1e-6) * spec.omega[0])
+    ref = fem.fem_flexible_extrapolated(case, 4, threshold=gap)
+    assert np.abs(spec.omega / ref - 1).max() <= TOL_FE_RANDOM
     # Rayleigh: stiffer -> no frequency decreases; heavier -> none increases
     names = STIFFNESSES + MASSES
     name = names[which]
