@@ -15,9 +15,9 @@ from srms_core.paper_model import (NEAR_ZERO_RAD_S, paper_coefficients, paper_fr
 ARM = default_model()
 
 
-def table_tol(ref):
-    """Printed two-decimal values: half a unit of rounding plus 1 %."""
-    return ROUNDING + 0.01 * ref
+def table_tol(ref, rel=0.0):
+    """Printed two-decimal values: half a unit of rounding plus ``rel`` of the value."""
+    return ROUNDING + rel * ref
 
 
 def case(joints, base, theta=(90.0, 0.0, 0.0), arm=ARM):
@@ -25,20 +25,28 @@ def case(joints, base, theta=(90.0, 0.0, 0.0), arm=ARM):
 
 
 # ---------------------------------------------------------------------------
-# published values
+# published values.  Regression checks of the calibrated data set: the fixed-base
+# Table 1 entries of 0-1-1, 1-0-1, 1-1-0, 1-1-1 and Table 2 are the ones the data set
+# was fitted to (msg_docs/dataset.md; the fit used the full model, whose frequencies
+# these are within 3e-4), so agreement is no validation.  Validation of the
+# calibration: the free-base entries and Table 3, not used in the fit.
 # ---------------------------------------------------------------------------
 @pytest.mark.parametrize("joints", ["0-1-1", "1-0-1", "1-1-0", "1-1-1"])
-def test_table1_fixed_base_low_frequency_entries(joints):
+def test_regression_of_the_calibrated_data_set_table1_fixed_base(joints):
+    """Within the rounding (achieved 0.0030, 0-1-1)."""
     ref = TABLE1[joints][1]
     w, _ = paper_frequencies(case(joints, "fixed"), n_modes=1)
     assert abs(w[0] - ref) <= table_tol(ref), (joints, w[0], ref)
 
 
 @pytest.mark.parametrize("joints", ["0-1-1", "1-0-1", "1-1-0"])
-def test_table1_free_base_entries_that_a_consistent_model_can_match(joints):
+def test_validation_table1_free_base_entries_that_a_consistent_model_can_match(joints):
+    """Not fitted: within the rounding plus 0.5 % (achieved 0.0055, 0.0043, 0.0067 =
+    0.7, 0.4, 1.4 %).  The other free-base entries are inconsistent in the paper (below
+    their fixed-base values, or 1-1-1: 0.31 against 0.24 from the paper's own equations)."""
     ref = TABLE1[joints][0]
     w, _ = paper_frequencies(case(joints, "free"), n_modes=1)
-    assert abs(w[0] - ref) <= table_tol(ref), (joints, w[0], ref)
+    assert abs(w[0] - ref) <= table_tol(ref, 0.005), (joints, w[0], ref)
 
 
 def test_free_base_fundamental_not_below_fixed_base_one():
@@ -52,14 +60,18 @@ def test_free_base_fundamental_not_below_fixed_base_one():
 
 
 @pytest.mark.parametrize("theta2", sorted(TABLE2))
-def test_table2_theta2_sweep(theta2):
+def test_regression_of_the_calibrated_data_set_table2_theta2_sweep(theta2):
+    """Within the rounding plus 0.1 % (achieved 0.0059 at 30 deg, the fit's worst entry)."""
     ref = TABLE2[theta2][0]
     w, _ = paper_frequencies(case("1-0-1", "fixed", (90.0, theta2, 0.0)), n_modes=1)
-    assert abs(w[0] - ref) <= table_tol(ref), (theta2, w[0], ref)
+    assert abs(w[0] - ref) <= table_tol(ref, 0.001), (theta2, w[0], ref)
 
 
 @pytest.mark.parametrize("theta3", sorted(TABLE3))
-def test_table3_theta3_sweep(theta3):
+def test_validation_table3_theta3_sweep(theta3):
+    """Not fitted (except 0 deg, the 1-1-0 fixed-base case of Table 1): within the rounding
+    (achieved 0.0045 at 90 deg).  The paper's own equations reproduce the 30 and 60 deg
+    entries, which the full model does not (docs/reproduction.md)."""
     ref = TABLE3[theta3][0]
     w, _ = paper_frequencies(case("1-1-0", "fixed", (90.0, 0.0, theta3)), n_modes=1)
     assert abs(w[0] - ref) <= table_tol(ref), (theta3, w[0], ref)
@@ -238,7 +250,7 @@ def test_mode_satisfies_each_boundary_condition(joints, base, theta):
         res[16] = rel_residual(EI2 * W2(0, 2), (lam[1] - Ig[1] * w2) * W2(0, 1))  # Eq. 16 / 24
         res[18] = rel_residual(EI2 * W2(L2, 2), Ip * w2 * phi + Mp * w2 * u2M * aL3)
         res[19] = rel_residual(-EI2 * W2(L2, 3), Mp * w2 * u1M)
-        bad = {k: v for k, v in res.items() if not v < 1e-7}
+        bad = {k: v for k, v in res.items() if not v < 5e-10}          # achieved 5.1e-11
         assert not bad, (w, bad)
         # the beam equation EI W'''' = m omega^2 W, by central differences of the returned shape
         for link, L, EI, mb in ((1, L1, EI1, arm.m1), (2, L2, EI2, arm.m2)):
@@ -248,7 +260,7 @@ def test_mode_satisfies_each_boundary_condition(joints, base, theta):
             d4 = (Wf(x - 2 * h) - 4 * Wf(x - h) + 6 * Wf(x) - 4 * Wf(x + h) + Wf(x + 2 * h)) / h ** 4
             ref = mb * w2 / EI * Wf(x)
             scale = np.abs(Wf(x)).max() * mb * w2 / EI + 1e-3 * np.abs(Wf(x, 2)).max() / L ** 2
-            assert np.abs(d4 - ref).max() <= 2e-3 * scale
+            assert np.abs(d4 - ref).max() <= 1e-3 * scale    # achieved 3e-4 (h^2 of the differences)
 
 
 def test_w_rows_and_coefficient_conversion_are_consistent():
@@ -330,7 +342,7 @@ def test_flexible_straight_arm_against_fe(joints, base, theta1):
     w, _ = paper_frequencies(arm, n_modes=3)
     fe = straight_arm_fe(arm)
     fe = fe[fe > NEAR_ZERO_RAD_S][:3]          # FE near-zero modes are below its rounding level
-    np.testing.assert_allclose(w, fe, rtol=2e-6)
+    np.testing.assert_allclose(w, fe, rtol=2e-6)                        # achieved 5e-7 (the FE's 40 elements)
 
 
 def rigid_arm(arm):
@@ -381,11 +393,11 @@ def test_rigid_links_limit_against_closed_form(joints, base, theta):
     ref = rigid_arm(arm)
     ref_nz, ref_flex = ref[ref < NEAR_ZERO_RAD_S], ref[ref >= NEAR_ZERO_RAD_S]
     w, nz = paper_frequencies(arm, n_modes=len(ref_flex), omega_max=50.0)
-    np.testing.assert_allclose(w, ref_flex, rtol=1e-5)
+    np.testing.assert_allclose(w, ref_flex, rtol=1e-7)                  # achieved 2.2e-8
     assert len(nz) == len(ref_nz) == sum(not b for b in arm.locked) + (2 if base == "free" else 0)
     # modes at exactly zero frequency (rigid-body; Shuttle mechanism with lambda1 -> 0)
     assert np.count_nonzero(nz == 0.0) == np.count_nonzero(ref_nz < 1e-6)
-    np.testing.assert_allclose(nz[nz > 0.0], ref_nz[ref_nz >= 1e-6], rtol=1e-4)
+    np.testing.assert_allclose(nz[nz > 0.0], ref_nz[ref_nz >= 1e-6], rtol=1e-6)   # achieved 2.1e-7
 
 
 def test_cantilever_limit():
@@ -397,7 +409,7 @@ def test_cantilever_limit():
     ref = np.array(beta) ** 2 * math.sqrt(arm.EI1 / (arm.m1 * arm.L1 ** 4))
     w, nz = paper_frequencies(arm, n_modes=3)
     assert abs(beta[0] - 1.8751040687) < 1e-9
-    np.testing.assert_allclose(w, ref, rtol=1e-6)
+    np.testing.assert_allclose(w, ref, rtol=1e-7)                       # achieved 2.6e-8
     assert len(nz) == 0
 
 
