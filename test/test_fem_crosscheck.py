@@ -6,8 +6,9 @@ motions carry the right mass and inertia), rigid-body and mechanism modes, and
 two closed-form arm cases (rigid links on one joint spring, fixed and free base).
 
 Part 2 compares the exact dynamic-stiffness solver ``srms_core.eigen.frequencies``
-with the extrapolated FEM: first 10 flexible frequencies to <= 1e-6 relative in
-several configurations of both bases, FEM upper bounds, and the near-zero modes.
+with the extrapolated FEM: first 10 flexible frequencies to <= 1e-8 relative in
+several configurations of both bases (achieved 2.1e-9, 2.3e-9 over the random ones; the
+FEM's own extrapolation error is about 2e-9), FEM upper bounds, and the near-zero modes.
 """
 from __future__ import annotations
 
@@ -232,7 +233,7 @@ def _ids(c):
     return f"{'-'.join('1' if x else '0' for x in c[0])}-{c[1]}-{'_'.join(f'{t:g}' for t in c[2])}"
 
 
-def _compare(arm, rtol=1e-6):
+def _compare(arm, rtol=1e-8):
     spec = frequencies(arm, n_modes=N_MODES)
     ref = fem.fem_flexible_extrapolated(arm, N_MODES)
     assert spec.omega.shape == (N_MODES,)
@@ -265,7 +266,7 @@ def test_near_zero_modes(config):
     assert len(spec.near_zero) == expected == len(fem_nz)
     assert np.all(spec.near_zero < fem.NEAR_ZERO_THRESHOLD) and spec.omega[0] > fem.NEAR_ZERO_THRESHOLD
     # same mechanism frequencies (~1e-5 .. 1e-3 rad/s); rigid-body modes ~0
-    np.testing.assert_allclose(np.sort(spec.near_zero), fem_nz, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(np.sort(spec.near_zero), fem_nz, rtol=2e-5, atol=1e-6)   # achieved 5.7e-6
 
 
 @settings(max_examples=10, deadline=None, derandomize=True)
