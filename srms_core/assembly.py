@@ -208,7 +208,7 @@ class FullModel:
         return (EI / L**3) * (S[:, None] * Dh * S[None, :])
 
     def _static_on_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
-        series = beam._split()
+        series = beam.split_series()
         K, M = self._K.copy(), self._M.copy()
         for A, L, mb, EI, split in self._members:
             S = np.array([1.0, L, 1.0, L])

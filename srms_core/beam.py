@@ -26,7 +26,7 @@ from . import validation
 from .yaml_safe import excerpt
 
 __all__ = ["nu_of", "basis", "basis_derivatives", "dynamic_stiffness", "clamped_count", "end_to_coefficients",
-           "evaluate", "NU_SWITCH", "split_stiffness_hat", "member_stiffness", "P_HAT", "P_INV"]
+           "evaluate", "NU_SWITCH", "split_stiffness_hat", "split_series", "member_stiffness", "P_HAT", "P_INV"]
 
 _REAL = (int, float, np.integer, np.floating)
 #: Basis switch point (dimensionless frequency parameter nu = k L).
@@ -347,7 +347,9 @@ def _split_series(n_terms: int = _N_SPLIT) -> np.ndarray:
 
 
 @lru_cache(maxsize=1)
-def _split() -> np.ndarray:
+def split_series() -> np.ndarray:
+    """C (14, 4, 4), computed once: P_HAT^T D_hat(nu) P_HAT = sum_k C[k] nu^(4k) below
+    NU_SWITCH; C[0] is the static (Hermite) stiffness, -C[1] the consistent mass."""
     return _split_series()
 
 
@@ -361,7 +363,7 @@ def split_stiffness_hat(nu: float) -> np.ndarray:
     """
     if nu < NU_SWITCH:
         t = nu**4
-        series = _split()
+        series = split_series()
         C = series[-1].copy()
         for Ck in series[-2::-1]:
             C = C * t + Ck
