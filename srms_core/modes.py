@@ -287,10 +287,11 @@ def compute_modes(arm: ArmModel, n_modes: int = 3, time_limit: float = TIME_LIMI
     Parameters
     ----------
     arm : ArmModel
+        Parameters and configuration (the modes are those of its brakes, base and angles).
     n_modes : int
-        Number of flexible modes, 1..MAX_MODES (200).
+        How many flexible modes, at most :data:`srms_core.eigen.MAX_MODES` (200).
     time_limit : float
-        Bound on the computation [s].
+        Bound on the computation of frequencies and shapes [s].
 
     Returns
     -------
