@@ -10,7 +10,7 @@ def __getattr__(name):
     """frequencies and compute_modes on first use: scipy is not imported before it is
     needed (a CLI answering bad input at once)."""
     if name == "frequencies":
-        from .api.modal import frequencies
+        from .spectra import frequencies
         return frequencies
     if name == "compute_modes":
         from .modes import compute_modes

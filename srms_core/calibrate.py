@@ -32,7 +32,7 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 from scipy.optimize import least_squares
 
-from .api.modal import MODELS, frequencies
+from .spectra import MODELS, frequencies
 from .fit_parameters import (DEFAULT_RANGE, FitCoordinates, FitParameter, apply_values, fit_parameters,
                              fittable_names, value_of)
 from .measurements import (DEFAULT_SIGMA_RAD_S, Measurement, example_measurements_path, load_measurements,

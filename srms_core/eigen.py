@@ -21,6 +21,7 @@ import numpy as np
 from scipy.linalg import eigh
 
 from . import validation
+from .validation import MAX_MODES
 from .assembly import FullModel
 from .certify import TIME_LIMIT, VARIANTS, Counter, NumericalError, blame, domain_warnings
 from .params import ArmModel
@@ -28,9 +29,6 @@ from .params import ArmModel
 __all__ = ["Spectrum", "frequencies", "n_near_zero", "mode_count", "check_n_modes", "separation_warnings",
            "MAX_MODES"]
 
-#: Largest number of flexible modes of one call (the interface's bound since the first
-#: version; 200 modes of the shipped arm take about 2.5 s, well inside TIME_LIMIT).
-MAX_MODES = 200
 #: Frequencies below this are reported as exactly 0 (rigid-body modes; numerical floor) [rad/s]
 OMEGA_FLOOR = 1e-6
 #: Planar rigid-body modes of a free base (two translations and a rotation).

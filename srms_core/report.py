@@ -12,7 +12,7 @@ import numpy as np
 
 from . import paper_data
 from .api import fundamentals, table1_report
-from .api.modal import frequencies
+from .spectra import frequencies
 from .params import ArmModel, default_model, parse_joints
 
 __all__ = ["reproduction_markdown", "write_report", "evidence"]

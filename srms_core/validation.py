@@ -99,7 +99,8 @@ def angles_deg(name: str, value, count: int = 3) -> tuple:
 # -- added by the tools area (calibration, batch, sweep) --------------------------------------
 #: Most flexible modes per case that a solver returns (the limit of
 #: :func:`srms_core.eigen.frequencies`, shared by the batched solver, the sweep and the
-#: calibration's mode numbers).
+#: calibration's mode numbers; the interface's bound since the first version: 200 modes of
+#: the shipped arm take about 2.5 s, well inside certify.TIME_LIMIT).
 MAX_MODES = 200
 
 # -- added by the modal area (eigen, modes, paper model)

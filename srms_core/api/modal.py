@@ -4,18 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import eigen, paper_data, validation
-from ..certify import TIME_LIMIT
-from ..eigen import Spectrum, check_n_modes, separation_warnings
+from .. import paper_data, validation
 from ..modes import compute_modes
+from ..spectra import MODELS, frequencies
 from ..params import ArmModel, default_model, parse_joints
 
 __all__ = ["frequencies", "frequencies_report", "modes_report", "table1_report", "inputs_of", "json_safe",
            "fundamentals", "MODELS"]
 
-#: The frequency models: the exact full model (srms_core.eigen) and the paper's determinant
-#: (srms_core.paper_model).
-MODELS = ("full", "paper")
 SCHEMA_VERSION = 1
 #: Largest number of shape samples per link in a modes report (bounds the JSON size).
 MAX_SAMPLES = 10001
@@ -41,35 +37,6 @@ def json_safe(doc):
 
 def _floats(a) -> list:
     return [float(v) for v in np.ravel(a)]
-
-
-def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full",
-                time_limit: float = TIME_LIMIT) -> Spectrum:
-    """First ``n_modes`` flexible natural frequencies and the near-zero modes of ``model``.
-
-    Parameters
-    ----------
-    arm : ArmModel
-    n_modes : int
-        Number of flexible frequencies, 1..200 (:data:`srms_core.eigen.MAX_MODES`).
-    model : {'full', 'paper'}
-        The exact full model (:func:`srms_core.eigen.frequencies`, certified) or the
-        paper's determinant (:func:`srms_core.paper_model.paper_frequencies`, never
-        ``count_checked``).
-    time_limit : float
-        Bound on the full model's computation [s].
-
-    Returns
-    -------
-    Spectrum
-    """
-    n_modes = check_n_modes(n_modes)
-    validation.choice("model", model, MODELS)
-    if model == "full":
-        return eigen.frequencies(arm, n_modes, time_limit=time_limit)
-    from ..paper_model import paper_frequencies
-    omega, nz = paper_frequencies(arm, n_modes=n_modes)
-    return Spectrum(np.asarray(omega), np.asarray(nz), "paper", False, separation_warnings(nz, omega))
 
 
 def frequencies_report(arm: ArmModel, n_modes: int = 5, model: str = "full") -> dict:
