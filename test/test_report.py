@@ -57,7 +57,7 @@ def test_report_numbers_against_the_paper_and_independent_checks(arm):
     digits certified by the eigenvalue count, the paper model's by a sign change of the
     paper's determinant, the differences and the 'agrees' column recomputed from the
     scalar solver; and the committed docs/reproduction.md is the current output."""
-    from srms_core.eigen import frequencies
+    from srms_core.spectra import frequencies
     dynamics = json.loads((DOCS.parent / DYNAMICS_JSON).read_text())
     md = reproduction_markdown(arm, FIGURES, dynamics)
     rows = _rows(md, r"[01]-[01]-[01] \| (free|fixed)")
