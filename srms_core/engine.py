@@ -61,10 +61,10 @@ from .integrators import GeneralizedAlpha, NewtonFailure
 from .joints import DriveParams, Drives, carry_over, check_damping_ratio, check_joint, modal_damping_matrix
 from .link_basis import DEFAULT_MAX_FREQUENCY, craig_bampton_basis
 from .params import ArmModel
+from .validation import angles_deg, choice, floats, integer, number
 from .yaml_safe import excerpt
 from .mode_basis import SHAPE_SOURCES, mode_basis
 from .reduced_model import ReducedModel
-from .validation import angles_deg
 
 __all__ = ["SimState", "Simulator", "METHODS", "REFERENCE_SOLVERS", "BASES", "MODE_SETS", "IntegrationError"]
 
@@ -169,27 +169,6 @@ class SimState:
     @property
     def angular_momentum(self) -> float:
         return self._charges()[1]
-
-
-def _floats(value, shape=None):
-    """``value`` as a finite float array (of ``shape`` if given), or None: the callers
-    raise the ValueError that names their parameter (numpy's own would not)."""
-    if isinstance(value, (str, bytes)):
-        return None
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        return None
-    if (shape is not None and a.shape != shape) or not np.all(np.isfinite(a)):
-        return None
-    return a
-
-
-def _check_pos(name, value, low, high, unit):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value) or not low < value <= high:
-        raise ValueError(f"{name} must be a number in ({low:g}, {high:g}] [{unit}], got {value!r}")
-    return float(value)
 
 
 def error_ratio(w, B, nf, nr, q, q_ref, qd, e, atol, rtol, floor_frac, resolve_frac):
@@ -383,40 +362,30 @@ class Simulator:
                  source: str = "poly", tol: float = 1e-3, high_mode_damping: float = HIGH_MODE_DAMPING):
         if not isinstance(arm, ArmModel):
             raise ValueError(f"arm must be an srms_core.ArmModel, got {type(arm).__name__}")
-        if basis not in BASES:
-            raise ValueError(f"basis must be one of {BASES}, got {basis!r}")
-        if isinstance(modes_per_link, bool) or not isinstance(modes_per_link, (int, np.integer)) \
-                or not 1 <= modes_per_link <= 40:
-            raise ValueError(f"modes_per_link must be an integer in [1, 40], got {modes_per_link!r}")
+        choice("basis", basis, BASES)
+        modes_per_link = integer("modes_per_link", modes_per_link, 1, 40)
         if method in REFERENCE_SOLVERS:
             method, reference_solver = "reference", method
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS + REFERENCE_SOLVERS}, got {method!r}")
-        if reference_solver not in REFERENCE_SOLVERS:
-            raise ValueError(f"reference_solver must be one of {REFERENCE_SOLVERS}, got {reference_solver!r}")
-        if source not in SHAPE_SOURCES:
-            raise ValueError(f"source must be one of {SHAPE_SOURCES}, got {source!r}")
-        if mode_set not in MODE_SETS:
-            raise ValueError(f"mode_set must be one of {MODE_SETS}, got {mode_set!r}")
+        choice("method", method, METHODS + REFERENCE_SOLVERS)
+        choice("reference_solver", reference_solver, REFERENCE_SOLVERS)
+        choice("source", source, SHAPE_SOURCES)
+        choice("mode_set", mode_set, MODE_SETS)
         if not isinstance(foreshortening, (bool, np.bool_)):
             raise ValueError(f"foreshortening must be a boolean, got {foreshortening!r}")
         self.arm = arm
         self.basis_kind = basis
-        self.max_frequency = _check_pos("max_frequency", max_frequency, 0.0, 1e9, "rad/s")
+        self.max_frequency = number("max_frequency", max_frequency, 0.0, 1e9, low_open=True, unit="rad/s")
         self.modes_per_link = int(modes_per_link)
         self.foreshortening = bool(foreshortening)
         self.damping_ratio = check_damping_ratio(damping_ratio)
-        if isinstance(high_mode_damping, bool) or not isinstance(high_mode_damping, (int, float, np.number)) \
-                or not 0.0 <= high_mode_damping <= 10.0:
-            raise ValueError(f"high_mode_damping must be a number in [0, 10] [1], got {high_mode_damping!r}")
-        self.high_mode_damping = float(high_mode_damping)
+        self.high_mode_damping = number("high_mode_damping", high_mode_damping, 0.0, 10.0, unit="1")
         self.method = method
         self.reference_solver = reference_solver
         r0, a0 = DEFAULT_TOL[method]
-        self.rtol = _check_pos("rtol", r0 if rtol is None else rtol, 0.0, 0.1, "1")
-        self.atol = _check_pos("atol", a0 if atol is None else atol, 0.0, 1.0, "state units")
-        self.step = None if step is None else _check_pos("step", step, 0.0, 10.0, "s")
-        self.max_step = _check_pos("max_step", max_step, 0.0, 10.0, "s")
+        self.rtol = number("rtol", r0 if rtol is None else rtol, 0.0, 0.1, low_open=True, unit="1")
+        self.atol = number("atol", a0 if atol is None else atol, 0.0, 1.0, low_open=True, unit="state units")
+        self.step = None if step is None else number("step", step, 0.0, 10.0, low_open=True, unit="s")
+        self.max_step = number("max_step", max_step, 0.0, 10.0, low_open=True, unit="s")
         self.integrator = GeneralizedAlpha(rho_inf)
         self.mode_set = mode_set
         self.source, self.tol = source, tol
@@ -624,9 +593,7 @@ class Simulator:
         """Several commands [(j, mode, value)] at once, all or nothing (every one is
         checked before any is applied); see :meth:`set_command`."""
         checked = [self.drives.check(j, mode, value) for j, mode, value in commands]
-        if isinstance(ramp, bool) or not isinstance(ramp, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(ramp) or ramp < 0:
-            raise ValueError(f"ramp must be a finite number >= 0 [s], got {ramp!r}")
+        ramp = number("ramp", ramp, 0.0, unit="s")
         changed = mode_changed = jump = False
         for j, mode, value in checked:
             same = self.drives.mode[j] == mode
@@ -652,9 +619,9 @@ class Simulator:
     def set_step(self, step=None, max_step=None) -> None:
         """Fixed step [s] of the generalised-alpha method (None: adaptive) and the
         largest adaptive step [s]; takes effect at the next step."""
-        self.step = None if step is None else _check_pos("step", step, 0.0, 10.0, "s")
+        self.step = None if step is None else number("step", step, 0.0, 10.0, low_open=True, unit="s")
         if max_step is not None:
-            self.max_step = _check_pos("max_step", max_step, 0.0, 10.0, "s")
+            self.max_step = number("max_step", max_step, 0.0, 10.0, low_open=True, unit="s")
         self._h = None
 
     def set_profile(self, j, mode: str, profile: Profile) -> None:
@@ -686,13 +653,13 @@ class Simulator:
         for name, v in (("modal values", values), ("modal rates", rates)):
             if v is None:
                 continue
-            if _floats(v, (k,)) is None:
+            if floats(v, (k,)) is None:
                 raise ValueError(f"{name} must be {k} finite numbers ({', '.join(m.basis.labels)}), "
                                  f"got {excerpt(v)}")
         q, qd = self._q.copy(), self._v.copy()
-        q[idx] = _floats(values, (k,))
+        q[idx] = floats(values, (k,))
         if rates is not None:
-            qd[idx] = _floats(rates, (k,))
+            qd[idx] = floats(rates, (k,))
         self._install(self._key, q, qd)
 
     def excite_mode(self, amplitude: float, mode: int = 0) -> None:
@@ -700,14 +667,12 @@ class Simulator:
         linearised model (Eq. 28) at the current joint angles; ``amplitude`` is the
         coordinate of the mass-normalised eigenvector [kg^0.5 m], signed as the exact
         modes are (a positive amplitude moves the payload centre along +n3)."""
-        if isinstance(amplitude, bool) or not isinstance(amplitude, (int, float)) or not math.isfinite(amplitude):
-            raise ValueError(f"amplitude must be a finite number, got {amplitude!r}")
+        amplitude = number("amplitude", amplitude, unit="kg^0.5 m")
         m = self._model
         K, M = m.linearise(self._q[m.layout.theta])
         lam, V = scipy.linalg.eigh(K, M)
         k = m.n_near_zero()
-        if isinstance(mode, bool) or not isinstance(mode, (int, np.integer)) or not 0 <= mode < len(lam) - k:
-            raise ValueError(f"mode must be an integer in [0, {len(lam) - k - 1}], got {mode!r}")
+        mode = integer("mode", mode, 0, len(lam) - k - 1)
         v = V[:, k + mode]
         # the exact modes' sign convention (srms_core.modes): the payload centre moves along
         # +n3, the normal of the end effector
@@ -723,7 +688,7 @@ class Simulator:
         The Shuttle is held while the load acts (on the free base the deflection is
         the one relative to the Shuttle); every joint must be locked or held by a
         position servo (an unlocked joint has no static equilibrium)."""
-        f = _floats(force, (2,))
+        f = floats(force, (2,))
         if f is None:
             raise ValueError(f"static load must be 2 finite numbers (FX, FY) [N], got {excerpt(force)}")
         free = [j + 1 for j in range(3) if not self._locked[j] and self.drives.mode[j] != "position"]
@@ -769,13 +734,11 @@ class Simulator:
         -------
         list[SimState] at ``sample_times``, or None.
         """
-        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(dt) or dt < 0:
-            raise ValueError(f"dt must be a finite number >= 0 [s], got {dt!r}")
+        dt = number("dt", dt, 0.0, unit="s")
         t0, t1 = self.time, self.time + float(dt)
         te = None
         if sample_times is not None:
-            te = _floats(sample_times)
+            te = floats(sample_times)
             te = None if te is None else np.atleast_1d(te)
             tol_t = 1e-9 * max(1.0, abs(t1))
             if te is None or te.ndim != 1 or np.any(te <= t0 - tol_t) \

@@ -44,6 +44,8 @@ import numpy as np
 import scipy.linalg
 from scipy.linalg.lapack import dgetrf, dgetrs
 
+from .validation import number
+
 __all__ = ["GeneralizedAlpha", "StepResult", "NewtonFailure"]
 
 
@@ -92,10 +94,7 @@ class GeneralizedAlpha:
     ALGEBRAIC_GAMMA = 0.6
 
     def __init__(self, rho_inf: float = 0.9, newton_tol: float = 1e-11, max_iterations: int = 12):
-        if isinstance(rho_inf, bool) or not isinstance(rho_inf, (int, float, np.integer, np.floating)) \
-                or not math.isfinite(rho_inf) or not 0.0 <= rho_inf <= 1.0:
-            raise ValueError(f"rho_inf must be a number in [0, 1], got {rho_inf!r}")
-        self.rho_inf = float(rho_inf)
+        self.rho_inf = number("rho_inf", rho_inf, 0.0, 1.0, unit="1")
         r = self.rho_inf
         self.alpha_m = (2.0 * r - 1.0) / (r + 1.0)
         self.alpha_f = r / (r + 1.0)

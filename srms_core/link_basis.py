@@ -33,6 +33,7 @@ from numpy.polynomial import Polynomial
 
 from .mode_basis import ModeBasis, Shape
 from .params import ArmModel
+from .validation import number
 
 __all__ = ["constraint_shapes", "fixed_interface_beta", "fixed_interface_modes", "residual_shapes",
            "craig_bampton_basis", "DEFAULT_MAX_FREQUENCY"]
@@ -169,9 +170,7 @@ def craig_bampton_basis(arm: ArmModel, max_frequency: float = DEFAULT_MAX_FREQUE
     ModeBasis (source ``'craig-bampton'``); ``omega_ref`` holds the kept
     fixed-interface frequencies [rad/s], link 1 first.
     """
-    if isinstance(max_frequency, bool) or not isinstance(max_frequency, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(max_frequency) or max_frequency <= 0:
-        raise ValueError(f"max_frequency must be a finite number > 0 [rad/s], got {max_frequency!r}")
+    max_frequency = number("max_frequency", max_frequency, 0.0, low_open=True, unit="rad/s")
     shapes, labels, omegas = ([], []), [], []
     for link, (L, m, EI) in ((1, (arm.L1, arm.m1, arm.EI1)), (2, (arm.L2, arm.m2, arm.EI2))):
         fi, om = fixed_interface_modes(L, m, EI, float(max_frequency))

@@ -17,6 +17,7 @@ from .engine import BASES, METHODS, MODE_SETS, REFERENCE_SOLVERS, SimState, Simu
 from .inputs import SmoothBangBang, StepBangBang, Table, read_command_file
 from .joints import check_joint
 from .params import ArmModel
+from .validation import number
 
 __all__ = ["SimState", "Simulator", "METHODS", "MODE_SETS", "BASES", "REFERENCE_SOLVERS", "bang_bang_slew",
            "smooth_bang_bang_slew", "rate_slew", "residual_vibration", "parse_bang_bang", "parse_rate",
@@ -47,26 +48,24 @@ class Series:
         return self.t if key == "t" else self.data[key]
 
 
-def _check_duration(duration):
-    if isinstance(duration, bool) or not isinstance(duration, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(duration) or not 0 < duration <= 1e7:
-        raise ValueError(f"duration must be a number in (0, 1e7] [s], got {duration!r}")
-    return float(duration)
+#: Longest simulated duration [s] of a scenario.
+MAX_DURATION = 1e7
 
 
-def _check_pos(name, value, high, unit):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value) or not 0 < value <= high:
-        raise ValueError(f"{name} must be a number in (0, {high:g}] [{unit}], got {value!r}")
-    return float(value)
+def _duration(duration) -> float:
+    return number("duration", duration, 0.0, MAX_DURATION, low_open=True, unit="s")
+
+
+def _positive_time(name, value, high) -> float:
+    return number(name, value, 0.0, high, low_open=True, unit="s")
 
 
 def run(sim: Simulator, duration: float, sample_dt: float, events=(), progress=None) -> Series:
     """Advance ``sim`` by ``duration`` [s] with its present inputs, applying
     ``events`` [(time [s], callable(sim))] at their times, sampling every
     ``sample_dt`` [s] (and at the start)."""
-    duration = _check_duration(duration)
-    sample_dt = _check_pos("sample_dt", sample_dt, max(duration, 1e-9), "s")
+    duration = _duration(duration)
+    sample_dt = _positive_time("sample_dt", sample_dt, max(duration, 1e-9))
     t0 = sim.time
     n = int(math.floor(duration / sample_dt + 1e-9))
     samples = list(t0 + np.arange(1, n + 1) * sample_dt)
@@ -123,7 +122,7 @@ def bang_bang_slew(arm: ArmModel, joint: int, torque: float, t_half: float, dura
     """
     j = check_joint(joint)
     sim = Simulator(_released(arm, [j]), **sim_kw)
-    sim.set_profile(j, "effort", StepBangBang(torque, _check_pos("t_half", t_half, 1e7, "s")))
+    sim.set_profile(j, "effort", StepBangBang(torque, _positive_time("t_half", t_half, MAX_DURATION)))
     return run(sim, duration, sample_dt, progress=progress)
 
 
@@ -134,7 +133,7 @@ def smooth_bang_bang_slew(arm: ArmModel, joint: int, torque: float, t_half: floa
     [t_half, 2 t_half), zero after (``torque`` [N m] is the peak).  Returns a Series."""
     j = check_joint(joint)
     sim = Simulator(_released(arm, [j]), **sim_kw)
-    sim.set_profile(j, "effort", SmoothBangBang(torque, _check_pos("t_half", t_half, 1e7, "s")))
+    sim.set_profile(j, "effort", SmoothBangBang(torque, _positive_time("t_half", t_half, MAX_DURATION)))
     return run(sim, duration, sample_dt, progress=progress)
 
 
@@ -144,9 +143,9 @@ def rate_slew(arm: ArmModel, joint: int, rate: float, t_slew: float, duration: f
     t = 0) is commanded ``rate`` [rad/s] for ``t_slew`` s, then 0; optionally the
     brake is applied at ``t_brake`` s (>= t_slew).  Returns a Series."""
     j = check_joint(joint)
-    t_slew = _check_pos("t_slew", t_slew, 1e7, "s")
+    t_slew = _positive_time("t_slew", t_slew, MAX_DURATION)
     if t_brake is not None:
-        t_brake = _check_pos("t_brake", t_brake, 1e7, "s")
+        t_brake = _positive_time("t_brake", t_brake, MAX_DURATION)
         if t_brake < t_slew:
             raise ValueError(f"t_brake must be >= t_slew = {t_slew:g} s, got {t_brake!r}")
     sim = Simulator(_released(arm, [j]), **sim_kw)
@@ -250,7 +249,7 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     ``shuttle_pose`` (n, 3), ``energy`` (n,), for the free base ``linear_momentum``
     (n, 2) and ``angular_momentum`` (n,); ``modal_labels``, ``summary``, ``inputs``.
     """
-    duration = _check_duration(duration)
+    duration = _duration(duration)
     if sample_dt is None:
         sample_dt = min(0.5, duration / 1000.0)
     bb = parse_bang_bang(bang_bang) if bang_bang is not None else None
