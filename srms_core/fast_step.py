@@ -1,7 +1,7 @@
 """Compiled generalised-alpha Newton iteration (optional: numba).
 
 The same step as :meth:`srms_core.integrators.GeneralizedAlpha.step` on the
-equations of :class:`srms_core.engine._Equations` (inertia forces of the
+equations of :class:`srms_core.equations.Equations` (inertia forces of the
 kernel in :mod:`srms_core.kernels`, joint springs, modal damping, the three
 drives, the momentum rows of the free base), as one compiled call per step:
 the chord iteration with the stored LU factors of the Newton matrix.  The
@@ -49,7 +49,7 @@ def _lu_solve(LU, piv, b):
 
 def _eom(q, v, a, short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
          K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, R):
-    """R(q, q', q'') of the equations of motion (see engine._Equations.residual)."""
+    """R(q, q', q'') of the equations of motion (see equations.Equations.residual)."""
     n = q.shape[0]
     M = np.empty((n, n))
     F = np.empty(n)
@@ -170,7 +170,7 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
 
 def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac, resolve_frac):
     """The local error against the tolerance in the modal energy norm: the
-    arithmetic of :meth:`srms_core.engine.Simulator._error_norm` (its docstring)
+    arithmetic of :func:`srms_core.error_modes.error_ratio` (Simulator._error_norm explains it)
     as one compiled call.  w (nf + nh,) [rad/s], B (nf + nr + nh, n)."""
     k, n = B.shape
     z = np.empty(k)

@@ -6,14 +6,14 @@ A locked joint is a torsional spring lambda_j (``joints.locked_stiffness``) abou
 the *held* angle, the joint angle at the moment the brake was applied; an
 unlocked joint keeps its small residual stiffness (``joints.unlocked_stiffness``)
 about the last held angle and carries the reflected gear inertia Ig_j on its
-relative rotation rate (``joints.gear_inertia``), see :mod:`srms_core.reduced`.
+relative rotation rate (``joints.gear_inertia``), see :mod:`srms_core.reduced_model`.
 
 Switching a brake changes the mode set (the exact modes of 1-0-1 are not those
 of 1-1-1).  :func:`carry_over` keeps the state continuous: joint angles, Shuttle
 pose and all their rates are unchanged, and the elastic state is carried onto the
 new shapes by least squares: with A_old, A_new the displacements of the arm's
 mass points per unit modal coordinate (link elements, payload centre G, payload
-rotation; :meth:`srms_core.reduced.ReducedModel.deflection_jacobian`) and W their
+rotation; :meth:`srms_core.reduced_model.ReducedModel.deflection_jacobian`) and W their
 masses / inertia,
 
     eta_new = argmin || W^1/2 (A_new eta_new - A_old eta_old) ||^2,  same for the rates,

@@ -1,6 +1,6 @@
 """Compiled kernel of the inertia forces (optional: numba).
 
-:meth:`srms_core.reduced.ExpansionView.inertia` evaluates M(q), M q'' + h and
+:meth:`srms_core.inertia_expansion.ExpansionView.inertia` evaluates M(q), M q'' + h and
 their derivatives with a few dozen small numpy operations; for the sizes of the
 reduced model (50-130 features, 11-16 coordinates) their call overhead, not
 the arithmetic, is the cost.  With numba installed (the ``fast`` extra) the same
@@ -256,7 +256,7 @@ if AVAILABLE:  # pragma: no branch
 
 
 class SparseExpansion:
-    """The features of an identity :class:`~srms_core.reduced.ExpansionView` (x = q)
+    """The features of an identity :class:`~srms_core.inertia_expansion.ExpansionView` (x = q)
     in the kernel's layout: per feature its angle gradient, phase offset, the two
     monomial indices and its sparse M_t."""
 

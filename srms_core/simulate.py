@@ -39,7 +39,7 @@ class Series:
 
     @classmethod
     def of(cls, states: list) -> "Series":
-        lazy = bool(states) and callable(states[0]._momentum)      # fixed base: on demand only
+        lazy = bool(states) and states[0].momentum_deferred         # fixed base: on demand only
         data = {k: np.array([getattr(s, k) for s in states]) for k in _FIELDS
                 if not (lazy and k in ("linear_momentum", "angular_momentum"))}
         return cls(np.array([s.t for s in states]), data, states[0].modal_labels if states else [])

@@ -200,7 +200,7 @@ def test_any_failure_inside_a_command_is_one_line(monkeypatch, capsys):
 def _nan_after(t_fail):
     """An _Equations.acceleration that turns NaN after t_fail: scipy's solver then shrinks
     its step until it fails (status 'failed'), the branch of the issue."""
-    from srms_core.engine import _Equations
+    from srms_core.engine import Equations as _Equations
     original = _Equations.acceleration
 
     def acceleration(self, t, q, qd):
@@ -213,7 +213,7 @@ def test_integration_failure_is_a_clear_error(monkeypatch, capsys, arm):
     OdeSolver has no .message), a generalised-alpha Newton failure, and both through the
     CLI: one line with the reason."""
     from srms_core.__main__ import main
-    from srms_core.engine import IntegrationError, Simulator, _Equations
+    from srms_core.engine import Equations as _Equations, IntegrationError, Simulator
     from srms_core.integrators import GeneralizedAlpha, NewtonFailure
     monkeypatch.setattr(_Equations, "acceleration", _nan_after(0.05))
     sim = Simulator(arm, method="DOP853")

@@ -12,7 +12,7 @@ import scipy.integrate
 import scipy.optimize
 
 import srms_core
-from srms_core.engine import IntegrationError, Simulator, _Equations
+from srms_core.engine import IntegrationError, Simulator
 from srms_core.inputs import Ramp, SmoothBangBang, StepBangBang, Table, read_command_file
 from srms_core.joints import DriveParams, saturate
 from srms_core.simulate import (bang_bang_slew, parse_bang_bang, parse_rate, rate_slew, residual_vibration,
