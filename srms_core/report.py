@@ -272,7 +272,7 @@ def write_report(output: str | pathlib.Path, arm: ArmModel | None = None, with_f
         (out / "figures").mkdir(exist_ok=True)
         fig.mode_shapes(arm, out / FIGURES["mode_shapes"])
         fig.frequency_sweeps(arm, out / FIGURES["sweeps"], lagrange=lagrange_fundamental)
-        from .simulate import simulate_report
+        from .api.simulation import simulate_report
         fig.slew_response(simulate_report(arm, SLEW["duration"], bang_bang=SLEW["bang_bang"]), out / FIGURES["slew"])
         made = {k: v for k, v in FIGURES.items() if k != "dynamics" or dyn}
         if dyn:

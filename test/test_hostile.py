@@ -181,17 +181,17 @@ def test_integer_beyond_float_is_named_by_its_path(tmp_path):
 def test_any_failure_inside_a_command_is_one_line(monkeypatch, capsys):
     """The last-resort handler: e.g. the integration-failure branch of simulate.py, which
     raised AttributeError ('DOP853' object has no attribute 'message') with a traceback."""
-    import srms_core.simulate
+    import srms_core.api.simulation
     from srms_core.__main__ import main
 
     def broken(*a, **k):
         raise AttributeError("'DOP853' object has no attribute 'message'")
-    monkeypatch.setattr(srms_core.simulate, "simulate_report", broken)
+    monkeypatch.setattr(srms_core.api.simulation, "simulate_report", broken)
     assert main(["simulate", "--duration", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["srms simulate: error: internal error (AttributeError: 'DOP853' object has no attribute "
                    "'message')"]
-    monkeypatch.setattr(srms_core.simulate, "simulate_report",
+    monkeypatch.setattr(srms_core.api.simulation, "simulate_report",
                         lambda *a, **k: (_ for _ in ()).throw(RuntimeError("integration failed at t = 3 s")))
     assert main(["simulate", "--duration", "1"]) == 2
     assert capsys.readouterr().err.strip() == "srms simulate: error: integration failed at t = 3 s"

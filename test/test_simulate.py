@@ -12,11 +12,12 @@ import scipy.integrate
 import scipy.optimize
 
 import srms_core
+import srms_core.simulate
 from srms_core.engine import IntegrationError, Simulator
 from srms_core.inputs import Ramp, SmoothBangBang, StepBangBang, Table, read_command_file
 from srms_core.joints import DriveParams, saturate
-from srms_core.simulate import (bang_bang_slew, parse_bang_bang, parse_rate, rate_slew, residual_vibration,
-                                series_to_csv, simulate_report, smooth_bang_bang_slew)
+from srms_core.api.simulation import parse_bang_bang, parse_rate, series_to_csv, simulate_report
+from srms_core.simulate import bang_bang_slew, rate_slew, residual_vibration, smooth_bang_bang_slew
 
 ARM = srms_core.default_model()
 LOAD = (20.0, 20.0)          # N at the payload centre: about 1 cm of static deflection

@@ -9,6 +9,7 @@ serve what they return.  One module per subject:
 - ``calibration``: the calibration report, its text, the fitted parameter file
 - ``sweep``: (with ``sweep_output``) design-study runs and their files, ``srms sweep``
 - ``uncertainty``: frequency distributions from a calibration (``srms.uncertainty/1``)
+- ``simulation``: the simulation report and its files (``srms simulate``)
 """
 from .modal import *  # noqa: F401,F403
 from .modal import __all__ as _modal_all
@@ -20,8 +21,9 @@ from .sweep import *  # noqa: F401,F403
 from .sweep import __all__ as _sweep_all
 from .uncertainty import *  # noqa: F401,F403
 from .uncertainty import __all__ as _uncertainty_all
+from .simulation import *  # noqa: F401,F403
+from .simulation import __all__ as _simulation_all
 
 __all__ = []
-for _names in (_modal_all, _lagrange_all, _calibration_all, _sweep_all, _uncertainty_all):
+for _names in (_modal_all, _lagrange_all, _calibration_all, _sweep_all, _uncertainty_all, _simulation_all):
     __all__ += list(_names)
-del _names

@@ -113,7 +113,7 @@ def cmd_simulate(args):
     if not 0.0 < args.duration <= MAX_DURATION:  # also NaN
         raise ValueError(f"--duration must be a finite number in (0, {MAX_DURATION:g}] [s], got {args.duration:g}")
     arm = arm_from_args(args)  # bad input answered before the simulator (numba, scipy) is imported
-    from ..simulate import simulate_report, series_to_csv
+    from ..api.simulation import simulate_report, series_to_csv
     kw = {}
     for name in ("basis", "max_frequency", "modes_per_link", "damping_ratio", "high_mode_damping", "method",
                  "step", "rho_inf", "rtol", "atol", "max_step"):

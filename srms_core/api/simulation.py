@@ -1,0 +1,187 @@
+"""The simulation's JSON report and CLI helpers (``python -m srms_core simulate``).
+
+:func:`simulate_report` runs a scenario of :mod:`srms_core.simulate` from the
+CLI's arguments and returns the time series as the JSON-ready document of schema
+``srms.simulate/1`` (msg_docs/json.md); :func:`series_to_csv` writes it as CSV;
+:func:`parse_bang_bang` and :func:`parse_rate` read the CLI's slew arguments.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..engine import Simulator
+from ..inputs import SmoothBangBang, StepBangBang, Table, read_command_file
+from ..params import ArmModel
+from ..simulate import JOINT_NAMES, MAX_DURATION, released, residual_vibration, run
+from ..validation import number
+
+__all__ = ["simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate"]
+
+
+def _fields(text, name, n_min, n_max, fmt):
+    parts = text.split(":") if isinstance(text, str) else list(text)
+    if not n_min <= len(parts) <= n_max:
+        raise ValueError(f"{name} must be {fmt}, got {text!r}")
+    try:
+        joint = int(parts[0])
+        vals = [float(p) for p in parts[1:]]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {fmt}, got {text!r}") from None
+    if joint not in (1, 2, 3):
+        raise ValueError(f"{name}: JOINT must be 1, 2 or 3, got {parts[0]!r}")
+    if not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"{name} must be {fmt} with finite numbers, got {text!r}")
+    return joint, vals
+
+
+def parse_bang_bang(text, name: str = "bang_bang") -> tuple[int, float, float]:
+    """``'JOINT:TORQUE_NM:T_HALF_S'`` (or a 3-sequence) -> (joint 1..3, torque [N m], t_half [s])."""
+    fmt = "JOINT:TORQUE_NM:T_HALF_S (JOINT 1, 2 or 3; T_HALF_S > 0)"
+    joint, (tq, th) = _fields(text, name, 3, 3, fmt)
+    if th <= 0:
+        raise ValueError(f"{name}: T_HALF_S must be > 0, got {th!r}")
+    return joint, tq, th
+
+
+def parse_rate(text) -> tuple[int, float, float, float | None]:
+    """``'JOINT:RAD_S:T_S[:T_BRAKE_S]'`` (or a 3/4-sequence) -> (joint 1..3, rate
+    [rad/s], slew time [s], brake time [s] or None)."""
+    fmt = "JOINT:RAD_S:T_S[:T_BRAKE_S] (JOINT 1, 2 or 3; T_S > 0; T_BRAKE_S >= T_S)"
+    joint, vals = _fields(text, "rate", 3, 4, fmt)
+    rate, ts = vals[0], vals[1]
+    tb = vals[2] if len(vals) > 2 else None
+    if ts <= 0:
+        raise ValueError(f"rate: T_S must be > 0, got {ts!r}")
+    if tb is not None and tb < ts:
+        raise ValueError(f"rate: T_BRAKE_S must be >= T_S = {ts:g}, got {tb!r}")
+    return joint, rate, ts, tb
+
+
+def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, initial_modal=None,
+                    progress=None, *, smooth_bang_bang=None, command_file=None, initial_static_load=None,
+                    sample_dt: float | None = None, **sim_kw) -> dict:
+    """JSON-ready time series of a simulation (schema ``srms.simulate/1``).
+
+    Parameters
+    ----------
+    arm : ArmModel
+        Parameters, brakes, base and initial joint angles (also the mode-set angles).
+    duration : float > 0 [s]
+    bang_bang, smooth_bang_bang : str 'JOINT:TORQUE_NM:T_HALF_S' or (joint 1..3, torque, t_half), optional
+        Step or smooth (1 - cos, TORQUE_NM the peak) bang-bang torque slew.
+    rate : str 'JOINT:RAD_S:T_S[:T_BRAKE_S]' or (joint 1..3, rate, t_slew[, t_brake]), optional
+    command_file : path, optional
+        CSV of time-varying commands (:func:`srms_core.inputs.read_command_file`).
+        The commanded joints' brakes are released at t = 0.
+    initial_modal : sequence of k floats, optional
+        Initial elastic coordinates (link 1 first).
+    initial_static_load : (FX, FY) [N], optional
+        Start from the static deflection under this force at the payload centre
+        (Shuttle frame), every joint locked.
+    progress : callable(fraction in [0, 1]), optional
+    sample_dt : float [s], optional
+        Output interval (default duration / 1000, at most 0.5 s).
+    **sim_kw : options of :class:`Simulator` (basis, max_frequency, modes_per_link,
+        foreshortening, damping_ratio, method, step, rtol, atol, rho_inf, ...).
+
+    Returns
+    -------
+    dict: ``t`` (n,), ``theta``/``theta_dot``/``effort`` (n, 3), ``modal``/``modal_dot``
+    (n, k), ``tip_deflection``/``ee_tip_deflection`` (n, 3) [m, Shuttle frame],
+    ``shuttle_pose`` (n, 3), ``energy`` (n,), for the free base ``linear_momentum``
+    (n, 2) and ``angular_momentum`` (n,); ``modal_labels``, ``summary``, ``inputs``.
+    """
+    duration = number("duration", duration, 0.0, MAX_DURATION, low_open=True, unit="s")
+    if sample_dt is None:
+        sample_dt = min(0.5, duration / 1000.0)
+    bb = parse_bang_bang(bang_bang) if bang_bang is not None else None
+    sb = parse_bang_bang(smooth_bang_bang, "smooth_bang_bang") if smooth_bang_bang is not None else None
+    rt = parse_rate(rate) if rate is not None else None
+    cf = read_command_file(command_file, JOINT_NAMES) if command_file is not None else {}
+    used = [x[0] - 1 for x in (bb, sb, rt) if x] + sorted(cf)
+    if len(set(used)) != len(used):
+        raise ValueError("bang_bang, smooth_bang_bang, rate and command_file act on the same joint; "
+                         "one input per joint")
+    if initial_static_load is not None and (used or initial_modal is not None):
+        raise ValueError("initial_static_load starts a free vibration: it takes no slew input and no initial_modal")
+    sim = Simulator(released(arm, used), **sim_kw)
+    events = []
+    if bb:
+        sim.set_profile(bb[0] - 1, "effort", StepBangBang(bb[1], bb[2]))
+    if sb:
+        sim.set_profile(sb[0] - 1, "effort", SmoothBangBang(sb[1], sb[2]))
+    if rt:
+        jr, w, ts, tb = rt[0] - 1, rt[1], rt[2], rt[3]
+        sim.set_profile(jr, "velocity", Table([0.0, ts, ts], [w, w, 0.0]))
+        if tb is not None:
+            events.append((tb, lambda s: (s.set_command(jr, "none"), s.set_locked(jr, True))))
+    for j, (iface, table) in cf.items():
+        sim.set_profile(j, iface, table)
+    if initial_modal is not None:
+        sim.set_modal(initial_modal)
+    if initial_static_load is not None:
+        sim.set_static_load(initial_static_load)
+    locked0 = sim.locked
+    ser = run(sim, duration, sample_dt, events, progress)
+    free = arm.base == "free"
+    E = ser["energy"]
+    inputs = {"joints": arm.joints_label, "base": arm.base, "theta_deg": list(arm.theta_deg),
+              "duration_s": duration, "sample_dt_s": float(sample_dt),
+              "bang_bang": list(bb) if bb else None, "smooth_bang_bang": list(sb) if sb else None,
+              "rate": list(rt) if rt else None, "command_file": None if command_file is None else str(command_file),
+              "initial_modal": None if initial_modal is None else [float(v) for v in initial_modal],
+              "initial_static_load_N": None if initial_static_load is None else [float(v) for v in initial_static_load],
+              "joints_during_run": "-".join("1" if b else "0" for b in locked0),
+              "modes_at_deg": list(sim.modes_at_deg), "params": arm.to_nested()}
+    inputs.update(sim.settings())
+    out = {
+        "schema": "srms.simulate/1",
+        "inputs": inputs,
+        "frames": {"tip_deflection": "Shuttle body frame (x along the Shuttle axis, y in the arm plane), m",
+                   "angular_momentum": "about the inertial origin (reference position of O1), kg m^2/s"},
+        "modal_labels": list(ser.modal_labels),
+        "t": ser.t.tolist(),
+    }
+    for k in ("theta", "theta_dot", "effort", "modal", "modal_dot", "tip_deflection", "ee_tip_deflection",
+              "shuttle_pose", "energy"):
+        out[k] = ser[k].tolist()
+    if free:
+        out["linear_momentum"] = ser["linear_momentum"].tolist()
+        out["angular_momentum"] = ser["angular_momentum"].tolist()
+    summary = {"final_theta_deg": np.degrees(ser["theta"][-1]).tolist(),
+               "max_tip_deflection_m": float(np.max(np.linalg.norm(ser["tip_deflection"], axis=1))),
+               "energy_initial_J": float(E[0]), "energy_final_J": float(E[-1])}
+    summary.update(sim.statistics())
+    quiet = [2 * x[2] for x in (bb, sb) if x] + [x[2] for x in (rt,) if x] + [e[0] for e in events]
+    quiet += [float(tb.t[-1]) for _, tb in cf.values()]
+    t_quiet = max([0.0] + quiet)
+    if t_quiet < duration and np.count_nonzero(ser.t >= t_quiet) >= 6:
+        summary["residual_vibration"] = residual_vibration(ser, t_quiet)
+    out["summary"] = summary
+    from ..certify import domain_warnings
+    out["warnings"] = list(domain_warnings(arm))     # parameters outside the certified domain
+    return out
+
+
+def series_to_csv(report: dict) -> str:
+    """CSV text of a :func:`simulate_report` result: one row per sample, vector
+    fields expanded into columns (``theta_1``, ..., ``modal_link1.tip_deflection``...)."""
+    cols = ["t"]
+    data = [np.asarray(report["t"])[:, None]]
+    labels = {"modal": report["modal_labels"], "modal_dot": report["modal_labels"]}
+    for k in ("theta", "theta_dot", "effort", "modal", "modal_dot", "tip_deflection", "ee_tip_deflection",
+              "shuttle_pose", "energy", "linear_momentum", "angular_momentum"):
+        if k not in report:
+            continue
+        a = np.asarray(report[k], dtype=float)
+        a = a[:, None] if a.ndim == 1 else a
+        names = labels.get(k) or (["x", "y", "z"] if "deflection" in k else
+                                  ["x", "y", "phi"] if k == "shuttle_pose" else
+                                  ["x", "y"] if k == "linear_momentum" else [str(i + 1) for i in range(a.shape[1])])
+        cols += [k] if a.shape[1] == 1 else [f"{k}_{n}" for n in names]
+        data.append(a)
+    rows = np.hstack(data)
+    lines = [",".join(cols)] + [",".join(f"{v:.10g}" for v in r) for r in rows]
+    return "\n".join(lines) + "\n"
