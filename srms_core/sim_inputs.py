@@ -74,6 +74,41 @@ class InputsMixin:
         if changed:
             self._inputs_changed(mode_changed, jump)
 
+    def set_profiles(self, profiles) -> None:
+        """Several time-varying setpoints [(j, mode, profile)] at once, all or nothing:
+        every profile is checked against the limits of its mode before any is applied,
+        then the integrator is told once (see :meth:`set_profile`)."""
+        checked = []
+        for j, mode, profile in profiles:
+            if not isinstance(profile, Profile):
+                raise ValueError(f"profile must be an srms_core.inputs.Profile, got {type(profile).__name__}")
+            j, mode, _ = self.drives.check(j, mode, 0.0)
+            self.drives.check(j, mode, profile.extreme())
+            checked.append((j, mode, profile))
+        mode_changed = False
+        for j, mode, profile in checked:
+            mode_changed |= self.drives.mode[j] != mode
+            self.drives.mode[j], self.drives.profile[j] = mode, profile
+        if checked:
+            self._inputs_changed(mode_changed)
+
+    @property
+    def drive_modes(self) -> tuple:
+        """Drive mode of each joint (3 str: 'effort', 'velocity', 'position' or 'none');
+        a locked joint keeps its mode, idle until the release."""
+        return tuple(self.drives.mode)
+
+    @property
+    def drive_setpoints(self) -> np.ndarray:
+        """Commanded targets (3,) [N m, rad/s or rad by mode]: a profile's value at its
+        last definition time (a ramp's end value)."""
+        return self.drives.value
+
+    def drive_torques(self) -> np.ndarray:
+        """Torques (3,) [N m] the drives apply now (zero on locked joints and 'none')."""
+        th = self._model.layout.theta
+        return self.drives.torque(self.time, self._q[th], self._v[th], self._eq.unlocked)
+
     def check_command(self, j, mode: str, value: float = 0.0) -> None:
         """ValueError unless the command is within the drive limits (nothing applied)."""
         self.drives.check(j, mode, value)

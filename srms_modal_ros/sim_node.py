@@ -308,10 +308,8 @@ class SimNode(Node):
             tables = trajectory_tables(self.guard.values["joints"], list(msg.joint_names), points, t0,
                                        self.sim.state().theta)
             from srms_core.inputs import Table
-            for j, ts, vs in tables:  # every table within the limits before any is applied
-                self.sim.check_command(j, "position", max(vs, key=abs))
-            for j, ts, vs in tables:
-                self.sim.set_profile(j, "position", Table(ts, vs))
+            # all or nothing: the core checks every table against the limits before any is applied
+            self.sim.set_profiles([(j, "position", Table(ts, vs)) for j, ts, vs in tables])
         except (CommandError, ValueError) as e:
             return self._reject_trajectory(str(e))
         self._stats["trajectories_received"] += 1

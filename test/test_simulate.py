@@ -294,6 +294,37 @@ def test_commands_are_all_or_nothing_and_ramps_are_continuous():
     assert sim.n_steps == steps and sim.drives.profile[0](sim.time + 1.0) == 300.0
 
 
+def test_profile_sets_are_all_or_nothing_and_equal_to_one_at_a_time():
+    """set_profiles checks every profile before applying any (a rejected set changes
+    nothing) and then acts as the same profiles given one by one; the drives' modes,
+    targets and torques are readable without the Drives object."""
+    arm = _arm(locked=(False, True, False))
+    th1 = float(arm.theta[0])
+    to_angle = Table([0.0, 5.0], [th1, th1 + 0.01])
+    rate = Table([0.0, 2.0, 2.0], [0.001, 0.001, 0.0])
+    sim = Simulator(arm)
+    with pytest.raises(ValueError, match="position command for joint 3"):
+        sim.set_profiles([(0, "position", to_angle), (2, "position", Table([0.0, 1.0], [0.0, 7.0]))])
+    with pytest.raises(ValueError, match="profile"):
+        sim.set_profiles([(0, "position", to_angle), (2, "velocity", 0.001)])
+    assert sim.drive_modes == ("none", "none", "none") and sim.time == 0.0
+    sim.set_profiles([(0, "position", to_angle), (2, "velocity", rate)])
+    assert sim.drive_modes == ("position", "none", "velocity")
+    assert list(sim.drive_setpoints) == [th1 + 0.01, 0.0, 0.0]
+    # at rest: the rate servo's torque is its gain times the rate error (5e5 N m s/rad x 1e-3 rad/s,
+    # below the saturation knee), the position servo's is zero (on target at t = 0)
+    assert list(sim.drive_torques()) == [0.0, 0.0, 500.0]
+    one = Simulator(arm)
+    one.set_profile(0, "position", to_angle)
+    one.set_profile(2, "velocity", rate)
+    a, b = one.advance(5.0, [2.5, 5.0]), sim.advance(5.0, [2.5, 5.0])
+    for x, y in zip(a, b):
+        assert np.array_equal(x.theta, y.theta) and np.array_equal(x.modal_dot, y.modal_dot)
+    assert sim.statistics() == one.statistics()
+    sim.set_locked(0, True)
+    assert sim.drive_modes[0] == "position" and sim.drive_torques()[0] == 0.0     # idle while locked
+
+
 # -- time-varying inputs and statics ---------------------------------------------------------------
 def test_command_file_is_linear_between_rows(tmp_path):
     f = tmp_path / "cmd.csv"

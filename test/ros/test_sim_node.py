@@ -149,8 +149,8 @@ def test_bad_commands_rejected_node_keeps_running(rig):
     assert rig.states[-1].position == pytest.approx(rig.states[0].position, abs=1e-9)
     # a mixed message: ours is applied, a foreign joint is ignored
     rig.deliver(lambda: rig.cmd.publish(JointState(name=["gripper", "wrist_pitch"], velocity=[1.0, 0.01])))
-    assert rig.node.sim.drives.mode[0] == "none"  # all or nothing: the rejected messages changed nothing
-    assert rig.node.sim.drives.value[2] == 0.01
+    assert rig.node.sim.drive_modes[0] == "none"  # all or nothing: the rejected messages changed nothing
+    assert rig.node.sim.drive_setpoints[2] == 0.01
 
 
 def test_invalid_parameters_rejected_and_brakes_act_at_once(rig):
@@ -166,9 +166,9 @@ def test_invalid_parameters_rejected_and_brakes_act_at_once(rig):
     assert rig.set("configuration.locked", [True, True, False]).successful  # brake on joint 1, at once
     assert rig.node.sim.locked == (True, True, False)
     rig.run(10)
-    st, sim = rig.node.sim.state(), rig.node.sim
-    assert sim.drives.torque(sim.time, st.theta, st.theta_dot, ~np.asarray(sim.locked))[0] == 0.0  # drive idle
-    assert sim.drives.mode[0] == "velocity"  # its command is kept for the release
+    sim = rig.node.sim
+    assert sim.drive_torques()[0] == 0.0  # drive idle
+    assert sim.drive_modes[0] == "velocity"  # its command is kept for the release
     assert rig.set("publish_rate", 50.0).successful
     t0 = rig.step()["sim_time_ns"]
     assert rig.step()["sim_time_ns"] - t0 == 20_000_000

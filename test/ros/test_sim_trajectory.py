@@ -57,7 +57,7 @@ def test_slew_trajectory_followed_within_the_drive_limits_and_arm_shape_is_the_c
     times, targets = [0.0, 4.0], [th0, th0 + 0.02]
     rig.deliver(lambda: rig.traj.publish(_traj(["shoulder_pitch"], [(4.0, [th0 + 0.02])])),
                 counter="trajectories_received")
-    assert rig.node.sim.drives.mode[0] == "position"
+    assert rig.node.sim.drive_modes[0] == "position"
     core = _default_factory(rig.node.guard.arm, rig.node.guard.values)  # the same simulator, driven directly
     core.set_profile(0, "position", Table(times, targets))
     errors, rates, efforts, vs_core = [], [], [], []
@@ -115,7 +115,7 @@ def test_malformed_trajectories_rejected_counted_node_alive(rig):
     for msg in bad:
         rig.deliver(lambda m=msg: rig.traj.publish(m), counter="trajectories_rejected")
     assert rig.node._stats["trajectories_rejected"] == len(bad) and rig.node._stats["trajectories_received"] == 0
-    assert rig.node.sim.drives.mode[0] == "none"  # nothing applied
+    assert rig.node.sim.drive_modes[0] == "none"  # nothing applied
     spin_until(rig.ex, lambda: any("trajectory rejected" in m.msg for m in logs), what="a warning on /rosout")
     warnings = [m for m in logs if "trajectory rejected" in m.msg]
     assert warnings[0].level == Log.WARN and len(warnings) <= 3  # throttled
@@ -129,4 +129,4 @@ def test_malformed_trajectories_rejected_counted_node_alive(rig):
                 counter="trajectories_received")
     # a later joint_commands message on the same joint replaces the trajectory (last command wins)
     rig.deliver(lambda: rig.cmd.publish(JointState(name=["shoulder_pitch"], velocity=[0.0])))
-    assert rig.node.sim.drives.mode[0] == "velocity"
+    assert rig.node.sim.drive_modes[0] == "velocity"
