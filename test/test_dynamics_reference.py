@@ -81,7 +81,7 @@ def test_reference_frequencies_converge_to_the_exact_solver_at_second_order():
     err = [np.abs(x - exact) for x in w]
     order = np.log2(err[0] / err[1]), np.log2(err[1] / err[2])
     assert np.all(np.abs(np.array(order) - 2.0) < 0.05), order           # achieved 2.00
-    assert np.max(np.abs(mr.extrapolate(w)[0] - exact) / exact) < 1e-7   # achieved 1e-9 and better
+    assert np.max(np.abs(mr.extrapolate(w)[0] - exact) / exact) < 5e-10  # achieved 7e-14, 8e-12, 2.6e-11
 
 
 def test_stored_reference_is_what_its_code_computes():

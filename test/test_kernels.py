@@ -40,7 +40,7 @@ def test_compiled_inertia_equals_the_numpy_expansion(base, foreshortening):
         for compiled in (True, False):                # numba, and the same loop interpreted
             got = sparse.inertia(q, qd, qdd, tangent=True, compiled=compiled)
             for a, b in zip(got, ref):
-                assert np.max(np.abs(a - b)) <= 1e-12 * max(1.0, np.max(np.abs(b)))   # achieved 1e-15
+                assert np.max(np.abs(a - b)) <= 1e-13 * max(1.0, np.max(np.abs(b)))   # achieved 1.4e-14
 
 
 @needs_numba

@@ -50,7 +50,8 @@ def test_energy_conserved_over_1000_s_of_free_vibration(base):
         P = np.array([s.linear_momentum for s in out])
         H = np.array([s.angular_momentum for s in out])
         scale = ARM.Ms * np.max(np.abs([s.shuttle_velocity[:2] for s in out]))
-        assert np.max(np.abs(P)) <= 1e-9 * scale and np.max(np.abs(H)) <= 1e-9 * scale * ARM.dy
+        # achieved 9.9e-13 and 5.5e-14 of the scales
+        assert np.max(np.abs(P)) <= 1e-11 * scale and np.max(np.abs(H)) <= 1e-11 * scale * ARM.dy
 
 
 @pytest.mark.parametrize("profile", [SmoothBangBang(3000.0, 10.0), StepBangBang(3000.0, 5.0)])
@@ -63,9 +64,9 @@ def test_momentum_exact_on_the_free_base_during_a_slew(profile):
     scale_P = ARM.Ms * np.max(np.abs(v[:, :2]))
     scale_H = ARM.Is * np.max(np.abs(v[:, 2])) + scale_P * ARM.dy
     assert scale_P > 0 and np.max(np.abs([s.theta[0] - ARM.theta[0] for s in out])) > 1e-3   # it slewed
-    # achieved: 3e-13 (smooth) and 9e-11 (step) of the scales
-    assert np.max(np.abs([s.linear_momentum for s in out])) <= 1e-9 * scale_P
-    assert np.max(np.abs([s.angular_momentum for s in out])) <= 1e-9 * scale_H
+    # achieved: P 1.8e-12 (smooth) and 1.1e-10 (step), H 1.3e-13 and 1.1e-12 of the scales
+    assert np.max(np.abs([s.linear_momentum for s in out])) <= 5e-10 * scale_P
+    assert np.max(np.abs([s.angular_momentum for s in out])) <= 1e-11 * scale_H
 
 
 def test_energy_balance_with_the_work_of_the_joint_torque():
@@ -136,7 +137,8 @@ def test_jacobian_equals_finite_differences(base, mode):
 
     for A, arg in ((Kq, 0), (Cq, 1), (Mq, 2)):
         B = fd(arg)
-        assert np.max(np.abs(A - B)) <= 1e-6 * np.max(np.abs(B)), (arg, np.max(np.abs(A - B)))   # achieved 2e-11
+        # achieved 6.8e-9 (dR/dq, free base, rate servo; central differences of step 1e-7)
+        assert np.max(np.abs(A - B)) <= 5e-8 * np.max(np.abs(B)), (arg, np.max(np.abs(A - B)))
 
 
 def test_fixed_step_converges_at_second_order_to_the_adaptive_solution():
@@ -200,7 +202,7 @@ def test_elastic_coordinates_have_their_documented_sense():
     sim.set_modal(vals)
     d = sim.state().tip_deflection
     lever = ARM.L2 + ARM.L3 + ARM.a
-    assert d[0] == pytest.approx(-1e-3 * lever, rel=1e-3)
+    assert d[0] == pytest.approx(-1e-3 * lever, rel=1e-6)             # achieved 1.7e-7: (1e-3)^2 / 6
 
 
 @pytest.mark.parametrize("locked", [(True, True, True), (False, True, True)])
@@ -235,10 +237,73 @@ def test_brake_switch_keeps_the_state_exactly(base):
     assert np.array_equal(a.theta, b.theta) and np.array_equal(a.modal, b.modal)
     assert np.array_equal(a.theta_dot, b.theta_dot) and np.array_equal(a.tip_deflection, b.tip_deflection)
     # the gear inertia of the released elbow leaves with the brake: 1/2 Ig theta'^2
-    assert a.kinetic_energy - b.kinetic_energy == pytest.approx(0.5 * 556.0 * a.theta_dot[1] ** 2, rel=1e-9)
+    # (achieved 3e-13)
+    assert a.kinetic_energy - b.kinetic_energy == pytest.approx(0.5 * 556.0 * a.theta_dot[1] ** 2, rel=1e-11)
+    # the brake holds the present angle: the residual spring's 1/2 lambda_u (theta - theta_held)^2
+    # leaves (achieved 4e-10: rounding of the total), and the elbow, driven by 3000 N m
+    # before, transmits no torque
+    d = a.theta[1] - ARM.theta[1]
+    assert abs(d) > 1e-3                                               # the elbow had slewed
+    assert a.potential_energy - b.potential_energy == pytest.approx(0.5 * 1e-3 * d * d, rel=1e-8)
+    assert b.effort[1] == 0.0 and a.effort[1] == pytest.approx(3000.0 - 1e-3 * d, rel=1e-12)
     if base == "free":
         assert np.allclose(a.linear_momentum, b.linear_momentum, rtol=0, atol=1e-12)
         assert abs(a.angular_momentum - b.angular_momentum) <= 1e-9
+
+
+def test_brake_release_keeps_the_state_and_the_arm_then_moves_released():
+    """Releasing the elbow brake (1-1-1 -> 1-0-1): (1) at a vibrating, loaded state the
+    state is unchanged and the energy changes by what the parameters say (the locked
+    spring's energy about the held angle becomes the residual spring's, the gear inertia
+    joins); (2) from a deflected rest state, the motion after the release is that of an arm
+    built released in that state; (3) a mode excited after the release vibrates at the
+    exact 1-0-1 frequency (srms_core.frequencies), not at the locked arm's."""
+    lk, lu, Ig = (float(ARM.values[k][1]) for k in ("joints.locked_stiffness", "joints.unlocked_stiffness",
+                                                     "joints.gear_inertia"))
+    released = _arm(locked=(True, False, True))
+    sim = Simulator(_arm())
+    sim.set_static_load(LOAD)
+    sim.advance(3.0)
+    a = sim.state()
+    sim.set_locked(1, False)
+    b = sim.state()
+    assert b.locked == (True, False, True)
+    for k in ("theta", "theta_dot", "modal", "modal_dot", "tip_deflection"):
+        assert np.array_equal(getattr(a, k), getattr(b, k)), k
+    d, w = a.theta[1] - ARM.theta[1], a.theta_dot[1]
+    assert abs(d) > 1e-4 and abs(w) > 1e-6                              # loaded and moving
+    # achieved: 2e-11 and 6e-16 relative
+    assert b.kinetic_energy - a.kinetic_energy == pytest.approx(0.5 * Ig * w * w, rel=1e-10)
+    assert b.potential_energy - a.potential_energy == pytest.approx(-0.5 * (lk - lu) * d * d, rel=1e-12)
+    assert a.effort[1] == pytest.approx(-lk * d, rel=1e-12) and b.effort[1] == pytest.approx(-lu * d, rel=1e-12)
+    # after it the energy only falls, by the high-mode damping of the release's transient
+    # (achieved 2.6e-3 of it in 20 s)
+    E = np.array([s.energy for s in sim.advance(20.0, np.arange(3.5, 23.01, 0.5))])
+    assert np.all(E <= b.energy * (1 + 1e-7)) and np.min(E) >= (1 - 5e-3) * b.energy
+    # (2) released at rest in a deflected state, against an arm built released in it: identical
+    rest = Simulator(_arm())
+    rest.set_static_load(LOAD)
+    v = rest.state().modal
+    sim, ref = Simulator(_arm()), Simulator(released)
+    sim.set_modal(v)
+    sim.set_locked(1, False)
+    ref.set_modal(v)
+    ts = np.arange(0.5, 10.01, 0.5)
+    for x, y in zip(sim.advance(10.0, ts), ref.advance(10.0, ts)):
+        assert np.array_equal(x.theta, y.theta) and np.array_equal(x.modal, y.modal) and x.energy == y.energy
+    assert sim.statistics() == ref.statistics()
+    # (3) the released arm's fundamental, fitted to 30 s of the payload's motion
+    w_free, w_locked = srms_core.frequencies(released, 1).omega[0], srms_core.frequencies(_arm(), 1).omega[0]
+    sim = Simulator(_arm())
+    sim.set_locked(1, False)
+    sim.excite_mode(1e-2, 0)
+    ts = np.arange(0.1, 30.01, 0.1)
+    x = np.array([s.tip_deflection[0] for s in sim.advance(30.0, ts)])
+    fit = scipy.optimize.least_squares(lambda p: p[1] * np.cos(p[0] * ts) + p[2] * np.sin(p[0] * ts) + p[3] - x,
+                                       [1.01 * w_free, x[0], 0.0, 0.0], x_scale=[0.1, 1e-2, 1e-2, 1e-3])
+    assert np.max(np.abs(fit.fun)) <= 2e-4 * np.max(np.abs(x))          # one sinusoid: achieved 3.6e-5
+    # achieved -6.2e-5: the method's period error (omega h)^2 / 12 at its 22 ms steps
+    assert fit.x[0] == pytest.approx(w_free, rel=2e-4) and abs(w_free / w_locked - 1.0) > 1.0
 
 
 def test_slow_rate_slew_ends_at_commanded_angle_and_its_residual_vibration():
@@ -422,7 +487,8 @@ def test_simulate_report_is_json_ready():
         assert len(rep[k]) == 21
     assert rep["inputs"]["joints_during_run"] == "1-0-1" and rep["inputs"]["smooth_bang_bang"] == [2, 2000.0, 5.0]
     assert rep["inputs"]["basis"] == "craig-bampton" and rep["inputs"]["foreshortening"] is True
-    assert rep["effort"][1][1] == pytest.approx(1000.0 * (1.0 - math.cos(2.0 * math.pi / 5.0)), rel=1e-6)
+    # achieved 7.4e-9: the released joint's residual spring
+    assert rep["effort"][1][1] == pytest.approx(1000.0 * (1.0 - math.cos(2.0 * math.pi / 5.0)), rel=5e-8)
     rep2 = simulate_report(_arm(), 10.0, rate="3:0.001:5", sample_dt=1.0)
     assert "linear_momentum" not in rep2 and rep2["inputs"]["rate"] == [3, 0.001, 5.0, None]
     lines = series_to_csv(rep2).splitlines()
@@ -437,7 +503,8 @@ def test_simulate_report_is_json_ready():
 def test_scenario_helpers():
     a = bang_bang_slew(_arm(), 0, 1000.0, 2.0, 5.0, sample_dt=1.0)
     b = smooth_bang_bang_slew(_arm(), 0, 1000.0, 2.0, 5.0, sample_dt=1.0)
-    assert a["effort"][1, 0] == pytest.approx(1000.0, rel=1e-6) and abs(b["effort"][1, 0]) < 1000.0
+    # achieved 2.4e-9: the released joint's residual spring
+    assert a["effort"][1, 0] == pytest.approx(1000.0, rel=2e-8) and abs(b["effort"][1, 0]) < 1000.0
     assert parse_bang_bang("1:500:30") == (1, 500.0, 30.0)
     assert parse_rate("2:-0.001:100") == (2, -0.001, 100.0, None)
     assert parse_rate((3, 0.001, 10, 20)) == (3, 0.001, 10.0, 20.0)
