@@ -106,13 +106,11 @@ def test_invalid_parameters_rejected_with_reason_state_kept(modal, executor, cli
     cases = [("link1.length", 0.0, "link1.length"), ("configuration.theta_deg", [90.0, 0.0], "theta_deg"),
              ("configuration.base", "moon", "configuration.base"), ("query.n_modes", 0, "query.n_modes"),
              ("query.model", "exact", "query.model"), ("link2.flexural_rigidity", float("nan"), "link2"),
-             ("link1.length", "long", "type"), ("configuration.locked", [True, 1.0, True], "")]
+             ("link1.length", "long", "type"),
+             # brakes as numbers (a mixed array cannot even be built: rclpy's TypeError)
+             ("configuration.locked", [1.0, 0.0, 1.0], "expected 'Type.BOOL_ARRAY' got 'Type.DOUBLE_ARRAY'")]
     for name, value, word in cases:
-        try:
-            msg = _msg(name, value)
-        except TypeError:  # mixed arrays cannot even be sent
-            continue
-        res = call(executor, setp, SetParameters.Request(parameters=[msg])).results[0]
+        res = call(executor, setp, SetParameters.Request(parameters=[_msg(name, value)])).results[0]
         assert not res.successful, (name, value)
         assert word.lower() in res.reason.lower(), res.reason
     # atomic: one bad value rejects the whole request

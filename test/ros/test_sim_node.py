@@ -4,6 +4,7 @@ import threading
 
 import numpy as np
 import pytest
+import scipy.integrate
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rcl_interfaces.srv import SetParameters
@@ -15,6 +16,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from .ros_helpers import call, spin_until, trigger
 
+from srms_core.joints import DriveParams
 from srms_modal_ros.sim_node import SimNode, _default_factory  # noqa: E402
 
 JOINTS = ["shoulder_pitch", "elbow_pitch", "wrist_pitch"]
@@ -101,16 +103,52 @@ def test_step_advances_exactly_one_period_and_refuses_while_running(rig):
     assert call(rig.ex, rig.pause_cli, SetBool.Request(data=True)).message == "paused"
 
 
-def test_velocity_command_moves_joint_and_bends_the_arm(rig):
-    rig.deliver(lambda: rig.cmd.publish(JointState(name=["elbow_pitch", "shoulder_pitch"], velocity=[0.0, 0.02])))
-    rig.run(100)  # 1 s
-    th0 = rig.states[0].position[0]
-    moved = rig.states[-1].position[0] - th0
-    assert 0.005 < moved < 0.025  # about 0.02 rad/s for 1 s, less the servo's lag
-    assert rig.states[-1].velocity[0] == pytest.approx(0.02, rel=0.5)
-    assert abs(rig.states[-1].position[1] - rig.states[0].position[1]) < 0.2 * moved  # elbow braked
-    assert max(abs(t.vector.x) + abs(t.vector.y) for t in rig.tips) > 0.0
-    m = rig.modal[-1]
+def test_velocity_command_moves_joint_and_bends_the_arm(context, executor, client_node):
+    """A rate command by name (elbow 0, shoulder 0.02 rad/s): every published value is what
+    the core simulator gives for the same command, the shoulder's rate obeys the rate servo
+    with its documented gain, its angle lags by the servo's integral, the braked elbow holds."""
+    seen = {}
+
+    def factory(arm, values):
+        seen["arm"], seen["values"] = arm, dict(values)
+        return _default_factory(arm, values)
+    rig = Rig(context, executor, client_node, factory=factory,
+              extra=LIGHT + ["configuration.locked:=[false,true,false]", "damping_ratio:=0.05"])
+    try:
+        rig.deliver(lambda: rig.cmd.publish(JointState(name=["elbow_pitch", "shoulder_pitch"],
+                                                       velocity=[0.0, 0.02])))
+        rig.run(100)  # 1 s
+        last = rig.states[-1]
+        m = rig.modal[-1]
+        tips = [(t.vector.x, t.vector.y) for t in rig.tips]
+    finally:
+        executor.remove_node(rig.node)
+        rig.node.destroy_node()
+    sim = _default_factory(seen["arm"], seen["values"])
+    sim.set_commands([(1, "velocity", 0.0), (0, "velocity", 0.02)], ramp=0.01)
+    core = [sim.state()]
+    for _ in range(100):
+        sim.advance(0.01)
+        core.append(sim.state())
+    st = core[-1]
+    got = np.array(last.position + last.velocity + last.effort)
+    ref = np.concatenate([st.theta, st.theta_dot, st.effort])
+    assert np.max(np.abs(got - ref) / np.maximum(np.abs(ref), 1e-9)) <= 1e-12
+    # the published rate obeys the rate servo, tau = Kv (0.02 - theta'), with the documented gain
+    # and the effort less the released joint's residual spring (achieved: to rounding)
+    kv, lam_u = DriveParams().rate_gain[0], seen["arm"].values["joints.unlocked_stiffness"][0]
+    drive = last.effort[0] + lam_u * (last.position[0] - seen["arm"].theta[0])
+    assert abs(drive) < 0.9 * DriveParams().torque_limit[0]          # within the linear range
+    assert last.velocity[0] == pytest.approx(0.02 - drive / kv, rel=1e-12, abs=1e-15)
+    # the angle lags 0.02 rad/s x 1 s by the servo's integral of tau / Kv (trapezoid on the
+    # 10 ms states; achieved 7.4e-4), about 3 % (the torque-limited start, the elastic arm)
+    taus = [s.effort[0] + lam_u * (s.theta[0] - seen["arm"].theta[0]) for s in core]
+    theta0 = seen["arm"].theta                                        # the angles at t = 0
+    moved = last.position[0] - theta0[0]
+    assert moved == pytest.approx(0.02 - scipy.integrate.trapezoid(taus, dx=0.01) / kv, rel=3e-3)
+    assert 0.01 * 0.02 < 0.02 - moved < 0.05 * 0.02                   # the lag: achieved 2.9 %
+    assert abs(last.position[1] - theta0[1]) < 0.03 * moved           # elbow braked (achieved 1.3e-2)
+    assert max(abs(x) + abs(y) for x, y in tips) > 0.0
     k = m.layout.dim[1].size
     assert m.layout.dim[0].label == "eta,eta_dot" and len(m.data) == 2 * k
     assert len(m.layout.dim[1].label.split(",")) == k

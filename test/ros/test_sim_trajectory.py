@@ -74,10 +74,11 @@ def test_slew_trajectory_followed_within_the_drive_limits_and_arm_shape_is_the_c
     print(f"slew: largest lag {lag:.2e} rad, final error {final:.2e} rad after {DURATION:g} s, peak rate "
           f"{np.abs(rates).max():.2e} rad/s, peak effort {np.abs(efforts).max():.0f} N m, "
           f"node - core {np.abs(vs_core).max():.1e} rad")
-    assert np.abs(vs_core).max() < 1e-9  # interpolated in sim time exactly as the core's Table
+    assert np.abs(vs_core).max() <= 1e-12  # interpolated in sim time exactly as the core's Table (achieved 0)
     assert np.abs(rates).max() <= limits.rate_limit[0]
     assert np.abs(efforts).max() <= limits.torque_limit[0]
-    assert lag <= 0.02 and final < 0.1 * 0.02  # settles within 10 % of the slew
+    # the position loop (about 0.1 rad/s) trails the 5 mrad/s ramp: achieved lag 0.018 rad, final 6.4e-4 rad
+    assert lag <= 0.02 and final < 0.05 * 0.02  # settles within 5 % of the slew
     assert max(m.position[0] for m in rig.states) <= th0 + 0.02 + 1e-6  # no overshoot past the target
     # ~/arm_shape: at 1 Hz of sim time (every other publication), stamped, equal to the core's outline of the state now
     spin_until(rig.ex, lambda: rig.shapes and _ns(rig.shapes[-1].markers[0].header.stamp) == t_ns,
