@@ -33,6 +33,19 @@ def enabled() -> bool:
     return AVAILABLE
 
 
+def _feature(t, q, v, GT, gptr, gidx, phase0, ir, is_):
+    """Feature t at (q, q'): cos and -sin of its phase, the phase's rate GT_t . q',
+    its two factor indices r, s and the factors z_r, z_s (1 for index -1)."""
+    ph = phase0[t]
+    Av = 0.0
+    for k in range(gptr[t], gptr[t + 1]):
+        j = gidx[k]
+        ph += GT[t, j] * q[j]
+        Av += GT[t, j] * v[j]
+    r, s = ir[t], is_[t]
+    return math.cos(ph), -math.sin(ph), Av, r, s, (1.0 if r < 0 else q[r]), (1.0 if s < 0 else q[s])
+
+
 def _residual(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, M, F):
     """M and F = M a + h only, with the sparsity of every feature: O(nonzeros)."""
     nt, nx = GT.shape
@@ -41,17 +54,7 @@ def _residual(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, 
         for j in range(nx):
             M[i, j] = Mc[i, j]
     for t in range(nt):
-        ph = phase0[t]
-        Av = 0.0
-        for k in range(gptr[t], gptr[t + 1]):
-            j = gidx[k]
-            ph += GT[t, j] * q[j]
-            Av += GT[t, j] * v[j]
-        c = math.cos(ph)
-        dtr = -math.sin(ph)
-        r, s = ir[t], is_[t]
-        zr = 1.0 if r < 0 else q[r]
-        zs = 1.0 if s < 0 else q[s]
+        c, dtr, Av, r, s, zr, zs = _feature(t, q, v, GT, gptr, gidx, phase0, ir, is_)
         mm = zr * zs
         f = c * mm
         Fv = dtr * mm * Av
@@ -97,23 +100,10 @@ def _kernel(q, v, a, tangent, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols,
             if tangent:
                 Kx[i, j] = 0.0
                 Cv[i, j] = 0.0
-    h = np.zeros(nx)
-    g = np.zeros(nx)
-    gm = np.zeros(nx)
-    Mv = np.zeros(nx)
-    Ma = np.zeros(nx)
-    Hv = np.zeros(nx)
+    work = np.zeros((6, nx))              # h, the feature's gradient g, d(z_r z_s)/dq, M_t v, M_t a, H_t v
+    h, g, gm, Mv, Ma, Hv = work[0], work[1], work[2], work[3], work[4], work[5]
     for t in range(nt):
-        ph = phase0[t]
-        Av = 0.0
-        for j in range(nx):
-            ph += GT[t, j] * q[j]
-            Av += GT[t, j] * v[j]
-        c = math.cos(ph)
-        dtr = -math.sin(ph)
-        r, s = ir[t], is_[t]
-        zr = 1.0 if r < 0 else q[r]
-        zs = 1.0 if s < 0 else q[s]
+        c, dtr, Av, r, s, zr, zs = _feature(t, q, v, GT, gptr, gidx, phase0, ir, is_)
         mm = zr * zs
         f = c * mm
         for j in range(nx):
@@ -249,6 +239,7 @@ def _shortened(q, v, a, tangent, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_
 _KERNEL = _kernel          # what _shortened calls (the compiled kernel once compiled)
 _RESIDUAL = _residual
 if AVAILABLE:  # pragma: no branch
+    _feature = numba.njit(cache=True)(_feature)        # first: the kernels call the compiled one
     _RESIDUAL = numba.njit(cache=True)(_residual)
     _compiled = numba.njit(cache=True)(_kernel)
     _KERNEL = _compiled
