@@ -206,20 +206,29 @@ TABLE2 = {0: 1.02, 30: 0.98, 60: 0.82, 90: 0.73}
 TABLE3 = {0: 0.40, 30: 0.34, 60: 0.29, 90: 0.27}
 
 
-@pytest.mark.parametrize("table,locked,axis,rel", [(TABLE2, (True, False, True), 1, 0.01),
-                                                   (TABLE3, (True, True, False), 2, 0.035)])
-def test_tables_2_and_3(table, locked, axis, rel):
+#: entries off by more than the paper's rounding (0.005 rad/s), with the data set's known gap
+#: (msg_docs/dataset.md; omega_det shares it): relative bound, achieved in the comment
+OFF_ROUNDING = {(1, 30): 0.01,        # Table 2 at 30 deg: +0.58 %
+                (2, 30): 0.035}       # Table 3 at 30 deg: +3.13 %
+
+
+@pytest.mark.parametrize("table,locked,axis", [(TABLE2, (True, False, True), 1), (TABLE3, (True, True, False), 2)])
+def test_tables_2_and_3(table, locked, axis):
+    """Regression check of the calibrated data set (Table 2's angles were used in the fit)
+    and of the tangent-frame claim: one mode set serves all angles."""
     arm = ARM.with_configuration(locked=locked, base="fixed")
     for ang, paper in table.items():
         th = [90.0, 0.0, 0.0]
         th[axis] = ang
         w, _ = omega_lag(arm, (90, 0, 0), th, 1)
         det = frequencies(arm.with_configuration(theta_deg=th), 1).omega[0]
-        # the tangent-frame claim: one mode set serves all angles (omega_Lag = omega_det)
-        assert abs(w[0] / det - 1) < 2e-3, (ang, w[0], det)
-        # against the paper's printed omega_Lag (two decimals; Table 3 at 30 deg: the
-        # data set's known 3 % gap, shared by omega_det, msg_docs/dataset.md)
-        assert abs(w[0] / paper - 1) < rel + 0.005 / paper, (ang, w[0], paper)
+        # omega_Lag = omega_det with the modes of (90, 0, 0): achieved 2.5e-7 at most (Table 2 at 60 deg)
+        assert abs(w[0] / det - 1) < 1e-6, (ang, w[0], det)
+        # against the paper's printed omega_Lag (two decimals): within its rounding, or the known gap
+        if (axis, ang) in OFF_ROUNDING:
+            assert 0.005 < abs(w[0] - paper) and abs(w[0] / paper - 1) < OFF_ROUNDING[axis, ang], (ang, w[0], paper)
+        else:
+            assert abs(w[0] - paper) <= 0.005, (ang, w[0], paper)
 
 
 def test_more_modes_per_link_converge_to_exact_frequencies():
