@@ -51,6 +51,13 @@ class ReferenceMethodMixin:
             J[nq:, nq:] = -Minv @ Cq
             return J
 
+        def failed(t, e):
+            # a trial state far off (an explicit solver's step on a stiff problem) whose mass
+            # matrix is singular: the integration failed, the simulator keeps its state
+            self._solver = None
+            return IntegrationError(f"integration failed at t = {t:.6g} s: the mass matrix is singular at a "
+                                    f"trial state of {self.reference_solver} ({e})")
+
         k = 0
         while self.time < t_end - 1e-12 * max(1.0, t_end):
             nb = [b for b in breaks if self.time + 1e-12 < b < t_end]
@@ -59,11 +66,17 @@ class ReferenceMethodMixin:
             if solver is None or getattr(self, "_solver_stop", None) != stop:
                 y0 = np.concatenate([self._q - qr, self._v])
                 kw = {"jac": jac} if self.reference_solver in _IMPLICIT else {}
-                solver = getattr(_scipy_integrate(), self.reference_solver)(fun, self.time, y0, stop,
-                                                                          rtol=self.rtol, atol=self.atol, **kw)
+                try:
+                    solver = getattr(_scipy_integrate(), self.reference_solver)(fun, self.time, y0, stop,
+                                                                              rtol=self.rtol, atol=self.atol, **kw)
+                except np.linalg.LinAlgError as e:
+                    raise failed(self.time, e) from None
                 self._solver, self._solver_stop = solver, stop
             while solver.t < stop:
-                message = solver.step()          # an OdeSolver has no .message: step() returns it
+                try:
+                    message = solver.step()      # an OdeSolver has no .message: step() returns it
+                except np.linalg.LinAlgError as e:
+                    raise failed(solver.t, e) from None
                 if solver.status == "failed":
                     self._solver = None
                     raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")

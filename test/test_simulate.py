@@ -5,10 +5,12 @@ comparison with the independent flexible-multibody reference is in
 test_dynamics_reference.py; no timing here (bench/bench_simulate.py)."""
 import json
 import math
+import warnings
 
 import numpy as np
 import pytest
 import scipy.integrate
+import scipy.linalg
 import scipy.optimize
 
 import srms_core
@@ -585,4 +587,17 @@ def test_an_integration_failure_is_an_integration_error_and_keeps_the_state(step
     eq.residual = lambda t, q, qd, qdd: np.full(len(q), np.nan)     # equations that no step can solve
     with pytest.raises(IntegrationError, match="converge"):
         sim.advance(0.01)
+    assert sim.time == 0.0 and np.array_equal(sim.state().tip_deflection, before.tip_deflection)
+
+
+def test_a_diverging_reference_solver_is_an_integration_error_and_keeps_the_state():
+    """DOP853 on the stiff loaded arm: its first trial step reaches a state whose mass
+    matrix is singular; that is an IntegrationError (it was numpy's LinAlgError)."""
+    sim = Simulator(_arm(), method="DOP853")
+    sim.set_static_load(LOAD)
+    before = sim.state()
+    with warnings.catch_warnings(), \
+            pytest.raises(IntegrationError, match=r"integration failed at t = 0 s: the mass matrix is singular"):
+        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)   # ill-conditioned on the way
+        sim.advance(1.0)
     assert sim.time == 0.0 and np.array_equal(sim.state().tip_deflection, before.tip_deflection)
