@@ -55,10 +55,10 @@ def _eom(q, v, a, short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, 
     F = np.empty(n)
     dummy = np.empty((1, 1))
     if short:
-        kernels._compiled_shortened(q, v, a, False, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows,
-                                    cols, vals, Mc, M, F, dummy, dummy)
+        kernels.shortened_kernel(q, v, a, False, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows,
+                                 cols, vals, Mc, M, F, dummy, dummy)
     else:
-        kernels._RESIDUAL(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, M, F)
+        kernels.residual_kernel(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, M, F)
     for i in range(n):
         acc = F[i]
         for j in range(n):

@@ -16,7 +16,7 @@ import os
 
 import numpy as np
 
-__all__ = ["AVAILABLE", "SparseExpansion", "enabled"]
+__all__ = ["AVAILABLE", "SparseExpansion", "enabled", "residual_kernel", "shortened_kernel"]
 
 try:  # pragma: no cover - depends on the environment
     if os.environ.get("SRMS_NUMBA", "1") == "0":
@@ -91,7 +91,7 @@ def _kernel(q, v, a, tangent, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols,
     q[index]; M_t in rows/cols/vals[tptr[t]:tptr[t+1]] (full symmetric storage);
     gidx[gptr[t]:gptr[t+1]] the nonzero columns of GT_t."""
     if not tangent:
-        _RESIDUAL(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, M, F)
+        residual_kernel(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, M, F)
         return
     nt, nx = GT.shape
     for i in range(nx):
@@ -237,13 +237,16 @@ def _shortened(q, v, a, tangent, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_
 
 
 _KERNEL = _kernel          # what _shortened calls (the compiled kernel once compiled)
-_RESIDUAL = _residual
+#: M and F = M a + h of the features only (no derivatives), compiled when numba is available
+residual_kernel = _residual
+#: the foreshortened model's forces (and tangents) in q, compiled when numba is available
+shortened_kernel = _shortened
 if AVAILABLE:  # pragma: no branch
     _feature = numba.njit(cache=True)(_feature)        # first: the kernels call the compiled one
-    _RESIDUAL = numba.njit(cache=True)(_residual)
+    residual_kernel = numba.njit(cache=True)(_residual)
     _compiled = numba.njit(cache=True)(_kernel)
     _KERNEL = _compiled
-    _compiled_shortened = numba.njit(cache=True)(_shortened)
+    shortened_kernel = numba.njit(cache=True)(_shortened)
 
 
 class SparseExpansion:
@@ -301,6 +304,6 @@ class SparseExpansion:
             (_compiled if fast else _kernel)(q, qd, qdd, bool(tangent), *args, M, F, Kx, Cv)
         else:
             i1, i2, D1, D2 = self.shortening
-            (_compiled_shortened if fast else _shortened)(q, qd, qdd, bool(tangent), i1, i2, D1, D2, *args,
-                                                          M, F, Kx, Cv)
+            (shortened_kernel if fast else _shortened)(q, qd, qdd, bool(tangent), i1, i2, D1, D2, *args,
+                                                       M, F, Kx, Cv)
         return (M, F, Kx, Cv) if tangent else (M, F, None, None)
