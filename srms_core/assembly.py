@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import beam
+from .geometry import unit_vectors
 from .params import ArmModel
 
 __all__ = ["FullModel", "ABSOLUTE", "RELATIVE"]
@@ -44,10 +45,6 @@ __all__ = ["FullModel", "ABSOLUTE", "RELATIVE"]
 #: Coordinate variants: relative flags of (joint 1, link 1, joint 2, link 2, joint 3).
 ABSOLUTE = (False,) * 5
 RELATIVE = (True,) * 5
-
-
-def _unit(angle):
-    return np.array([np.cos(angle), np.sin(angle)]), np.array([-np.sin(angle), np.cos(angle)])
 
 
 @dataclass(frozen=True)
@@ -135,9 +132,9 @@ class FullModel:
     @staticmethod
     def _build_maps(arm: ArmModel, n: int) -> _Maps:
         th = arm.theta
-        e1, n1 = _unit(th[0])
-        e2, n2 = _unit(th[0] + th[1])
-        e3, n3 = _unit(th[0] + th[1] + th[2])
+        e1, n1 = unit_vectors(th[0])
+        e2, n2 = unit_vectors(th[0] + th[1])
+        e3, n3 = unit_vectors(th[0] + th[1] + th[2])
         I = np.eye(n)
         o = 3 if n == 10 else 0
         psi10, v1L, psi1L, psi20, v2L, psi2L, phiP = (I[o + i] for i in range(7))
@@ -175,8 +172,8 @@ class FullModel:
         (v1(L1), psi1(L1)); r2 or psi2(0); (w2, d2) or (v2(L2), psi2(L2)); r3 or phi_P."""
         rj1, rl1, rj2, rl2, rj3 = relative
         th = arm.theta
-        e1, n1 = _unit(th[0])
-        e2, n2 = _unit(th[0] + th[1])
+        e1, n1 = unit_vectors(th[0])
+        e2, n2 = unit_vectors(th[0] + th[1])
         I = np.eye(n)
         o = 3 if n == 10 else 0
         c = [I[o + i] for i in range(7)]

@@ -19,6 +19,7 @@ import numpy as np
 
 from . import members
 from .cases import CaseSet
+from .geometry import unit_vectors
 
 __all__ = ["BatchModel", "NDOF"]
 
@@ -26,11 +27,6 @@ __all__ = ["BatchModel", "NDOF"]
 NDOF = 10
 #: Coordinates that are rotations (scaled by the reference length, as in assembly.FullModel)
 _ROT = (2, 3, 5, 6, 8, 9)
-
-
-def _unit(angle):
-    c, s = np.cos(angle), np.sin(angle)
-    return np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)
 
 
 #: Hermite-cubic element on [v0, h v0', vh, h vh']: static stiffness (times EI/h^3, the
@@ -85,9 +81,9 @@ class BatchModel:
         lam = np.where(locked, v["joints.locked_stiffness"], v["joints.unlocked_stiffness"])
         Ig = np.where(locked, 0.0, v["joints.gear_inertia"])
         th = cases.theta
-        e1, n1 = _unit(th[:, 0])
-        e2, n2 = _unit(th[:, 0] + th[:, 1])
-        _, n3 = _unit(th.sum(axis=1))
+        e1, n1 = unit_vectors(th[:, 0])
+        e2, n2 = unit_vectors(th[:, 0] + th[:, 1])
+        _, n3 = unit_vectors(th.sum(axis=1))
         I = np.eye(NDOF)
         X, Y, phiS, psi10, v1L, psi1L, psi20, v2L, psi2L, phiP = I
         fr = free[:, None].astype(float)
