@@ -84,3 +84,18 @@ def test_no_private_names_imported_across_modules():
                for target, names in _imports(rel, tree) for n in names
                if n.startswith("_") and not n.startswith("__") and target != top]
     assert not private, private
+
+
+def test_the_api_loads_its_subjects_on_first_use():
+    """srms_core.api imports only its modal subject; the lazy names are exactly each subject
+    module's __all__, and importing the package pulls in neither numba nor the simulator."""
+    import importlib
+    import subprocess
+    import sys
+    import srms_core.api as api
+    for module, names in api.LAZY.items():
+        assert tuple(importlib.import_module(f"srms_core.api.{module}").__all__) == names, module
+        assert all(getattr(api, n) is getattr(importlib.import_module(f"srms_core.api.{module}"), n) for n in names)
+    code = "import sys, srms_core.api; print(sorted(m for m in ('numba', 'srms_core.engine') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
