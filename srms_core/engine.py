@@ -66,6 +66,7 @@ import numpy as np
 # re-exported (noqa: F401): the names tests, the node and the docs import from srms_core.engine
 from .equations import FREE_BASE_NEWTON_TOL, MOMENTUM_ROWS, AtTime, Equations  # noqa: F401
 from .error_modes import (AMPLITUDE_FLOOR, ERROR_MODES_MOVE, HIGH_MODE_DAMPING, RESOLVE_FRACTION,  # noqa: F401
+                          RESOLVE_MAX_FACTOR,
                           error_ratio, linearised_modes)
 from .integrators import GeneralizedAlpha
 from .joints import DriveParams, Drives, carry_over, check_damping_ratio, modal_damping_matrix

@@ -14,7 +14,7 @@ import numpy as np
 import scipy.linalg
 
 __all__ = ["pencil_modes", "linearised_modes", "error_ratio", "ERROR_MODES_MOVE", "AMPLITUDE_FLOOR",
-           "RESOLVE_FRACTION", "HIGH_MODE_DAMPING", "RIGID_FREQUENCY"]
+           "RESOLVE_FRACTION", "RESOLVE_MAX_FACTOR", "HIGH_MODE_DAMPING", "RIGID_FREQUENCY"]
 
 #: Joint motion [rad] after which the modes of the error norm are computed anew.
 ERROR_MODES_MOVE = 0.001
@@ -25,6 +25,11 @@ AMPLITUDE_FLOOR = 1e-2
 #: modes (a joint-spring mode excited alone vibrates at its frequency; in slews and after
 #: brakes the modes above the cut-off stay below it and are left to the dissipation)
 RESOLVE_FRACTION = 0.5
+#: ... but only up to this multiple of the cut-off: a state whose energy sits in the joint-spring
+#: and constraint-shape modes of hundreds of Hz (undamped with high_mode_damping = 0) would
+#: otherwise be integrated at microsecond steps (measured: 4.4 million steps for 10 s of a pure
+#: link-2 constraint-shape start of 1-1-1); 10 x 30 rad/s keeps 1-1-1's 66 and 241 rad/s modes
+RESOLVE_MAX_FACTOR = 10.0
 #: default damping ratio of the modes above the cut-off
 HIGH_MODE_DAMPING = 0.01
 #: Modes below this frequency [rad/s] count as rigid-body or mechanism modes in the error norm.
@@ -99,7 +104,7 @@ def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float
             (int(np.count_nonzero(flex)), int(np.count_nonzero(keep & ~flex))), C_high)
 
 
-def error_ratio(w, B, nf, nr, q, q_ref, qd, e, atol, rtol, floor_frac, resolve_frac):
+def error_ratio(w, B, nf, nr, q, q_ref, qd, e, atol, rtol, floor_frac, resolve_frac, resolve_max):
     """The local error ``e`` (nq,) against the tolerance in the modal energy norm
     (see Simulator._error_norm); numpy form of ``fast_step.error_ratio``.
 
@@ -107,7 +112,7 @@ def error_ratio(w, B, nf, nr, q, q_ref, qd, e, atol, rtol, floor_frac, resolve_f
     B (nf + nr + nh, nq): their rows of Phi^T M, the nr rigid/mechanism rows in
     between; q, q_ref, qd (nq,): the state and the rest coordinates; atol
     [kg^0.5 m/s], rtol [1]; floor_frac: AMPLITUDE_FLOOR; resolve_frac:
-    RESOLVE_FRACTION.  Returns max over the
+    RESOLVE_FRACTION; resolve_max [rad/s]: the highest mode it applies to.  Returns max over the
     modes of |error| / tolerance (1: at tolerance).
     """
     z, zd, ez = B @ (q - q_ref), B @ qd, B @ e
@@ -116,7 +121,7 @@ def error_ratio(w, B, nf, nr, q, q_ref, qd, e, atol, rtol, floor_frac, resolve_f
     top = max(float(amp_f.max(initial=0.0)), float(amp_h.max(initial=0.0)))
     floor = floor_frac * top
     r, size = 0.0, 0.0
-    big = amp_h >= resolve_frac * top                                # modes above the cut-off that
+    big = (amp_h >= resolve_frac * top) & (w[nf:] <= resolve_max)    # modes above the cut-off that
     if top > 0.0 and np.any(big):                                    # carry the motion
         r = float(np.max(w[nf:][big] * np.abs(ez[nf + nr:][big]) / (atol + rtol * amp_h[big])))
     if nf:

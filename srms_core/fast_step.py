@@ -168,7 +168,7 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
     return it, status, theta, measured
 
 
-def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac, resolve_frac):
+def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac, resolve_frac, resolve_max):
     """The local error against the tolerance in the modal energy norm: the
     arithmetic of :func:`srms_core.error_modes.error_ratio` (Simulator._error_norm explains it)
     as one compiled call.  w (nf + nh,) [rad/s], B (nf + nr + nh, n)."""
@@ -202,7 +202,7 @@ def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac, resolve_f
     size = 0.0
     if top > 0.0:
         for i in range(nf + nr, k):
-            if amp[i] >= resolve_frac * top:
+            if amp[i] >= resolve_frac * top and w[i - nr] <= resolve_max:
                 r = max(r, w[i - nr] * abs(ez[i]) / (atol + rtol * amp[i]))
     for i in range(nf):
         if amp[i] >= floor:

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import fast_step
 from .equations import AtTime
-from .error_modes import AMPLITUDE_FLOOR, ERROR_MODES_MOVE, RESOLVE_FRACTION, error_ratio
+from .error_modes import AMPLITUDE_FLOOR, ERROR_MODES_MOVE, RESOLVE_FRACTION, RESOLVE_MAX_FACTOR, error_ratio
 from .integrators import NewtonFailure
 from .readout import hermite
 from .sim_state import IntegrationError
@@ -74,8 +74,8 @@ class SteppingMixin:
         modes whose amplitude is below AMPLITUDE_FLOOR of the largest one (of all
         modes, those above the cut-off included) are left to the integrator's
         dissipation, as the modes above the cut-off are, unless one of those holds at
-        least RESOLVE_FRACTION of the largest amplitude (then it is the motion: held to
-        the same tolerance).  Rigid-body and mechanism modes: |e_k| against
+        least RESOLVE_FRACTION of the largest amplitude and lies below RESOLVE_MAX_FACTOR
+        times the cut-off (then it is the motion: held to the same tolerance).  Rigid-body and mechanism modes: |e_k| against
         atol + rtol |z_k|."""
         theta = q[self._model.layout.theta]
         if np.max(np.abs(theta - self._modal[3])) > ERROR_MODES_MOVE:
@@ -84,7 +84,7 @@ class SteppingMixin:
         w, B, (nf, nr), _, _ = self._modal
         ratio = fast_step.error_ratio if self._eq.compiled is not None else error_ratio
         return ratio(w, B, nf, nr, q, self._q_ref(), qd, e, self.atol, self.rtol, AMPLITUDE_FLOOR,
-                     RESOLVE_FRACTION)
+                     RESOLVE_FRACTION, RESOLVE_MAX_FACTOR * self.max_frequency)
 
     def _servo_mask(self):
         """Coordinates under a rate or position servo (boolean, (nq,))."""

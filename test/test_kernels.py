@@ -76,15 +76,16 @@ def test_compiled_error_ratio_equals_the_numpy_form(base):
     rng = np.random.default_rng(3)
     q, qd, q_ref = sim._q, sim._v, sim._q_ref()
     for scale in (1e-12, 1e-9, 1e-6, 1e-3):
-        for _ in range(50):
-            e = scale * rng.standard_normal(len(q))
-            qd_k = qd * rng.uniform(0.0, 2.0) + rng.choice([0.0, 1e-4]) * rng.standard_normal(len(q))
-            q_k = q + rng.choice([0.0, 1e-5, 1e-3]) * rng.standard_normal(len(q))
-            got = fast_step.error_ratio(w, B, nf, nr, q_k, q_ref, qd_k, e, 1e-9, 1e-6, engine.AMPLITUDE_FLOOR,
-                                   engine.RESOLVE_FRACTION)
-            ref = engine.error_ratio(w, B, nf, nr, q_k, q_ref, qd_k, e, 1e-9, 1e-6, engine.AMPLITUDE_FLOOR,
-                                   engine.RESOLVE_FRACTION)
-            assert abs(got - ref) <= 1e-13 * ref                # achieved 4e-15 fixed, 6e-15 free
+        for resolve_max in (np.inf, float(np.median(w[nf:])), 0.0):     # every mode, half of them, none
+            for _ in range(20):
+                e = scale * rng.standard_normal(len(q))
+                qd_k = qd * rng.uniform(0.0, 2.0) + rng.choice([0.0, 1e-4]) * rng.standard_normal(len(q))
+                q_k = q + rng.choice([0.0, 1e-5, 1e-3]) * rng.standard_normal(len(q))
+                got = fast_step.error_ratio(w, B, nf, nr, q_k, q_ref, qd_k, e, 1e-9, 1e-6, engine.AMPLITUDE_FLOOR,
+                                             engine.RESOLVE_FRACTION, resolve_max)
+                ref = engine.error_ratio(w, B, nf, nr, q_k, q_ref, qd_k, e, 1e-9, 1e-6, engine.AMPLITUDE_FLOOR,
+                                             engine.RESOLVE_FRACTION, resolve_max)
+                assert abs(got - ref) <= 1e-13 * ref                # achieved 4e-15 fixed, 6e-15 free
 
 
 _SCRIPT = """
