@@ -14,6 +14,7 @@ import numpy as np
 import scipy.linalg
 
 from . import fast_step
+from .reduced_model import charge_rows
 
 __all__ = ["Equations", "AtTime", "MOMENTUM_ROWS", "FREE_BASE_NEWTON_TOL"]
 
@@ -119,11 +120,11 @@ class Equations:
                 A[3:] -= G @ A[:3]
             p = M @ qd
             dMv = m.inertia(q, np.zeros(m.nq), qd, tangent=True)[2]     # d(M q')/dq
-            rows = np.vstack([dMv[0], dMv[1], dMv[2] + q[0] * dMv[1] - q[1] * dMv[0]])
+            rows = charge_rows(dMv, q)
             rows[2, 0] += p[1]
             rows[2, 1] -= p[0]
             Kq[:3] = rows
-            Cq[:3] = np.vstack([M[0], M[1], M[2] + q[0] * M[1] - q[1] * M[0]])
+            Cq[:3] = charge_rows(M, q)
             Mq[:3] = 0.0
         return Kq, Cq, Mq
 
@@ -133,7 +134,7 @@ class Equations:
         if not self.free:
             return qd
         M = self.m.mass_matrix(q)
-        C = np.vstack([M[0], M[1], M[2] + q[0] * M[1] - q[1] * M[0]])
+        C = charge_rows(M, q)
         out = qd.copy()
         out[:3] += np.linalg.solve(C[:, :3], self.p0 - C @ qd)
         return out

@@ -58,9 +58,7 @@ class ReadoutMixin:
             q, qd = Q[i], V[i]
             M = m.mass_matrix(q)
             T = 0.5 * qd @ M @ qd
-            dth = q[lay.theta] - self._held
-            Vp = 0.5 * dth @ (m.lam * dth) + 0.5 * q[lay.eta1] @ m.i1.K @ q[lay.eta1] \
-                + 0.5 * q[lay.eta2] @ m.i2.K @ q[lay.eta2]
+            Vp = m.potential_energy(q, self._held)
             if m.free:
                 ch = eq.charges(q, M, qd)
                 mom = (ch[:2], float(ch[2]))

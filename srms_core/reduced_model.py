@@ -62,7 +62,7 @@ from .mode_basis import ModeBasis
 from .params import ArmModel
 from .shape_integrals import LinkIntegrals
 
-__all__ = ["ReducedModel", "CoordinateLayout"]
+__all__ = ["charge_rows", "ReducedModel", "CoordinateLayout"]
 
 
 @dataclass(frozen=True)
@@ -300,12 +300,15 @@ class ReducedModel(ChainKinematics):
     def energy(self, q, qd, theta_held) -> tuple[float, float]:
         """(kinetic, potential) energy [J]."""
         M = self.mass_matrix(q)
+        return float(0.5 * qd @ M @ qd), self.potential_energy(q, theta_held)
+
+    def potential_energy(self, q, theta_held) -> float:
+        """Potential energy [J] of the joint springs about ``theta_held`` (3,) [rad] and
+        of the links' bending (Eq. 27's K)."""
         lay = self.layout
-        T = 0.5 * qd @ M @ qd
         dth = q[lay.theta] - np.asarray(theta_held)
-        V = 0.5 * dth @ (self.lam * dth)
-        V += 0.5 * q[lay.eta1] @ self.i1.K @ q[lay.eta1] + 0.5 * q[lay.eta2] @ self.i2.K @ q[lay.eta2]
-        return float(T), float(V)
+        return float(0.5 * dth @ (self.lam * dth) + 0.5 * q[lay.eta1] @ self.i1.K @ q[lay.eta1]
+                     + 0.5 * q[lay.eta2] @ self.i2.K @ q[lay.eta2])
 
     def charge_matrix(self, q) -> np.ndarray:
         """C (3, nq) with [P_x, P_y, H] = C q' (free base): the Noether charges of the
@@ -313,8 +316,7 @@ class ReducedModel(ChainKinematics):
         P = p_(X, Y), H = p_phi + X p_Y - Y p_X with p = M(q) q'."""
         if not self.free:
             raise ValueError("charge_matrix needs the free base")
-        M = self.mass_matrix(q)
-        return np.vstack([M[0], M[1], M[2] + q[0] * M[1] - q[1] * M[0]])
+        return charge_rows(self.mass_matrix(q), q)
 
     # -- linearisation (Eq. 28) --------------------------------------------------
     def linearise(self, theta=None) -> tuple[np.ndarray, np.ndarray]:
@@ -345,3 +347,8 @@ class ReducedModel(ChainKinematics):
         return w[k:], w[:k], vec
 
 
+def charge_rows(A, q) -> np.ndarray:
+    """Rows (3, n) [P_x, P_y, H] of the Noether charges from the rows of A (nq, n) that
+    give the momenta p = A x (A = M(q): C(q); A = d(M q')/dq: its derivative's part):
+    P = rows X, Y; H = row phi + X row Y - Y row X, at the Shuttle position q[:2]."""
+    return np.vstack([A[0], A[1], A[2] + q[0] * A[1] - q[1] * A[0]])

@@ -75,8 +75,8 @@ class SteppingMixin:
         modes, those above the cut-off included) are left to the integrator's
         dissipation, as the modes above the cut-off are, unless one of those holds at
         least RESOLVE_FRACTION of the largest amplitude and lies below RESOLVE_MAX_FACTOR
-        times the cut-off (then it is the motion: held to the same tolerance).  Rigid-body and mechanism modes: |e_k| against
-        atol + rtol |z_k|."""
+        times the cut-off (then it is the motion: held to the same tolerance).
+        Rigid-body and mechanism modes: |e_k| against atol + rtol |z_k|."""
         theta = q[self._model.layout.theta]
         if np.max(np.abs(theta - self._modal[3])) > ERROR_MODES_MOVE:
             self._modal = self._error_modes(theta)
@@ -107,6 +107,7 @@ class SteppingMixin:
         fixed = self.step is not None
         h = self.step if fixed else getattr(self, "_h", None) or self._initial_step()
         k = 0
+        servo = self._servo_mask() if te is not None else None   # the drives do not change within a call
         while self.time < t_end - 1e-12 * max(1.0, t_end):
             t = self.time
             nb = [b for b in breaks if t + 1e-12 < b < t_end]
@@ -167,8 +168,7 @@ class SteppingMixin:
             if te is not None:
                 while k < len(te) and te[k] <= self.time + 1e-12:
                     s = (te[k] - t) / hh
-                    qs, vs = hermite(q0, v0, a0, self._q, self._v, self._qdd, hh, min(max(s, 0.0), 1.0),
-                                      self._servo_mask())
+                    qs, vs = hermite(q0, v0, a0, self._q, self._v, self._qdd, hh, min(max(s, 0.0), 1.0), servo)
                     if eq.momentum_rows and 0.0 < s < 1.0:
                         vs = eq.project(qs, vs)
                     samples.append((te[k], qs, vs))

@@ -71,6 +71,23 @@ def test_momentum_exact_on_the_free_base_during_a_slew(profile):
     assert np.max(np.abs([s.angular_momentum for s in out])) <= 1e-11 * scale_H
 
 
+def test_interpolated_samples_keep_the_momenta_on_the_free_base():
+    """Samples denser than the steps come from the Hermite interpolant, with the Shuttle
+    velocity corrected so that the conserved momenta hold there too (Equations.project)."""
+    sim = Simulator(_arm(locked=(False, True, True), base="free"))
+    sim.set_profile(0, "effort", SmoothBangBang(200.0, 5.0))
+    sim.advance(10.0)                                        # the slew; then coasting, sampled
+    n0 = sim.n_steps
+    out = sim.advance(20.0, np.arange(10.01, 30.0001, 0.01))
+    assert sim.n_steps - n0 < len(out) / 2                  # most samples lie inside steps (681 steps, 2000 samples)
+    v = np.array([s.shuttle_velocity for s in out])
+    scale_P = ARM.Ms * np.max(np.abs(v[:, :2]))
+    scale_H = ARM.Is * np.max(np.abs(v[:, 2])) + scale_P * ARM.dy
+    # achieved: P 4.1e-15, H 9.2e-15 of the scales
+    assert np.max(np.abs([s.linear_momentum for s in out])) <= 1e-13 * scale_P
+    assert np.max(np.abs([s.angular_momentum for s in out])) <= 1e-13 * scale_H
+
+
 def test_energy_balance_with_the_work_of_the_joint_torque():
     """E(t) - E(0) = integral of tau theta' dt for a driven slew (tau from the reported
     effort, which also carries the residual spring of the released joint)."""
