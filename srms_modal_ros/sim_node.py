@@ -160,7 +160,8 @@ class SimNode(Node):
 
     # -- stepping -----------------------------------------------------------------------------
     def _core_advance(self, dt, sample_times=None):
-        """The core's advance; None (and paused, with the reason kept) if it fails."""
+        """(True, the core's advance(dt, sample_times)), or (False, None) and paused, with
+        the reason kept, if the core fails."""
         try:
             return True, self.sim.advance(dt, sample_times)
         except Exception as e:  # noqa: BLE001 -- integration failure: stop, say why, keep serving
