@@ -79,7 +79,10 @@ class InputsMixin:
         every profile is checked against the limits of its mode before any is applied,
         then the integrator is told once (see :meth:`set_profile`)."""
         checked = []
-        for j, mode, profile in profiles:
+        entries = list(profiles) if isinstance(profiles, (list, tuple)) else None
+        if entries is None or not all(isinstance(e, (list, tuple)) and len(e) == 3 for e in entries):
+            raise ValueError(f"profiles must be a list of (joint, mode, profile) triples, got {excerpt(profiles)}")
+        for j, mode, profile in entries:
             if not isinstance(profile, Profile):
                 raise ValueError(f"profile must be an srms_core.inputs.Profile, got {type(profile).__name__}")
             j, mode, _ = self.drives.check(j, mode, 0.0)

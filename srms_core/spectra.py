@@ -38,6 +38,7 @@ def frequencies(arm: ArmModel, n_modes: int = 5, model: str = "full",
     -------
     Spectrum
     """
+    validation.instance("arm", arm, ArmModel)
     n_modes = check_n_modes(n_modes)
     validation.choice("model", model, MODELS)
     if model == "full":

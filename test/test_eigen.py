@@ -229,6 +229,14 @@ def test_bad_n_modes(arm, bad, fragment):
     assert fragment in str(e.value)
 
 
+@pytest.mark.parametrize("model", ["full", "paper"])
+def test_a_non_arm_is_named(model):
+    from srms_core.spectra import frequencies as either
+    for bad in ("x", None, {"link1.length": 1.0}):
+        with pytest.raises(ValueError, match=r"^arm must be an instance of ArmModel"):
+            either(bad, 3, model)
+
+
 def test_the_api_chooses_the_model(arm):
     """srms_core.frequencies (the API) dispatches; eigen.frequencies is the full model only."""
     from srms_core import frequencies as api_frequencies

@@ -391,6 +391,9 @@ def test_profile_sets_are_all_or_nothing_and_equal_to_one_at_a_time():
         sim.set_profiles([(0, "position", to_angle), (2, "position", Table([0.0, 1.0], [0.0, 7.0]))])
     with pytest.raises(ValueError, match="profile"):
         sim.set_profiles([(0, "position", to_angle), (2, "velocity", 0.001)])
+    for bad in ("abc", [(0, "position")], None, [(0, "position", to_angle, 1)]):
+        with pytest.raises(ValueError, match=r"^profiles must be a list of \(joint, mode, profile\) triples"):
+            sim.set_profiles(bad)
     assert sim.drive_modes == ("none", "none", "none") and sim.time == 0.0
     sim.set_profiles([(0, "position", to_angle), (2, "velocity", rate)])
     assert sim.drive_modes == ("position", "none", "velocity")
