@@ -277,7 +277,10 @@ def test_near_zero_mode_is_refined_where_the_default_coordinates_lose_its_sign(a
     [1e-6, 3.2e-5] rad/s, and the bracket end 3.16e-5 rad/s was reported without a word
     (25 times the true value, and with a false 'not well separated' warning).  Now it is
     refined on another coordinate variant.  FE reference (test/fem_reference.py, 16
-    elements per link): 1.27411e-6 rad/s; achieved 1.27417e-6 (4.4e-5)."""
+    elements per link): 1.27446e-6 rad/s (1.27411e-6 on another numpy/LAPACK build);
+    achieved 1.27417e-6.  The FE carries rounding noise of about 2e-4 here (1.27429e-6,
+    1.27446e-6, 1.27420e-6 at 8, 16, 32 elements: omega^2 = 1.6e-12 beside joint
+    stiffnesses of 6e10 N m/rad), hence 5e-4; the bug it guards against was 25x."""
     import fem_reference as fem
     case = arm.with_values({
         "link1.length": 0.0277, "link2.length": 191.4, "link1.flexural_rigidity": 5.86e5,
@@ -290,7 +293,7 @@ def test_near_zero_mode_is_refined_where_the_default_coordinates_lose_its_sign(a
     spec = frequencies(case, 4)
     assert spec.count_checked and not spec.warnings, spec.warnings
     ref = np.sort(fem.fem_frequencies(case, 16))[:4]
-    assert spec.near_zero[3] == pytest.approx(ref[3], rel=1e-4)
+    assert spec.near_zero[3] == pytest.approx(ref[3], rel=5e-4)
 
 
 def test_roots_without_sign_change_are_in_the_warnings(arm, monkeypatch):

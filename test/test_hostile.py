@@ -266,9 +266,11 @@ def test_numerical_failure_names_the_parameters_outside_the_domain(tmp_path, arm
 @pytest.mark.parametrize("cmd", [["lagrange"], ["simulate", "--duration", "0.5"]])
 def test_reduced_model_results_outside_the_domain_carry_the_warning(tmp_path, cmd):
     """lagrange and simulate answer with the certified-domain warning of their parameters
-    (JSON ``warnings`` and a text line); the shipped data set gives none."""
+    (JSON ``warnings`` and a text line); the shipped data set gives none.  EI = 1e35,
+    outside the domain's 1e30 (at 1e300 the mass matrix's Cholesky factorisation fails
+    on some LAPACK builds: then the answer is the one-line error of the test above)."""
     p = tmp_path / "stiff.yaml"
-    p.write_text("/**:\n  ros__parameters:\n    link1:\n      flexural_rigidity: 1.0e+300\n")
+    p.write_text("/**:\n  ros__parameters:\n    link1:\n      flexural_rigidity: 1.0e+35\n")
     for params, expected in ((str(p), 1), (None, 0)):
         args = [sys.executable, "-m", "srms_core", *cmd, "--json"] + (["--params", params] if params else [])
         out = subprocess.run(args, capture_output=True, text=True, timeout=120)
