@@ -220,7 +220,7 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
         return self._cache[key]
 
     def _error_modes(self, theta=None):
-        """(omega (f,), B (k, nq), (nf, nr), theta, C_high): the modes of the step
+        """(omega (f,), B (k, nq), (nf, nr), theta, C_high, P_kept): the modes of the step
         control at the joint angles ``theta`` [rad] (default the present ones;
         :func:`srms_core.error_modes.linearised_modes`), joints under a rate or
         position servo held by their brake stiffness.  Cached per configuration,
@@ -234,11 +234,11 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
         key = ("error", self._key, servo, tuple(theta))
         if key not in self._cache:
             lk = np.asarray(self.arm.values["joints.locked_stiffness"], float)
-            w, B, counts, C_high = linearised_modes(self._model, theta, servo, lk, self.max_frequency,
-                                                    self.high_mode_damping)
+            w, B, counts, C_high, P_kept = linearised_modes(self._model, theta, servo, lk, self.max_frequency,
+                                                            self.high_mode_damping)
             if len(self._cache) > 4096:                        # bounded: long slews revisit few angles
                 self._cache = {k: v for k, v in self._cache.items() if k[0] != "error"}
-            self._cache[key] = (w, B, counts, theta, C_high)
+            self._cache[key] = (w, B, counts, theta, C_high, P_kept)
         return self._cache[key]
 
     def _install(self, key, q, qd):

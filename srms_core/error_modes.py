@@ -16,8 +16,13 @@ import scipy.linalg
 __all__ = ["pencil_modes", "linearised_modes", "error_ratio", "ERROR_MODES_MOVE", "AMPLITUDE_FLOOR",
            "RESOLVE_FRACTION", "RESOLVE_MAX_FACTOR", "HIGH_MODE_DAMPING", "RIGID_FREQUENCY"]
 
-#: Joint motion [rad] after which the modes of the error norm are computed anew.
-ERROR_MODES_MOVE = 0.001
+#: Joint motion [rad] after which the modes of the error norm (and the damping of the modes
+#: above the cut-off) are computed anew.  Measured against 0.001 (the value before): the
+#: reference slews' peak and RMS errors equal to 6 digits (the large slew's peak -1.115 % ->
+#: -1.119 %), an elbow rate-servo slew's deflection within 3.4e-6 of its peak, the same step
+#: counts to 0.4 %, and a fifth of the recomputations (200 us each; a node slewing at
+#: 0.01 rad/s and publishing at 10 Hz had spent a fifth of its time on them).
+ERROR_MODES_MOVE = 0.005
 #: Modes whose amplitude is below this fraction of the largest one do not limit the step.
 AMPLITUDE_FLOOR = 1e-2
 #: A mode above the cut-off whose amplitude is at least this fraction of the largest one is
@@ -37,10 +42,16 @@ RIGID_FREQUENCY = 1e-3
 
 
 def pencil_modes(K, M):
-    """(omega (n,) [rad/s], Phi^T M (n, n)) of the pencil (K, M) (n, n) each, Phi
-    M-orthonormal; negative eigenvalues (rounding) clipped to omega = 0."""
-    lam, Phi = scipy.linalg.eigh(K, M)
-    return np.sqrt(np.clip(lam, 0.0, None)), Phi.T @ M
+    """(omega (n,) [rad/s], Phi (n, n), Phi^T M (n, n)) of the pencil (K, M) (n, n)
+    each, Phi M-orthonormal (columns); negative eigenvalues (rounding) clipped to
+    omega = 0."""
+    # LAPACK's dsygvd, the driver of scipy.linalg.eigh(K, M) called directly: the same
+    # numbers at a third of the cost (15 against 44 us at nq = 11; the step control
+    # recomputes these modes every ERROR_MODES_MOVE of a slew)
+    lam, Phi, info = scipy.linalg.lapack.dsygvd(K, M)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the linearised mass matrix is not positive definite (LAPACK dsygvd info {info})")
+    return np.sqrt(np.clip(lam, 0.0, None)), Phi, Phi.T @ M
 
 
 def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float, high_mode_damping: float):
@@ -74,6 +85,11 @@ def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float
     C_high : ndarray (nq, nq) or None
         Damping matrix of the modes above the cut-off (zero rows and columns of the
         Shuttle pose: internal), None if there is none.
+    P_kept : ndarray (nq, nq)
+        Projector onto the kept (flexible and rigid/mechanism) modes, Phi_kept B_kept:
+        the interpolation of samples between steps takes the accelerations through it
+        (those of the unresolved modes, of order omega^2 times their amplitude, would
+        be multiplied by h^2).
     """
     m = model
     K0, M = m.linearise(theta)
@@ -82,7 +98,7 @@ def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float
     for j in range(3):
         if servo[j]:
             K[th[j], th[j]] += locked_stiffness[j] - m.lam[j]
-    w, B = pencil_modes(K, M)
+    w, Phi, B = pencil_modes(K, M)
     keep = w < max_frequency
     flex = keep & (w > RIGID_FREQUENCY)
     high = ~keep
@@ -90,7 +106,7 @@ def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float
     # deflection is kept; their vibration, which the basis does not represent, is not)
     # (of the equations themselves: a servo-driven joint is free there, so that its
     # slewing, a mechanism mode, is not damped)
-    wd, Bd = (w, B) if not any(servo) else pencil_modes(K0, M)
+    wd, Bd = (w, B) if not any(servo) else pencil_modes(K0, M)[::2]
     hd = wd >= max_frequency
     C_high = None
     if high_mode_damping > 0.0 and np.any(hd):
@@ -101,7 +117,7 @@ def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float
     # rows: kept flexible modes, kept rigid/mechanism modes, then the modes above the
     # cut-off (only their amplitude is used: it sets the floor of the tolerances)
     return (np.concatenate([w[flex], w[high]]), np.vstack([B[flex], B[keep & ~flex], B[high]]),
-            (int(np.count_nonzero(flex)), int(np.count_nonzero(keep & ~flex))), C_high)
+            (int(np.count_nonzero(flex)), int(np.count_nonzero(keep & ~flex))), C_high, Phi[:, keep] @ B[keep])
 
 
 def error_ratio(w, B, nf, nr, q, q_ref, qd, e, atol, rtol, floor_frac, resolve_frac, resolve_max):

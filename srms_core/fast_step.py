@@ -17,7 +17,7 @@ import numpy as np
 from . import kernels
 from .joints import SATURATION_KNEE
 
-__all__ = ["AVAILABLE", "Compiled", "error_ratio"]
+__all__ = ["AVAILABLE", "Compiled", "error_ratio", "hermite"]
 
 AVAILABLE = kernels.AVAILABLE
 #: drive modes as integers
@@ -215,14 +215,59 @@ def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac, resolve_f
     return r
 
 
+def _hermite(q0, v0, a0, q1, v1, a1, h, s, cubic, Q, V):
+    """The interpolant of :func:`srms_core.readout.hermite` at the samples s (m,) of a
+    step, into Q and V (m, n): quintic, cubic where ``cubic`` (n,) is True."""
+    for i in range(s.shape[0]):
+        x = s[i]
+        x2 = x * x
+        x3 = x2 * x
+        x4 = x3 * x
+        x5 = x4 * x
+        w0 = 1.0 - 10.0 * x3 + 15.0 * x4 - 6.0 * x5
+        w2 = h * (x - 6.0 * x3 + 8.0 * x4 - 3.0 * x5)
+        w3 = h * (-4.0 * x3 + 7.0 * x4 - 3.0 * x5)
+        w4 = h * h * (0.5 * x2 - 1.5 * x3 + 1.5 * x4 - 0.5 * x5)
+        w5 = h * h * (0.5 * x3 - x4 + 0.5 * x5)
+        d0 = (-30.0 * x2 + 60.0 * x3 - 30.0 * x4) / h
+        d2 = 1.0 - 18.0 * x2 + 32.0 * x3 - 15.0 * x4
+        d3 = -12.0 * x2 + 28.0 * x3 - 15.0 * x4
+        d4 = h * (x - 4.5 * x2 + 6.0 * x3 - 2.5 * x4)
+        d5 = h * (1.5 * x2 - 4.0 * x3 + 2.5 * x4)
+        c0 = 1.0 - 3.0 * x2 + 2.0 * x3
+        c2 = h * (x - 2.0 * x2 + x3)
+        c3 = h * (x3 - x2)
+        e0 = (6.0 * x2 - 6.0 * x) / h
+        e2 = 1.0 - 4.0 * x + 3.0 * x2
+        e3 = 3.0 * x2 - 2.0 * x
+        for j in range(q0.shape[0]):
+            if cubic[j]:
+                Q[i, j] = c0 * q0[j] + (1.0 - c0) * q1[j] + c2 * v0[j] + c3 * v1[j]
+                V[i, j] = e0 * (q0[j] - q1[j]) + e2 * v0[j] + e3 * v1[j]
+            else:
+                Q[i, j] = w0 * q0[j] + (1.0 - w0) * q1[j] + w2 * v0[j] + w3 * v1[j] + w4 * a0[j] + w5 * a1[j]
+                V[i, j] = d0 * (q0[j] - q1[j]) + d2 * v0[j] + d3 * v1[j] + d4 * a0[j] + d5 * a1[j]
+
+
+def hermite(q0, v0, a0, q1, v1, a1, h, s, cubic=None):
+    """:func:`srms_core.readout.hermite` at the samples s (m,), compiled: (Q, V) (m, n) each."""
+    s = np.ascontiguousarray(np.atleast_1d(s), dtype=float)
+    n = len(q0)
+    Q, V = np.empty((len(s), n)), np.empty((len(s), n))
+    mask = np.zeros(n, dtype=np.bool_) if cubic is None else np.ascontiguousarray(cubic, dtype=np.bool_)
+    _hermite_c(*(np.ascontiguousarray(x, dtype=float) for x in (q0, v0, a0, q1, v1, a1)), float(h), s, mask, Q, V)
+    return Q, V
+
+
 if AVAILABLE:  # pragma: no branch
     import numba
     _lu_solve = numba.njit(cache=True)(_lu_solve)
     _eom = numba.njit(cache=True)(_eom)
     _newton_c = numba.njit(cache=True)(_newton)
     error_ratio = numba.njit(cache=True)(_error_ratio)
+    _hermite_c = numba.njit(cache=True)(_hermite)
 else:
-    error_ratio = None
+    error_ratio = hermite = None
 
 
 class Compiled:

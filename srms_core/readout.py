@@ -54,23 +54,35 @@ class ReadoutMixin:
         idx = np.concatenate([lay.eta1, lay.eta2])
         out = []
         labels = list(m.basis.labels)
+        held = np.array(self._held, dtype=float)
         for i in range(len(ts)):
-            q, qd = Q[i], V[i]
-            M = m.mass_matrix(q)
-            T = 0.5 * qd @ M @ qd
-            Vp = m.potential_energy(q, self._held)
-            if m.free:
+            q, qd = Q[i].copy(), V[i].copy()
+            if m.free:                                  # the momenta need M(q): energies at once
+                M = m.mass_matrix(q)
+                energies = (float(0.5 * qd @ M @ qd), m.potential_energy(q, held))
                 ch = eq.charges(q, M, qd)
                 mom = (ch[:2], float(ch[2]))
-            else:
-                mom = functools.partial(m.momentum, q.copy(), qd.copy())
+            else:                                       # both on first access
+                energies = functools.partial(m.energy, q, qd, held)
+                mom = functools.partial(m.momentum, q, qd)
             out.append(SimState(
                 t=float(ts[i]), theta=TH[i].copy(), theta_dot=THD[i].copy(), effort=tau[i],
-                modal=q[idx].copy(), modal_dot=qd[idx].copy(), modal_labels=labels,
+                modal=q[idx], modal_dot=qd[idx], modal_labels=labels,
                 tip_deflection=tipG[i], ee_tip_deflection=tipE[i], shuttle_pose=pose[i].copy(),
-                shuttle_velocity=vel[i].copy(), energy=float(T + Vp), kinetic_energy=float(T),
-                potential_energy=float(Vp), locked=self._locked, _momentum=mom))
+                shuttle_velocity=vel[i].copy(), locked=self._locked, _energies=energies, _momentum=mom))
         return out
+
+
+#: Hermite bases in s in [0, 1] (columns: coefficients of s^0 .. s^5) of the end values
+#: (rows) q0, q1, h q0', h q1', h^2 q0'', h^2 q1'': quintic (the six conditions) and
+#: cubic (the first four; no accelerations)
+_QUINTIC = np.array([[1.0, 0.0, 0.0, -10.0, 15.0, -6.0], [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
+                     [0.0, 1.0, 0.0, -6.0, 8.0, -3.0], [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
+                     [0.0, 0.0, 0.5, -1.5, 1.5, -0.5], [0.0, 0.0, 0.0, 0.5, -1.0, 0.5]])
+_CUBIC = np.array([[1.0, 0.0, -3.0, 2.0, 0.0, 0.0], [0.0, 0.0, 3.0, -2.0, 0.0, 0.0],
+                   [0.0, 1.0, -2.0, 1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 1.0, 0.0, 0.0],
+                   [0.0] * 6, [0.0] * 6])
+_POWERS = np.arange(6.0)
 
 
 def hermite(q0, v0, a0, q1, v1, a1, h, s, cubic=None):
@@ -79,19 +91,15 @@ def hermite(q0, v0, a0, q1, v1, a1, h, s, cubic=None):
     O(h^6): the readout of energies between steps is as exact as the steps), and
     the cubic one of (q, q') for the components in the boolean mask ``cubic``
     (nq,) (joints under a stiff servo, whose accelerations alternate from step to
-    step).  Returns (q (nq,), q' (nq,))."""
-    s2 = s * s
-    s3 = s2 * s
-    s4, s5 = s3 * s, s3 * s2
-    q = (1 - 10 * s3 + 15 * s4 - 6 * s5) * q0 + (10 * s3 - 15 * s4 + 6 * s5) * q1 \
-        + h * ((s - 6 * s3 + 8 * s4 - 3 * s5) * v0 + (-4 * s3 + 7 * s4 - 3 * s5) * v1) \
-        + h * h * ((0.5 * s2 - 1.5 * s3 + 1.5 * s4 - 0.5 * s5) * a0 + (0.5 * s3 - s4 + 0.5 * s5) * a1)
-    v = (-30 * s2 + 60 * s3 - 30 * s4) * (q0 - q1) / h \
-        + (1 - 18 * s2 + 32 * s3 - 15 * s4) * v0 + (-12 * s2 + 28 * s3 - 15 * s4) * v1 \
-        + h * ((s - 4.5 * s2 + 6 * s3 - 2.5 * s4) * a0 + (1.5 * s2 - 4 * s3 + 2.5 * s4) * a1)
+    step).  ``s`` a float: returns (q (nq,), q' (nq,)); ``s`` an array (m,) (the
+    samples of one step at once): returns (q (m, nq), q' (m, nq))."""
+    s = np.asarray(s, dtype=float)
+    S = np.atleast_1d(s)[:, None] ** _POWERS                    # (m, 6): s^k
+    dS = np.zeros_like(S)
+    dS[:, 1:] = S[:, :-1] * _POWERS[1:]                          # d(s^k)/ds
+    X = np.stack([q0, q1, h * v0, h * v1, h * h * a0, h * h * a1])
+    q, v = (S @ _QUINTIC.T) @ X, (dS @ _QUINTIC.T) @ X / h
     if cubic is not None and np.any(cubic):
-        h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
-        d00, d10, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, 3 * s2 - 2 * s
-        q[cubic] = (h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1)[cubic]
-        v[cubic] = (d00 * (q0 - q1) / h + d10 * v0 + d11 * v1)[cubic]
-    return q, v
+        q[:, cubic] = ((S @ _CUBIC.T) @ X)[:, cubic]
+        v[:, cubic] = ((dS @ _CUBIC.T) @ X)[:, cubic] / h
+    return (q[0], v[0]) if s.ndim == 0 else (q, v)

@@ -36,6 +36,7 @@ class SimState:
     shuttle_pose : ndarray (3,) [m, m, rad]
     shuttle_velocity : ndarray (3,) [m/s, m/s, rad/s]
     energy, kinetic_energy, potential_energy : float [J]
+        Evaluated on first access (35 us; a node publishing joint states skips it).
     linear_momentum : ndarray (2,) [kg m/s]
     angular_momentum : float [kg m^2/s]
         About the inertial origin (O1's reference position).  Fixed base: evaluated
@@ -54,11 +55,27 @@ class SimState:
     ee_tip_deflection: np.ndarray
     shuttle_pose: np.ndarray
     shuttle_velocity: np.ndarray
-    energy: float
-    kinetic_energy: float
-    potential_energy: float
     locked: tuple
+    _energies: object = field(repr=False, compare=False, default=None)
     _momentum: object = field(repr=False, compare=False, default=None)
+
+    def _energy_pair(self):
+        if callable(self._energies):
+            T, V = self._energies()
+            self._energies = (float(T), float(V))
+        return self._energies
+
+    @property
+    def energy(self) -> float:
+        return self._energy_pair()[0] + self._energy_pair()[1]
+
+    @property
+    def kinetic_energy(self) -> float:
+        return self._energy_pair()[0]
+
+    @property
+    def potential_energy(self) -> float:
+        return self._energy_pair()[1]
 
     @property
     def momentum_deferred(self) -> bool:

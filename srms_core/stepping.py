@@ -6,9 +6,10 @@ generalised-alpha method (:mod:`srms_core.integrators`) on the equations of
 modal coordinates of the modes below ``max_frequency`` (each to its own
 amplitude, :mod:`srms_core.error_modes`), at most ``max_step``; ``step=h``: fixed
 steps.  A step ends on every break of the drives' profiles and lands on a lone
-sample time; denser samples come from the quintic Hermite interpolant of the
-steps (:func:`srms_core.readout.hermite`), on the free base with the Shuttle
-velocity that restores the conserved momenta.
+sample time (samples sparser than the step); denser samples come from the
+quintic Hermite interpolant of the steps (:func:`srms_core.readout.hermite`)
+with the accelerations of the kept modes only, on the free base with the
+Shuttle velocity that restores the conserved momenta.
 """
 from __future__ import annotations
 
@@ -81,7 +82,7 @@ class SteppingMixin:
         if np.max(np.abs(theta - self._modal[3])) > ERROR_MODES_MOVE:
             self._modal = self._error_modes(theta)
             self._eq.set_high_damping(self._modal[4])
-        w, B, (nf, nr), _, _ = self._modal
+        w, B, (nf, nr) = self._modal[:3]
         ratio = fast_step.error_ratio if self._eq.compiled is not None else error_ratio
         return ratio(w, B, nf, nr, q, self._q_ref(), qd, e, self.atol, self.rtol, AMPLITUDE_FLOOR,
                      RESOLVE_FRACTION, RESOLVE_MAX_FACTOR * self.max_frequency)
@@ -113,8 +114,11 @@ class SteppingMixin:
             nb = [b for b in breaks if t + 1e-12 < b < t_end]
             stop = min([t_end] + nb)
             if te is not None and k < len(te) and not fixed and te[k] < t + h and \
-                    (k + 1 >= len(te) or te[k + 1] >= t + h):
-                stop = min(stop, max(te[k], t + 1e-9))   # one sample in this step: land on it
+                    (k + 1 >= len(te) or te[k + 1] - te[k] >= h):
+                # a lone sample in this step (samples sparser than the step): land on it;
+                # denser samples are interpolated (landing on each would tie the step to
+                # their spacing: the clipped steps never let it grow)
+                stop = min(stop, max(te[k], t + 1e-9))
             hh = min(h, stop - t)
             if stop - t - hh < 1e-9 * hh:
                 hh = stop - t
@@ -165,14 +169,16 @@ class SteppingMixin:
             self.time = t_eval if stop - t_eval > 1e-12 else stop
             self.n_steps += 1
             self.n_rhs += r.iterations
-            if te is not None:
-                while k < len(te) and te[k] <= self.time + 1e-12:
-                    s = (te[k] - t) / hh
-                    qs, vs = hermite(q0, v0, a0, self._q, self._v, self._qdd, hh, min(max(s, 0.0), 1.0), servo)
-                    if eq.momentum_rows and 0.0 < s < 1.0:
-                        vs = eq.project(qs, vs)
-                    samples.append((te[k], qs, vs))
-                    k += 1
+            if te is not None and k < len(te) and te[k] <= self.time + 1e-12:
+                k1 = k + int(np.searchsorted(te[k:], self.time + 1e-12, side="right"))
+                s = np.clip((te[k:k1] - t) / hh, 0.0, 1.0)      # the samples of this step, at once
+                P = self._modal[5]        # accelerations of the kept modes only (error_modes)
+                interpolate = fast_step.hermite if eq.compiled is not None else hermite
+                Qs, Vs = interpolate(q0, v0, P @ a0, self._q, self._v, P @ self._qdd, hh, s, servo)
+                for i in range(k1 - k):
+                    vs = eq.project(Qs[i], Vs[i]) if eq.momentum_rows and 0.0 < s[i] < 1.0 else Vs[i]
+                    samples.append((te[k + i], Qs[i], vs))
+                k = k1
             if at_jump:
                 self._qdd = eq.acceleration(self.time, self._q, self._v)
                 self._a = self._qdd.copy()
@@ -185,5 +191,5 @@ class SteppingMixin:
                 k += 1
 
     def _initial_step(self):
-        w, _, (nf, _), _, _ = self._modal
+        w, _, (nf, _) = self._modal[:3]
         return min(self.max_step, 0.02 / float(np.max(w[:nf]))) if nf else self.max_step

@@ -108,7 +108,7 @@ def test_smooth_slews_agree_with_the_reference(name):
     ref, got, _ = _simulate(name)
     peak, rms = _errors(ref, got)
     _check_report(name, peak, rms)
-    # achieved: peak +1.9e-5 / +1.6e-5, RMS 1.8e-5 / 1.4e-5 of the peak (acceptance: 0.5 %)
+    # achieved: peak +8.1e-6 / +1.8e-5, RMS 2.4e-5 / 2.2e-5 of the peak (acceptance: 0.5 %)
     assert abs(peak) <= 1e-4 and rms <= 1e-4, (peak, rms)
 
 
@@ -126,7 +126,7 @@ def test_free_vibration_history_follows_the_reference():
     locked): the simulated history against the reference."""
     ref, got, _ = _simulate("free_vibration", every=2)
     peak, rms = _errors(ref, got)
-    assert abs(peak) <= 1e-4 and rms <= 1e-4, (peak, rms)                # achieved 1.3e-5, 2.1e-5
+    assert abs(peak) <= 1e-4 and rms <= 1e-4, (peak, rms)                # achieved -2.2e-5, 2.3e-5
 
 
 @pytest.mark.parametrize("max_frequency,n_modes", [(None, 3), (150.0, 3)])

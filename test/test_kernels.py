@@ -71,7 +71,7 @@ def test_compiled_error_ratio_equals_the_numpy_form(base):
     sim = Simulator(arm)
     sim.set_profile(0, "effort", StepBangBang(500.0, 1.0))
     sim.advance(1.5)
-    w, B, (nf, nr), _, _ = sim._modal
+    w, B, (nf, nr) = sim._modal[:3]
     assert nf > 0 and nr > 0 and len(w) > nf          # all three kinds of rows are exercised
     rng = np.random.default_rng(3)
     q, qd, q_ref = sim._q, sim._v, sim._q_ref()
@@ -86,6 +86,41 @@ def test_compiled_error_ratio_equals_the_numpy_form(base):
                 ref = engine.error_ratio(w, B, nf, nr, q_k, q_ref, qd_k, e, 1e-9, 1e-6, engine.AMPLITUDE_FLOOR,
                                              engine.RESOLVE_FRACTION, resolve_max)
                 assert abs(got - ref) <= 1e-13 * ref                # achieved 4e-15 fixed, 6e-15 free
+
+
+def _polynomial(rng, nq, degree):
+    """q(t) = sum_k C_k t^k (k <= degree) per component: (value, rate, acceleration) at t."""
+    C = rng.standard_normal((degree + 1, nq))
+    k = np.arange(degree + 1.0)
+    return lambda t: (t ** k @ C, (k * t ** np.maximum(k - 1, 0)) @ C,
+                      (k * (k - 1) * t ** np.maximum(k - 2, 0)) @ C)
+
+
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
+def test_sample_interpolant_is_exact_on_quintics_and_cubics(compiled):
+    """readout.hermite (and its compiled form) reproduce a quintic from its values, rates
+    and accelerations at both ends of a step, and a cubic from values and rates in the
+    components of the ``cubic`` mask (whatever the accelerations there), s in [0, 1]."""
+    from srms_core import fast_step
+    from srms_core.readout import hermite
+    interpolate = fast_step.hermite if compiled else hermite
+    rng = np.random.default_rng(5)
+    h, nq, s = 0.37, 7, np.linspace(0.0, 1.0, 9)
+    quintic, cubic = _polynomial(rng, nq, 5), _polynomial(rng, nq, 3)
+    mask = np.arange(nq) % 3 == 1
+    ends = []
+    for t in (0.0, h):
+        (q5, v5, a5), (q3, v3, a3) = quintic(t), cubic(t)
+        ends.append((np.where(mask, q3, q5), np.where(mask, v3, v5), np.where(mask, 1e3 * rng.standard_normal(nq), a5)))
+    (q0, v0, a0), (q1, v1, a1) = ends
+    Q, V = interpolate(q0, v0, a0, q1, v1, a1, h, s, mask)
+    for i, si in enumerate(s):
+        (q5, v5, _), (q3, v3, _) = quintic(si * h), cubic(si * h)
+        assert np.max(np.abs(Q[i] - np.where(mask, q3, q5))) <= 1e-13 * max(1.0, np.max(np.abs(q5)))
+        assert np.max(np.abs(V[i] - np.where(mask, v3, v5))) <= 1e-12 * max(1.0, np.max(np.abs(v5)))
+    if not compiled:                                             # a float s gives one sample
+        q, v = hermite(q0, v0, a0, q1, v1, a1, h, float(s[3]), mask)
+        assert q.shape == (nq,) and np.allclose(q, Q[3], rtol=1e-14, atol=0) and np.allclose(v, V[3], rtol=1e-14, atol=0)
 
 
 _SCRIPT = """

@@ -88,6 +88,24 @@ def test_interpolated_samples_keep_the_momenta_on_the_free_base():
     assert np.max(np.abs([s.angular_momentum for s in out])) <= 1e-13 * scale_H
 
 
+def test_dense_samples_leave_the_step_to_the_error_control():
+    """Samples denser than the steps are interpolated and leave the step to the error
+    control: an elbow rate-servo slew sampled every 10 ms (a node publishing at 100 Hz)
+    takes at most 10 % more steps than the unsampled run and ends in the same state
+    (landing on every sample had held the step near the sample spacing: 2306 steps)."""
+    ends = []
+    for te in (None, 0.01 * np.arange(1, 2001)):
+        sim = Simulator(_arm(locked=(True, False, True)), damping_ratio=0.05)
+        sim.set_command(1, "velocity", 0.01)                # the start: small steps, growing
+        out = sim.advance(20.0, te)
+        ends.append((sim.n_steps, sim.state()))
+    (n_plain, plain), (n_sampled, sampled) = ends
+    assert n_sampled <= 1.1 * n_plain and len(out) == 2000      # achieved 811 and 758
+    # the same motion (achieved 3.3e-8 rad; 2.9e-7 m of 0.077 m)
+    assert np.max(np.abs(sampled.theta - plain.theta)) <= 1e-7
+    assert np.max(np.abs(sampled.tip_deflection - plain.tip_deflection)) <= 1e-5 * np.max(np.abs(plain.tip_deflection))
+
+
 def test_energy_balance_with_the_work_of_the_joint_torque():
     """E(t) - E(0) = integral of tau theta' dt for a driven slew (tau from the reported
     effort, which also carries the residual spring of the released joint)."""
