@@ -22,6 +22,8 @@ FIGURES = {"mode_shapes": "figures/mode_shapes.png", "sweeps": "figures/frequenc
            "slew": "figures/bang_bang_slew.png", "dynamics": "figures/dynamics_reference.png"}
 #: Figures of the comparison with the multibody reference (next to the figure)
 DYNAMICS_JSON = "figures/dynamics_reference.json"
+#: Table 4's off-diagonal values below this are printed as a bound (rounding)
+ROUNDING = 1e-14
 #: The stored reference histories of a source checkout (test/make_reference.py)
 REFERENCE_DIR = pathlib.Path(__file__).resolve().parents[1] / "test" / "data"
 #: Reference scenarios in the report: name -> title
@@ -127,10 +129,12 @@ def reproduction_markdown(arm: ArmModel | None = None, figures: dict | None = No
     md += ["", "## Table 4: orthogonality of the exact modes", "",
            "Normalised generalised mass |M_mn| / sqrt(M_mm M_nn), free base, joints 1-1-1, three exact modes",
            "(Section 4). The paper's values come from its determinant's mode shapes; ours from the",
-           "full model's null vectors, integrated with 160-point Gauss-Legendre quadrature per link.", ""]
+           "full model's null vectors, integrated with 160-point Gauss-Legendre quadrature per link",
+           f"(off-diagonal values below {ROUNDING:.0e} are rounding, and differ between numpy builds).", ""]
     M = _table4(arm)
     rows = [[f"mode {i + 1}"] + [f"{paper_data.TABLE4[i][j]:.0e}" for j in range(3)]
-            + [f"{M[i, j]:.1e}" for j in range(3)] for i in range(3)]
+            + [f"{M[i, j]:.1e}" if i == j or M[i, j] >= ROUNDING else f"< {ROUNDING:.0e}" for j in range(3)]
+            for i in range(3)]
     md.append(_table(["", "paper 1", "paper 2", "paper 3", "ours 1", "ours 2", "ours 3"], rows))
     if "slew" in figures:
         md += ["", "## A bang-bang slew of the loaded arm", "",
