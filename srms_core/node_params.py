@@ -30,7 +30,7 @@ NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
     "srms_sim": ("joints", "command_interface", "publish_rate", "integration_step", "real_time_factor",
                  "damping_ratio", "basis", "max_frequency", "modes_per_link", "high_mode_damping", "foreshortening",
                  "integrator.method", "integrator.reference_solver", "integrator.step", "integrator.adaptive",
-                 "integrator.rho_inf", "integrator.rtol", "integrator.atol",
+                 "integrator.max_step", "integrator.rho_inf", "integrator.rtol", "integrator.atol",
                  "start_paused", "publish_clock", "frame_id", "diagnostics_period", "arm_shape.rate",
                  "arm_shape.scale"),
 }

@@ -1,4 +1,5 @@
 """Messages of the simulator node, built from one ``Simulator.state()``."""
+import array
 from collections.abc import Mapping
 
 import numpy as np
@@ -21,42 +22,50 @@ def _list(st, name) -> list:
     return np.asarray(get(st, name), dtype=float).ravel().tolist()
 
 
+def _array(st, name) -> array.array:
+    return array.array("d", _list(st, name))
+
+
 def stamp(t_ns: int) -> Time:
     return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
 
 
-def joint_state(st, joints, t_ns: int) -> JointState:
-    msg = JointState(name=list(joints))
-    msg.header.stamp = stamp(t_ns)
-    msg.position = _list(st, "theta")
-    msg.velocity = _list(st, "theta_dot")
-    msg.effort = _list(st, "effort")
-    return msg
+class StateMessages:
+    """joint_states, tip_deflection, ~/modal_state and /clock of one state: built once
+    and refilled for every publish period (``publish`` serialises the message at once,
+    so one instance per topic suffices; building them afresh took about 30 us of the
+    0.33 ms a period may take at 100 Hz and 30x real time)."""
 
+    def __init__(self):
+        self.joint_state = JointState()
+        self.tip_deflection = Vector3Stamped()
+        self.modal_state = Float64MultiArray()
+        self.clock = Clock()
+        self._layout_key = None
 
-def tip_deflection(st, frame_id: str, t_ns: int) -> Vector3Stamped:
-    msg = Vector3Stamped()
-    msg.header.stamp = stamp(t_ns)
-    msg.header.frame_id = frame_id
-    d = _list(st, "tip_deflection")
-    msg.vector.x, msg.vector.y, msg.vector.z = d[0], d[1], d[2]
-    return msg
-
-
-def modal_state(st) -> Float64MultiArray:
-    """2 x k row-major: row 0 the modal coordinates eta, row 1 their rates;
-    dim[1].label lists the k mode labels, comma separated."""
-    eta, eta_dot = _list(st, "modal"), _list(st, "modal_dot")
-    k = len(eta)
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=MODAL_ROWS, size=2, stride=2 * k),
-                      MultiArrayDimension(label=",".join(str(x) for x in get(st, "modal_labels")), size=k, stride=k)]
-    msg.data = eta + eta_dot
-    return msg
-
-
-def clock(t_ns: int) -> Clock:
-    return Clock(clock=stamp(t_ns))
+    def fill(self, st, joints, frame_id: str, t_ns: int) -> "StateMessages":
+        """Refill the four messages from state ``st`` at time ``t_ns`` [ns]."""
+        sec, nanosec = divmod(int(t_ns), 1_000_000_000)
+        js, tip, modal = self.joint_state, self.tip_deflection, self.modal_state
+        for stamp_ in (js.header.stamp, tip.header.stamp, self.clock.clock):
+            stamp_.sec, stamp_.nanosec = sec, nanosec
+        js.name = list(joints)
+        js.position = _array(st, "theta")
+        js.velocity = _array(st, "theta_dot")
+        js.effort = _array(st, "effort")
+        tip.header.frame_id = frame_id
+        tip.vector.x, tip.vector.y, tip.vector.z = _list(st, "tip_deflection")[:3]
+        eta, eta_dot = _array(st, "modal"), _array(st, "modal_dot")
+        labels = tuple(str(x) for x in get(st, "modal_labels"))
+        if self._layout_key != (labels, len(eta)):
+            # 2 x k row-major: row 0 the modal coordinates eta, row 1 their rates;
+            # dim[1].label lists the k mode labels, comma separated
+            k = len(eta)
+            modal.layout.dim = [MultiArrayDimension(label=MODAL_ROWS, size=2, stride=2 * k),
+                                MultiArrayDimension(label=",".join(labels), size=k, stride=k)]
+            self._layout_key = (labels, k)
+        modal.data = eta + eta_dot
+        return self
 
 
 def diagnostics(t_ns: int, level: bytes, message: str, values: dict) -> DiagnosticArray:

@@ -41,14 +41,14 @@ FREE_RUN_WALL = 0.02
 FREE_RUN_MAX_PERIODS = RELIABLE.depth
 # besides the arm parameters (but brakes act at once), these take effect at ~/reset
 REBUILD = ("damping_ratio", "high_mode_damping", "basis", "max_frequency", "modes_per_link", "foreshortening", "integrator.method",
-           "integrator.reference_solver", "integrator.step", "integrator.adaptive", "integrator.rho_inf",
+           "integrator.reference_solver", "integrator.step", "integrator.adaptive", "integrator.max_step", "integrator.rho_inf",
            "integrator.rtol", "integrator.atol")
 
 
 def integrator_steps(values):
     """(fixed step or None, largest step) [s] of the core simulator for the node's parameters."""
     if values["integrator.adaptive"]:
-        return None, 1.0 / values["publish_rate"]
+        return None, values["integrator.max_step"]
     step = values["integrator.step"] or values["integration_step"]
     return step, step
 
@@ -95,6 +95,7 @@ class SimNode(Node):
         self._batch = 1  # publish periods per executor turn at real_time_factor 0 (adapted)
         self._window = (time.monotonic(), 0)
         self._energy_ref, self._passive = None, True
+        self._messages = msgs.StateMessages()
         self._js_pub = self.create_publisher(JointState, "joint_states", RELIABLE)
         self._tip_pub = self.create_publisher(Vector3Stamped, "tip_deflection", RELIABLE)
         self._modal_pub = self.create_publisher(Float64MultiArray, "~/modal_state", RELIABLE)
@@ -226,11 +227,12 @@ class SimNode(Node):
         v = self.guard.values
         if self._energy_ref is None:
             self._energy_ref = float(msgs.get(st, "energy"))
-        self._js_pub.publish(msgs.joint_state(st, v["joints"], self.t_ns))
-        self._tip_pub.publish(msgs.tip_deflection(st, v["frame_id"], self.t_ns))
-        self._modal_pub.publish(msgs.modal_state(st))
+        m = self._messages.fill(st, v["joints"], v["frame_id"], self.t_ns)
+        self._js_pub.publish(m.joint_state)
+        self._tip_pub.publish(m.tip_deflection)
+        self._modal_pub.publish(m.modal_state)
         if v["publish_clock"] and not self.get_parameter("use_sim_time").value:
-            self._clock_pub.publish(msgs.clock(self.t_ns))
+            self._clock_pub.publish(m.clock)
         if shape:
             self._publish_shape()
 

@@ -50,9 +50,13 @@ SIM_PARAMS = (
               choices=("DOP853", "RK45", "Radau", "BDF", "LSODA")),
     NodeParam("integrator.step", 0.0, "fixed generalized-alpha step; 0 = integration_step (applied at ~/reset)",
               unit="s", low=0.0, high=0.1),
-    NodeParam("integrator.adaptive", True, "error-controlled steps (integrator.rtol/atol, at most one publish "
-              "period), as the core simulator's default; false: fixed steps (integrator.step), bounded cost "
+    NodeParam("integrator.adaptive", True, "error-controlled steps (integrator.rtol/atol, at most "
+              "integrator.max_step), as the core simulator's default; false: fixed steps (integrator.step), bounded cost "
               "per step, accuracy of the stiff rotor mode only for steps well below 1 ms (applied at ~/reset)"),
+    NodeParam("integrator.max_step", 0.1, "largest error-controlled step, the core simulator's default "
+              "(a step also ends at every command and, at real_time_factor > 0, at every publication; "
+              "published states between steps are interpolated to the steps' accuracy) (applied at ~/reset)",
+              unit="s", low=1e-4, high=10.0),
     NodeParam("integrator.rho_inf", 0.98, "generalized-alpha spectral radius at infinite frequency "
               "(1: no numerical dissipation) (applied at ~/reset)", low=0.0, high=1.0),
     NodeParam("integrator.rtol", 1e-6, "relative tolerance of the adaptive or reference integrator "

@@ -313,6 +313,7 @@ def test_step_output_equals_the_core_simulator(context, executor, client_node):
         executor.remove_node(r.node)
         r.node.destroy_node()
     sim = _default_factory(seen["arm"], seen["values"])
+    assert sim.step is None and sim.max_step == 0.1 == seen["values"]["integrator.max_step"]  # the core's default
     sim.advance(0.01)
     sim.set_commands([(0, "velocity", 0.02)], ramp=0.01)
     for _ in range(40):
@@ -357,6 +358,7 @@ def test_free_run_publishes_every_period_what_the_core_computes(context, executo
     stamps = sorted(t for t in got if t > t_cmd)
     assert len(stamps) >= 20 and set(stamps) <= set(published)
     sim = _default_factory(seen["arm"], seen["values"])
+    assert sim.step is None and sim.max_step == 0.1 == seen["values"]["integrator.max_step"]  # the core's default
     sim.advance(0.01)
     sim.set_commands([(0, "velocity", 0.02)], ramp=0.01)
     t, refs = t_cmd, []
@@ -368,12 +370,14 @@ def test_free_run_publishes_every_period_what_the_core_computes(context, executo
         refs.append(np.concatenate([st.theta, st.theta_dot, st.effort]))
     refs, gots = np.array(refs), np.array([got[t] for t in stamps])
     # per quantity (angle, rate, effort of each joint), against its range over the run: the
-    # batches take other integrator steps (landing on the samples), so they agree to the
-    # integration tolerance, not to rounding
+    # batches take other integrator steps (up to integrator.max_step, the periods' states
+    # interpolated between them), so they agree to the integration tolerance, not to rounding
     span = np.ptp(refs, axis=0) + 1e-12
     worst = np.max(np.abs(gots - refs) / span, axis=0)
-    assert np.all(worst[[0, 1, 2, 6, 7, 8]] <= 1e-5)      # angles and efforts: achieved 7e-10 .. 5.4e-6
+    # angles and efforts: achieved 3.4e-11 .. 1.1e-5 over runs (the batches, and so the
+    # steps, follow the wall time each batch takes)
+    assert np.all(worst[[0, 1, 2, 6, 7, 8]] <= 3e-5)
     # rates of the locked joints carry the joint-spring modes above the cut-off, which the
-    # error control leaves unresolved (achieved 5.4e-6 shoulder, 3.4e-4 elbow, 3.4e-5 wrist)
+    # error control leaves unresolved (achieved up to 2.7e-6 shoulder, 5.1e-4 elbow, 5.2e-5 wrist)
     assert np.all(worst[[3, 4, 5]] <= 1e-3)
     assert abs(st.theta_dot[0]) > 1e-3                               # it moved
