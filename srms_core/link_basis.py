@@ -56,13 +56,26 @@ def constraint_shapes(L: float) -> list[Shape]:
 
 
 def fixed_interface_beta(n: int) -> np.ndarray:
-    """First n roots of cos(beta) cosh(beta) = 1, beta > 0 (clamped-clamped beam), shape (n,)."""
-    from scipy.optimize import brentq
-    f = lambda b: math.cos(b) - 1.0 / math.cosh(b)  # same roots, bounded
+    """First n roots of cos(beta) cosh(beta) = 1, beta > 0 (clamped-clamped beam), shape (n,).
+
+    Newton's method on cos b - 1/cosh b (the same roots, bounded) from (r + 1/2) pi,
+    where the slope is -+1 and the root lies within 2 exp(-(r + 1/2) pi): quadratic
+    convergence, at most 4 iterations for r <= 200.  Not scipy.optimize.brentq (as
+    before): importing scipy.optimize took 0.18 s of the CLI simulation's start-up
+    (1.34 -> 1.16 s, best of 5), and nothing else on the simulation's path needs it."""
     out = []
     for r in range(1, n + 1):
-        guess = (r + 0.5) * math.pi
-        out.append(brentq(f, guess - 0.5, guess + 0.5, xtol=1e-15, rtol=1e-15))
+        b = (r + 0.5) * math.pi
+        for _ in range(50):
+            f = math.cos(b) - 1.0 / math.cosh(b)
+            df = -math.sin(b) + math.tanh(b) / math.cosh(b)
+            step = f / df
+            b -= step
+            if abs(step) <= 4e-16 * b:
+                break
+        else:
+            raise RuntimeError(f"fixed_interface_beta: root {r} did not converge")
+        out.append(b)
     return np.array(out)
 
 

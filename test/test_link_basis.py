@@ -4,10 +4,11 @@ exact modal analysis for the assembled reduced model."""
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.optimize
 
 import srms_core
 from srms_core.eigen import frequencies
-from srms_core.link_basis import craig_bampton_basis, fixed_interface_modes, residual_shapes
+from srms_core.link_basis import craig_bampton_basis, fixed_interface_beta, fixed_interface_modes, residual_shapes
 from srms_core.reduced_model import ReducedModel
 
 from fem_reference import beam_matrices
@@ -20,6 +21,18 @@ def _clamped_clamped_fem(n=64):
     K, M = beam_matrices(EI, M_B, L, n)
     inner = np.arange(2, 2 * n)                       # drop v, v' at both ends
     return K[np.ix_(inner, inner)], M[np.ix_(inner, inner)], np.linspace(0.0, L, n + 1)
+
+
+def test_clamped_clamped_wavenumbers_are_the_roots_of_the_frequency_equation():
+    """fixed_interface_beta (Newton) against scipy's brentq on brackets around (r + 1/2) pi,
+    and the first three against the tabulated 4.7300407449, 7.8532046241, 10.9956078380
+    (Blevins, Formulas for natural frequency and mode shape, Table 8-1)."""
+    beta = fixed_interface_beta(60)
+    f = lambda b: np.cos(b) - 1.0 / np.cosh(b)
+    ref = np.array([scipy.optimize.brentq(f, (r + 0.5) * np.pi - 0.5, (r + 0.5) * np.pi + 0.5, xtol=1e-15, rtol=1e-15)
+                    for r in range(1, 61)])
+    assert np.max(np.abs(beta / ref - 1.0)) <= 1e-15                   # achieved 2.2e-16
+    assert beta[:3] == pytest.approx([4.7300407449, 7.8532046241, 10.9956078380], abs=1e-10)
 
 
 def test_fixed_interface_modes_are_the_clamped_clamped_modes():
