@@ -12,7 +12,9 @@
    base): the shoulder's rate servo flies 1 mrad/s for 480 s, the brake is applied
    at 540 s, free residual vibration to 600 s:
    ``python -m srms_core simulate --base free --rate 1:0.001:480:540 --duration 600``
-   (goal >= 1000x real time), and the same in-process.
+   (goal >= 1000x real time), and the same in-process; the same command for 1 ms
+   (the CLI's start-up), and the floor of any compiled run from the command line:
+   importing numpy, scipy.linalg and numba and one call of a cached compiled function.
 3. **Compiled kernels**: the in-process slew with ``SRMS_NUMBA=0`` (numpy path),
    ratio to the numba path.
 4. **State readout**: cost per sample (10 000 samples against none).
@@ -111,6 +113,15 @@ def cli_slew(repeats):
         w, _ = _best(lambda: subprocess.run(cmd, check=True, capture_output=True), repeats)
         short = [c if c != "600" else "0.001" for c in cmd]       # the same command for 1 ms: start-up
         w_start, _ = _best(lambda: subprocess.run(short, check=True, capture_output=True), repeats)
+        # the floor under any CLI run of this design: the interpreter importing numpy,
+        # scipy.linalg and numba and calling one trivial cached compiled function (numba
+        # initialises its dispatch on the first call); no srms code
+        script = Path(d) / "floor.py"
+        script.write_text("import numpy, scipy.linalg, numba\n@numba.njit(cache=True)\ndef f(x):\n"
+                          "    return x + 1.0\nf(1.0)\n")
+        floor = [sys.executable, str(script)]
+        subprocess.run(floor, check=True, capture_output=True)    # compiles into numba's cache
+        w_floor, _ = _best(lambda: subprocess.run(floor, check=True, capture_output=True), repeats)
     _slew_in_process()
     w_in, stats = _best(_slew_in_process, repeats)
     script = ("import time, sys; sys.path.insert(0, %r); import bench_simulate as b; b._slew_in_process(); "
@@ -119,7 +130,8 @@ def cli_slew(repeats):
                          capture_output=True, text=True)
     w_numpy = float(out.stdout.strip().splitlines()[-1])
     return {"cli_wall_s": w, "cli_real_time_factor": 600.0 / w, "cli_startup_s": w_start,
-            "cli_real_time_factor_bound": 600.0 / w_start, "in_process_wall_s": w_in,
+            "cli_real_time_factor_bound": 600.0 / w_start, "import_floor_s": w_floor,
+            "import_floor_real_time_factor_bound": 600.0 / w_floor, "in_process_wall_s": w_in,
             "in_process_real_time_factor": 600.0 / w_in, "integrator": stats,
             "numpy_path_wall_s": w_numpy, "numba_speedup": w_numpy / w_in}
 
@@ -158,6 +170,9 @@ def main(argv=None):
           f"{s['integrator']['steps']} steps")
     print(f"  CLI start-up (the same command for 1 ms) {s['cli_startup_s']:.2f} s: alone it bounds the CLI "
           f"at {s['cli_real_time_factor_bound']:.0f}x on 600 s")
+    print(f"  importing numpy, scipy.linalg and numba and one cached numba call, no srms code: "
+          f"{s['import_floor_s']:.2f} s, the floor of any compiled CLI run: "
+          f"{s['import_floor_real_time_factor_bound']:.0f}x on 600 s")
     print(f"  numpy path (SRMS_NUMBA=0) {s['numpy_path_wall_s']:.2f} s: numba {s['numba_speedup']:.1f}x faster")
     print(f"state readout: {res['readout']['per_sample_us']:.0f} us per sample")
     if a.json:
