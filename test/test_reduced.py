@@ -134,6 +134,8 @@ def test_momentum_matches_the_noether_charges():
     p = m.mass_matrix(q) @ qd                      # generalised momenta
     assert np.allclose(P, p[:2], rtol=1e-12)
     assert math.isclose(H, p[2] + q[0] * p[1] - q[1] * p[0], rel_tol=1e-12)
+    # the charge rows that the free-base integration and the sample projection solve with
+    assert np.allclose(m.charge_matrix(q) @ qd, [P[0], P[1], H], rtol=1e-12, atol=0.0)
 
 
 def test_kinetic_energy_of_a_rigid_rotation_about_the_shoulder():

@@ -88,6 +88,27 @@ def test_interpolated_samples_keep_the_momenta_on_the_free_base():
     assert np.max(np.abs([s.angular_momentum for s in out])) <= 1e-13 * scale_H
 
 
+def test_projection_restores_the_momenta_summed_body_by_body():
+    """Equations.project (the velocity correction of interpolated samples on the free
+    base) changes only the Shuttle's velocity and restores the conserved momenta, summed
+    body by body (ReducedModel.momentum: not the mass matrix's charge rows it solves
+    with), from a velocity perturbed far beyond the interpolation error."""
+    sim = Simulator(_arm(locked=(False, True, True), base="free"))
+    sim.set_profile(0, "effort", SmoothBangBang(200.0, 5.0))
+    sim.advance(7.0)
+    m, q, qd = sim.model, sim._q, sim._v
+    P0, H0 = m.momentum(q, qd)
+    bad = qd + 1e-3 * np.random.default_rng(2).standard_normal(len(qd))
+    P_bad, H_bad = m.momentum(q, bad)
+    fixed = sim._eq.project(q, bad)
+    P, H = m.momentum(q, fixed)
+    scale_P, scale_H = ARM.Ms * 1e-3, ARM.Is * 1e-3 + ARM.Ms * 1e-3 * ARM.dy
+    assert np.max(np.abs(P_bad - P0)) > scale_P and abs(H_bad - H0) > scale_H     # 7.7 and 5.0 scales off
+    assert np.array_equal(fixed[3:], bad[3:])
+    # achieved: 5.6e-14 and 7.3e-15 of the scales
+    assert np.max(np.abs(P - P0)) <= 3e-13 * scale_P and abs(H - H0) <= 3e-13 * scale_H
+
+
 def test_dense_samples_leave_the_step_to_the_error_control():
     """Samples denser than the steps are interpolated and leave the step to the error
     control: an elbow rate-servo slew sampled every 10 ms (a node publishing at 100 Hz)
