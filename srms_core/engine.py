@@ -187,6 +187,7 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
         self.n_rhs = 0
         self.n_steps = 0
         self.n_rejected = 0
+        self.n_damped = 0
         self.reset()
 
     # -- configuration ----------------------------------------------------------------------
@@ -312,9 +313,12 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
                 "rtol": self.rtol, "atol": self.atol}
 
     def statistics(self) -> dict:
-        """Work done so far: steps, rejected steps, right-hand sides / Newton residuals, Jacobians."""
+        """Work done so far: steps, rejected steps, right-hand sides / Newton residuals,
+        Jacobians, and the steps taken by the damped Newton fallback (the chord iteration
+        did not converge: across a servo's saturation knee, after a torque step)."""
         return {"steps": int(self.n_steps), "rejected_steps": int(self.n_rejected),
-                "rhs_evaluations": int(self.n_rhs), "jacobians": int(self.integrator.n_jacobians)}
+                "rhs_evaluations": int(self.n_rhs), "jacobians": int(self.integrator.n_jacobians),
+                "damped_newton_steps": int(self.n_damped)}
 
     def reset(self) -> None:
         """Back to t = 0: the arm's brakes and joint angles, at rest, undeformed,

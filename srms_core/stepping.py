@@ -132,6 +132,7 @@ class SteppingMixin:
                 except NewtonFailure:
                     r = ga.step_damped(sys_t, t, self._q, self._v, self._qdd, self._a, hh)
                     ga.reset_jacobian()
+                    self.n_damped += 1
             except NewtonFailure as e:
                 # a stiff transient (a saturating servo, a torque step): smaller steps; a fixed
                 # step is covered by error-controlled substeps that end on its own end time

@@ -109,6 +109,36 @@ def test_projection_restores_the_momenta_summed_body_by_body():
     assert np.max(np.abs(P - P0)) <= 3e-13 * scale_P and abs(H - H0) <= 3e-13 * scale_H
 
 
+def test_damped_newton_fallback_is_counted_and_solves_the_same_step(monkeypatch):
+    """A step whose chord iteration fails is taken by the damped Newton method: counted in
+    statistics()['damped_newton_steps'], and the same solution of the step's equations
+    (the run goes on as without the failure)."""
+    from srms_core.integrators import NewtonFailure
+    runs = []
+    for fail in (False, True):
+        sim = Simulator(_arm(locked=(False, True, True)))
+        sim.set_profile(0, "effort", SmoothBangBang(200.0, 5.0))
+        sim.advance(1.0)
+        if fail:
+            step, calls = sim.integrator.step, []
+
+            def failing(*args, **kwargs):
+                if not calls:
+                    calls.append(1)
+                    raise NewtonFailure("planted")
+                return step(*args, **kwargs)
+            monkeypatch.setattr(sim.integrator, "step", failing)
+        sim.advance(1.0)
+        runs.append(sim)
+    plain, damped = runs
+    assert plain.statistics()["damped_newton_steps"] == 0 and damped.statistics()["damped_newton_steps"] == 1
+    assert damped.statistics()["steps"] == plain.statistics()["steps"]
+    a, b = plain.state(), damped.state()
+    # achieved 8.2e-13 rad and 5.3e-9 of the elastic coordinates (the Newton tolerance)
+    assert np.max(np.abs(a.theta - b.theta)) <= 1e-11
+    assert np.max(np.abs(a.modal - b.modal)) <= 5e-8 * np.max(np.abs(a.modal))
+
+
 def test_dense_samples_leave_the_step_to_the_error_control():
     """Samples denser than the steps are interpolated and leave the step to the error
     control: an elbow rate-servo slew sampled every 10 ms (a node publishing at 100 Hz)
