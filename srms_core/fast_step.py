@@ -140,7 +140,7 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
         for i in range(n):
             x[i] += dx[i]
             ad = scale[i] * abs(dx[i])
-            if ad > size:
+            if not ad <= size:                     # a NaN too: it must not pass for converged
                 size = ad
         it += 1
         if not math.isfinite(size):

@@ -13,6 +13,8 @@ Shuttle velocity that restores the conserved momenta.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import fast_step
@@ -25,6 +27,14 @@ from .validation import floats, number
 from .yaml_safe import excerpt
 
 __all__ = ["SteppingMixin"]
+
+
+def _finite(r, t):
+    """The step result ``r``, or NewtonFailure if its state is not finite (a diverged
+    iteration must not pass for a step)."""
+    if not (np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.qd)) and np.all(np.isfinite(r.qdd))):
+        raise NewtonFailure(f"the step to t = {t:.6g} s gave a non-finite state")
+    return r
 
 
 class SteppingMixin:
@@ -128,9 +138,9 @@ class SteppingMixin:
             sys_t = AtTime(eq, t_force)
             try:
                 try:
-                    r = ga.step(sys_t, t, self._q, self._v, self._qdd, self._a, hh)
+                    r = _finite(ga.step(sys_t, t, self._q, self._v, self._qdd, self._a, hh), t_eval)
                 except NewtonFailure:
-                    r = ga.step_damped(sys_t, t, self._q, self._v, self._qdd, self._a, hh)
+                    r = _finite(ga.step_damped(sys_t, t, self._q, self._v, self._qdd, self._a, hh), t_eval)
                     ga.reset_jacobian()
                     self.n_damped += 1
             except NewtonFailure as e:
@@ -156,8 +166,11 @@ class SteppingMixin:
             if self.step is None:
                 err = self._error_norm(ga.error_estimate(hh, self._qdd, r.qdd), r.q, r.qd)
                 fac = 0.9 * err ** (-1.0 / 3.0) if err > 0 else 2.0
-                if err > 1.0:
-                    h = hh * max(0.2, fac)
+                if not err <= 1.0:                       # a NaN too
+                    if hh <= 1e-9:
+                        raise IntegrationError(f"the local error estimate is {err:g} even at a step of "
+                                               f"{hh:g} s at t = {t:.6g} s")
+                    h = hh * max(0.2, fac) if math.isfinite(fac) else 0.25 * hh
                     self.n_rejected += 1
                     continue
                 cand = min(self.max_step, hh * min(2.0, max(0.3, fac)))

@@ -591,6 +591,39 @@ def test_simulate_report_is_json_ready():
     assert rep3["tip_deflection"][0][0] > 0.005
 
 
+def test_energy_growth_of_a_run_without_inputs_is_flagged():
+    """A free vibration cannot gain energy.  From a link-2 constraint-shape start (1 cm at
+    the tip) with high_mode_damping 0 the steps pump energy into the unresolved modes
+    above the cut-off (+1.2 % in 0.3 s; +1350x in 10 s without foreshortening): the report
+    says so in one warning.  With the default high-mode damping the energy decays
+    (3.58 -> 0.54 J) and there is none."""
+    start = [0, 0, 0, 0, 0.01, 0, 0, 0]
+    bad = simulate_report(_arm(), 0.3, initial_modal=start, high_mode_damping=0.0, sample_dt=0.01)
+    assert max(bad["energy"]) > 1.01 * bad["energy"][0]
+    assert len(bad["warnings"]) == 1 and "grew from 3.58061 J" in bad["warnings"][0]
+    good = simulate_report(_arm(), 0.3, initial_modal=start, sample_dt=0.01)
+    assert max(good["energy"]) == good["energy"][0] and good["warnings"] == []
+
+
+def test_a_violent_start_gives_finite_states_or_an_integration_error():
+    """Without foreshortening, 1 cm at link 2's tip in its constraint shape made the
+    compiled Newton iteration report convergence on a NaN state (a NaN correction passed
+    its max-norm test), and the step control accepted it (a NaN error estimate is not
+    > 1): the states were NaN from the first step on.  Now a non-finite step is a failed
+    one (smaller steps, at the end IntegrationError); each of the two guards (the
+    compiled iteration's NaN test, the step's finiteness test) alone passes this test,
+    and it fails without both."""
+    sim = Simulator(_arm(), foreshortening=False)
+    sim.set_modal([0, 0, 0, 0, 0.01, 0, 0, 0])
+    E0 = sim.state().energy
+    out = []
+    for _ in range(10):                                         # a first step of 5 ms
+        sim.advance(0.005)
+        out.append(sim.state())
+    assert all(np.all(np.isfinite(s.modal)) and np.isfinite(s.energy) for s in out)
+    assert out[-1].energy <= E0                                 # damped (high_mode_damping 0.01)
+
+
 def test_scenario_helpers():
     a = bang_bang_slew(_arm(), 0, 1000.0, 2.0, 5.0, sample_dt=1.0)
     b = smooth_bang_bang_slew(_arm(), 0, 1000.0, 2.0, 5.0, sample_dt=1.0)

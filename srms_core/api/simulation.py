@@ -162,7 +162,28 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     out["summary"] = summary
     from ..certify import domain_warnings
     out["warnings"] = list(domain_warnings(arm))     # parameters outside the certified domain
+    if not used and not events:
+        out["warnings"] += _energy_growth_warnings(E, sim.max_frequency)
     return out
+
+
+#: Relative energy growth above which a run without inputs is flagged
+ENERGY_GROWTH_TOL = 1e-3
+
+
+def _energy_growth_warnings(energy, max_frequency: float) -> list[str]:
+    """A warning if the energy (n,) [J] of a run without inputs (a free vibration, which
+    damping can only decrease) grows by more than ENERGY_GROWTH_TOL: the modes above the
+    cut-off then carry the motion unresolved and the steps pump energy into them (a
+    constraint-shape start with high_mode_damping 0: 3.58 J -> 3.90 J in 1 s)."""
+    E = np.asarray(energy, dtype=float)
+    growth = float(np.max(E) - E[0]) if len(E) else 0.0
+    if not growth > ENERGY_GROWTH_TOL * abs(E[0]) + 1e-12:
+        return []
+    return [f"the energy of this run without inputs grew from {E[0]:.6g} J to {np.max(E):.6g} J "
+            f"({growth / max(abs(E[0]), 1e-300):+.2%}): not a solution of the model; modes above the "
+            f"cut-off ({max_frequency:g} rad/s) carry the motion unresolved: raise high_mode_damping or "
+            f"max_frequency"]
 
 
 def series_to_csv(report: dict) -> str:
