@@ -106,7 +106,7 @@ def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float
     # deflection is kept; their vibration, which the basis does not represent, is not)
     # (of the equations themselves: a servo-driven joint is free there, so that its
     # slewing, a mechanism mode, is not damped)
-    wd, Bd = (w, B) if not any(servo) else pencil_modes(K0, M)[::2]
+    wd, _, Bd = (w, Phi, B) if not any(servo) else pencil_modes(K0, M)
     hd = wd >= max_frequency
     C_high = None
     if high_mode_damping > 0.0 and np.any(hd):

@@ -17,7 +17,7 @@ import numpy as np
 from . import kernels
 from .joints import SATURATION_KNEE
 
-__all__ = ["AVAILABLE", "Compiled", "error_ratio", "hermite"]
+__all__ = ["AVAILABLE", "Compiled", "error_ratio", "hermite_kernel"]
 
 AVAILABLE = kernels.AVAILABLE
 #: drive modes as integers
@@ -215,48 +215,40 @@ def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac, resolve_f
     return r
 
 
-def _hermite(q0, v0, a0, q1, v1, a1, h, s, cubic, Q, V):
+def _hermite(q0, v0, a0, q1, v1, a1, h, s, cubic, quintic_basis, cubic_basis, Q, V):
     """The interpolant of :func:`srms_core.readout.hermite` at the samples s (m,) of a
-    step, into Q and V (m, n): quintic, cubic where ``cubic`` (n,) is True."""
+    step, into Q and V (m, n), with readout's bases (6, 6) of the end values (q0,
+    q1 - q0, h q0', h q1', h^2 q0'', h^2 q1''): quintic, cubic where ``cubic``."""
+    n = q0.shape[0]
+    wq = np.empty((2, 6))
+    wv = np.empty((2, 6))
+    x = np.empty(6)
     for i in range(s.shape[0]):
-        x = s[i]
-        x2 = x * x
-        x3 = x2 * x
-        x4 = x3 * x
-        x5 = x4 * x
-        w0 = 1.0 - 10.0 * x3 + 15.0 * x4 - 6.0 * x5
-        w2 = h * (x - 6.0 * x3 + 8.0 * x4 - 3.0 * x5)
-        w3 = h * (-4.0 * x3 + 7.0 * x4 - 3.0 * x5)
-        w4 = h * h * (0.5 * x2 - 1.5 * x3 + 1.5 * x4 - 0.5 * x5)
-        w5 = h * h * (0.5 * x3 - x4 + 0.5 * x5)
-        d0 = (-30.0 * x2 + 60.0 * x3 - 30.0 * x4) / h
-        d2 = 1.0 - 18.0 * x2 + 32.0 * x3 - 15.0 * x4
-        d3 = -12.0 * x2 + 28.0 * x3 - 15.0 * x4
-        d4 = h * (x - 4.5 * x2 + 6.0 * x3 - 2.5 * x4)
-        d5 = h * (1.5 * x2 - 4.0 * x3 + 2.5 * x4)
-        c0 = 1.0 - 3.0 * x2 + 2.0 * x3
-        c2 = h * (x - 2.0 * x2 + x3)
-        c3 = h * (x3 - x2)
-        e0 = (6.0 * x2 - 6.0 * x) / h
-        e2 = 1.0 - 4.0 * x + 3.0 * x2
-        e3 = 3.0 * x2 - 2.0 * x
-        for j in range(q0.shape[0]):
-            if cubic[j]:
-                Q[i, j] = c0 * q0[j] + (1.0 - c0) * q1[j] + c2 * v0[j] + c3 * v1[j]
-                V[i, j] = e0 * (q0[j] - q1[j]) + e2 * v0[j] + e3 * v1[j]
-            else:
-                Q[i, j] = w0 * q0[j] + (1.0 - w0) * q1[j] + w2 * v0[j] + w3 * v1[j] + w4 * a0[j] + w5 * a1[j]
-                V[i, j] = d0 * (q0[j] - q1[j]) + d2 * v0[j] + d3 * v1[j] + d4 * a0[j] + d5 * a1[j]
-
-
-def hermite(q0, v0, a0, q1, v1, a1, h, s, cubic=None):
-    """:func:`srms_core.readout.hermite` at the samples s (m,), compiled: (Q, V) (m, n) each."""
-    s = np.ascontiguousarray(np.atleast_1d(s), dtype=float)
-    n = len(q0)
-    Q, V = np.empty((len(s), n)), np.empty((len(s), n))
-    mask = np.zeros(n, dtype=np.bool_) if cubic is None else np.ascontiguousarray(cubic, dtype=np.bool_)
-    _hermite_c(*(np.ascontiguousarray(x, dtype=float) for x in (q0, v0, a0, q1, v1, a1)), float(h), s, mask, Q, V)
-    return Q, V
+        for b in range(2):
+            B = quintic_basis if b == 0 else cubic_basis
+            for c in range(6):
+                p = 0.0                                  # sum_k B[c, k] s^k and its s-derivative
+                dp = 0.0
+                for k in range(5, -1, -1):
+                    dp = dp * s[i] + p
+                    p = p * s[i] + B[c, k]
+                wq[b, c] = p
+                wv[b, c] = dp / h
+        for j in range(n):
+            x[0] = q0[j]
+            x[1] = q1[j] - q0[j]
+            x[2] = h * v0[j]
+            x[3] = h * v1[j]
+            x[4] = h * h * a0[j]
+            x[5] = h * h * a1[j]
+            b = 1 if cubic[j] else 0
+            acc_q = 0.0
+            acc_v = 0.0
+            for c in range(6):
+                acc_q += wq[b, c] * x[c]
+                acc_v += wv[b, c] * x[c]
+            Q[i, j] = acc_q
+            V[i, j] = acc_v
 
 
 if AVAILABLE:  # pragma: no branch
@@ -265,9 +257,9 @@ if AVAILABLE:  # pragma: no branch
     _eom = numba.njit(cache=True)(_eom)
     _newton_c = numba.njit(cache=True)(_newton)
     error_ratio = numba.njit(cache=True)(_error_ratio)
-    _hermite_c = numba.njit(cache=True)(_hermite)
+    hermite_kernel = numba.njit(cache=True)(_hermite)
 else:
-    error_ratio = hermite = None
+    error_ratio = hermite_kernel = None
 
 
 class Compiled:

@@ -13,6 +13,7 @@ import functools
 
 import numpy as np
 
+from . import fast_step
 from .sim_state import SimState
 
 __all__ = ["ReadoutMixin", "hermite"]
@@ -74,32 +75,42 @@ class ReadoutMixin:
 
 
 #: Hermite bases in s in [0, 1] (columns: coefficients of s^0 .. s^5) of the end values
-#: (rows) q0, q1, h q0', h q1', h^2 q0'', h^2 q1'': quintic (the six conditions) and
-#: cubic (the first four; no accelerations)
-_QUINTIC = np.array([[1.0, 0.0, 0.0, -10.0, 15.0, -6.0], [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
+#: (rows) q0, q1 - q0, h q0', h q1', h^2 q0'', h^2 q1'': quintic (the six conditions) and
+#: cubic (the first four; no accelerations).  The increment q1 - q0 as a row keeps the rates
+#: free of the cancellation of two weights on q0 and q1 (joint angles of order 1 rad beside
+#: rates of 1e-4 rad/s).
+_QUINTIC = np.array([[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
                      [0.0, 1.0, 0.0, -6.0, 8.0, -3.0], [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
                      [0.0, 0.0, 0.5, -1.5, 1.5, -0.5], [0.0, 0.0, 0.0, 0.5, -1.0, 0.5]])
-_CUBIC = np.array([[1.0, 0.0, -3.0, 2.0, 0.0, 0.0], [0.0, 0.0, 3.0, -2.0, 0.0, 0.0],
+_CUBIC = np.array([[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 3.0, -2.0, 0.0, 0.0],
                    [0.0, 1.0, -2.0, 1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 1.0, 0.0, 0.0],
                    [0.0] * 6, [0.0] * 6])
 _POWERS = np.arange(6.0)
 
 
-def hermite(q0, v0, a0, q1, v1, a1, h, s, cubic=None):
+def hermite(q0, v0, a0, q1, v1, a1, h, s, cubic=None, compiled: bool = False):
     """(q, q') at s in [0, 1] of a step of size h [s]: the quintic Hermite interpolant
     of (q, q', q'') at both ends (q0, v0, a0 and q1, v1, a1, (nq,) each; error
     O(h^6): the readout of energies between steps is as exact as the steps), and
     the cubic one of (q, q') for the components in the boolean mask ``cubic``
     (nq,) (joints under a stiff servo, whose accelerations alternate from step to
     step).  ``s`` a float: returns (q (nq,), q' (nq,)); ``s`` an array (m,) (the
-    samples of one step at once): returns (q (m, nq), q' (m, nq))."""
+    samples of one step at once): returns (q (m, nq), q' (m, nq)).  ``compiled``:
+    the same bases evaluated by :data:`srms_core.fast_step.hermite_kernel` (numba)."""
     s = np.asarray(s, dtype=float)
-    S = np.atleast_1d(s)[:, None] ** _POWERS                    # (m, 6): s^k
-    dS = np.zeros_like(S)
-    dS[:, 1:] = S[:, :-1] * _POWERS[1:]                          # d(s^k)/ds
-    X = np.stack([q0, q1, h * v0, h * v1, h * h * a0, h * h * a1])
-    q, v = (S @ _QUINTIC.T) @ X, (dS @ _QUINTIC.T) @ X / h
-    if cubic is not None and np.any(cubic):
-        q[:, cubic] = ((S @ _CUBIC.T) @ X)[:, cubic]
-        v[:, cubic] = ((dS @ _CUBIC.T) @ X)[:, cubic] / h
+    n = len(q0)
+    mask = np.zeros(n, dtype=bool) if cubic is None else np.asarray(cubic, dtype=bool)
+    if compiled:
+        ss = np.ascontiguousarray(np.atleast_1d(s))
+        q, v = np.empty((len(ss), n)), np.empty((len(ss), n))
+        fast_step.hermite_kernel(q0, v0, a0, q1, v1, a1, float(h), ss, mask, _QUINTIC, _CUBIC, q, v)
+    else:
+        X = np.stack([q0, q1 - q0, h * v0, h * v1, h * h * a0, h * h * a1])
+        S = np.atleast_1d(s)[:, None] ** _POWERS                    # (m, 6): s^k
+        dS = np.zeros_like(S)
+        dS[:, 1:] = S[:, :-1] * _POWERS[1:]                          # d(s^k)/ds
+        q, v = (S @ _QUINTIC.T) @ X, (dS @ _QUINTIC.T) @ X / h
+        if np.any(mask):
+            q[:, mask] = ((S @ _CUBIC.T) @ X)[:, mask]
+            v[:, mask] = ((dS @ _CUBIC.T) @ X)[:, mask] / h
     return (q[0], v[0]) if s.ndim == 0 else (q, v)

@@ -67,7 +67,8 @@ class SimState:
 
     @property
     def energy(self) -> float:
-        return self._energy_pair()[0] + self._energy_pair()[1]
+        T, V = self._energy_pair()
+        return T + V
 
     @property
     def kinetic_energy(self) -> float:

@@ -29,14 +29,6 @@ from .yaml_safe import excerpt
 __all__ = ["SteppingMixin"]
 
 
-def _finite(r, t):
-    """The step result ``r``, or NewtonFailure if its state is not finite (a diverged
-    iteration must not pass for a step)."""
-    if not (np.all(np.isfinite(r.q)) and np.all(np.isfinite(r.qd)) and np.all(np.isfinite(r.qdd))):
-        raise NewtonFailure(f"the step to t = {t:.6g} s gave a non-finite state")
-    return r
-
-
 class SteppingMixin:
     """Time integration of :class:`srms_core.engine.Simulator`."""
 
@@ -138,9 +130,9 @@ class SteppingMixin:
             sys_t = AtTime(eq, t_force)
             try:
                 try:
-                    r = _finite(ga.step(sys_t, t, self._q, self._v, self._qdd, self._a, hh), t_eval)
+                    r = ga.step(sys_t, t, self._q, self._v, self._qdd, self._a, hh)
                 except NewtonFailure:
-                    r = _finite(ga.step_damped(sys_t, t, self._q, self._v, self._qdd, self._a, hh), t_eval)
+                    r = ga.step_damped(sys_t, t, self._q, self._v, self._qdd, self._a, hh)
                     ga.reset_jacobian()
                     self.n_damped += 1
             except NewtonFailure as e:
@@ -187,8 +179,8 @@ class SteppingMixin:
                 k1 = k + int(np.searchsorted(te[k:], self.time + 1e-12, side="right"))
                 s = np.clip((te[k:k1] - t) / hh, 0.0, 1.0)      # the samples of this step, at once
                 P = self._modal[5]        # accelerations of the kept modes only (error_modes)
-                interpolate = fast_step.hermite if eq.compiled is not None else hermite
-                Qs, Vs = interpolate(q0, v0, P @ a0, self._q, self._v, P @ self._qdd, hh, s, servo)
+                Qs, Vs = hermite(q0, v0, P @ a0, self._q, self._v, P @ self._qdd, hh, s, servo,
+                                 compiled=eq.compiled is not None)
                 for i in range(k1 - k):
                     vs = eq.project(Qs[i], Vs[i]) if eq.momentum_rows and 0.0 < s[i] < 1.0 else Vs[i]
                     samples.append((te[k + i], Qs[i], vs))

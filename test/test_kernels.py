@@ -101,9 +101,7 @@ def test_sample_interpolant_is_exact_on_quintics_and_cubics(compiled):
     """readout.hermite (and its compiled form) reproduce a quintic from its values, rates
     and accelerations at both ends of a step, and a cubic from values and rates in the
     components of the ``cubic`` mask (whatever the accelerations there), s in [0, 1]."""
-    from srms_core import fast_step
     from srms_core.readout import hermite
-    interpolate = fast_step.hermite if compiled else hermite
     rng = np.random.default_rng(5)
     h, nq, s = 0.37, 7, np.linspace(0.0, 1.0, 9)
     quintic, cubic = _polynomial(rng, nq, 5), _polynomial(rng, nq, 3)
@@ -113,7 +111,7 @@ def test_sample_interpolant_is_exact_on_quintics_and_cubics(compiled):
         (q5, v5, a5), (q3, v3, a3) = quintic(t), cubic(t)
         ends.append((np.where(mask, q3, q5), np.where(mask, v3, v5), np.where(mask, 1e3 * rng.standard_normal(nq), a5)))
     (q0, v0, a0), (q1, v1, a1) = ends
-    Q, V = interpolate(q0, v0, a0, q1, v1, a1, h, s, mask)
+    Q, V = hermite(q0, v0, a0, q1, v1, a1, h, s, mask, compiled=compiled)
     for i, si in enumerate(s):
         (q5, v5, _), (q3, v3, _) = quintic(si * h), cubic(si * h)
         assert np.max(np.abs(Q[i] - np.where(mask, q3, q5))) <= 1e-13 * max(1.0, np.max(np.abs(q5)))

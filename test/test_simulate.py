@@ -609,10 +609,9 @@ def test_a_violent_start_gives_finite_states_or_an_integration_error():
     """Without foreshortening, 1 cm at link 2's tip in its constraint shape made the
     compiled Newton iteration report convergence on a NaN state (a NaN correction passed
     its max-norm test), and the step control accepted it (a NaN error estimate is not
-    > 1): the states were NaN from the first step on.  Now a non-finite step is a failed
-    one (smaller steps, at the end IntegrationError); each of the two guards (the
-    compiled iteration's NaN test, the step's finiteness test) alone passes this test,
-    and it fails without both."""
+    > 1): the states were NaN from the first step on.  Now the compiled iteration's
+    convergence test fails on a NaN (a failed step: smaller steps, at the end
+    IntegrationError); this test fails without it."""
     sim = Simulator(_arm(), foreshortening=False)
     sim.set_modal([0, 0, 0, 0, 0.01, 0, 0, 0])
     E0 = sim.state().energy

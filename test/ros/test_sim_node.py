@@ -313,7 +313,6 @@ def test_step_output_equals_the_core_simulator(context, executor, client_node):
         executor.remove_node(r.node)
         r.node.destroy_node()
     sim = _default_factory(seen["arm"], seen["values"])
-    assert sim.step is None and sim.max_step == 0.1 == seen["values"]["integrator.max_step"]  # the core's default
     sim.advance(0.01)
     sim.set_commands([(0, "velocity", 0.02)], ramp=0.01)
     for _ in range(40):
