@@ -1,4 +1,4 @@
-"""Benchmark: the batched exact solver (srms_core.batch) against the scalar solver and
+"""Benchmark: the batched exact solver (srms_core.exact.batch) against the scalar solver and
 the reference FEM, same process, one BLAS thread (one core).
 
 Prints, each with its ratio against a baseline measured in the same run:
@@ -27,10 +27,11 @@ import numpy as np  # noqa: E402
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "test"))
 from fem_reference import fem_flexible, fem_flexible_extrapolated  # noqa: E402
 
-from srms_core import default_model, paper_data, parse_joints  # noqa: E402
-from srms_core.batch import batch_frequencies  # noqa: E402
-from srms_core.cases import CaseSet  # noqa: E402
-from srms_core.eigen import frequencies  # noqa: E402
+from srms_core import default_model, parse_joints
+from srms_core.model import paper_tables  # noqa: E402
+from srms_core.exact.batch import batch_frequencies  # noqa: E402
+from srms_core.model.cases import CaseSet  # noqa: E402
+from srms_core.exact.eigen import frequencies  # noqa: E402
 
 
 def _best(fn, repeat=3):
@@ -75,7 +76,7 @@ def _random_block(arm, n, n_scalar, n_modes, goal):
 
 def _table1(arm):
     cases = [arm.with_configuration(locked=parse_joints(j), base=b, theta_deg=(90, 0, 0))
-             for j in paper_data.TABLE1 for b in ("free", "fixed")]
+             for j in paper_tables.TABLE1 for b in ("free", "fixed")]
     t_b, wb = _best(lambda: batch_frequencies(cases, 1).omega[:, 0], 5)
     t_s, ws = _best(lambda: np.array([frequencies(c, 1).omega[0] for c in cases]))
     t_f, wf = _best(lambda: np.array([fem_flexible(c, 1, 4)[1][0] for c in cases]), 5)
@@ -114,7 +115,7 @@ def _cold(code, repeat=3):
 def _cold_start():
     base = _cold("import numpy, scipy.linalg")
     scalar = _cold("from srms_core import frequencies, default_model; frequencies(default_model())")
-    batched = _cold("from srms_core import default_model; from srms_core.batch import batch_frequencies; "
+    batched = _cold("from srms_core import default_model; from srms_core.exact.batch import batch_frequencies; "
                     "batch_frequencies([default_model()], 5)")
     opt = _cold("import scipy.optimize")
     print("Cold start (fresh interpreter, best of 3)")

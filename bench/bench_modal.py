@@ -18,8 +18,9 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "test"))
 from fem_reference import fem_flexible, fem_flexible_extrapolated  # noqa: E402
 
-from srms_core import default_model, paper_data, parse_joints  # noqa: E402
-from srms_core.eigen import frequencies  # noqa: E402
+from srms_core import default_model, parse_joints
+from srms_core.model import paper_tables  # noqa: E402
+from srms_core.exact.eigen import frequencies  # noqa: E402
 
 
 def _timed(fn, repeat=3):
@@ -33,7 +34,7 @@ def _timed(fn, repeat=3):
 
 def _table1_cases(arm):
     return [arm.with_configuration(locked=parse_joints(j), base=b, theta_deg=(90, 0, 0))
-            for j in paper_data.TABLE1 for b in ("free", "fixed")]
+            for j in paper_tables.TABLE1 for b in ("free", "fixed")]
 
 
 def main(argv=None):

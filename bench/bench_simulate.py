@@ -1,4 +1,4 @@
-"""Benchmark of the simulator (srms_core.engine) at its defaults, ratios in one run.
+"""Benchmark of the simulator (srms_core.sim.simulator) at its defaults, ratios in one run.
 
 1. **Equal accuracy against the reference code.**  The smooth shoulder slew of
    test/data/reference_smooth_fixed.npz (200 N m 1-cos bang-bang, 50 s / 50 s,
@@ -37,8 +37,8 @@ from pathlib import Path
 import numpy as np
 
 import srms_core
-from srms_core.engine import Simulator
-from srms_core.inputs import SmoothBangBang, Table
+from srms_core.sim.simulator import Simulator
+from srms_core.reduced.profiles import SmoothBangBang, Table
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "test"))

@@ -15,8 +15,8 @@ import time
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from srms_core import default_model  # noqa: E402
-from srms_core.distributed import local_cluster  # noqa: E402
-from srms_core.study import random_study  # noqa: E402
+from srms_core.studies.dask_chunks import local_cluster  # noqa: E402
+from srms_core.studies.study_sources import random_study  # noqa: E402
 from srms_core.api.sweep import run_sweep  # noqa: E402
 
 

@@ -14,9 +14,10 @@ import sys
 
 from numpy.linalg import LinAlgError
 
+from . import api, exact
 from .cli.commands import arm_from_args  # noqa: F401  (the CLI's ArmModel, as before)
 from .cli.parser import build_parser
-from .params import load_params
+from .model.arm import load_params
 
 
 def _empty_option(args) -> str | None:
@@ -34,14 +35,13 @@ def _one_line(text: str, limit: int = 400) -> str:
 
 
 def _blame(args, error) -> str:
-    """The parameters outside the certified domain (srms_core.certify.blame) for a
+    """The parameters outside the certified domain (srms_core.exact.certify.blame) for a
     numerical failure whose message does not name them already, e.g. a LinAlgError of the
     reduced model; '' when all are inside or the parameters cannot be read."""
     if "certified domain" in str(error) or not hasattr(args, "params"):
         return ""
     try:
-        from .certify import blame
-        return blame(load_params(args.params))
+        return exact.certify.blame(load_params(args.params))
     except Exception:  # noqa: BLE001 -- only a hint; the error itself is reported
         return ""
 
@@ -65,14 +65,13 @@ def main(argv=None) -> int:
     try:
         out = args.func(args)
         if isinstance(out, dict):
-            from . import api  # json_safe: no NaN/Infinity tokens in the JSON
-            text = json.dumps(api.json_safe(out), indent=1)
+            text = json.dumps(api.json_safe(out), indent=1)  # json_safe: no NaN/Infinity tokens
         else:
             text = out
     except BrokenPipeError:  # before OSError: the reader of stdout went away (srms ... | head)
         return _reader_gone()
     except (RuntimeError, ArithmeticError, MemoryError, RecursionError, LinAlgError) as e:
-        # numerical failures (srms_core.certify.NumericalError names the parameters to blame;
+        # numerical failures (srms_core.exact.certify.NumericalError names the parameters to blame;
         # before ValueError: LinAlgError is one)
         print(f"{where} {_one_line(e) or type(e).__name__}{_blame(args, e)}", file=sys.stderr)
         return 2

@@ -1,4 +1,4 @@
-"""``robot_description``: the arm's URDF (srms_core.urdf) on a latched topic.
+"""``robot_description``: the arm's URDF (srms_core.api.urdf) on a latched topic.
 
 std_msgs/String, RELIABLE + TRANSIENT_LOCAL, depth 1, as robot_state_publisher
 publishes it: a subscriber with the same durability gets the current description
@@ -8,7 +8,7 @@ base frame; published again only when the text changes.
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from srms_core.urdf import arm_urdf
+from srms_core.api.urdf import arm_urdf
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
 

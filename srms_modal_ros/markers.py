@@ -1,6 +1,6 @@
 """visualization_msgs/MarkerArray of the arm outlines (for RViz): the modal node's
 ``~/mode_shapes`` and the simulator's ``~/arm_shape``, both drawn from the core's
-:func:`srms_core.outline.deflected_outline`."""
+:func:`srms_core.sim.outline.deflected_outline`."""
 import math
 
 from builtin_interfaces.msg import Time
@@ -39,7 +39,7 @@ def marker_angle(marker) -> float:
 
 
 def outline_markers(outline, frame_id, ns, rgb=(0.6, 0.6, 0.6), width=0.12, stamp=None) -> list:
-    """Markers of one :class:`srms_core.outline.ArmOutline` in namespace ``ns``: each
+    """Markers of one :class:`srms_core.sim.outline.ArmOutline` in namespace ``ns``: each
     link's centre line and the end effector (LINE_STRIPs), the payload (CUBE at G turned
     by the payload angle) and the joints O1-O3 (SPHERE_LIST); ids :data:`OUTLINE_IDS`."""
     out = []

@@ -21,7 +21,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from srms_core.outline import deflected_outline
+from srms_core.sim.outline import deflected_outline
 
 from .callback_groups import BoundedCallbackGroup
 from .node_main import spin_node
@@ -66,7 +66,7 @@ class ModalNode(Node):
     def _report(self, kind, arm, query, key=None):
         """(success, message): the cached JSON text, or a readable reason. A frequencies or
         modes report of the full model that is not certified (``count_checked`` false:
-        srms_core.certify) is a failure whose reason lists the report's warnings."""
+        srms_core.exact.certify) is a failure whose reason lists the report's warnings."""
         try:
             text, report = self.cache.get(kind, arm, query, key)
         except Exception as e:  # noqa: BLE001 -- any core failure becomes an error response

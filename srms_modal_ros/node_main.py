@@ -3,12 +3,12 @@ and what guards them.
 
 * start-up: bad start-ups end with one line ``label: reason`` and exit code 2, never a
   traceback: every ``--params-file`` is read first with the core's bounded YAML reader
-  (:func:`srms_core.yaml_safe.load_yaml`: missing, binary, non-UTF-8, anchor/alias,
+  (:func:`srms_core.model.yaml_reader.load_yaml`: missing, binary, non-UTF-8, anchor/alias,
   deeply nested or oversized files), rcl's own argument and parameter-file errors are
   caught, and so is any failure while the node is built (invalid overrides: the
   parameter and its allowed range). Keys the node does not declare (a typo in a
   ``--params-file``, ``-p``) are refused the same way, naming the parameter, as the CLI
-  does for the same file (``srms_core.params.check_parameter_names``);
+  does for the same file (``srms_core.model.arm.check_parameter_names``);
 * a second node with the same fully qualified name is detected on the hidden latched
   topic ``~/_instance`` (pid, host and start time of each instance): the one started
   later prints one line and exits with code 2, the earlier one logs a warning and goes
@@ -57,7 +57,7 @@ def params_files(args) -> list[str]:
 
 
 def _check_params_files(args) -> None:
-    from srms_core.yaml_safe import load_yaml
+    from srms_core.model.yaml_reader import load_yaml
     for path in params_files(args):
         doc = load_yaml(path, "--params-file")
         if not isinstance(doc, dict):
@@ -190,7 +190,7 @@ def ready_line(node) -> str:
 def check_overrides(node) -> None:
     """ValueError naming the first parameter override (``--params-file``, ``-p``) the node
     does not declare: it would be silently ignored otherwise."""
-    from srms_core.params import check_parameter_names
+    from srms_core.model.arm import check_parameter_names
     overrides = getattr(node, "_parameter_overrides", {})  # rclpy has no public accessor
     declared = node.list_parameters([], 0).names
     check_parameter_names(overrides, declared, " in the parameter overrides (--params-file / -p)",

@@ -8,7 +8,7 @@ from collections import OrderedDict
 from typing import Any, Callable, Mapping
 
 
-from srms_core.params import ArmModel
+from srms_core.model.arm import ArmModel
 
 from .ros_params import NodeParam
 
@@ -102,12 +102,12 @@ class ReportCache:
         return len(self._items)
 
 
-# -- geometry for the markers: the core's deflected outline (srms_core.outline), one for all
+# -- geometry for the markers: the core's deflected outline (srms_core.sim.outline), one for all
 def mode_outlines(arm: ArmModel, n_modes: int, amplitude: float, n: int = 41) -> list:
     """The deformed arm of each of the first ``n_modes`` modes: a list of (index, omega,
     ArmOutline), each scaled so that its largest drawn displacement is ``amplitude``
     metres (mode sign as in the modes report), with the exact payload motion."""
-    from srms_core.modes import compute_modes
-    from srms_core.outline import deflected_outline
+    from srms_core.modes.shapes import compute_modes
+    from srms_core.sim.outline import deflected_outline
     ms = compute_modes(arm, n_modes)
     return [(m, float(ms.omega[m]), deflected_outline(ms, m, None, amplitude=amplitude, n=n)) for m in range(len(ms))]

@@ -1,6 +1,6 @@
 """ROS parameters from the core's schema: one source of truth for names, units and ranges.
 
-The arm model is declared from :data:`srms_core.params.SCHEMA` (the same dotted
+The arm model is declared from :data:`srms_core.model.arm.SCHEMA` (the same dotted
 names as ``srms_core/data/default.yaml``: ``link1.length`` ...), each with a
 descriptor carrying its description, unit and range.  Node-specific parameters
 (query defaults, rates, ...) are :class:`NodeParam` entries declared the same way.
@@ -21,8 +21,8 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.exceptions import InvalidParameterTypeException
 from rclpy.parameter import Parameter, parameter_value_to_python
 
-from srms_core.params import SCHEMA, SPEC_BY_NAME, ArmModel, ParamSpec, default_model, validate_value
-from srms_core.yaml_safe import excerpt
+from srms_core.model.arm import SCHEMA, SPEC_BY_NAME, ArmModel, ParamSpec, default_model, validate_value
+from srms_core.model.yaml_reader import excerpt
 
 __all__ = ["NodeParam", "arm_descriptor", "declare_arm", "declare_node_params",
            "ParameterGuard", "overrides_from_msgs", "apply_changes", "ARM_NAMES"]

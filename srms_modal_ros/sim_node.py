@@ -54,7 +54,7 @@ def integrator_steps(values):
 
 
 def _default_factory(arm, values):
-    from srms_core.engine import Simulator
+    from srms_core.sim.simulator import Simulator
     step, max_step = integrator_steps(values)
     return Simulator(arm, basis=values["basis"], max_frequency=values["max_frequency"],
                      modes_per_link=values["modes_per_link"], foreshortening=values["foreshortening"],
@@ -252,7 +252,7 @@ class SimNode(Node):
 
     def arm_shape(self) -> MarkerArray:
         """~/arm_shape now: the core's deflected outline of the simulator state."""
-        from srms_core.outline import deflected_outline
+        from srms_core.sim.outline import deflected_outline
         v = self.guard.values
         return arm_shape_markers(deflected_outline(self.sim, scale=v["arm_shape.scale"]), v["frame_id"],
                                  msgs.stamp(self.t_ns))
@@ -310,7 +310,7 @@ class SimNode(Node):
         try:
             tables = trajectory_tables(self.guard.values["joints"], list(msg.joint_names), points, t0,
                                        self.sim.state().theta)
-            from srms_core.inputs import Table
+            from srms_core.reduced.profiles import Table
             # all or nothing: the core checks every table against the limits before any is applied
             self.sim.set_profiles([(j, "position", Table(ts, vs)) for j, ts, vs in tables])
         except (CommandError, ValueError) as e:

@@ -22,9 +22,9 @@ import time
 import numpy as np
 
 from srms_core import default_model
-from srms_core.certify import DELTA, VARIANTS, Counter
-from srms_core.eigen import frequencies, n_near_zero
-from srms_core.modes import compute_modes
+from srms_core.exact.certify import DELTA, VARIANTS, Counter
+from srms_core.exact.eigen import frequencies, n_near_zero
+from srms_core.modes.shapes import compute_modes
 
 STIFFNESSES = ("link1.flexural_rigidity", "link2.flexural_rigidity", "joints.locked_stiffness")
 MASSES = ("link1.mass_per_length", "link2.mass_per_length", "payload.mass", "payload.inertia",
@@ -56,7 +56,7 @@ def _log0(rng, lo, hi, p_zero=0.2):
 def wide_case(rng) -> dict:
     """The issue's wide ranges -- lengths 1e-2..1e3 m, EI 1..1e12 N m^2, payload 1e-4..1e8
     kg, joint stiffness 1..1e12 N m/rad (each joint), both bases, all brakes, any angles --
-    and every other parameter over the certified domain (srms_core.certify.DOMAIN), all
+    and every other parameter over the certified domain (srms_core.exact.certify.DOMAIN), all
     log-uniform (offsets and gear inertias 0 in 20 % of the cases)."""
     v = {"link1.length": _log(rng, 1e-2, 1e3), "link2.length": _log(rng, 1e-2, 1e3),
          "link1.flexural_rigidity": _log(rng, 1.0, 1e12), "link2.flexural_rigidity": _log(rng, 1.0, 1e12),

@@ -1,7 +1,7 @@
 """Independent finite-element reference model of the planar SRMS ("full" model).
 
 Written from the physics of ``msg_docs/model.md`` only (no ``srms_core``
-internals besides the parameter container :class:`srms_core.params.ArmModel`),
+internals besides the parameter container :class:`srms_core.model.arm.ArmModel`),
 to cross-check the exact dynamic-stiffness solver.
 
 Model

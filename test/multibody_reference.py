@@ -1,7 +1,7 @@
 """Independent flexible-multibody reference of the planar SRMS (rigid finite elements).
 
 Written from the physics of ``msg_docs/model.md`` only: no ``srms_core`` code is
-used besides the parameter container :class:`srms_core.params.ArmModel`.  It is
+used besides the parameter container :class:`srms_core.model.arm.ArmModel`.  It is
 geometrically exact (large rotations of every element, the foreshortening of
 bent links, centrifugal and Coriolis forces all follow from the kinematics), so
 it checks the reduced tangent-frame model of ``srms_core`` -- its mode basis, its
@@ -67,7 +67,7 @@ class Chain:
 
     Parameters
     ----------
-    arm : srms_core.params.ArmModel
+    arm : srms_core.model.arm.ArmModel
         Parameters, brakes, base and the initial (held) joint angles.
     n : int or (int, int)
         Primary segments per link.
@@ -497,7 +497,7 @@ def extrapolate(values, order: int = 2):
 if __name__ == "__main__":  # pragma: no cover
     import time
     from srms_core import default_model
-    from srms_core.eigen import frequencies
+    from srms_core.exact.eigen import frequencies
     base = default_model()
     for lk, b in (("1-1-1", "fixed"), ("0-1-1", "fixed"), ("0-1-1", "free"), ("1-0-1", "free")):
         arm = base.with_configuration(locked=tuple(c == "1" for c in lk.split("-")), base=b)

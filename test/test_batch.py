@@ -1,16 +1,16 @@
-"""Batched exact frequencies (srms_core.batch) against the scalar solver
-(srms_core.eigen), whose own references are the closed-form beam limits and the
+"""Batched exact frequencies (srms_core.exact.batch) against the scalar solver
+(srms_core.exact.eigen), whose own references are the closed-form beam limits and the
 independent FEM (test_eigen.py, test_fem_crosscheck.py); closed-form members
-against srms_core.beam; the Wittrick-Williams count as the completeness proof."""
+against srms_core.exact.beam; the Wittrick-Williams count as the completeness proof."""
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from srms_core import batch, beam, members
-from srms_core.assembly import FullModel
-from srms_core.batch import BatchModel, batch_frequencies
-from srms_core.cases import CaseSet
-from srms_core.eigen import frequencies, mode_count
+from srms_core.exact import batch, beam, members
+from srms_core.exact.system_matrix import FullModel
+from srms_core.exact.batch import BatchModel, batch_frequencies
+from srms_core.model.cases import CaseSet
+from srms_core.exact.eigen import frequencies, mode_count
 
 from strategies import arm_values
 
@@ -24,7 +24,7 @@ def _random_cases(arm, n, seed):
 
 # -- closed-form members -------------------------------------------------------------
 def test_closed_form_member_equals_basis_solution():
-    """members.dynamic_stiffness (closed form, series below nu = 2) against beam.py's
+    """members.dynamic_stiffness (closed form, series below nu = 2) against exact/beam.py's
     F B^-1 from the basis functions, nu from 1e-4 to 800 across the switch and the poles."""
     L, m, EI = 6.37, 2.7, 4e6
     nu = np.concatenate([np.geomspace(1e-4, 60, 300), [1.999999, 2.0, 2.000001, 300.0, 800.0]])
@@ -194,26 +194,27 @@ def test_module_exposes_documented_names():
 
 
 def test_table1_report_goes_through_the_batch_and_equals_scalar(arm, monkeypatch):
-    from srms_core import api, paper_data, parse_joints
+    from srms_core import api, parse_joints
+    from srms_core.model import paper_tables
     calls = []
     real = batch.batch_frequencies
     monkeypatch.setattr(batch, "batch_frequencies", lambda c, n, **k: calls.append(len(c)) or real(c, n, **k))
     rep = api.table1_report("full", arm)
-    assert calls == [16 + len(paper_data.TABLE2) + len(paper_data.TABLE3)]  # one batch
-    assert [(r["joints"], r["base"]) for r in rep["table1"]] == [(j, b) for j in paper_data.TABLE1
+    assert calls == [16 + len(paper_tables.TABLE2) + len(paper_tables.TABLE3)]  # one batch
+    assert [(r["joints"], r["base"]) for r in rep["table1"]] == [(j, b) for j in paper_tables.TABLE1
                                                                   for b in ("free", "fixed")]
     for row in rep["table1"]:
         case = arm.with_configuration(locked=parse_joints(row["joints"]), base=row["base"], theta_deg=(90, 0, 0))
         assert abs(row["omega_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12  # achieved 1.3e-13
-        assert row["paper_rad_s"] == paper_data.TABLE1[row["joints"]][0 if row["base"] == "free" else 1]
+        assert row["paper_rad_s"] == paper_tables.TABLE1[row["joints"]][0 if row["base"] == "free" else 1]
     for row in rep["table2"]:
         case = arm.with_configuration(locked=(True, False, True), base="fixed", theta_deg=(90, row["theta2_deg"], 0))
         assert abs(row["omega_det_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12
-        assert (row["paper_det_rad_s"], row["paper_lag_rad_s"]) == paper_data.TABLE2[row["theta2_deg"]]
+        assert (row["paper_det_rad_s"], row["paper_lag_rad_s"]) == paper_tables.TABLE2[row["theta2_deg"]]
     for row in rep["table3"]:
         case = arm.with_configuration(locked=(True, True, False), base="fixed", theta_deg=(90, 0, row["theta3_deg"]))
         assert abs(row["omega_det_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12
-        assert (row["paper_det_rad_s"], row["paper_lag_rad_s"]) == paper_data.TABLE3[row["theta3_deg"]]
+        assert (row["paper_det_rad_s"], row["paper_lag_rad_s"]) == paper_tables.TABLE3[row["theta3_deg"]]
 
 
 def test_cold_batched_call_imports_no_scipy_optimize():
@@ -221,7 +222,7 @@ def test_cold_batched_call_imports_no_scipy_optimize():
     scipy.linalg only (scipy.optimize costs more than both: bench_batch.py's cold start)."""
     import subprocess
     import sys
-    code = ("import sys; from srms_core import default_model; from srms_core.batch import batch_frequencies; "
+    code = ("import sys; from srms_core import default_model; from srms_core.exact.batch import batch_frequencies; "
             "import srms_core.__main__, srms_core.api; batch_frequencies([default_model()], 5); "
             "print(sorted(m for m in sys.modules if m.startswith('scipy.optimize')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
@@ -251,7 +252,7 @@ def test_wrong_starting_brackets_are_repaired_by_the_count(arm, monkeypatch):
 
 def test_report_evidence_sweeps_through_the_batch_equal_scalar(arm):
     from srms_core import parse_joints
-    from srms_core.report import evidence
+    from srms_core.api.reproduction import evidence
     ev = evidence(arm)
     for j, (free, fixed) in ev["free_minus_fixed"].items():
         for base, w in (("free", free), ("fixed", fixed)):

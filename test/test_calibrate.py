@@ -13,10 +13,9 @@ import pytest
 
 from srms_core import load_params, parse_joints
 from srms_core.api.calibration import calibration_report, calibration_text, run_calibration, write_params
-from srms_core.calibrate import (DEFAULT_SIGMA_RAD_S, Measurement, calibrate, example_measurements_path,
-                                 fittable_names, load_measurements, parse_measurements)
-from srms_core.eigen import frequencies
-from srms_core import paper_data
+from srms_core.studies.calibration import DEFAULT_SIGMA_RAD_S, Measurement, calibrate, example_measurements_path, fittable_names, load_measurements, parse_measurements
+from srms_core.exact.eigen import frequencies
+from srms_core.model import paper_tables
 
 L3, EI1, EI2 = "end_effector.length", "link1.flexural_rigidity", "link2.flexural_rigidity"
 MB_TIED = "link1.mass_per_length=link2.mass_per_length"
@@ -66,8 +65,8 @@ def fit_mb(dataset, cases):
 def test_example_file_holds_the_papers_fixed_base_entries_once(cases):
     t1 = {(c.joints, c.theta_deg): c.omega_rad_s for c in cases}
     for j in ("0-1-1", "1-0-1", "1-1-0", "1-1-1"):
-        assert t1[(j, (90.0, 0.0, 0.0))] == paper_data.TABLE1[j][1]
-    for th2, (det, _) in paper_data.TABLE2.items():
+        assert t1[(j, (90.0, 0.0, 0.0))] == paper_tables.TABLE1[j][1]
+    for th2, (det, _) in paper_tables.TABLE2.items():
         assert t1[("1-0-1", (90.0, th2, 0.0))] == det
     assert len(cases) == 7 and len({c.configuration for c in cases}) == 7  # 1-0-1 at 0 deg once
     assert all(c.base == "fixed" and c.mode == 1 and c.sigma_rad_s == 0.005 for c in cases)

@@ -13,11 +13,12 @@ import pytest
 
 from certify_sweep import check_case, realistic_case, wide_case, STIFFNESSES, MASSES
 from rigid_reference import rigid_frequencies
-from srms_core import beam, default_model
-from srms_core.assembly import FullModel
-from srms_core.certify import VARIANTS, Counter, NumericalError, domain_warnings
-from srms_core.eigen import frequencies, mode_count
-from srms_core.modes import compute_modes
+from srms_core.exact import beam
+from srms_core import default_model
+from srms_core.exact.system_matrix import FullModel
+from srms_core.exact.certify import VARIANTS, Counter, NumericalError, domain_warnings
+from srms_core.exact.eigen import frequencies, mode_count
+from srms_core.modes.shapes import compute_modes
 
 RIGID_CONFIGS = [{}, {"base": "free"}, {"theta_deg": (30.0, 120.0, -60.0)},
                  {"locked": (True, True, False), "theta_deg": (60.0, 45.0, 90.0)},

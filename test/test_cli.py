@@ -9,7 +9,7 @@ import pytest
 
 from srms_core.api import frequencies_report
 from installed import console_script
-from srms_core.calibrate import example_measurements_path
+from srms_core.studies.calibration import example_measurements_path
 
 MEASURED = str(example_measurements_path())
 
@@ -54,7 +54,7 @@ def test_modes_json(arm):
     rep = json.loads(out)
     assert rep["schema"] == "srms.modes/1"
     assert len(rep["generalized_mass"]) == 2 and len(rep["modes"]) == 2
-    from srms_core.eigen import frequencies
+    from srms_core.exact.eigen import frequencies
     np.testing.assert_allclose(rep["omega_rad_s"], frequencies(arm, 2).omega, rtol=1e-12)  # achieved 0 (same roots)
     assert [m["omega_rad_s"] for m in rep["modes"]] == rep["omega_rad_s"]
     link1 = rep["modes"][0]["links"][0]
@@ -76,8 +76,8 @@ AGREES_T3 = {0.0: 0.0, 90.0: 0.0}                          # 0.0002, 0.0004 (30,
 
 
 def _within_rounding(model, paper, rel):
-    from srms_core import paper_data
-    return abs(model - paper) <= rel * paper + paper_data.ROUNDING
+    from srms_core.model import paper_tables
+    return abs(model - paper) <= rel * paper + paper_tables.ROUNDING
 
 
 def test_table1_json_against_the_papers_tables_and_the_scalar_solver(arm):
@@ -85,22 +85,22 @@ def test_table1_json_against_the_papers_tables_and_the_scalar_solver(arm):
     scalar solver's (eigen.frequencies, case by case; the CLI solves them in one batch) to
     1e-12 (achieved 1.3e-13), and the entries of the data set's calibration agree with the
     paper within its rounding."""
-    from srms_core import paper_data
-    from srms_core.eigen import frequencies
+    from srms_core.model import paper_tables
+    from srms_core.exact.eigen import frequencies
     rc, out, err = run("table1", "--json")
     assert rc == 0, err
     rep = json.loads(out)
-    assert [(r["joints"], r["base"]) for r in rep["table1"]] == [(j, b) for j in paper_data.TABLE1 for b in ("free", "fixed")]
+    assert [(r["joints"], r["base"]) for r in rep["table1"]] == [(j, b) for j in paper_tables.TABLE1 for b in ("free", "fixed")]
     for r in rep["table1"]:
-        assert r["paper_rad_s"] == paper_data.TABLE1[r["joints"]][r["base"] == "fixed"]
+        assert r["paper_rad_s"] == paper_tables.TABLE1[r["joints"]][r["base"] == "fixed"]
         case = arm.with_configuration(locked=tuple(c == "1" for c in r["joints"].split("-")), base=r["base"],
                                       theta_deg=(90, 0, 0))
         assert abs(r["omega_rad_s"] / frequencies(case, 1).omega[0] - 1) < 1e-12
         assert r["relative_difference"] == pytest.approx(r["omega_rad_s"] / r["paper_rad_s"] - 1, rel=1e-12)
         if (r["joints"], r["base"]) in AGREES:
             assert _within_rounding(r["omega_rad_s"], r["paper_rad_s"], AGREES[(r["joints"], r["base"])]), r
-    for key, table, agrees, which, joints in (("table2", paper_data.TABLE2, AGREES_T2, 1, (True, False, True)),
-                                              ("table3", paper_data.TABLE3, AGREES_T3, 2, (True, True, False))):
+    for key, table, agrees, which, joints in (("table2", paper_tables.TABLE2, AGREES_T2, 1, (True, False, True)),
+                                              ("table3", paper_tables.TABLE3, AGREES_T3, 2, (True, True, False))):
         assert [r[f"theta{which + 1}_deg"] for r in rep[key]] == list(table)
         for r in rep[key]:
             angle = r[f"theta{which + 1}_deg"]
@@ -161,7 +161,7 @@ def test_calibrate_cli_writes_fitted_params(tmp_path, arm):
     """The printed fit is the library's (same inputs, 1e-12), the written file holds it, and
     it is the data set's L3 = 2.0 m within its 1-sigma (achieved 1.9880 +- 0.0388 m: -0.31 sigma)."""
     from srms_core import load_params
-    from srms_core.calibrate import calibrate, load_measurements
+    from srms_core.studies.calibration import calibrate, load_measurements
     out = tmp_path / "fitted.yaml"
     rc, text, err = run("calibrate", "--measured", MEASURED,
                         "--fit", "end_effector.length", "--output", str(out), "--json")
@@ -281,9 +281,10 @@ def test_modes_paper_says_which_model_each_number_comes_from(arm):
 
 
 def test_report_warns_when_figures_are_skipped(tmp_path, monkeypatch, capsys):
-    from srms_core import __main__ as cli, figures, report
+    from srms_core import __main__ as cli
+    from srms_core.api import figures, reproduction
     monkeypatch.setattr(figures, "available", lambda: False)
-    monkeypatch.setattr(report, "write_report", lambda out, arm: tmp_path / "reproduction.md")
+    monkeypatch.setattr(reproduction, "write_report", lambda out, arm: tmp_path / "reproduction.md")
     assert cli.main(["report", "--output", str(tmp_path)]) == 0
     err = capsys.readouterr().err
     assert "warning" in err and "figures skipped" in err and "matplotlib" in err

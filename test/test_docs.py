@@ -5,7 +5,7 @@ import re
 import xml.etree.ElementTree as ET
 
 from srms_core import api, default_model
-from srms_core.params import SCHEMA, default_params_path
+from srms_core.model.arm import SCHEMA, default_params_path
 
 ROOT = pathlib.Path(__file__).parents[1]
 TEXT_SUFFIXES = {".py", ".md", ".yaml", ".xml", ".cfg", ".txt", ".sh", ""}

@@ -23,9 +23,9 @@ import pytest
 import scipy.optimize
 
 import srms_core
-from srms_core.engine import Simulator
-from srms_core.inputs import SmoothBangBang, StepBangBang
-from srms_core.report import DYNAMICS_JSON
+from srms_core.sim.simulator import Simulator
+from srms_core.reduced.profiles import SmoothBangBang, StepBangBang
+from srms_core.api.reproduction import DYNAMICS_JSON
 
 sys.path.insert(0, str(Path(__file__).parent))
 import multibody_reference as mr  # noqa: E402

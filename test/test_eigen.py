@@ -10,9 +10,11 @@ from scipy.optimize import brentq
 
 import fem_reference as fem
 from conftest import beam_limit
-from srms_core import beam, paper_data, parse_joints
-from srms_core.assembly import FullModel
-from srms_core.eigen import frequencies
+from srms_core.exact import beam
+from srms_core.model import paper_tables
+from srms_core import parse_joints
+from srms_core.exact.system_matrix import FullModel
+from srms_core.exact.eigen import frequencies
 
 from strategies import arm_values
 
@@ -62,7 +64,7 @@ def test_first_20_frequencies_match_uniform_beam_to_1e_8(arm, case, equation, cf
 
 def _within_rounding(model, printed, rel=0.0):
     """|model - printed| within the printed value's 0.005 rounding plus ``rel`` of it."""
-    return abs(model - printed) <= rel * printed + paper_data.ROUNDING
+    return abs(model - printed) <= rel * printed + paper_tables.ROUNDING
 
 
 # Regression checks of the calibrated data set: L3, EI1, EI2 and m_b of
@@ -77,13 +79,13 @@ def _within_rounding(model, printed, rel=0.0):
 def test_regression_of_the_calibrated_data_set_table1_fixed_base(arm, joints):
     case = arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=(90, 0, 0))
     omega = frequencies(case, 1).omega[0]
-    assert _within_rounding(omega, paper_data.TABLE1[joints][1])
+    assert _within_rounding(omega, paper_tables.TABLE1[joints][1])
 
 
-@pytest.mark.parametrize("theta2", sorted(paper_data.TABLE2))
+@pytest.mark.parametrize("theta2", sorted(paper_tables.TABLE2))
 def test_regression_of_the_calibrated_data_set_table2_sweep(arm, theta2):
     case = arm.with_configuration(locked=(True, False, True), base="fixed", theta_deg=(90, theta2, 0))
-    assert _within_rounding(frequencies(case, 1).omega[0], paper_data.TABLE2[theta2][0], rel=0.001)
+    assert _within_rounding(frequencies(case, 1).omega[0], paper_tables.TABLE2[theta2][0], rel=0.001)
 
 
 def test_calibration_validated_on_entries_it_was_not_fitted_to(arm):
@@ -102,12 +104,12 @@ def test_calibration_validated_on_entries_it_was_not_fitted_to(arm):
     (docs/reproduction.md).  Table 3 at 0 deg is the fitted 1-1-0 fixed-base case."""
     free = lambda j: arm.with_configuration(locked=parse_joints(j), base="free", theta_deg=(90, 0, 0))  # noqa: E731
     wrist = arm.with_configuration(locked=parse_joints("1-1-0"), base="fixed", theta_deg=(90, 0, 90))
-    assert _within_rounding(frequencies(free("1-0-1"), 1).omega[0], paper_data.TABLE1["1-0-1"][0])
-    assert _within_rounding(frequencies(wrist, 1).omega[0], paper_data.TABLE3[90.0][0])
-    assert _within_rounding(frequencies(free("0-1-1"), 1).omega[0], paper_data.TABLE1["0-1-1"][0], rel=0.001)
+    assert _within_rounding(frequencies(free("1-0-1"), 1).omega[0], paper_tables.TABLE1["1-0-1"][0])
+    assert _within_rounding(frequencies(wrist, 1).omega[0], paper_tables.TABLE3[90.0][0])
+    assert _within_rounding(frequencies(free("0-1-1"), 1).omega[0], paper_tables.TABLE1["0-1-1"][0], rel=0.001)
 
 
-@pytest.mark.parametrize("joints", list(paper_data.TABLE1))
+@pytest.mark.parametrize("joints", list(paper_tables.TABLE1))
 def test_free_base_fundamental_not_below_fixed_base(arm, joints):
     """Eigenvalue interlacing: fixing the base adds constraints, so the first flexible
     free-base frequency cannot lie below the fixed-base one (cf. docs/reproduction.md)."""
@@ -231,7 +233,7 @@ def test_bad_n_modes(arm, bad, fragment):
 
 @pytest.mark.parametrize("model", ["full", "paper"])
 def test_a_non_arm_is_named(model):
-    from srms_core.spectra import frequencies as either
+    from srms_core.exact.spectra import frequencies as either
     for bad in ("x", None, {"link1.length": 1.0}):
         with pytest.raises(ValueError, match=r"^arm must be an instance of ArmModel"):
             either(bad, 3, model)
@@ -240,7 +242,7 @@ def test_a_non_arm_is_named(model):
 def test_the_api_chooses_the_model(arm):
     """srms_core.frequencies (the API) dispatches; eigen.frequencies is the full model only."""
     from srms_core import frequencies as api_frequencies
-    from srms_core.paper_model import paper_frequencies
+    from srms_core.exact.paper_model import paper_frequencies
     with pytest.raises(ValueError, match="model must be one of full, paper"):
         api_frequencies(arm, 1, model="exact")
     with pytest.raises(TypeError):
@@ -264,7 +266,7 @@ class _OneEigenvalue:
 
 
 def test_refine_reports_a_bracket_without_sign_change():
-    from srms_core.eigen import _refine
+    from srms_core.exact.eigen import _refine
     w, refined = _refine(_OneEigenvalue(lambda w: w - 3.0), 1.0, 5.0, 0)
     assert refined and w == pytest.approx(3.0, rel=1e-15)
     w, refined = _refine(_OneEigenvalue(lambda w: (w - 3.0) ** 2 + 1e-3), 1.0, 3.5, 0)
@@ -300,7 +302,7 @@ def test_roots_without_sign_change_are_in_the_warnings(arm, monkeypatch):
     """Fault injection: every eigenvalue the refinement sees is shifted positive (the count
     is not), so no bracket has a sign change; each root falls back to a bracket end,
     which the warnings name, and the count check then fails (count_checked false)."""
-    from srms_core.modes import compute_modes
+    from srms_core.modes.shapes import compute_modes
     real = FullModel.matrix
     monkeypatch.setattr(FullModel, "matrix",
                         lambda self, w: real(self, w) + 1e3 * np.abs(real(self, w)).max() * np.eye(self.ndof))
@@ -314,7 +316,7 @@ def test_a_collapsed_bracket_is_in_the_warnings(arm, monkeypatch):
     """Fault injection: the bisection's count is made to step by two at the second root (a
     double root), so that bracket collapses and its midpoint is reported for both roots:
     the warnings say so, and the count check of the first one fails."""
-    from srms_core.certify import Counter
+    from srms_core.exact.certify import Counter
     w = frequencies(arm, 2).omega
     real = Counter.count
 
@@ -332,7 +334,7 @@ def test_a_collapsed_bracket_is_in_the_warnings(arm, monkeypatch):
 @pytest.mark.parametrize("bad", [-1.0, -1e-300, float("nan"), float("inf"), True, "1", np.array([1.0, -2.0])])
 def test_nu_of_rejects_a_negative_or_non_finite_frequency(bad):
     """nu = k L of Eq. 2 took |omega| without a word; a negative omega is a caller's error."""
-    from srms_core import beam
+    from srms_core.exact import beam
     with pytest.raises(ValueError, match=r"^omega must be (a )?finite numbers? >= 0 \[rad/s\]"):
         beam.nu_of(bad, 6.37, 2.7, 4e6)
     assert beam.nu_of(0.0, 6.37, 2.7, 4e6) == 0.0

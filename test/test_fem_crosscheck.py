@@ -5,7 +5,7 @@ frequencies, h^4 convergence and Richardson extrapolation, kinematics (rigid
 motions carry the right mass and inertia), rigid-body and mechanism modes, and
 two closed-form arm cases (rigid links on one joint spring, fixed and free base).
 
-Part 2 compares the exact dynamic-stiffness solver ``srms_core.eigen.frequencies``
+Part 2 compares the exact dynamic-stiffness solver ``srms_core.exact.eigen.frequencies``
 with the extrapolated FEM: first 10 flexible frequencies to <= 1e-8 relative in
 several configurations of both bases (achieved 2.1e-9, 2.3e-9 over the random ones; the
 FEM's own extrapolation error is about 2e-9), FEM upper bounds, and the near-zero modes.
@@ -215,7 +215,7 @@ def test_extrapolation_reaches_1e_7():
 # ===========================================================================
 # Part 2: FEM against the exact solver
 # ===========================================================================
-from srms_core.eigen import frequencies  # noqa: E402
+from srms_core.exact.eigen import frequencies  # noqa: E402
 
 CONFIGS = [
     ((True, True, True), "fixed", (90.0, 0.0, 0.0)),       # default 1-1-1

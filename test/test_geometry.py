@@ -1,12 +1,12 @@
-"""srms_core.geometry: the undeformed arm, checked against hand-placed points and the
+"""srms_core.model.geometry: the undeformed arm, checked against hand-placed points and the
 invariants of a rigid chain (link lengths, angles), not against itself."""
 import math
 
 import numpy as np
 import pytest
 
-from srms_core.geometry import absolute_angles, rigid_arm, shoulder_position, to_base_frame, unit_vectors
-from srms_core.params import default_model
+from srms_core.model.geometry import absolute_angles, rigid_arm, shoulder_position, to_base_frame, unit_vectors
+from srms_core.model.arm import default_model
 
 ARM = default_model()
 

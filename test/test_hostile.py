@@ -1,6 +1,6 @@
 """Hostile and careless input files: every one answered by the CLI with exit code 2 and
 one line naming the file (and the parameter where one is to blame), no traceback,
-within a bounded time and memory (issue 12; the loader is srms_core/yaml_safe.py)."""
+within a bounded time and memory (issue 12; the loader is srms_core/model/yaml_reader.py)."""
 import os
 import json
 import subprocess
@@ -10,8 +10,8 @@ import time
 import numpy as np
 import pytest
 
-from srms_core.params import load_params
-from srms_core.yaml_safe import MAX_BYTES, excerpt, load_yaml
+from srms_core.model.arm import load_params
+from srms_core.model.yaml_reader import MAX_BYTES, excerpt, load_yaml
 
 RSS_LIMIT_KB = 200 * 1024
 
@@ -179,7 +179,7 @@ def test_integer_beyond_float_is_named_by_its_path(tmp_path):
 
 
 def test_any_failure_inside_a_command_is_one_line(monkeypatch, capsys):
-    """The last-resort handler: e.g. the integration-failure branch of simulate.py, which
+    """The last-resort handler: e.g. the integration-failure branch of sim/scenarios.py, which
     raised AttributeError ('DOP853' object has no attribute 'message') with a traceback."""
     import srms_core.api.simulation
     from srms_core.__main__ import main
@@ -200,7 +200,7 @@ def test_any_failure_inside_a_command_is_one_line(monkeypatch, capsys):
 def _nan_after(t_fail):
     """An _Equations.acceleration that turns NaN after t_fail: scipy's solver then shrinks
     its step until it fails (status 'failed'), the branch of the issue."""
-    from srms_core.engine import Equations as _Equations
+    from srms_core.sim.simulator import Equations as _Equations
     original = _Equations.acceleration
 
     def acceleration(self, t, q, qd):
@@ -213,8 +213,8 @@ def test_integration_failure_is_a_clear_error(monkeypatch, capsys, arm):
     OdeSolver has no .message), a generalised-alpha Newton failure, and both through the
     CLI: one line with the reason."""
     from srms_core.__main__ import main
-    from srms_core.engine import Equations as _Equations, IntegrationError, Simulator
-    from srms_core.integrators import GeneralizedAlpha, NewtonFailure
+    from srms_core.sim.simulator import Equations as _Equations, IntegrationError, Simulator
+    from srms_core.sim.integrators import GeneralizedAlpha, NewtonFailure
     monkeypatch.setattr(_Equations, "acceleration", _nan_after(0.05))
     sim = Simulator(arm, method="DOP853")
     with pytest.raises(IntegrationError, match=r"integration failed at t = 0\.05 s: Required step size"):

@@ -1,4 +1,4 @@
-"""The optional compiled paths (numba: srms_core.kernels, srms_core.fast_step)
+"""The optional compiled paths (numba: srms_core.reduced.kernels, srms_core.sim.fast_step)
 against the plain numpy ones they replace: the inertia forces and their
 derivatives, one integrator step, and a whole simulation with and without numba
 (SRMS_NUMBA=0 in a subprocess)."""
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import srms_core
-from srms_core import kernels
-from srms_core.engine import Simulator
-from srms_core.inputs import StepBangBang
+from srms_core.reduced import kernels
+from srms_core.sim.simulator import Simulator
+from srms_core.reduced.profiles import StepBangBang
 
 needs_numba = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba not installed (the 'fast' extra)")
 
@@ -66,7 +66,7 @@ def test_compiled_error_ratio_equals_the_numpy_form(base):
     """The step-size control's error measure, on the modal data of a slewing arm and
     errors spanning the floors of every branch (flexible, rigid, below the floor), with
     and without velocities that put the largest amplitude in a mode above the cut-off."""
-    from srms_core import engine, fast_step
+    from srms_core.sim import simulator, fast_step
     arm = srms_core.default_model().with_configuration(locked=(False, True, True), base=base)
     sim = Simulator(arm)
     sim.set_profile(0, "effort", StepBangBang(500.0, 1.0))
@@ -81,10 +81,10 @@ def test_compiled_error_ratio_equals_the_numpy_form(base):
                 e = scale * rng.standard_normal(len(q))
                 qd_k = qd * rng.uniform(0.0, 2.0) + rng.choice([0.0, 1e-4]) * rng.standard_normal(len(q))
                 q_k = q + rng.choice([0.0, 1e-5, 1e-3]) * rng.standard_normal(len(q))
-                got = fast_step.error_ratio(w, B, nf, nr, q_k, q_ref, qd_k, e, 1e-9, 1e-6, engine.AMPLITUDE_FLOOR,
-                                             engine.RESOLVE_FRACTION, resolve_max)
-                ref = engine.error_ratio(w, B, nf, nr, q_k, q_ref, qd_k, e, 1e-9, 1e-6, engine.AMPLITUDE_FLOOR,
-                                             engine.RESOLVE_FRACTION, resolve_max)
+                got = fast_step.error_ratio(w, B, nf, nr, q_k, q_ref, qd_k, e, 1e-9, 1e-6, simulator.AMPLITUDE_FLOOR,
+                                             simulator.RESOLVE_FRACTION, resolve_max)
+                ref = simulator.error_ratio(w, B, nf, nr, q_k, q_ref, qd_k, e, 1e-9, 1e-6, simulator.AMPLITUDE_FLOOR,
+                                             simulator.RESOLVE_FRACTION, resolve_max)
                 assert abs(got - ref) <= 1e-13 * ref                # achieved 4e-15 fixed, 6e-15 free
 
 
@@ -101,7 +101,7 @@ def test_sample_interpolant_is_exact_on_quintics_and_cubics(compiled):
     """readout.hermite (and its compiled form) reproduce a quintic from its values, rates
     and accelerations at both ends of a step, and a cubic from values and rates in the
     components of the ``cubic`` mask (whatever the accelerations there), s in [0, 1]."""
-    from srms_core.readout import hermite
+    from srms_core.sim.readout import hermite
     rng = np.random.default_rng(5)
     h, nq, s = 0.37, 7, np.linspace(0.0, 1.0, 9)
     quintic, cubic = _polynomial(rng, nq, 5), _polynomial(rng, nq, 3)
@@ -123,12 +123,12 @@ def test_sample_interpolant_is_exact_on_quintics_and_cubics(compiled):
 
 _SCRIPT = """
 import json, numpy as np, srms_core
-from srms_core.engine import Simulator
-from srms_core.inputs import SmoothBangBang
+from srms_core.sim.simulator import Simulator
+from srms_core.reduced.profiles import SmoothBangBang
 sim = Simulator(srms_core.default_model().with_configuration(locked=(False, True, True)))
 sim.set_profile(0, "effort", SmoothBangBang(300.0, 2.0))
 out = sim.advance(5.0, [1.0, 2.5, 5.0])
-print(json.dumps({"numba": srms_core.kernels.AVAILABLE, "d": [s.tip_deflection.tolist() for s in out]}))
+print(json.dumps({"numba": srms_core.reduced.kernels.AVAILABLE, "d": [s.tip_deflection.tolist() for s in out]}))
 """
 
 

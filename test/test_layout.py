@@ -8,7 +8,7 @@ import srms_core
 
 
 def test_core_imports_no_ros():
-    mods = [f"srms_core.{m.name}" for m in pkgutil.iter_modules(srms_core.__path__) if m.name != "__main__"]
+    mods = [m.name for m in pkgutil.walk_packages(srms_core.__path__, "srms_core.") if not m.name.endswith("__main__")]
     code = ("import importlib, sys\n"
             f"for m in {mods!r}: importlib.import_module(m)\n"
             "bad = sorted(k for k in sys.modules if k.split('.')[0] in ('rclpy', 'rcl_interfaces', 'std_msgs'))\n"
@@ -17,4 +17,4 @@ def test_core_imports_no_ros():
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == ""
-    assert len(mods) >= 10
+    assert len(mods) >= 60

@@ -1,4 +1,4 @@
-"""Craig-Bampton link basis (srms_core.link_basis) against independent references:
+"""Craig-Bampton link basis (srms_core.modes.craig_bampton) against independent references:
 the Hermite finite elements of test/fem_reference.py for the link alone, and the
 exact modal analysis for the assembled reduced model."""
 import numpy as np
@@ -7,9 +7,9 @@ import scipy.linalg
 import scipy.optimize
 
 import srms_core
-from srms_core.eigen import frequencies
-from srms_core.link_basis import craig_bampton_basis, fixed_interface_beta, fixed_interface_modes, residual_shapes
-from srms_core.reduced_model import ReducedModel
+from srms_core.exact.eigen import frequencies
+from srms_core.modes.craig_bampton import craig_bampton_basis, fixed_interface_beta, fixed_interface_modes, residual_shapes
+from srms_core.reduced.tangent_model import ReducedModel
 
 from fem_reference import beam_matrices
 

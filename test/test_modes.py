@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from numpy.polynomial import Polynomial
 
-from srms_core.eigen import MAX_MODES
-from srms_core.modes import compute_modes, poly_fit
+from srms_core.exact.eigen import MAX_MODES
+from srms_core.modes.shapes import compute_modes, poly_fit
 
 CONFIGS = [
     {},

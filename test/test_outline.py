@@ -1,15 +1,15 @@
-"""srms_core.outline: one deflected outline for the figures, ~/mode_shapes and ~/arm_shape."""
+"""srms_core.sim.outline: one deflected outline for the figures, ~/mode_shapes and ~/arm_shape."""
 import math
 
 import numpy as np
 import pytest
 
-from srms_core import figures
-from srms_core.engine import Simulator
-from srms_core.inputs import SmoothBangBang
-from srms_core.modes import compute_modes
-from srms_core.outline import deflected_outline
-from srms_core.params import default_model
+from srms_core.api import figures
+from srms_core.sim.simulator import Simulator
+from srms_core.reduced.profiles import SmoothBangBang
+from srms_core.modes.shapes import compute_modes
+from srms_core.sim.outline import deflected_outline
+from srms_core.model.arm import default_model
 
 
 @pytest.fixture(scope="module")

@@ -119,7 +119,7 @@ def test_launch_file_starts_both_nodes_with_shipped_params_and_sim_time(monkeypa
     # both nodes, by their executables (console scripts) and the names their params sections use
     kw = _setup_kwargs(monkeypatch)
     scripts = {s.split("=")[0].strip() for s in kw["entry_points"]["console_scripts"]}
-    from srms_core.params import NODE_PARAMETERS
+    from srms_core.model.arm import NODE_PARAMETERS
     assert set(nodes) == set(NODE_PARAMETERS)
     for name, node in nodes.items():
         assert node["package"] == "srms_modal_ros" and node["executable"] in scripts

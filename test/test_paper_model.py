@@ -1,4 +1,4 @@
-"""The paper's determinant (srms_core.paper_model): published values, each row
+"""The paper's determinant (srms_core.exact.paper_model): published values, each row
 against the boundary condition it claims, and limits with independent closed
 forms / a small FE reference.  Everything compared is computed here."""
 import math
@@ -8,9 +8,8 @@ import pytest
 from scipy import linalg, optimize
 
 from srms_core import default_model, parse_joints
-from srms_core.paper_data import TABLE1, TABLE2, TABLE3, ROUNDING
-from srms_core.paper_model import (NEAR_ZERO_RAD_S, paper_coefficients, paper_frequencies,
-                                   paper_matrix, paper_mode, w_rows)
+from srms_core.model.paper_tables import TABLE1, TABLE2, TABLE3, ROUNDING
+from srms_core.exact.paper_model import NEAR_ZERO_RAD_S, paper_coefficients, paper_frequencies, paper_matrix, paper_mode, w_rows
 
 ARM = default_model()
 
@@ -453,7 +452,7 @@ def test_omega_validation(bad):
 def test_scaled_determinant_has_the_sign_of_the_paper_determinant():
     # the basis change and the equilibration only multiply det[d_ij] (Eq. 4) by
     # positive factors: the sign changes scanned are the paper's
-    from srms_core.paper_model import paper_determinant
+    from srms_core.exact.paper_model import paper_determinant
     arm = case("1-0-1", "free", (70.0, 20.0, 10.0))
     omegas = np.geomspace(0.05, 400.0, 60)       # k L from ~0.05 to ~5 (both bases)
     det, _ = paper_determinant(arm, omegas)

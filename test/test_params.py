@@ -5,7 +5,7 @@ import pytest
 import yaml
 
 from srms_core import ArmModel, SCHEMA, load_params, parse_joints, format_joints
-from srms_core.params import default_params_path, validate_value
+from srms_core.model.arm import default_params_path, validate_value
 
 
 def test_default_file_matches_schema_and_is_a_ros_params_file():

@@ -1,4 +1,4 @@
-"""Reduced tangent-frame model (srms_core.mode_basis, shape_integrals, inertia_expansion,
+"""Reduced tangent-frame model (srms_core.modes.ritz_basis, shape_integrals, inertia_expansion,
 chain_kinematics, reduced_model; api.lagrange): shapes, integrals, mass matrix and
 velocity terms, linearisation (Eq. 28) against the exact modal analysis, Tables 2-3,
 convergence, the foreshortened kinematics and the analytic Jacobian, bad inputs."""
@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 import srms_core
-from srms_core.eigen import frequencies
-from srms_core.link_basis import craig_bampton_basis
+from srms_core.exact.eigen import frequencies
+from srms_core.modes.craig_bampton import craig_bampton_basis
 from srms_core.api import lagrange_report, omega_lag
-from srms_core.mode_basis import clamped_free_basis, clamped_free_beta, mode_basis
-from srms_core.reduced_model import ReducedModel
-from srms_core.shape_integrals import LinkIntegrals
+from srms_core.modes.ritz_basis import clamped_free_basis, clamped_free_beta, mode_basis
+from srms_core.reduced.tangent_model import ReducedModel
+from srms_core.reduced.shape_integrals import LinkIntegrals
 
 ARM = srms_core.default_model()
 CONFIGS = [((True, True, True), "fixed"), ((True, True, True), "free"), ((True, False, True), "fixed"),

@@ -5,8 +5,8 @@ import json
 import pathlib
 import re
 
-from srms_core import paper_data
-from srms_core.report import DYNAMICS_JSON, FIGURES, evidence, reproduction_markdown, write_report
+from srms_core.model import paper_tables
+from srms_core.api.reproduction import DYNAMICS_JSON, FIGURES, evidence, reproduction_markdown, write_report
 
 DOCS = pathlib.Path(__file__).parents[1] / "docs" / "reproduction.md"
 
@@ -32,7 +32,7 @@ def _full_printed(case, cell):
     """The printed full-model omega is the exact fundamental to its 4 decimals: the
     Wittrick-Williams count (independent of either root finder) steps from k (the near-zero
     modes) to k + 1 inside [printed - half a digit, printed + half a digit]."""
-    from srms_core.eigen import mode_count, n_near_zero
+    from srms_core.exact.eigen import mode_count, n_near_zero
     w, k = float(cell), n_near_zero(case)
     return mode_count(case, w - HALF_DIGIT) == k and mode_count(case, w + HALF_DIGIT) == k + 1
 
@@ -40,7 +40,7 @@ def _full_printed(case, cell):
 def _paper_printed(case, cell):
     """The printed paper-model omega is a root of the paper's determinant (Eq. 4) to its 4
     decimals: the determinant changes sign inside that half-digit interval."""
-    from srms_core.paper_model import paper_determinant
+    from srms_core.exact.paper_model import paper_determinant
     w = float(cell)
     det, _ = paper_determinant(case, [w - HALF_DIGIT, w + HALF_DIGIT])
     return det[0] * det[1] < 0
@@ -48,7 +48,7 @@ def _paper_printed(case, cell):
 
 def _agrees(model, paper):
     """The report's rule, as its text states it: within 1 % of the printed value plus its rounding."""
-    return "yes" if abs(model - paper) <= 0.01 * paper + paper_data.ROUNDING else "no"
+    return "yes" if abs(model - paper) <= 0.01 * paper + paper_tables.ROUNDING else "no"
 
 
 def test_report_numbers_against_the_paper_and_independent_checks(arm):
@@ -57,14 +57,14 @@ def test_report_numbers_against_the_paper_and_independent_checks(arm):
     digits certified by the eigenvalue count, the paper model's by a sign change of the
     paper's determinant, the differences and the 'agrees' column recomputed from the
     scalar solver; and the committed docs/reproduction.md is the current output."""
-    from srms_core.spectra import frequencies
+    from srms_core.exact.spectra import frequencies
     dynamics = json.loads((DOCS.parent / DYNAMICS_JSON).read_text())
     md = reproduction_markdown(arm, FIGURES, dynamics)
     rows = _rows(md, r"[01]-[01]-[01] \| (free|fixed)")
-    assert [tuple(r[:2]) for r in rows] == [(j, b) for j in paper_data.TABLE1 for b in ("free", "fixed")]
+    assert [tuple(r[:2]) for r in rows] == [(j, b) for j in paper_tables.TABLE1 for b in ("free", "fixed")]
     agreed = set()
     for joints, base, paper, full, diff, agrees, pm, pdiff, pagrees in rows:
-        ref = paper_data.TABLE1[joints][base == "fixed"]
+        ref = paper_tables.TABLE1[joints][base == "fixed"]
         assert paper == f"{ref:.2f}"
         case = _case(arm, joints, base)
         assert _full_printed(case, full) and _paper_printed(case, pm), (joints, base, full, pm)
@@ -75,8 +75,8 @@ def test_report_numbers_against_the_paper_and_independent_checks(arm):
             agreed.add((joints, base))
     assert agreed == CALIBRATED
     sweeps = _rows(md, r"\d+ \| \d\.\d\d \| \d\.\d\d")
-    expected = [("1-0-1", 1, a, v) for a, v in paper_data.TABLE2.items()] + \
-               [("1-1-0", 2, a, v) for a, v in paper_data.TABLE3.items()]
+    expected = [("1-0-1", 1, a, v) for a, v in paper_tables.TABLE2.items()] + \
+               [("1-1-0", 2, a, v) for a, v in paper_tables.TABLE3.items()]
     assert len(sweeps) == len(expected)
     for (angle, pdet, plag, full, _, pm, _, lag, lag_diff), (joints, which, a, (det, lag_ref)) in zip(sweeps, expected):
         assert float(angle) == a and (pdet, plag) == (f"{det:.2f}", f"{lag_ref:.2f}")
@@ -88,11 +88,11 @@ def test_report_numbers_against_the_paper_and_independent_checks(arm):
         # printed digits at every angle (the report's claim; achieved: all 8 equal)
         assert lag == full and lag_diff == f"{100 * (frequencies(case, 1).omega[0] / lag_ref - 1):+.1f} %"
     table4 = _rows(md, r"mode \d")
-    assert [r[1:4] for r in table4] == [[f"{v:.0e}" for v in row] for row in paper_data.TABLE4]
+    assert [r[1:4] for r in table4] == [[f"{v:.0e}" for v in row] for row in paper_tables.TABLE4]
     interlacing = _rows(md, r"[01]-[01]-[01] \| \d+\.\d\d")
-    assert len(interlacing) == len(paper_data.TABLE1)
+    assert len(interlacing) == len(paper_tables.TABLE1)
     for joints, pfree, pfixed, _, free, fixed, _ in interlacing:
-        assert (pfree, pfixed) == tuple(f"{v:.2f}" for v in paper_data.TABLE1[joints])
+        assert (pfree, pfixed) == tuple(f"{v:.2f}" for v in paper_tables.TABLE1[joints])
         assert _full_printed(_case(arm, joints, "free"), free) and _full_printed(_case(arm, joints, "fixed"), fixed)
         assert float(free) >= float(fixed)  # Rayleigh's theorem of constraint
     assert DOCS.read_text() == md, "docs/reproduction.md is stale: run python -m srms_core report --output docs"

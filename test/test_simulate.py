@@ -1,4 +1,4 @@
-"""Simulator (srms_core.engine, srms_core.simulate): conservation laws, the energy
+"""Simulator (srms_core.sim.simulator, srms_core.sim.scenarios): conservation laws, the energy
 balance with the work of the drives, damping, the analytic Jacobian, signs,
 brakes, drives, time-varying inputs, statics, reports, bad inputs.  The
 comparison with the independent flexible-multibody reference is in
@@ -14,12 +14,12 @@ import scipy.linalg
 import scipy.optimize
 
 import srms_core
-import srms_core.simulate
-from srms_core.engine import IntegrationError, Simulator
-from srms_core.inputs import Ramp, SmoothBangBang, StepBangBang, Table, read_command_file
-from srms_core.joints import DriveParams, saturate
+import srms_core.sim.scenarios
+from srms_core.sim.simulator import IntegrationError, Simulator
+from srms_core.reduced.profiles import Ramp, SmoothBangBang, StepBangBang, Table, read_command_file
+from srms_core.reduced.joints import DriveParams, saturate
 from srms_core.api.simulation import parse_bang_bang, parse_rate, series_to_csv, simulate_report
-from srms_core.simulate import bang_bang_slew, rate_slew, residual_vibration, smooth_bang_bang_slew
+from srms_core.sim.scenarios import bang_bang_slew, rate_slew, residual_vibration, smooth_bang_bang_slew
 
 ARM = srms_core.default_model()
 LOAD = (20.0, 20.0)          # N at the payload centre: about 1 cm of static deflection
@@ -113,7 +113,7 @@ def test_damped_newton_fallback_is_counted_and_solves_the_same_step(monkeypatch)
     """A step whose chord iteration fails is taken by the damped Newton method: counted in
     statistics()['damped_newton_steps'], and the same solution of the step's equations
     (the run goes on as without the failure)."""
-    from srms_core.integrators import NewtonFailure
+    from srms_core.sim.integrators import NewtonFailure
     runs = []
     for fail in (False, True):
         sim = Simulator(_arm(locked=(False, True, True)))
@@ -296,7 +296,7 @@ def test_elastic_coordinates_have_their_documented_sense():
 @pytest.mark.parametrize("locked", [(True, True, True), (False, True, True)])
 def test_excited_modes_are_the_exact_modes_with_their_sign(locked):
     """excite_mode(+a, k) displaces the payload centre by a times the exact mode's
-    payload motion (srms_core.modes: mass-normalised, G along +n3), sign included."""
+    payload motion (srms_core.modes.shapes: mass-normalised, G along +n3), sign included."""
     arm = _arm(locked=locked)
     exact = srms_core.compute_modes(arm, 3)
     a = 1e-4                                          # small: the rigid shift is nonlinear in theta

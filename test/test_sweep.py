@@ -1,4 +1,4 @@
-"""Design studies (srms_core.study, srms_core.api.sweep, srms_core.distributed): study files
+"""Design studies (srms_core.studies.study_sources, srms_core.api.sweep, srms_core.studies.dask_chunks): study files
 with bad rows, grids, random studies, chunked resumable output, the Dask scheduler;
 every computed number compared with the scalar solver."""
 import csv
@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from srms_core import parse_joints
-from srms_core.eigen import frequencies
-from srms_core.study import grid_study, load_study, random_study
+from srms_core.exact.eigen import frequencies
+from srms_core.studies.study_sources import grid_study, load_study, random_study
 from srms_core.api.sweep import run_sweep
 
 
@@ -164,7 +164,7 @@ def test_dask_two_workers_equal_the_single_process_run(tmp_path, arm, how):
     by the sweep (--scheduler processes), or running already (--scheduler ADDRESS); skipped
     where the optional 'scale' extra is absent (a colcon venv of package.xml's test_depends)."""
     pytest.importorskip("distributed")
-    from srms_core.distributed import local_cluster
+    from srms_core.studies.dask_chunks import local_cluster
     study = random_study(240, 9)
     one, two = tmp_path / "one.csv", tmp_path / "two.csv"
     run_sweep(study, arm, 2, one, chunk_size=40)

@@ -1,4 +1,4 @@
-"""Uncertainty propagation (srms_core.uncertainty) from a real calibration report: the
+"""Uncertainty propagation (srms_core.studies.uncertainty) from a real calibration report: the
 draws have the report's covariance, and the frequency spread equals the linearised
 propagation through the scalar solver (finite differences, an independent path)."""
 import json
@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from srms_core.api.calibration import calibration_report
-from srms_core.calibrate import calibrate, example_measurements_path, load_measurements
-from srms_core.eigen import frequencies
-from srms_core.study import grid_study
+from srms_core.studies.calibration import calibrate, example_measurements_path, load_measurements
+from srms_core.exact.eigen import frequencies
+from srms_core.studies.study_sources import grid_study
 from srms_core.api.uncertainty import run_uncertainty
-from srms_core.uncertainty import distribution_from_report, load_calibration
+from srms_core.studies.uncertainty import distribution_from_report, load_calibration
 
 FIT = ["end_effector.length", "link2.flexural_rigidity", "joints.locked_stiffness[2]"]
 
@@ -91,7 +91,7 @@ def test_reports_without_covariance_or_identification_are_refused(report, tmp_pa
 
 def test_cli_samples_from_calibration_with_figure(report, tmp_path):
     """The figure needs the `plots` extra (matplotlib, as test_report.py); the rest does not."""
-    from srms_core.figures import available
+    from srms_core.api.figures import available
     (tmp_path / "fit.json").write_text(json.dumps(report))
     figure = ["--figure", "u.png"] if available() else []
     p = subprocess.run([sys.executable, "-m", "srms_core", "sweep", "--samples", "200", "--from-calibration",

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from installed import console_script
-from srms_core.joints import DriveParams
-from srms_core.urdf import DEFAULT_JOINT_NAMES, arm_urdf
+from srms_core.reduced.joints import DriveParams
+from srms_core.api.urdf import DEFAULT_JOINT_NAMES, arm_urdf
 
 ROOT = pathlib.Path(__file__).parents[1]
 NAMES = ("j_shoulder", "j_elbow", "j_wrist")

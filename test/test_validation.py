@@ -1,10 +1,10 @@
-"""srms_core.validation: every rejected value names the parameter and the range."""
+"""srms_core.model.validation: every rejected value names the parameter and the range."""
 import math
 
 import numpy as np
 import pytest
 
-from srms_core import validation as v
+from srms_core.model import validation as v
 
 
 @pytest.mark.parametrize("value", [True, "1", None, math.nan, math.inf, -math.inf, [1.0], 0.0, 1e7 + 1])
@@ -57,9 +57,9 @@ def test_angles_deg_name_the_parameter_or_the_angle():
 def test_max_modes_is_the_limit_of_every_solver(arm):
     """MAX_MODES is accepted by the checks of the scalar and the batched solver and the
     calibration's mode numbers, MAX_MODES + 1 refused by each, naming n_modes / mode."""
-    from srms_core.batch import batch_frequencies
-    from srms_core.calibrate import Measurement
-    from srms_core.eigen import frequencies
+    from srms_core.exact.batch import batch_frequencies
+    from srms_core.studies.calibration import Measurement
+    from srms_core.exact.eigen import frequencies
     assert v.MAX_MODES == 200
     for solve in (lambda n: frequencies(arm, n), lambda n: batch_frequencies([arm], n)):
         with pytest.raises(ValueError, match=r"n_modes must be a.* integer in \[1, 200\]"):

@@ -10,32 +10,27 @@ serve what they return.  One module per subject:
 - ``sweep`` (with ``sweep_output``): design-study runs and their files, ``srms sweep``
 - ``uncertainty``: frequency distributions from a calibration (``srms.uncertainty/1``)
 - ``simulation``: the simulation report and its files (``srms simulate``)
+- ``reproduction`` (with ``figures``): the reproduction report, ``srms report``
+- ``urdf``: the arm's URDF (``robot_description``)
 
-Only ``modal`` is imported with the package; the other subjects' names are loaded on
-first use, so that a report of one subject does not import the others' dependencies
-(the reduced model's and the simulator's numba kernels: 130 MB more peak memory for a
-calibration that only reads a bad file).
+Every subject's names load on first use (:mod:`srms_core.exports`), so that a report of one
+subject does not import the others' dependencies (the reduced model's and the simulator's
+numba kernels: 130 MB more peak memory for a calibration that only reads a bad file).
 """
-import importlib
-
-from .modal import *  # noqa: F401,F403
-from .modal import __all__ as _modal_all
+from ..exports import lazy_exports
 
 #: subject module -> the public names it provides (each module's ``__all__``)
-LAZY = {
+PUBLIC = {
+    "modal": ("frequencies", "frequencies_report", "modes_report", "table1_report", "inputs_of", "json_safe",
+              "fundamentals", "MODELS"),
     "lagrange": ("omega_lag", "lagrange_report"),
     "calibration": ("calibration_report", "calibration_text", "write_params", "run_calibration"),
     "sweep": ("run_sweep", "run_sweep_to_stream", "sweep_cli"),
     "sweep_output": ("CsvOutput", "JsonOutput", "output_writer"),
-    "uncertainty": ("run_uncertainty", "uncertainty_text", "uncertainty_figure"),
+    "uncertainty": ("run_uncertainty", "uncertainty_text", "uncertainty_figure", "uncertainty_cli"),
     "simulation": ("simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate"),
+    "reproduction": ("reproduction_markdown", "write_report"),
+    "urdf": ("arm_urdf",),
 }
 
-__all__ = list(_modal_all) + [n for names in LAZY.values() for n in names]
-
-
-def __getattr__(name):
-    for module, names in LAZY.items():
-        if name in names:
-            return getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__, __dir__, __all__ = lazy_exports(__name__, PUBLIC)

@@ -1,16 +1,17 @@
 """The calibration report (schema ``srms.calibration/1``, ``msg_docs/calibration.md``),
 its text and the fitted parameter file: what ``python -m srms_core calibrate`` prints
-and writes.  The fit itself: :func:`srms_core.calibrate.calibrate`."""
+and writes.  The fit itself: :func:`srms_core.studies.calibration.calibrate`."""
 from __future__ import annotations
 
 import math
 from typing import TYPE_CHECKING, Mapping
 
-from ..measurements import load_measurements
-from ..params import ArmModel
+from ..model.arm import ArmModel, load_params
+from ..studies.calibration import calibrate
+from ..studies.measurements import load_measurements
 
 if TYPE_CHECKING:  # the fit imports scipy.optimize: on first use only
-    from ..calibrate import CalibrationResult
+    from ..studies.calibration import CalibrationResult
 
 __all__ = ["calibration_report", "calibration_text", "write_params", "run_calibration"]
 
@@ -31,11 +32,11 @@ def calibration_report(arm: ArmModel, cases, fit_names, model: str = "full",
     Parameters
     ----------
     arm, cases, fit_names, model
-        As for :func:`srms_core.calibrate.calibrate`.
+        As for :func:`srms_core.studies.calibration.calibrate`.
     result : CalibrationResult, optional
-        A result already computed with these inputs (else :func:`srms_core.calibrate.calibrate` runs).
+        A result already computed with these inputs (else :func:`srms_core.studies.calibration.calibrate` runs).
     **options
-        Passed to :func:`srms_core.calibrate.calibrate` (``starts``, ``bounds``, ``seed``,
+        Passed to :func:`srms_core.studies.calibration.calibrate` (``starts``, ``bounds``, ``seed``,
         ``max_relative_sigma``, ``max_correlation``).
 
     Returns
@@ -43,7 +44,6 @@ def calibration_report(arm: ArmModel, cases, fit_names, model: str = "full",
     dict
     """
     if result is None:
-        from ..calibrate import calibrate
         result = calibrate(arm, cases, fit_names, model, **options)
     res = result
     bounds_in = options.get("bounds")
@@ -139,7 +139,7 @@ def write_params(path, arm: ArmModel) -> None:
     """
     try:
         with open(path, "w") as f:
-            f.write("# Fitted by srms_core.calibrate (python -m srms_core calibrate)\n")
+            f.write("# Fitted by srms_core.studies.calibration (python -m srms_core calibrate)\n")
             f.write(arm.to_yaml())
     except OSError as e:
         raise ValueError(f"cannot write params file {path!s}: {e.strerror}") from None
@@ -155,12 +155,12 @@ def run_calibration(params, measured, fit, model: str = "full", output=None, **o
     measured : path
         Measurement file.
     fit : sequence of str
-        Names to fit (see :func:`srms_core.calibrate.calibrate`).
+        Names to fit (see :func:`srms_core.studies.calibration.calibrate`).
     model : {'full', 'paper'}
     output : path, optional
         Where to write the fitted parameter file.
     **options
-        Passed to :func:`srms_core.calibrate.calibrate`.
+        Passed to :func:`srms_core.studies.calibration.calibrate`.
 
     Returns
     -------
@@ -168,8 +168,6 @@ def run_calibration(params, measured, fit, model: str = "full", output=None, **o
         The :func:`calibration_report`; with ``output``, its ``output`` key
         holds the path written.
     """
-    from ..calibrate import calibrate
-    from ..params import load_params
     arm = load_params(params)
     cases = load_measurements(measured)
     res = calibrate(arm, cases, fit, model, **options)

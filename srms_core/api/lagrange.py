@@ -2,17 +2,18 @@
 ``lagrange`` command and the report (schema ``srms.lagrange/1``, msg_docs/json.md).
 
 Inputs in degrees, as the user gives them; the numerics are
-:func:`srms_core.mode_basis.mode_basis` and
-:meth:`srms_core.reduced_model.ReducedModel.eigen`.
+:func:`srms_core.modes.ritz_basis.mode_basis` and
+:meth:`srms_core.reduced.tangent_model.ReducedModel.eigen`.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from ..certify import domain_warnings
-from ..mode_basis import mode_basis
-from ..params import ArmModel
-from ..validation import angles_deg
+from ..exact.certify import domain_warnings
+from ..model.arm import ArmModel
+from ..model.validation import angles_deg
+from ..modes.ritz_basis import mode_basis
+from ..reduced.tangent_model import ReducedModel
 
 __all__ = ["omega_lag", "lagrange_report"]
 
@@ -21,7 +22,6 @@ def _linearised(arm: ArmModel, modes_at_deg, theta_deg, modes_per_link: int, sou
     """(modes_at_deg, theta_deg, basis, omega, near_zero): the mode set computed at
     ``arm`` with joint angles ``modes_at_deg`` (3,) [deg], the model linearised at
     ``theta_deg`` (3,) [deg] (default: the arm's)."""
-    from ..reduced_model import ReducedModel  # imports the compiled kernel: on first use only
     modes_at = angles_deg("modes_at_deg", modes_at_deg)
     theta = angles_deg("theta_deg", arm.theta_deg if theta_deg is None else theta_deg)
     basis = mode_basis(arm.with_configuration(theta_deg=modes_at), modes_per_link, source, tol)
@@ -66,7 +66,7 @@ def lagrange_report(arm: ArmModel, modes_at_deg=(90.0, 0.0, 0.0), theta_deg=None
     dict with ``omega_rad_s`` (flexible frequencies, ascending), ``near_zero_rad_s``,
     ``modal_labels``, ``polynomial_max_deviation``, ``mode_set_omega_rad_s``,
     ``warnings`` (parameters outside the certified domain of the exact solver,
-    :mod:`srms_core.certify`, which the mode sets come from) and ``inputs``.
+    :mod:`srms_core.exact.certify`, which the mode sets come from) and ``inputs``.
     """
     modes_at, theta, basis, w, nz = _linearised(arm, modes_at_deg, theta_deg, modes_per_link, source, tol)
     return {

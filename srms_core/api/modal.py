@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import paper_data, validation
-from ..modes import compute_modes
-from ..spectra import MODELS, frequencies
-from ..params import ArmModel, default_model, parse_joints
+from ..exact import batch
+from ..exact.certify import domain_warnings
+from ..exact.spectra import MODELS, frequencies
+from ..model import paper_tables, validation
+from ..model.arm import ArmModel, default_model, parse_joints
+from ..modes.shapes import compute_modes
 
 __all__ = ["frequencies", "frequencies_report", "modes_report", "table1_report", "inputs_of", "json_safe",
            "fundamentals", "MODELS"]
@@ -113,12 +115,11 @@ def _rel(model_value, paper_value):
 
 def fundamentals(cases, model: str = "full") -> np.ndarray:
     """First flexible natural frequency [rad/s] of each ArmModel in ``cases``, shape (n,):
-    batched (:func:`srms_core.batch.batch_frequencies`) for the full model, one by one
+    batched (:func:`srms_core.exact.batch.batch_frequencies`) for the full model, one by one
     for the paper's determinant."""
     validation.choice("model", model, MODELS)
     if model == "full":
-        from ..batch import batch_frequencies
-        res = batch_frequencies(cases, 1)
+        res = batch.batch_frequencies(cases, 1)
         if not res.checked.all():  # the scalar fallback failed too: say so, never a silent NaN
             raise RuntimeError("; ".join(res.stats.get("errors", {}).values()) or "a case could not be solved")
         return res.omega[:, 0]
@@ -131,18 +132,17 @@ def table1_report(model: str = "full", params: ArmModel | None = None) -> dict:
     every other parameter from ``params`` (default: the shipped data set).
     All 24 fundamentals of the full model are solved in one batch."""
     arm = params or default_model()
-    t1 = [(joints, base, ref) for joints, (free, fixed) in paper_data.TABLE1.items()
+    t1 = [(joints, base, ref) for joints, (free, fixed) in paper_tables.TABLE1.items()
           for base, ref in (("free", free), ("fixed", fixed))]
     cases = [arm.with_configuration(locked=parse_joints(j), base=b, theta_deg=(90.0, 0.0, 0.0)) for j, b, _ in t1]
     sweeps = []
-    for joints, which, table in (("1-0-1", 1, paper_data.TABLE2), ("1-1-0", 2, paper_data.TABLE3)):
+    for joints, which, table in (("1-0-1", 1, paper_tables.TABLE2), ("1-1-0", 2, paper_tables.TABLE3)):
         for angle, (det, lag) in table.items():
             theta = [90.0, 0.0, 0.0]
             theta[which] = angle
             cases.append(arm.with_configuration(locked=parse_joints(joints), base="fixed", theta_deg=theta))
             sweeps.append((which, angle, det, lag))
     w = fundamentals(cases, model)
-    from ..certify import domain_warnings
     warnings = dict.fromkeys(x for c in cases for x in domain_warnings(c))  # ordered set
     rows = [{"joints": j, "base": b, "omega_rad_s": float(x), "paper_rad_s": ref,
              "relative_difference": _rel(x, ref)} for (j, b, ref), x in zip(t1, w)]

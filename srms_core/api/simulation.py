@@ -1,6 +1,6 @@
 """The simulation's JSON report and CLI helpers (``python -m srms_core simulate``).
 
-:func:`simulate_report` runs a scenario of :mod:`srms_core.simulate` from the
+:func:`simulate_report` runs a scenario of :mod:`srms_core.sim.scenarios` from the
 CLI's arguments and returns the time series as the JSON-ready document of schema
 ``srms.simulate/1`` (msg_docs/json.md); :func:`series_to_csv` writes it as CSV;
 :func:`parse_bang_bang` and :func:`parse_rate` read the CLI's slew arguments.
@@ -11,11 +11,12 @@ import math
 
 import numpy as np
 
-from ..engine import Simulator
-from ..inputs import SmoothBangBang, StepBangBang, Table, read_command_file
-from ..params import ArmModel
-from ..simulate import JOINT_NAMES, MAX_DURATION, released, residual_vibration, run
-from ..validation import number
+from ..exact.certify import domain_warnings
+from ..model.arm import ArmModel
+from ..model.validation import number
+from ..reduced.profiles import SmoothBangBang, StepBangBang, Table, read_command_file
+from ..sim.scenarios import JOINT_NAMES, MAX_DURATION, released, residual_vibration, run
+from ..sim.simulator import Simulator
 
 __all__ = ["simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate"]
 
@@ -73,7 +74,7 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
         Step or smooth (1 - cos, TORQUE_NM the peak) bang-bang torque slew.
     rate : str 'JOINT:RAD_S:T_S[:T_BRAKE_S]' or (joint 1..3, rate, t_slew[, t_brake]), optional
     command_file : path, optional
-        CSV of time-varying commands (:func:`srms_core.inputs.read_command_file`).
+        CSV of time-varying commands (:func:`srms_core.reduced.profiles.read_command_file`).
         The commanded joints' brakes are released at t = 0.
     initial_modal : sequence of k floats, optional
         Initial elastic coordinates (link 1 first).
@@ -160,7 +161,6 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     if t_quiet < duration and np.count_nonzero(ser.t >= t_quiet) >= 6:
         summary["residual_vibration"] = residual_vibration(ser, t_quiet)
     out["summary"] = summary
-    from ..certify import domain_warnings
     out["warnings"] = list(domain_warnings(arm))     # parameters outside the certified domain
     if not used and not events:
         out["warnings"] += _energy_growth_warnings(E, sim.max_frequency)

@@ -1,6 +1,6 @@
-"""Running a design study: every row solved in chunks (:func:`srms_core.sweep.solve_chunk`),
+"""Running a design study: every row solved in chunks (:func:`srms_core.studies.sweep.solve_chunk`),
 written as they finish, resumable, optionally on a Dask cluster
-(:mod:`srms_core.distributed`); and ``python -m srms_core sweep`` (:func:`sweep_cli`),
+(:mod:`srms_core.studies.dask_chunks`); and ``python -m srms_core sweep`` (:func:`sweep_cli`),
 which also runs the uncertainty propagation of :mod:`srms_core.api.uncertainty`.
 
 Output (``msg_docs/json.md``, "sweep"; :mod:`srms_core.api.sweep_output`): CSV with the
@@ -11,18 +11,21 @@ continues after its last complete row (``restart=True`` starts again).
 from __future__ import annotations
 
 import os
+import sys
+import tempfile
 import time
 from typing import Callable, Iterable
 
 import numpy as np
 
-from ..params import ArmModel
-from ..study import Study
-from ..sweep import DEFAULT_CHUNK, output_columns, solve_chunk
-from ..validation import MAX_MODES, integer
+from ..model.arm import ArmModel, load_params
+from ..model.validation import MAX_MODES, integer
+from ..studies.dask_chunks import chunk_map
+from ..studies.study_sources import Study, grid_study, load_study, random_study
+from ..studies.sweep import DEFAULT_CHUNK, output_columns, solve_chunk
 from .sweep_output import CsvOutput, output_writer
 
-__all__ = ["run_sweep", "run_sweep_to_stream", "sweep_cli"]
+__all__ = ["run_sweep", "run_sweep_to_stream", "sweep_cli", "study_of_args", "report_errors"]
 
 
 def _local_map(fn, jobs: Iterable):
@@ -48,7 +51,7 @@ def run_sweep(study: Study, base: ArmModel, n_modes: int = 1, output=None, chunk
     chunk_size : int
         Rows per chunk (per Dask task), >= 1.
     scheduler : None, 'processes' or a Dask scheduler address
-        None: this process.  See :func:`srms_core.distributed.chunk_map`.
+        None: this process.  See :func:`srms_core.studies.dask_chunks.chunk_map`.
     workers : int, optional
         Local Dask workers for ``'processes'`` (default: CPU count).
     restart : bool
@@ -101,7 +104,6 @@ def run_sweep(study: Study, base: ArmModel, n_modes: int = 1, output=None, chunk
     if scheduler is None:
         results = _local_map(solve_chunk, jobs)
     else:  # connects (or starts the local cluster) before any output is touched
-        from ..distributed import chunk_map
         results = chunk_map(solve_chunk, jobs, scheduler, workers)
     f = stream
     if output is not None:
@@ -162,8 +164,8 @@ def _check_resume(old, study, base, inputs, output, chunk_size) -> int:
 
 
 
-def _configs(args, required: bool) -> Study | None:
-    from ..study import grid_study, load_study, random_study
+def study_of_args(args, required: bool) -> Study | None:
+    """The cases of ``--study``, ``--grid`` or ``--random`` (None: none given and not required)."""
     given = [n for n, v in (("--study", args.study), ("--grid", args.grid), ("--random", args.random))
              if v is not None]
     if len(given) > 1:
@@ -180,40 +182,23 @@ def _configs(args, required: bool) -> Study | None:
 
 
 def sweep_cli(args, progress=None):
-    """``python -m srms_core sweep``: returns the dict or text to print, or None when
-    the rows went to stdout.  Ctrl-C exits with 130 and one line: the rows written so
-    far stay, and the same command continues after them."""
-    import sys
-    try:
-        return _cli(args, progress)
-    except KeyboardInterrupt:
-        sys.stderr.write("\nsrms sweep: interrupted; run the same command again to continue after the last "
-                         "complete row\n")
-        raise SystemExit(130)
-
-
-def _cli(args, progress):
-    import sys
-    from ..params import load_params
-    if args.output == "-":  # as every command's --output -: stdout
-        args.output = None
-    if args.samples is not None or args.from_calibration is not None:
-        return _cli_uncertainty(args, progress)
+    """``python -m srms_core sweep`` without ``--samples``: returns the dict or text to print,
+    or None when the rows went to stdout (``--output`` None)."""
     for opt in ("figure",):
         if getattr(args, opt) is not None:
             raise ValueError(f"--{opt} needs --samples and --from-calibration")
-    study = _configs(args, required=True)
+    study = study_of_args(args, required=True)
     base = load_params(args.params)
     doc = {"source": _source(args), "params_file": args.params}
     if args.output is None:
         fmt = "json" if args.json else "csv"
         summary = run_sweep_to_stream(study, base, args.modes, fmt, sys.stdout, args.chunk_size,
                                       args.scheduler, args.workers, doc)
-        _report_errors(summary)
+        report_errors(summary)
         return None
     summary = run_sweep(study, base, args.modes, args.output, args.chunk_size, args.scheduler, args.workers,
                         args.restart, progress, inputs_doc=doc)
-    _report_errors(summary)
+    report_errors(summary)
     if args.json:
         return {"schema": "srms.sweep_summary/1", "output": str(args.output), **summary}
     rate = f", {summary['rows_per_s']:.0f} rows/s" if summary.get("rows_per_s") else ""
@@ -225,7 +210,6 @@ def _cli(args, progress):
 def run_sweep_to_stream(study, base, n_modes, fmt, stream, chunk_size=DEFAULT_CHUNK, scheduler=None,
                         workers=None, inputs_doc=None) -> dict:
     """:func:`run_sweep` writing CSV or the JSON document to an open text stream."""
-    import tempfile
     if fmt == "csv":
         return run_sweep(study, base, n_modes, None, chunk_size, scheduler, workers, stream=stream,
                          inputs_doc=inputs_doc)
@@ -247,8 +231,7 @@ def _source(args) -> dict:
     return {"configuration": "params"}
 
 
-def _report_errors(summary) -> None:
-    import sys
+def report_errors(summary) -> None:
     if summary["errors"]:
         sys.stderr.write(f"srms sweep: {summary['errors']} bad row(s), not computed (their errors are in the "
                          f"output's error column):\n")
@@ -257,27 +240,3 @@ def _report_errors(summary) -> None:
         more = summary["errors"] - len(summary.get("first_errors", []))
         if more > 0:
             sys.stderr.write(f"  ... and {more} more\n")
-
-
-def _cli_uncertainty(args, progress):
-    from ..study import CONFIG_COLUMNS as cfg_cols
-    from ..uncertainty import load_calibration
-    from .uncertainty import run_uncertainty, uncertainty_text
-    if args.samples is None or args.from_calibration is None:
-        raise ValueError("uncertainty propagation needs both --samples N and --from-calibration FIT.json")
-    if args.params is not None:
-        raise ValueError("--from-calibration carries the fitted parameter set: drop --params")
-    dist = load_calibration(args.from_calibration, args.scaled_sigma)
-    configs = _configs(args, required=False)
-    if configs is None:  # the calibrated parameter file's own configuration
-        a = dist.arm
-        configs = Study(list(cfg_cols), {"joints": np.array([a.joints_label], dtype=object),
-                                         "base": np.array([a.base], dtype=object),
-                                         **{f"theta{k + 1}_deg": np.array([a.theta_deg[k]], dtype=object)
-                                            for k in range(3)}})
-    rep = run_uncertainty(configs, dist, args.samples, args.modes, args.seed, args.percentiles, args.output,
-                          args.figure, source=str(args.from_calibration), chunk_size=args.chunk_size,
-                          scheduler=args.scheduler, workers=args.workers, restart=args.restart, progress=progress)
-    _report_errors(rep["summary"])
-    return rep if args.json else uncertainty_text(rep)
-

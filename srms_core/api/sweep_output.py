@@ -4,12 +4,14 @@ chunk and read back to continue an interrupted run (:func:`srms_core.api.sweep.r
 """
 from __future__ import annotations
 
+import csv
+import io
 import json
 import math
 
 import numpy as np
 
-from ..sweep import SCHEMA
+from ..studies.sweep import SCHEMA
 
 __all__ = ["CsvOutput", "JsonOutput", "output_writer"]
 
@@ -40,15 +42,11 @@ class CsvOutput:
         self.path, self.columns = path, columns
 
     def header(self) -> str:
-        import csv
-        import io
         buf = io.StringIO()
         csv.writer(buf, lineterminator="\n").writerow(self.columns)
         return buf.getvalue()
 
     def rows(self, res: dict, inputs: list, offset: int) -> str:
-        import csv
-        import io
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         for i in range(len(res["checked"])):
@@ -63,7 +61,6 @@ class CsvOutput:
     def read(self, n_inputs, n_modes):
         """(input texts, omegas) of the complete rows of an existing file; truncates a
         partial last line."""
-        import csv
         with open(self.path, "r+", newline="") as f:
             data = f.read()
             if data and not data.endswith("\n"):

@@ -1,6 +1,6 @@
 """Frequency distributions of configurations from a calibration (schema
 ``srms.uncertainty/1``, msg_docs/json.md): every configuration solved for every draw
-of the fitted parameters (:class:`srms_core.uncertainty.FittedDistribution`) in one
+of the fitted parameters (:class:`srms_core.studies.uncertainty.FittedDistribution`) in one
 sweep (:func:`srms_core.api.sweep.run_sweep`), summarised per configuration, as text,
 and as a figure."""
 from __future__ import annotations
@@ -10,11 +10,14 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..study import Study, product_study
-from ..uncertainty import FittedDistribution, summarize
-from ..validation import number
+from ..exact.batch import batch_frequencies
+from ..model.validation import number
+from ..studies.study_sources import CONFIG_COLUMNS, Study, product_study
+from ..studies.uncertainty import FittedDistribution, load_calibration, summarize
+from .figures import available, pyplot
+from .sweep import report_errors, run_sweep, study_of_args
 
-__all__ = ["run_uncertainty", "uncertainty_text", "uncertainty_figure"]
+__all__ = ["run_uncertainty", "uncertainty_text", "uncertainty_figure", "uncertainty_cli"]
 
 SCHEMA = "srms.uncertainty/1"
 
@@ -42,10 +45,8 @@ def run_uncertainty(configs: Study, dist: FittedDistribution, n_samples: int, n_
     source : str, optional
         The calibration report's path, echoed in ``inputs``.
     **sweep_options
-        Passed to :func:`srms_core.sweep.run_sweep` (``chunk_size``, ``scheduler``, ...).
+        Passed to :func:`srms_core.studies.sweep.run_sweep` (``chunk_size``, ``scheduler``, ...).
     """
-    from ..batch import batch_frequencies
-    from .sweep import run_sweep
     pct = [number("--percentiles", p, 0.0, 100.0) for p in percentiles]
     if not pct:
         raise ValueError("--percentiles: give at least one number in [0, 100]")
@@ -142,7 +143,6 @@ def uncertainty_figure(report: Mapping, omega: np.ndarray, checked: np.ndarray, 
     """Violin plot of each configuration's draws relative to its nominal frequency
     (omega / nominal - 1, in %), up to 3 modes, with the outer percentile band marked;
     ``omega`` (C, S, K), ``checked`` (C, S)."""
-    from ..figures import available, pyplot
     if not available():
         raise ValueError("--figure needs matplotlib: pip install 'srms_modal_ros[plots]'")
     plt = pyplot()
@@ -176,4 +176,25 @@ def uncertainty_figure(report: Mapping, omega: np.ndarray, checked: np.ndarray, 
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def uncertainty_cli(args, progress=None):
+    """``python -m srms_core sweep --samples N --from-calibration FIT.json``: the dict or text to print."""
+    if args.samples is None or args.from_calibration is None:
+        raise ValueError("uncertainty propagation needs both --samples N and --from-calibration FIT.json")
+    if args.params is not None:
+        raise ValueError("--from-calibration carries the fitted parameter set: drop --params")
+    dist = load_calibration(args.from_calibration, args.scaled_sigma)
+    configs = study_of_args(args, required=False)
+    if configs is None:  # the calibrated parameter file's own configuration
+        a = dist.arm
+        configs = Study(list(CONFIG_COLUMNS), {"joints": np.array([a.joints_label], dtype=object),
+                                         "base": np.array([a.base], dtype=object),
+                                         **{f"theta{k + 1}_deg": np.array([a.theta_deg[k]], dtype=object)
+                                            for k in range(3)}})
+    rep = run_uncertainty(configs, dist, args.samples, args.modes, args.seed, args.percentiles, args.output,
+                          args.figure, source=str(args.from_calibration), chunk_size=args.chunk_size,
+                          scheduler=args.scheduler, workers=args.workers, restart=args.restart, progress=progress)
+    report_errors(rep["summary"])
+    return rep if args.json else uncertainty_text(rep)
 

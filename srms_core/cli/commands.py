@@ -8,7 +8,8 @@ from __future__ import annotations
 import json
 import sys
 
-from ..params import load_params, parse_joints
+from .. import api
+from ..model.arm import ArmModel, load_params, parse_joints
 
 __all__ = ["arm_from_args", "MAX_DURATION"] + [f"cmd_{c}" for c in (
     "frequencies", "modes", "table1", "lagrange", "simulate", "calibrate", "sweep", "report", "urdf")]
@@ -29,7 +30,6 @@ def arm_from_args(args):
 
 def cmd_frequencies(args):
     arm = arm_from_args(args)  # bad input answered before the solver (scipy) is imported
-    from .. import api
     rep = api.frequencies_report(arm, args.modes, args.model)
     if args.json:
         return rep
@@ -42,7 +42,6 @@ def cmd_frequencies(args):
 
 def cmd_modes(args):
     arm = arm_from_args(args)
-    from .. import api
     rep = api.modes_report(arm, args.modes, args.model, args.samples, args.tolerance)
     if args.json:
         return rep
@@ -65,7 +64,6 @@ def cmd_modes(args):
 
 def cmd_table1(args):
     arm = load_params(args.params)
-    from .. import api
     rep = api.table1_report(args.model, arm)
     if args.json:
         return rep
@@ -85,10 +83,9 @@ def cmd_table1(args):
 
 
 def cmd_lagrange(args):
-    from ..api import lagrange_report
     arm = load_params(args.params).with_configuration(
         locked=parse_joints(args.joints) if args.joints is not None else None, base=args.base)
-    rep = lagrange_report(arm, modes_at_deg=tuple(args.modes_at_deg), theta_deg=args.theta_deg,
+    rep = api.lagrange_report(arm, modes_at_deg=tuple(args.modes_at_deg), theta_deg=args.theta_deg,
                           modes_per_link=args.modes_per_link)
     if args.json:
         return rep
@@ -113,7 +110,6 @@ def cmd_simulate(args):
     if not 0.0 < args.duration <= MAX_DURATION:  # also NaN
         raise ValueError(f"--duration must be a finite number in (0, {MAX_DURATION:g}] [s], got {args.duration:g}")
     arm = arm_from_args(args)  # bad input answered before the simulator (numba, scipy) is imported
-    from ..api.simulation import simulate_report, series_to_csv
     kw = {}
     for name in ("basis", "max_frequency", "modes_per_link", "damping_ratio", "high_mode_damping", "method",
                  "step", "rho_inf", "rtol", "atol", "max_step"):
@@ -122,12 +118,12 @@ def cmd_simulate(args):
             kw[name] = v
     if args.no_foreshortening:
         kw["foreshortening"] = False
-    rep = simulate_report(arm, args.duration, bang_bang=args.bang_bang, rate=args.rate,
+    rep = api.simulate_report(arm, args.duration, bang_bang=args.bang_bang, rate=args.rate,
                           smooth_bang_bang=args.smooth_bang_bang, command_file=args.command_file,
                           initial_modal=args.initial_modal, initial_static_load=args.initial_static_load,
                           sample_dt=args.sample_dt, progress=_progress_bar(), **kw)
     if args.output:
-        _write_output(args.output, series_to_csv(rep) if args.output.endswith(".csv") else json.dumps(rep))
+        _write_output(args.output, api.series_to_csv(rep) if args.output.endswith(".csv") else json.dumps(rep))
     if args.json:
         return rep
     summary = rep.get("summary", {})
@@ -138,35 +134,39 @@ def cmd_simulate(args):
 
 
 def cmd_calibrate(args):
-    from ..api.calibration import run_calibration, calibration_text
     to_stdout = args.output == "-"
-    rep = run_calibration(args.params, args.measured, args.fit, args.model, None if to_stdout else args.output)
+    rep = api.run_calibration(args.params, args.measured, args.fit, args.model, None if to_stdout else args.output)
     if to_stdout:
-        from ..params import ArmModel
         _write_output("-", ArmModel.from_dict(rep["params"]).to_yaml())
-    return rep if args.json else calibration_text(rep)
+    return rep if args.json else api.calibration_text(rep)
 
 
 def cmd_sweep(args):
-    from ..api.sweep import sweep_cli
-    return sweep_cli(args, _progress_bar())
+    """Ctrl-C exits with 130 and one line: the rows written so far stay, and the same command
+    continues after them."""
+    if args.output == "-":  # as every command's --output -: stdout
+        args.output = None
+    propagate = args.samples is not None or args.from_calibration is not None
+    try:
+        return (api.uncertainty_cli if propagate else api.sweep_cli)(args, _progress_bar())
+    except KeyboardInterrupt:
+        sys.stderr.write("\nsrms sweep: interrupted; run the same command again to continue after the last "
+                         "complete row\n")
+        raise SystemExit(130)
 
 
 def cmd_report(args):
-    from .. import figures
-    from ..report import write_report
     if args.output == "-":
         raise ValueError("report --output must be a folder (it writes reproduction.md and figures/), got '-'")
-    path = write_report(args.output, load_params(args.params))
-    if not figures.available():
+    path = api.write_report(args.output, load_params(args.params))
+    if not api.figures.available():
         print("srms report: warning: matplotlib is not installed: figures skipped, reproduction.md written "
               "without them (install the 'plots' extra: pip install matplotlib)", file=sys.stderr)
     return f"wrote {path}"
 
 
 def cmd_urdf(args):
-    from ..urdf import arm_urdf
-    _write_output(args.output, arm_urdf(load_params(args.params), args.joint_names, args.base_link))
+    _write_output(args.output, api.arm_urdf(load_params(args.params), args.joint_names, args.base_link))
     return None if args.output == "-" else f"wrote {args.output}"
 
 

@@ -7,10 +7,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+from importlib import metadata
 
-from ..params import BASES
-from ..sweep import DEFAULT_CHUNK
-from ..urdf import DEFAULT_BASE_LINK as URDF_BASE, DEFAULT_JOINT_NAMES as URDF_JOINTS
+from .. import __version__
+from ..api.urdf import DEFAULT_BASE_LINK as URDF_BASE
+from ..api.urdf import DEFAULT_JOINT_NAMES as URDF_JOINTS
+from ..model.arm import BASES
+from ..studies.sweep import DEFAULT_CHUNK
 from . import commands
 
 __all__ = ["build_parser", "add_sweep_arguments", "MODELS", "PARAMS_HELP", "DESCRIPTION"]
@@ -188,9 +191,7 @@ def add_sweep_arguments(p) -> None:
 
 
 def _version() -> str:
-    from importlib import metadata
     try:
         return metadata.version("srms_modal_ros")
     except metadata.PackageNotFoundError:  # a source tree without an install
-        from .. import __version__
         return __version__

@@ -13,9 +13,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from .ros_helpers import call, make_node, spin_until, trigger, trigger_json
 from srms_core import api
-from srms_core.modes import compute_modes
-from srms_core.outline import deflected_outline
-from srms_core.params import SCHEMA, default_model
+from srms_core.modes.shapes import compute_modes
+from srms_core.sim.outline import deflected_outline
+from srms_core.model.arm import SCHEMA, default_model
 from srms_modal_ros.markers import OUTLINE_IDS, marker_angle
 from srms_modal_ros.modal_node import ModalNode
 
@@ -142,7 +142,7 @@ def test_query_service_is_per_call_and_leaves_state(modal, executor, client_node
 
 
 def test_mode_shape_markers_latched_equal_the_core_outline(modal, executor, client_node):
-    """~/mode_shapes draws srms_core.outline.deflected_outline: every marker point equals the
+    """~/mode_shapes draws srms_core.sim.outline.deflected_outline: every marker point equals the
     core's, and mode 3's payload turns by exactly scale * ModeSet.payload_motion(2)[2]."""
     got = []
     client_node.create_subscription(MarkerArray, "/srms_modal/mode_shapes", got.append, LATCHED)

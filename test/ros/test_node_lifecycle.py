@@ -13,7 +13,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from .ros_helpers import DEADLINE, call, console_script, trigger_json
-from srms_core.params import NODE_PARAMETERS, ROS_NODE_PARAMETERS, SPEC_BY_NAME, load_params
+from srms_core.model.arm import NODE_PARAMETERS, ROS_NODE_PARAMETERS, SPEC_BY_NAME, load_params
 
 NODES = {"srms_modal": ("srms_modal_node", "srms_modal_ros.modal_node"),
          "srms_sim": ("srms_sim_node", "srms_modal_ros.sim_node")}

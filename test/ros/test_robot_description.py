@@ -9,8 +9,8 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from .ros_helpers import call, spin_until
-from srms_core.params import default_model
-from srms_core.urdf import DEFAULT_JOINT_NAMES, arm_urdf
+from srms_core.model.arm import default_model
+from srms_core.api.urdf import DEFAULT_JOINT_NAMES, arm_urdf
 from srms_modal_ros.sim_support import DEFAULT_JOINTS
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)

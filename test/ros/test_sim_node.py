@@ -16,7 +16,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from .ros_helpers import call, spin_until, trigger
 
-from srms_core.joints import DriveParams
+from srms_core.reduced.joints import DriveParams
 from srms_modal_ros.sim_node import SimNode, _default_factory  # noqa: E402
 
 JOINTS = ["shoulder_pitch", "elbow_pitch", "wrist_pitch"]
@@ -293,7 +293,7 @@ def test_integration_failure_pauses_reports_and_reset_recovers(context, executor
 
 
 def test_step_output_equals_the_core_simulator(context, executor, client_node):
-    """~/step publishes what srms_core.engine.Simulator computes for the same commands
+    """~/step publishes what srms_core.sim.simulator.Simulator computes for the same commands
     at the same times (the node only translates)."""
     seen = {}
 

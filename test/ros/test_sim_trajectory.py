@@ -14,9 +14,9 @@ from .test_sim_node import LIGHT, Rig, _ns
 
 from srms_modal_ros.sim_node import _default_factory
 
-from srms_core.inputs import Table
-from srms_core.joints import DriveParams
-from srms_core.outline import deflected_outline
+from srms_core.reduced.profiles import Table
+from srms_core.reduced.joints import DriveParams
+from srms_core.sim.outline import deflected_outline
 from srms_modal_ros.markers import OUTLINE_IDS, marker_angle
 
 RATE, DURATION = 2.0, 60.0

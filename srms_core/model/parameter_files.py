@@ -1,0 +1,101 @@
+"""ROS 2 parameter files as the srms nodes read them: which sections a node takes, the
+parameters each node declares besides the arm model, and the one-line error for an
+undeclared name.  :func:`srms_core.model.arm.load_params` and the nodes
+(``srms_modal_ros``) share these rules, so one file gives one model everywhere.
+"""
+from __future__ import annotations
+
+import difflib
+from typing import Any, Mapping
+
+from .schema import SPEC_BY_NAME, flatten
+from .yaml_reader import excerpt
+
+__all__ = ["NODE_PARAMETERS", "ROS_NODE_PARAMETERS", "unknown_parameter", "check_parameter_names",
+           "is_parameter_file", "section_nodes", "node_parameters"]
+
+# -- ROS 2 parameter files: one behaviour for the CLI and the nodes -----------------------------
+# A node started with `--ros-args --params-file F` takes, in file order (later wins), the
+# `ros__parameters` of every section whose name matches it: `/**`, `/*`, `srms_sim`,
+# `/srms_sim`, `/<ns>/srms_sim`, `/**/srms_sim` (rcl's rules; other nodes' sections are
+# ignored). Both srms nodes reject a key they do not declare (start-up exits 2 naming it);
+# the CLI takes the same sections and applies the same check, so one file gives one model
+# everywhere.
+
+#: Parameters of the srms nodes besides the arm model, by node name. The nodes define them
+#: (srms_modal_ros.reports / sim_support); test/ros/test_params_files.py checks these lists
+#: against the parameters the nodes declare.
+NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
+    "srms_modal": ("query.model", "query.n_modes", "query.n_mode_shapes", "query.n_samples", "query.tolerance",
+                   "markers.frame_id", "markers.amplitude"),
+    "srms_sim": ("joints", "command_interface", "publish_rate", "integration_step", "real_time_factor",
+                 "damping_ratio", "basis", "max_frequency", "modes_per_link", "high_mode_damping", "foreshortening",
+                 "integrator.method", "integrator.reference_solver", "integrator.step", "integrator.adaptive",
+                 "integrator.max_step", "integrator.rho_inf", "integrator.rtol", "integrator.atol",
+                 "start_paused", "publish_clock", "frame_id", "diagnostics_period", "arm_shape.rate",
+                 "arm_shape.scale"),
+}
+#: Declared by rclpy on every node (a stack file may set them under `/**`).
+ROS_NODE_PARAMETERS = ("use_sim_time", "start_type_description_service")
+_IGNORED_PREFIXES = ("qos_overrides.",)  # rclpy's QoS overrides: accepted, our publishers take none
+
+
+def unknown_parameter(name: str, known, where: str = "", node: str | None = None) -> ValueError:
+    """The one-line error for an undeclared parameter ``name``: a close match if any,
+    and which srms node declares it if another one does."""
+    msg = f"unknown parameter {excerpt(name)}{where}"
+    owners = [n for n, names in NODE_PARAMETERS.items() if name in names and n != node]
+    close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.75)
+    if owners:
+        msg += f" (a {owners[0]} parameter: put it under {owners[0]}:)"
+    elif close:
+        msg += f" (did you mean {close[0]!r}?)"
+    else:
+        msg += f"; known: {', '.join(sorted(known))}"
+    return ValueError(msg)
+
+
+def check_parameter_names(names, known, where: str = "", node: str | None = None) -> None:
+    """ValueError (:func:`unknown_parameter`) for the first of ``names`` not in ``known``."""
+    known = set(known)
+    for name in names:
+        if name not in known and not name.startswith(_IGNORED_PREFIXES):
+            raise unknown_parameter(name, known, where, node)
+
+
+def is_parameter_file(doc: Any) -> bool:
+    """True for a ROS 2 parameter file (top-level sections holding ``ros__parameters``)."""
+    return isinstance(doc, Mapping) and "ros__parameters" not in doc and \
+        any(isinstance(v, Mapping) and "ros__parameters" in v for v in doc.values())
+
+
+def section_nodes(key: str) -> tuple[bool, tuple[str, ...]]:
+    """(wildcard?, the srms nodes a section name matches)."""
+    last = str(key).rstrip("/").rsplit("/", 1)[-1]
+    if last in ("*", "**"):
+        return True, tuple(NODE_PARAMETERS)
+    return False, (last,) if last in NODE_PARAMETERS else ()
+
+
+def node_parameters(doc: Mapping[str, Any], source: str, node: str) -> dict:
+    """Flat ``{dotted name: value}`` that ``node`` (srms_sim or srms_modal) takes from a
+    parameter file, keys checked as the node checks them."""
+    arm = set(SPEC_BY_NAME)
+    out: dict = {}
+    for key, block in doc.items():
+        if not isinstance(block, Mapping) or "ros__parameters" not in block:
+            raise ValueError(f"{source}: section {excerpt(key)} has no ros__parameters (a ROS 2 parameter file "
+                             f"has NODE: {{ros__parameters: {{...}}}} sections)")
+        wildcard, nodes = section_nodes(key)
+        if node not in nodes:
+            continue  # another node's section
+        params = block["ros__parameters"] or {}
+        if not isinstance(params, Mapping):
+            raise ValueError(f"{source}: section {excerpt(key)}: ros__parameters must be a mapping, "
+                             f"got {excerpt(params)}")
+        flat = flatten(params)
+        known = arm | set(ROS_NODE_PARAMETERS) | (set() if wildcard else set(NODE_PARAMETERS[node]))
+        check_parameter_names(flat, known, f" under {excerpt(key)} in {source}", None if wildcard else node)
+        out.update(flat)
+    return out
+

@@ -1,0 +1,306 @@
+"""Compiled generalised-alpha Newton iteration (optional: numba).
+
+The same step as :meth:`srms_core.sim.integrators.GeneralizedAlpha.step` on the
+equations of :class:`srms_core.sim.equations.Equations` (inertia forces of the
+kernel in :mod:`srms_core.reduced.kernels`, joint springs, modal damping, the three
+drives, the momentum rows of the free base), as one compiled call per step:
+the chord iteration with the stored LU factors of the Newton matrix.  The
+Python path is kept; ``test/test_kernels.py`` checks that both give the same
+trajectory.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..reduced import kernels
+from ..reduced.joints import SATURATION_KNEE
+
+__all__ = ["AVAILABLE", "Compiled", "error_ratio", "hermite_kernel"]
+
+AVAILABLE = kernels.AVAILABLE
+#: drive modes as integers
+MODE_CODE = {"none": 0, "effort": 1, "velocity": 2, "position": 3}
+
+
+def _lu_solve(LU, piv, b):
+    """x with A x = b from LAPACK getrf factors (row pivots, 0-based)."""
+    n = b.shape[0]
+    x = b.copy()
+    for i in range(n):
+        p = piv[i]
+        if p != i:
+            tmp = x[i]
+            x[i] = x[p]
+            x[p] = tmp
+    for i in range(n):
+        acc = x[i]
+        for j in range(i):
+            acc -= LU[i, j] * x[j]
+        x[i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for j in range(i + 1, n):
+            acc -= LU[i, j] * x[j]
+        x[i] = acc / LU[i, i]
+    return x
+
+
+def _eom(q, v, a, short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
+         K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, R):
+    """R(q, q', q'') of the equations of motion (see equations.Equations.residual)."""
+    n = q.shape[0]
+    M = np.empty((n, n))
+    F = np.empty(n)
+    dummy = np.empty((1, 1))
+    if short:
+        kernels.shortened_kernel(q, v, a, False, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows,
+                                 cols, vals, Mc, M, F, dummy, dummy)
+    else:
+        kernels.residual_kernel(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, M, F)
+    for i in range(n):
+        acc = F[i]
+        for j in range(n):
+            acc += K[i, j] * (q[j] - qh[j])
+            if has_c:
+                acc += C[i, j] * v[j]
+        R[i] = acc
+    for j in range(3):
+        m = modes[j]
+        if not unlocked[j] or m == 0:
+            continue
+        k = th[j]
+        if m == 1:
+            tau = setp[j]
+        else:
+            if m == 2:
+                tau = kv[j] * (setp[j] - v[k])
+            else:
+                tau = kp[j] * (setp[j] - q[k]) - kd[j] * v[k]
+            knee = knee_frac * lim[j]
+            if abs(tau) > knee:                            # joints.saturate
+                w = lim[j] - knee
+                tau = math.copysign(knee + w * math.tanh((abs(tau) - knee) / w), tau)
+        R[k] -= tau
+    if free:
+        # arm rows minus M_ab M_bb^-1 (Shuttle rows); Shuttle rows: the conserved momenta
+        y = np.linalg.solve(M[:3, :3].copy(), R[:3].copy())
+        for i in range(3, n):
+            R[i] -= M[i, 0] * y[0] + M[i, 1] * y[1] + M[i, 2] * y[2]
+        p = np.zeros(3)
+        for j in range(n):
+            p[0] += M[0, j] * v[j]
+            p[1] += M[1, j] * v[j]
+            p[2] += M[2, j] * v[j]
+        R[0] = p[0] - p0[0]
+        R[1] = p[1] - p0[1]
+        R[2] = p[2] + q[0] * p[1] - q[1] * p[0] - p0[2]
+
+
+def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, min_it, theta, early, refresh,
+            short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
+            K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, out):
+    """The chord iteration of one step.  Returns (iterations, status, theta, measured):
+    status 0 converged, 1 slow (a fresh Jacobian is wanted), 2 diverged.
+    measured: the contraction theta was measured in this call.
+    out (4, n) receives q1, q'1, q''1, a1."""
+    n = q.shape[0]
+    k = np.empty(n)
+    scale = np.empty(n)
+    base_q = np.empty(n)
+    base_v = np.empty(n)
+    a_hist = np.empty(n)
+    for i in range(n):
+        k[i] = (1.0 - af[i]) / (1.0 - am[i])
+        scale[i] = k[i] * max(bet[i], gam[i]) * h * h / max(1.0, abs(q[i]))
+        base_q[i] = q[i] + h * v[i] + h * h * (0.5 - bet[i]) * a[i]
+        base_v[i] = v[i] + h * (1.0 - gam[i]) * a[i]
+        a_hist[i] = (af[i] * qdd[i] - am[i] * a[i]) / (1.0 - am[i])
+    x = qdd.copy()
+    q1 = np.empty(n)
+    v1 = np.empty(n)
+    a1 = np.empty(n)
+    R = np.empty(n)
+    prev = 1e300
+    it = 0
+    status = 0
+    measured = False
+    while True:
+        for i in range(n):
+            a1[i] = a_hist[i] + k[i] * x[i]
+            q1[i] = base_q[i] + h * h * bet[i] * a1[i]
+            v1[i] = base_v[i] + h * gam[i] * a1[i]
+        _eom(q1, v1, x, short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
+             K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, R)
+        for i in range(n):
+            R[i] = -R[i]
+        dx = _lu_solve(LU, piv, R)
+        size = 0.0
+        for i in range(n):
+            x[i] += dx[i]
+            ad = scale[i] * abs(dx[i])
+            if not ad <= size:                     # a NaN too: it must not pass for converged
+                size = ad
+        it += 1
+        if not math.isfinite(size):
+            status = 2
+            break
+        if it == 2 and prev > roundoff * tol:      # a ratio of rounding errors is no rate
+            theta = max(size / prev, 1e-8)
+            measured = True
+        if size <= tol and it >= min_it:
+            break
+        if min_it < 2 and theta < 0.5 and size * theta / (1.0 - theta) <= tol and it >= min_it and (it >= 2 or early):
+            break
+        if it >= 2 and size >= prev and size <= roundoff * tol:
+            break
+        if it >= max_it or (it >= 2 and theta > refresh):
+            status = 1
+            break
+        prev = size
+    for i in range(n):
+        a1[i] = a_hist[i] + k[i] * x[i]
+        out[0, i] = base_q[i] + h * h * bet[i] * a1[i]
+        out[1, i] = base_v[i] + h * gam[i] * a1[i]
+        out[2, i] = x[i]
+        out[3, i] = a1[i]
+    return it, status, theta, measured
+
+
+def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac, resolve_frac, resolve_max):
+    """The local error against the tolerance in the modal energy norm: the
+    arithmetic of :func:`srms_core.sim.error_modes.error_ratio` (Simulator._error_norm explains it)
+    as one compiled call.  w (nf + nh,) [rad/s], B (nf + nr + nh, n)."""
+    k, n = B.shape
+    z = np.empty(k)
+    zd = np.empty(k)
+    ez = np.empty(k)
+    for i in range(k):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for j in range(n):
+            b = B[i, j]
+            s0 += b * (q[j] - qref[j])
+            s1 += b * qd[j]
+            s2 += b * e[j]
+        z[i] = s0
+        zd[i] = s1
+        ez[i] = s2
+    amp = np.zeros(k)
+    top = 0.0
+    for i in range(k):
+        if i < nf:
+            amp[i] = math.hypot(w[i] * z[i], zd[i])
+        elif i >= nf + nr:
+            amp[i] = math.hypot(w[i - nr] * z[i], zd[i])
+        if amp[i] > top:
+            top = amp[i]
+    floor = floor_frac * top
+    r = 0.0
+    size = 0.0
+    if top > 0.0:
+        for i in range(nf + nr, k):
+            if amp[i] >= resolve_frac * top and w[i - nr] <= resolve_max:
+                r = max(r, w[i - nr] * abs(ez[i]) / (atol + rtol * amp[i]))
+    for i in range(nf):
+        if amp[i] >= floor:
+            r = max(r, w[i] * abs(ez[i]) / (atol + rtol * amp[i]))
+        size = max(size, amp[i] / w[i])
+    for i in range(nf, nf + nr):
+        size = max(size, abs(z[i]))
+    for i in range(nf, nf + nr):
+        r = max(r, abs(ez[i]) / (atol + rtol * max(abs(z[i]), floor_frac * size)))
+    return r
+
+
+def _hermite(q0, v0, a0, q1, v1, a1, h, s, cubic, quintic_basis, cubic_basis, Q, V):
+    """The interpolant of :func:`srms_core.sim.readout.hermite` at the samples s (m,) of a
+    step, into Q and V (m, n), with readout's bases (6, 6) of the end values (q0,
+    q1 - q0, h q0', h q1', h^2 q0'', h^2 q1''): quintic, cubic where ``cubic``."""
+    n = q0.shape[0]
+    wq = np.empty((2, 6))
+    wv = np.empty((2, 6))
+    x = np.empty(6)
+    for i in range(s.shape[0]):
+        for b in range(2):
+            B = quintic_basis if b == 0 else cubic_basis
+            for c in range(6):
+                p = 0.0                                  # sum_k B[c, k] s^k and its s-derivative
+                dp = 0.0
+                for k in range(5, -1, -1):
+                    dp = dp * s[i] + p
+                    p = p * s[i] + B[c, k]
+                wq[b, c] = p
+                wv[b, c] = dp / h
+        for j in range(n):
+            x[0] = q0[j]
+            x[1] = q1[j] - q0[j]
+            x[2] = h * v0[j]
+            x[3] = h * v1[j]
+            x[4] = h * h * a0[j]
+            x[5] = h * h * a1[j]
+            b = 1 if cubic[j] else 0
+            acc_q = 0.0
+            acc_v = 0.0
+            for c in range(6):
+                acc_q += wq[b, c] * x[c]
+                acc_v += wv[b, c] * x[c]
+            Q[i, j] = acc_q
+            V[i, j] = acc_v
+
+
+if AVAILABLE:  # pragma: no branch
+    import numba
+    _lu_solve = numba.njit(cache=True)(_lu_solve)
+    _eom = numba.njit(cache=True)(_eom)
+    _newton_c = numba.njit(cache=True)(_newton)
+    error_ratio = numba.njit(cache=True)(_error_ratio)
+    hermite_kernel = numba.njit(cache=True)(_hermite)
+else:
+    error_ratio = hermite_kernel = None
+
+
+class Compiled:
+    """The arrays of one configuration (model, springs, damping, drives) in the
+    layout of the compiled step; rebuilt when the configuration changes."""
+
+    def __init__(self, eq):
+        m = eq.m
+        sp = m._sparse
+        self.short = sp.shortening is not None
+        if self.short:
+            self.i1, self.i2, self.D1, self.D2 = sp.shortening
+        else:
+            self.i1 = self.i2 = np.zeros(0, dtype=np.int64)
+            self.D1 = self.D2 = np.zeros((0, 0))
+        self.arrays = (sp.GT, sp.gptr, sp.gidx, sp.phase0, sp.ir, sp.is_, sp.tptr, sp.rows, sp.cols, sp.vals, sp.Mc)
+        self.K = np.ascontiguousarray(m.K)
+        self.qh = np.ascontiguousarray(eq.q_held)
+        self.has_c = eq.C is not None
+        self.C = np.ascontiguousarray(eq.C) if self.has_c else np.zeros((1, 1))
+        self.th = np.ascontiguousarray(m.layout.theta, dtype=np.int64)
+        self.unlocked = np.ascontiguousarray(eq.unlocked, dtype=np.bool_)
+        p = eq.drives.params
+        self.kv, self.kp, self.kd, self.lim = (np.ascontiguousarray(x, dtype=float) for x in
+                                               (p.rate_gain, p.position_kp, p.position_kd, p.torque_limit))
+        self.free = bool(eq.momentum_rows)
+        self.p0 = np.ascontiguousarray(eq.p0 if eq.p0 is not None else np.zeros(3), dtype=float)
+        self.drives = eq.drives
+
+    def set_damping(self, C) -> None:
+        self.has_c = C is not None
+        self.C = np.ascontiguousarray(C) if self.has_c else np.zeros((1, 1))
+
+    def newton(self, q, v, qdd, a, h, t1, coef, lu, tol, roundoff, max_it, min_it, theta, early, refresh):
+        d = self.drives
+        modes = np.array([MODE_CODE[x] for x in d.mode], dtype=np.int64)
+        setp = np.array([d.profile[j](t1) for j in range(3)])
+        out = np.empty((4, len(q)))
+        it, status, theta, measured = _newton_c(q, v, qdd, a, h, *coef, lu[0], lu[1],
+                                      tol, roundoff, max_it, min_it, theta, early, refresh, self.short, self.i1, self.i2, self.D1,
+                                      self.D2, *self.arrays, self.K, self.qh, self.C, self.has_c, self.th,
+                                      self.unlocked, modes, setp, self.kv, self.kp, self.kd, self.lim,
+                                      SATURATION_KNEE, self.free, self.p0, out)
+        return out, it, status, theta, measured

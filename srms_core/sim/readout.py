@@ -1,0 +1,116 @@
+"""The simulator's readout: :class:`SimState` snapshots of states, vectorised over
+samples, and the quintic Hermite interpolation of the samples between steps.
+
+Energy: kinetic 1/2 q'^T M(q) q' plus the potential of the joint springs about
+the held angles and of the links' bending (Eq. 27's K); joint efforts: drive
+torque plus the joint spring's; deflections: the payload centre G and the
+end-effector tip relative to the rigid arm at the same joint angles, in the
+Shuttle body frame.
+"""
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from . import fast_step
+from .state import SimState
+
+__all__ = ["ReadoutMixin", "hermite"]
+
+
+class ReadoutMixin:
+    """State readout of :class:`srms_core.sim.simulator.Simulator` (its attributes: the
+    current model ``_model``, equations ``_eq``, held angles ``_held``, drives,
+    brakes ``_locked``, time and state ``_q``, ``_v``)."""
+
+    def state(self) -> SimState:
+        """The current :class:`SimState`."""
+        return self._states(np.array([self.time]), self._q[None], self._v[None])[0]
+
+    def _states(self, ts, Q, V) -> list:
+        """SimStates at times ts (n,) with coordinates Q, V (n, nq), vectorised."""
+        m, eq = self._model, self._eq
+        lay = m.layout
+        arm = self.arm
+        TH, THD = Q[:, lay.theta], V[:, lay.theta]
+        unlocked = eq.unlocked
+        tau = np.array([self.drives.torque(t, th, thd, unlocked) for t, th, thd in zip(ts, TH, THD)])
+        tau -= m.lam * (TH - self._held)
+        kin = m.kinematics(Q)
+        if m.free:
+            phi = Q[:, 2]
+            pose, vel = Q[:, :3], V[:, :3]
+        else:
+            phi = np.zeros(len(ts))
+            pose = np.tile([arm.dy, 0.0, 0.0], (len(ts), 1))
+            vel = np.zeros((len(ts), 3))
+        c, s = np.cos(phi), np.sin(phi)
+
+        def body(v):
+            return np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], np.zeros(len(ts))])
+
+        tipG = body(kin["G"] - kin["G_rigid"])
+        tipE = body(kin["ee"] - kin["ee_rigid"])
+        idx = np.concatenate([lay.eta1, lay.eta2])
+        out = []
+        labels = list(m.basis.labels)
+        held = np.array(self._held, dtype=float)
+        for i in range(len(ts)):
+            q, qd = Q[i].copy(), V[i].copy()
+            if m.free:                                  # the momenta need M(q): energies at once
+                M = m.mass_matrix(q)
+                energies = (float(0.5 * qd @ M @ qd), m.potential_energy(q, held))
+                ch = eq.charges(q, M, qd)
+                mom = (ch[:2], float(ch[2]))
+            else:                                       # both on first access
+                energies = functools.partial(m.energy, q, qd, held)
+                mom = functools.partial(m.momentum, q, qd)
+            out.append(SimState(
+                t=float(ts[i]), theta=TH[i].copy(), theta_dot=THD[i].copy(), effort=tau[i],
+                modal=q[idx], modal_dot=qd[idx], modal_labels=labels,
+                tip_deflection=tipG[i], ee_tip_deflection=tipE[i], shuttle_pose=pose[i].copy(),
+                shuttle_velocity=vel[i].copy(), locked=self._locked, _energies=energies, _momentum=mom))
+        return out
+
+
+#: Hermite bases in s in [0, 1] (columns: coefficients of s^0 .. s^5) of the end values
+#: (rows) q0, q1 - q0, h q0', h q1', h^2 q0'', h^2 q1'': quintic (the six conditions) and
+#: cubic (the first four; no accelerations).  The increment q1 - q0 as a row keeps the rates
+#: free of the cancellation of two weights on q0 and q1 (joint angles of order 1 rad beside
+#: rates of 1e-4 rad/s).
+_QUINTIC = np.array([[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
+                     [0.0, 1.0, 0.0, -6.0, 8.0, -3.0], [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
+                     [0.0, 0.0, 0.5, -1.5, 1.5, -0.5], [0.0, 0.0, 0.0, 0.5, -1.0, 0.5]])
+_CUBIC = np.array([[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 3.0, -2.0, 0.0, 0.0],
+                   [0.0, 1.0, -2.0, 1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 1.0, 0.0, 0.0],
+                   [0.0] * 6, [0.0] * 6])
+_POWERS = np.arange(6.0)
+
+
+def hermite(q0, v0, a0, q1, v1, a1, h, s, cubic=None, compiled: bool = False):
+    """(q, q') at s in [0, 1] of a step of size h [s]: the quintic Hermite interpolant
+    of (q, q', q'') at both ends (q0, v0, a0 and q1, v1, a1, (nq,) each; error
+    O(h^6): the readout of energies between steps is as exact as the steps), and
+    the cubic one of (q, q') for the components in the boolean mask ``cubic``
+    (nq,) (joints under a stiff servo, whose accelerations alternate from step to
+    step).  ``s`` a float: returns (q (nq,), q' (nq,)); ``s`` an array (m,) (the
+    samples of one step at once): returns (q (m, nq), q' (m, nq)).  ``compiled``:
+    the same bases evaluated by :data:`srms_core.sim.fast_step.hermite_kernel` (numba)."""
+    s = np.asarray(s, dtype=float)
+    n = len(q0)
+    mask = np.zeros(n, dtype=bool) if cubic is None else np.asarray(cubic, dtype=bool)
+    if compiled:
+        ss = np.ascontiguousarray(np.atleast_1d(s))
+        q, v = np.empty((len(ss), n)), np.empty((len(ss), n))
+        fast_step.hermite_kernel(q0, v0, a0, q1, v1, a1, float(h), ss, mask, _QUINTIC, _CUBIC, q, v)
+    else:
+        X = np.stack([q0, q1 - q0, h * v0, h * v1, h * h * a0, h * h * a1])
+        S = np.atleast_1d(s)[:, None] ** _POWERS                    # (m, 6): s^k
+        dS = np.zeros_like(S)
+        dS[:, 1:] = S[:, :-1] * _POWERS[1:]                          # d(s^k)/ds
+        q, v = (S @ _QUINTIC.T) @ X, (dS @ _QUINTIC.T) @ X / h
+        if np.any(mask):
+            q[:, mask] = ((S @ _CUBIC.T) @ X)[:, mask]
+            v[:, mask] = ((dS @ _CUBIC.T) @ X)[:, mask] / h
+    return (q[0], v[0]) if s.ndim == 0 else (q, v)

@@ -1,0 +1,201 @@
+"""Stepping of the simulator: ``advance`` and the error-controlled
+generalised-alpha method (:mod:`srms_core.sim.integrators`) on the equations of
+:mod:`srms_core.sim.equations`.
+
+``step=None``: the step follows a local error estimate held to ``rtol`` in the
+modal coordinates of the modes below ``max_frequency`` (each to its own
+amplitude, :mod:`srms_core.sim.error_modes`), at most ``max_step``; ``step=h``: fixed
+steps.  A step ends on every break of the drives' profiles and lands on a lone
+sample time (samples sparser than the step); denser samples come from the
+quintic Hermite interpolant of the steps (:func:`srms_core.sim.readout.hermite`)
+with the accelerations of the kept modes only, on the free base with the
+Shuttle velocity that restores the conserved momenta.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..model.validation import floats, number
+from ..model.yaml_reader import excerpt
+from . import fast_step
+from .equations import AtTime
+from .error_modes import AMPLITUDE_FLOOR, ERROR_MODES_MOVE, RESOLVE_FRACTION, RESOLVE_MAX_FACTOR, error_ratio
+from .integrators import NewtonFailure
+from .readout import hermite
+from .state import IntegrationError
+
+__all__ = ["SteppingMixin"]
+
+
+class SteppingMixin:
+    """Time integration of :class:`srms_core.sim.simulator.Simulator`."""
+
+    def advance(self, dt: float, sample_times=None):
+        """Integrate ``dt`` seconds with the present inputs.
+
+        Parameters
+        ----------
+        dt : float >= 0 [s]
+        sample_times : array_like, optional
+            Increasing times in (t, t + dt] [s] at which to return states.
+
+        Returns
+        -------
+        list[SimState] at ``sample_times``, or None.
+        """
+        dt = number("dt", dt, 0.0, unit="s")
+        t0, t1 = self.time, self.time + float(dt)
+        te = None
+        if sample_times is not None:
+            te = floats(sample_times)
+            te = None if te is None else np.atleast_1d(te)
+            tol_t = 1e-9 * max(1.0, abs(t1))
+            if te is None or te.ndim != 1 or np.any(te <= t0 - tol_t) \
+                    or np.any(te > t1 + tol_t) or np.any(np.diff(te) < 0):
+                raise ValueError(f"sample_times must be increasing times in ({t0:g}, {t1:g}] s, "
+                                 f"got {excerpt(sample_times)}")
+            te = np.clip(te, t0, t1)
+        if dt == 0:
+            return None if te is None else [self.state() for _ in te]
+        samples = [] if te is not None else None
+        if self.method == "reference":
+            self._advance_reference(t1, te, samples)
+        else:
+            self._advance_alpha(t1, te, samples)
+        if samples is None:
+            return None
+        return self._states(np.array([s[0] for s in samples]), np.array([s[1] for s in samples]),
+                            np.array([s[2] for s in samples]))
+
+    def _error_norm(self, e, q, qd):
+        """The local error against the tolerance, per mode below the cut-off, in the
+        energy norm: a flexible mode's error omega_k |e_k| (kg^0.5 m/s) is held to
+        atol + rtol times its own amplitude sqrt(omega_k^2 z_k^2 + z_k'^2) (the square
+        root of twice its energy), so every mode that matters keeps its own phase;
+        modes whose amplitude is below AMPLITUDE_FLOOR of the largest one (of all
+        modes, those above the cut-off included) are left to the integrator's
+        dissipation, as the modes above the cut-off are, unless one of those holds at
+        least RESOLVE_FRACTION of the largest amplitude and lies below RESOLVE_MAX_FACTOR
+        times the cut-off (then it is the motion: held to the same tolerance).
+        Rigid-body and mechanism modes: |e_k| against atol + rtol |z_k|."""
+        theta = q[self._model.layout.theta]
+        if np.max(np.abs(theta - self._modal[3])) > ERROR_MODES_MOVE:
+            self._modal = self._error_modes(theta)
+            self._eq.set_high_damping(self._modal[4])
+        w, B, (nf, nr) = self._modal[:3]
+        ratio = fast_step.error_ratio if self._eq.compiled is not None else error_ratio
+        return ratio(w, B, nf, nr, q, self._q_ref(), qd, e, self.atol, self.rtol, AMPLITUDE_FLOOR,
+                     RESOLVE_FRACTION, RESOLVE_MAX_FACTOR * self.max_frequency)
+
+    def _servo_mask(self):
+        """Coordinates under a rate or position servo (boolean, (nq,))."""
+        mask = np.zeros(self._model.nq, dtype=bool)
+        th = self._model.layout.theta
+        for j in range(3):
+            mask[th[j]] = not self._locked[j] and self.drives.mode[j] in ("velocity", "position")
+        return mask
+
+    def _q_ref(self):
+        """The model's rest coordinates at the held angles (cached: read every step)."""
+        key = (id(self._model), tuple(np.asarray(self._held, dtype=float).ravel()))
+        if getattr(self, "_q_ref_key", None) != key:
+            self._q_ref_key, self._q_ref_value = key, self._model.q_reference(self._held)
+        return self._q_ref_value
+
+    def _advance_alpha(self, t_end, te, samples):
+        ga, eq = self.integrator, self._eq
+        breaks, jumps = self.drives.breaks()
+        fixed = self.step is not None
+        h = self.step if fixed else getattr(self, "_h", None) or self._initial_step()
+        k = 0
+        servo = self._servo_mask() if te is not None else None   # the drives do not change within a call
+        while self.time < t_end - 1e-12 * max(1.0, t_end):
+            t = self.time
+            nb = [b for b in breaks if t + 1e-12 < b < t_end]
+            stop = min([t_end] + nb)
+            if te is not None and k < len(te) and not fixed and te[k] < t + h and \
+                    (k + 1 >= len(te) or te[k + 1] - te[k] >= h):
+                # a lone sample in this step (samples sparser than the step): land on it;
+                # denser samples are interpolated (landing on each would tie the step to
+                # their spacing: the clipped steps never let it grow)
+                stop = min(stop, max(te[k], t + 1e-9))
+            hh = min(h, stop - t)
+            if stop - t - hh < 1e-9 * hh:
+                hh = stop - t
+            t_eval = t + hh
+            at_jump = any(abs(t_eval - b) <= 1e-9 * max(1.0, b) for b in jumps)
+            t_force = t_eval - 1e-9 * max(1.0, t_eval) if at_jump else t_eval
+            sys_t = AtTime(eq, t_force)
+            try:
+                try:
+                    r = ga.step(sys_t, t, self._q, self._v, self._qdd, self._a, hh)
+                except NewtonFailure:
+                    r = ga.step_damped(sys_t, t, self._q, self._v, self._qdd, self._a, hh)
+                    ga.reset_jacobian()
+                    self.n_damped += 1
+            except NewtonFailure as e:
+                # a stiff transient (a saturating servo, a torque step): smaller steps; a fixed
+                # step is covered by error-controlled substeps that end on its own end time
+                if fixed:
+                    self.n_rejected += 1
+                    n_before = len(samples) if samples is not None else 0
+                    step, self.step, self._h = self.step, None, 0.25 * hh
+                    sub = None if te is None else te[k:][te[k:] <= t + hh + 1e-12 * max(1.0, t + hh)]
+                    try:
+                        self._advance_alpha(t + hh, sub, samples)
+                    finally:
+                        self.step = step
+                    if samples is not None:
+                        k += len(samples) - n_before
+                    continue
+                if hh > 1e-6:
+                    h = 0.25 * hh
+                    self.n_rejected += 1
+                    continue
+                raise IntegrationError(str(e)) from None
+            if self.step is None:
+                err = self._error_norm(ga.error_estimate(hh, self._qdd, r.qdd), r.q, r.qd)
+                fac = 0.9 * err ** (-1.0 / 3.0) if err > 0 else 2.0
+                if not err <= 1.0:                       # a NaN too
+                    if hh <= 1e-9:
+                        raise IntegrationError(f"the local error estimate is {err:g} even at a step of "
+                                               f"{hh:g} s at t = {t:.6g} s")
+                    h = hh * max(0.2, fac) if math.isfinite(fac) else 0.25 * hh
+                    self.n_rejected += 1
+                    continue
+                cand = min(self.max_step, hh * min(2.0, max(0.3, fac)))
+                if hh < h:                               # a step clipped at a break or the end
+                    h = min(h, cand) if fac < 1.0 else h
+                elif not 0.9 <= fac <= 1.25:             # hysteresis: keep h and the Newton matrix
+                    h = cand
+            q0, v0, a0 = self._q, self._v, self._qdd
+            self._q, self._v, self._qdd, self._a = r.q, r.qd, r.qdd, r.a
+            self.time = t_eval if stop - t_eval > 1e-12 else stop
+            self.n_steps += 1
+            self.n_rhs += r.iterations
+            if te is not None and k < len(te) and te[k] <= self.time + 1e-12:
+                k1 = k + int(np.searchsorted(te[k:], self.time + 1e-12, side="right"))
+                s = np.clip((te[k:k1] - t) / hh, 0.0, 1.0)      # the samples of this step, at once
+                P = self._modal[5]        # accelerations of the kept modes only (error_modes)
+                Qs, Vs = hermite(q0, v0, P @ a0, self._q, self._v, P @ self._qdd, hh, s, servo,
+                                 compiled=eq.compiled is not None)
+                for i in range(k1 - k):
+                    vs = eq.project(Qs[i], Vs[i]) if eq.momentum_rows and 0.0 < s[i] < 1.0 else Vs[i]
+                    samples.append((te[k + i], Qs[i], vs))
+                k = k1
+            if at_jump:
+                self._qdd = eq.acceleration(self.time, self._q, self._v)
+                self._a = self._qdd.copy()
+                ga.reset_jacobian()
+        if self.step is None:
+            self._h = h
+        if te is not None:
+            while k < len(te):
+                samples.append((te[k], self._q.copy(), self._v.copy()))
+                k += 1
+
+    def _initial_step(self):
+        w, _, (nf, _) = self._modal[:3]
+        return min(self.max_step, 0.02 / float(np.max(w[:nf]))) if nf else self.max_step
