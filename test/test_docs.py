@@ -82,3 +82,27 @@ def test_json_doc_modes_keys_are_the_output_keys_and_fixed_base_shuttle_motion()
     free = api.modes_report(arm.with_configuration(base="free"), 1, n_samples=3)
     assert any(abs(v) > 1e-6 for v in free["modes"][0]["shuttle_motion"])
 
+
+
+#: options of README's commands that read a file
+_INPUT_OPTIONS = ("--params", "--measured", "--params-file", "--study", "--command-file", "--from-calibration")
+
+
+def test_readme_commands_read_only_files_that_exist():
+    """Every input file a README command names is shipped, or written by a README command
+    before it (``--output F``, ``> F``); the no-ROS install gets the extras make installs."""
+    text = (ROOT / "README.md").read_text()
+    commands = [line for block in re.findall(r"```sh\n(.*?)```", text, re.S) for line in block.splitlines()]
+    assert len(commands) >= 20
+    written, missing = set(), []
+    for line in commands:
+        words = line.split("#", 1)[0].replace("\\", " ").split()
+        for opt, value in zip(words, words[1:]):
+            if opt in _INPUT_OPTIONS and value not in written and not (ROOT / value).is_file() \
+                    and not value.startswith("src/srms/"):             # the colcon workspace's clone
+                missing.append(f"{opt} {value}")
+            if opt in ("--output", ">"):
+                written.add(value)
+    assert not missing, missing
+    extras = re.search(r'pip install -q -e "\.\[([^]]+)\]"', (ROOT / "Makefile").read_text()).group(1)
+    assert f'pip install -e ".[{extras}]"' in text
