@@ -106,3 +106,16 @@ def test_readme_commands_read_only_files_that_exist():
     assert not missing, missing
     extras = re.search(r'pip install -q -e "\.\[([^]]+)\]"', (ROOT / "Makefile").read_text()).group(1)
     assert f'pip install -e ".[{extras}]"' in text
+
+
+def test_ros_doc_lists_every_interface_package_the_nodes_use():
+    """msg_docs/ros.md's interface list equals the message and service packages that
+    srms_modal_ros imports, and package.xml declares each of them."""
+    used = set()
+    for path in (ROOT / "srms_modal_ros").glob("*.py"):
+        used |= set(re.findall(r"^\s*from (\w+)\.(?:msg|srv) import", path.read_text(), re.M))
+    doc = (ROOT / "msg_docs" / "ros.md").read_text()
+    listed = re.search(r"Only interfaces from common_interfaces and rclpy are used \(([^)]*)\)", doc).group(1)
+    assert {w.strip() for w in listed.replace("\n", " ").split(",")} == used
+    depends = {e.text for e in ET.parse(ROOT / "package.xml").getroot() if e.tag.endswith("depend")}
+    assert used <= depends, used - depends
