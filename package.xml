@@ -32,6 +32,12 @@
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-setuptools</test_depend>
+  <!-- the optional extras, so that colcon test runs the same code as make test: the compiled
+       simulator (numba), the report figures (matplotlib), the Dask sweep (dask, distributed) -->
+  <test_depend>python3-numba</test_depend>
+  <test_depend>python3-matplotlib</test_depend>
+  <test_depend>python3-dask</test_depend>
+  <test_depend>python3-distributed</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

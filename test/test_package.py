@@ -17,7 +17,8 @@ LOCAL = {"srms_core", "srms_modal_ros", "fem_reference", "multibody_reference", 
 #: rosdep keys of the non-ROS modules (ROS packages are their own key)
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "pytest": "python3-pytest",
           "hypothesis": "python3-hypothesis", "matplotlib": "python3-matplotlib",
-          "setuptools": "python3-setuptools"}
+          "setuptools": "python3-setuptools", "numba": "python3-numba", "distributed": "python3-distributed",
+          "dask": "python3-dask"}
 #: optional extras, imported lazily with a fallback or a clear error: matplotlib (report figures, 'plots';
 #: `srms report` warns when it is missing), numba (the compiled kernel, 'fast'; the numpy path gives the
 #: same results), distributed/dask (`sweep --scheduler`, 'scale'; its test is skipped without it)
@@ -150,3 +151,16 @@ def test_tests_run_the_installed_executables():
             assert argv == [str(ours[0] / "lib" / "srms_modal_ros" / script)]
         else:
             assert len(argv) == 1 and pathlib.Path(argv[0]).name == script or argv[1:] == ["-m", module]
+
+
+def test_colcon_test_gets_every_extra_that_make_test_installs(monkeypatch):
+    """The extras make installs for the tests (Makefile) are test_depends of package.xml, so
+    that colcon test runs the numba, matplotlib and Dask paths instead of skipping them."""
+    import re
+    extras = _setup_kwargs(monkeypatch)["extras_require"]
+    wanted = re.search(r'pip install -q -e "\.\[([^]]+)\]"', (ROOT / "Makefile").read_text()).group(1).split(",")
+    modules = {re.split(r"[\[<>=]", req)[0].lower() for e in wanted if e != "ros-wheels" for req in extras[e]}
+    modules |= {"distributed"} if "dask" in modules else set()          # dask[distributed]
+    declared = _depends("test_depend", "exec_depend", "depend")
+    missing = sorted(m for m in modules if _key(m) not in declared)
+    assert not missing, f"add to package.xml as test_depend: {missing}"
