@@ -88,7 +88,7 @@ class Equations:
         """R (nq,) of Eq. 27 at time ``t`` [s] and (q, q', q'') (nq,) each; on the free
         base the first three rows are the momentum rows C(q) q' - p0."""
         m = self.m
-        M, F, _, _ = m.inertia(q, qd, qdd, tangent=False)
+        M, F, _, _ = m.inertial_residual(q, qd, qdd, tangent=False)
         R = F + m.K @ (q - self.q_held)
         if self.C is not None:
             R += self.C @ qd
@@ -105,7 +105,7 @@ class Equations:
         """(dR/dq, dR/dq', dR/dq'') (nq, nq) each: the complete analytic Jacobian of
         :meth:`residual` (inertia, springs, damping, servo gains; momentum rows)."""
         m = self.m
-        M, F, Kq, Cq = m.inertia(q, qd, qdd, tangent=True)
+        M, F, Kq, Cq = m.inertial_residual(q, qd, qdd, tangent=True)
         Kq = Kq + m.K
         if self.C is not None:
             Cq = Cq + self.C
@@ -119,7 +119,7 @@ class Equations:
             for A in (Kq, Cq, Mq):
                 A[3:] -= G @ A[:3]
             p = M @ qd
-            dMv = m.inertia(q, np.zeros(m.nq), qd, tangent=True)[2]     # d(M q')/dq
+            dMv = m.inertial_residual(q, np.zeros(m.nq), qd, tangent=True)[2]     # d(M q')/dq
             rows = charge_rows(dMv, q)
             rows[2, 0] += p[1]
             rows[2, 1] -= p[0]
@@ -143,7 +143,7 @@ class Equations:
         """q'' solving the equations of motion at (t, q, q') (the momentum rows
         become their time derivative: the Shuttle rows of Eq. 27)."""
         m = self.m
-        M, F, _, _ = m.inertia(q, qd, np.zeros(m.nq), tangent=False)
+        M, F, _, _ = m.inertial_residual(q, qd, np.zeros(m.nq), tangent=False)
         f = -F - m.K @ (q - self.q_held)
         if self.C is not None:
             f -= self.C @ qd

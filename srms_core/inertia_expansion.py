@@ -217,7 +217,7 @@ class ExpansionView:
         h = (F @ xd) @ Mq - 0.5 * (Mq @ xd) @ F
         return M, h, Mq, F
 
-    def inertia(self, x, xd, xdd, tangent: bool = True):
+    def inertial_residual(self, x, xd, xdd, tangent: bool = True):
         """Inertia forces and their exact derivatives at (x, x', x'').
 
         Returns

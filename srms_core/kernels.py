@@ -1,6 +1,6 @@
 """Compiled kernel of the inertia forces (optional: numba).
 
-:meth:`srms_core.inertia_expansion.ExpansionView.inertia` evaluates M(q), M q'' + h and
+:meth:`srms_core.inertia_expansion.ExpansionView.inertial_residual` evaluates M(q), M q'' + h and
 their derivatives with a few dozen small numpy operations; for the sizes of the
 reduced model (50-130 features, 11-16 coordinates) their call overhead, not
 the arithmetic, is the cost.  With numba installed (the ``fast`` extra) the same
@@ -161,7 +161,7 @@ def _shortened(q, v, a, tangent, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_
                M, F, Kq, Cq):
     """The foreshortened model's forces in q from the kernel in the extended
     coordinates [q, u1, u2], u_i = 1/2 eta_i^T D_i eta_i (chain rule through
-    J = d[q, u]/dq = [I; Ds]; see ReducedModel.inertia)."""
+    J = d[q, u]/dq = [I; Ds]; see ReducedModel.inertial_residual)."""
     nq = q.shape[0]
     ne = nq + 2
     idx = (i1, i2)
@@ -282,8 +282,8 @@ class SparseExpansion:
         self.Mc = np.ascontiguousarray(view.M_const, dtype=float)
         self.nx = view.nx
 
-    def inertia(self, q, qd, qdd, tangent: bool = True, compiled: bool = True):
-        """(M, F, dF/dq or None, dF/dq' or None), as ExpansionView.inertia (in q:
+    def inertial_residual(self, q, qd, qdd, tangent: bool = True, compiled: bool = True):
+        """(M, F, dF/dq or None, dF/dq' or None), as ExpansionView.inertial_residual (in q:
         for a foreshortened model the reduction from the extended coordinates is
         included)."""
         q = np.ascontiguousarray(q, dtype=float)

@@ -32,6 +32,11 @@ per mode set (exactly, by numpy.polynomial, for polynomial shapes;
 
     M(q) q'' + h(q, q') + K (q - q_held) = Q.
 
+The canonical names (those of sympy.physics.mechanics): :meth:`ReducedModel.mass_matrix`
+M(q) and :meth:`ReducedModel.forcing` Q - h - K (q - q_held) (- C q'), so that
+M q'' = forcing; :meth:`ReducedModel.inertial_residual` returns M, M q'' + h and their
+derivatives (what the integrators need); :meth:`ReducedModel.linearise` the (K, M) of Eq. 28.
+
 Two evaluations, equal to rounding (``test/test_reduced.py``):
 
 * the fast path, :class:`~srms_core.inertia_expansion.InertiaExpansion`:
@@ -199,15 +204,54 @@ class ReducedModel(ChainKinematics):
     def mass_matrix(self, q) -> np.ndarray:
         """M(q), shape (nq, nq) [kg, kg m, kg m^2 ...]: T = 1/2 q'^T M q'."""
         q = np.asarray(q, dtype=float)
-        return self.inertia(q, np.zeros(self.nq), np.zeros(self.nq), tangent=False)[0]
+        return self.inertial_residual(q, np.zeros(self.nq), np.zeros(self.nq), tangent=False)[0]
 
     def mass_and_bias(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
         """(M(q) (nq, nq), h(q, q') (nq,)): h holds the velocity-dependent generalised
         inertia forces (centrifugal, Coriolis) of Eq. 27, d/dt dT/dq' - dT/dq = M q'' + h."""
-        M, F, _, _ = self.inertia(np.asarray(q, float), np.asarray(qd, float), np.zeros(self.nq), tangent=False)
+        M, F, _, _ = self.inertial_residual(np.asarray(q, float), np.asarray(qd, float), np.zeros(self.nq),
+                                            tangent=False)
         return M, F
 
-    def inertia(self, q, qd, qdd, tangent: bool = True):
+    def forcing(self, q, qd, t: float = 0.0, tau=None, theta_held=None, C=None) -> np.ndarray:
+        """The generalised forces of Eq. 27 without the inertia forces M q'':
+        M(q) q'' = forcing(q, q', t) (the name of sympy.physics.mechanics).
+
+        forcing = -h(q, q') - dV/dq + Q_tau - C q', with h the velocity terms of
+        :meth:`mass_and_bias`, dV/dq the joint springs about ``theta_held`` and the
+        links' strain (:meth:`spring_force`) and Q_tau the joint torques on the theta
+        rows.  Sign: component k is positive when it does positive work on an
+        increase of q_k; units: N on X, Y, N m on phi and theta_j, and J per unit of
+        eta_k on the modal coordinates (the work conjugate of each coordinate).
+
+        Parameters
+        ----------
+        q, qd : ndarray, shape (nq,)
+        t : float [s]
+            Time at which a callable ``tau`` is evaluated (the model itself has no
+            time-dependent input).
+        tau : None, ndarray (3,) or callable ``tau(t, theta, theta_dot) -> (3,)``
+            Joint torques [N m], positive in the sense of theta_j, acting equal and
+            opposite on the two bodies of joint j (None: no torque).
+        theta_held : ndarray, shape (3,), optional
+            Spring reference angles [rad] (default: the arm's joint angles).
+        C : ndarray, shape (nq, nq), optional
+            Damping matrix [N m s per unit].
+        """
+        q, qd = np.asarray(q, float), np.asarray(qd, float)
+        return self._forcing(self.mass_and_bias(q, qd)[1], q, qd, t, tau, theta_held, C)
+
+    def _forcing(self, h, q, qd, t, tau, theta_held, C) -> np.ndarray:
+        """-h - dV/dq + Q_tau - C q' (see :meth:`forcing`) from the velocity terms ``h``."""
+        f = -h - self.spring_force(q, self.arm.theta if theta_held is None else theta_held)
+        if tau is not None:
+            th = self.layout.theta
+            f[th] += tau(t, q[th], qd[th]) if callable(tau) else tau
+        if C is not None:
+            f -= C @ qd
+        return f
+
+    def inertial_residual(self, q, qd, qdd, tangent: bool = True):
         """Inertia forces of Lagrange's equations (Eq. 27) and their exact derivatives.
 
         Parameters
@@ -225,10 +269,10 @@ class ReducedModel(ChainKinematics):
         follow by the chain rule through J = d[q, u]/dq (linear in eta).
         """
         if self._sparse is not None:
-            return self._sparse.inertia(q, qd, qdd, tangent)
+            return self._sparse.inertial_residual(q, qd, qdd, tangent)
         view = self._view
         if not self.foreshortening:
-            return view.inertia(q, qd, qdd, tangent)
+            return view.inertial_residual(q, qd, qdd, tangent)
         lay, nq = self.layout, self.nq
         D1, D2 = self.i1.D, self.i2.D
         i1, i2 = lay.eta1, lay.eta2
@@ -239,7 +283,7 @@ class ReducedModel(ChainKinematics):
         qe = np.concatenate([q, [0.5 * e1 @ De1, 0.5 * e2 @ De2]])
         ve = np.concatenate([qd, [De1 @ v1, De2 @ v2]])
         ae = np.concatenate([qdd, [De1 @ qdd[i1] + v1 @ Dv1, De2 @ qdd[i2] + v2 @ Dv2]])
-        Me, Fe, Ke, Ce = view.inertia(qe, ve, ae, tangent)
+        Me, Fe, Ke, Ce = view.inertial_residual(qe, ve, ae, tangent)
         # J = d[q, u]/dq = [I; Ds], Ds (2, nq): rows D_i eta_i on the eta_i columns
         Ds = np.zeros((2, nq))
         Ds[0, i1], Ds[1, i2] = De1, De2
@@ -276,7 +320,7 @@ class ReducedModel(ChainKinematics):
         return f
 
     def accelerations(self, q, qd, tau, theta_held, C=None) -> np.ndarray:
-        """q'' (nq,) from M q'' = Q - h - dV/dq - C q'.
+        """q'' (nq,) from M q'' = Q - h - dV/dq - C q' (= :meth:`forcing`).
 
         Parameters
         ----------
@@ -290,10 +334,7 @@ class ReducedModel(ChainKinematics):
             Damping matrix [N m s per unit].
         """
         M, h = self.mass_and_bias(q, qd)
-        f = -h - self.spring_force(q, theta_held)
-        f[self.layout.theta] += tau
-        if C is not None:
-            f -= C @ qd
+        f = self._forcing(h, np.asarray(q, float), np.asarray(qd, float), 0.0, tau, theta_held, C)
         return scipy.linalg.solve(M, f, assume_a="pos", check_finite=False)
 
     # -- observables ----------------------------------------------------------------
@@ -323,7 +364,9 @@ class ReducedModel(ChainKinematics):
         """(K, M) about rest at joint angles ``theta`` (3,) [rad], each (nq, nq).
 
         At rest the velocity terms vanish and the held angles equal theta, so the
-        linear equations are M(q0) q'' + K q = 0.
+        linear equations are M(q0) q'' + K q = 0: K = -d forcing/dq at rest and
+        M = mass_matrix(q0) (the linearisation of the canonical pair :meth:`mass_matrix`,
+        :meth:`forcing`).
         """
         return self.K.copy(), self.mass_matrix(self.q_reference(theta))
 

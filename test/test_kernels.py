@@ -35,10 +35,10 @@ def test_compiled_inertia_equals_the_numpy_expansion(base, foreshortening):
     for _ in range(5):
         q, qd, qdd = _state(model, rng)
         model._sparse = None                          # the numpy path (ExpansionView, chain rule)
-        ref = model.inertia(q, qd, qdd, tangent=True)
+        ref = model.inertial_residual(q, qd, qdd, tangent=True)
         model._sparse = sparse
         for compiled in (True, False):                # numba, and the same loop interpreted
-            got = sparse.inertia(q, qd, qdd, tangent=True, compiled=compiled)
+            got = sparse.inertial_residual(q, qd, qdd, tangent=True, compiled=compiled)
             for a, b in zip(got, ref):
                 assert np.max(np.abs(a - b)) <= 1e-13 * max(1.0, np.max(np.abs(b)))   # achieved 1.4e-14
 

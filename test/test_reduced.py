@@ -91,15 +91,16 @@ def test_inertia_forces_and_their_jacobian(base, foreshortening):
     rng = np.random.default_rng(11)
     q = m.q_reference() + 0.3 * rng.normal(size=m.nq)
     qd, qdd = rng.normal(size=m.nq), rng.normal(size=m.nq)
-    M, F, Kq, Cq = m.inertia(q, qd, qdd)
+    M, F, Kq, Cq = m.inertial_residual(q, qd, qdd)
     Md, hd = m.mass_and_bias_direct(q, qd)
     assert np.allclose(M, Md, rtol=0, atol=1e-14 * np.abs(Md).max())          # achieved 4e-16
     assert np.allclose(F, Md @ qdd + hd, rtol=0, atol=1e-14 * np.abs(F).max())
     eps = 1e-6
     I = np.eye(m.nq)
-    Kfd = np.array([(m.inertia(q + eps * I[k], qd, qdd, False)[1] - m.inertia(q - eps * I[k], qd, qdd, False)[1])
+    res = m.inertial_residual
+    Kfd = np.array([(res(q + eps * I[k], qd, qdd, False)[1] - res(q - eps * I[k], qd, qdd, False)[1])
                     / (2 * eps) for k in range(m.nq)]).T
-    Cfd = np.array([(m.inertia(q, qd + eps * I[k], qdd, False)[1] - m.inertia(q, qd - eps * I[k], qdd, False)[1])
+    Cfd = np.array([(res(q, qd + eps * I[k], qdd, False)[1] - res(q, qd - eps * I[k], qdd, False)[1])
                     / (2 * eps) for k in range(m.nq)]).T
     assert np.max(np.abs(Kq - Kfd)) < 1e-8 * np.abs(Kfd).max()                 # achieved <= 9e-10
     assert np.max(np.abs(Cq - Cfd)) < 1e-8 * np.abs(Cfd).max()
