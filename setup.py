@@ -29,7 +29,8 @@ setup(
     install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
     extras_require={
         "ros-wheels": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "test": ["pytest", "hypothesis", "dask[distributed]"],  # dask: the sweep's 2-worker test
+        # dask: the sweep's 2-worker test; sympy: the symbolic oracle (test/symbolic_oracle.py)
+        "test": ["pytest", "hypothesis", "dask[distributed]", "sympy"],
         "plots": ["matplotlib"],
         # compiled inertia kernel and Newton loop of the simulator (optional: the numpy
         # path gives the same results, bench/bench_simulate.py measures the gain)

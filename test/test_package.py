@@ -13,11 +13,11 @@ import pytest
 
 ROOT = pathlib.Path(__file__).parents[1]
 LOCAL = {"srms_core", "srms_modal_ros", "fem_reference", "multibody_reference", "conftest", "ros_helpers",
-         "installed", "certify_sweep", "rigid_reference", "strategies"}
+         "installed", "certify_sweep", "rigid_reference", "strategies", "symbolic_oracle"}
 #: rosdep keys of the non-ROS modules (ROS packages are their own key)
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "pytest": "python3-pytest",
           "hypothesis": "python3-hypothesis", "matplotlib": "python3-matplotlib",
-          "setuptools": "python3-setuptools"}
+          "setuptools": "python3-setuptools", "sympy": "python3-sympy"}
 #: optional extras, imported lazily with a fallback or a clear error: matplotlib (report figures, 'plots';
 #: `srms report` warns when it is missing), numba (the compiled kernel, 'fast'; the numpy path gives the
 #: same results), distributed/dask (`sweep --scheduler`, 'scale'; its test is skipped without it)
