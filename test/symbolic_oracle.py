@@ -43,6 +43,10 @@ Coordinates, in this order: free base q = [X, Y, phi, theta1, theta2, theta3, et
 eta2]; fixed base q = [theta1, theta2, theta3, eta1, eta2] (SI: m, rad; eta per unit
 of the shape).  Results: M(q) and forcing(q, q', held, tau) with M q'' = forcing,
 the bias h = forcing(q, 0) - forcing(q, q') and the stiffness d^2 V / dq^2.
+LagrangesMethod works in the coordinates beta = P q that replace theta2, theta3 by the
+frame rotations beta2 = theta2 + phi1'(L1) eta1, beta3 = theta3 + phi2'(L2) eta2
+(smaller expressions: the free base's derivation takes 15 s instead of 19 s); P is
+constant, so the results in q are P^T M_beta P and P^T forcing_beta, exactly.
 """
 from __future__ import annotations
 
@@ -96,10 +100,10 @@ class SymbolicArm:
         L = (p["L1"], p["L2"])
         slope = [sp.diff(ph, x).subs(x, Li) for ph, Li in zip(phis, L)]      # phi_i'(L_i)
         eta = me.dynamicsymbols("eta1:3")
-        # Lagrange's equations are derived in the coordinates p = P q in which the frame
+        # Lagrange's equations are derived in the coordinates P q in which the frame
         # rotations are single coordinates: beta1 = theta1, beta2 = theta2 + phi1'(L1) eta1,
         # beta3 = theta3 + phi2'(L2) eta2 (smaller expressions); P is constant, so
-        # M_q = P^T M_p P and forcing_q = P^T forcing_p exactly.
+        # M_q = P^T M_beta P and forcing_q = P^T forcing_beta exactly.
         beta = me.dynamicsymbols("beta1:4")
         th = [beta[0], beta[1] - slope[0] * eta[0], beta[2] - slope[1] * eta[1]]   # the joint angles
         base = list(me.dynamicsymbols("X Y phi")) if free else []

@@ -5,7 +5,11 @@ link, every shape integral by sympy integration of the project's shape polynomia
 
 The project's own second evaluation (mass_and_bias_direct) shares its shape
 integrals with the fast path; this one shares nothing but the parameters and the
-shape polynomials' coefficients."""
+shape polynomials' coefficients.  Planted: m int x phi dx of one link 1e-9 too
+large in srms_core/shape_integrals.py fails both tests here (M off by 2.3e-13, its
+linearisation by 5.2e-14) and no test of test_reduced.py or test_kernels.py (their
+frequency and quadrature checks see it from 1e-7 on); m int phi^2 dx doubled fails
+here at 1.6e-4 while the expansion-against-Jacobian tests of test_reduced.py pass."""
 import numpy as np
 import pytest
 
@@ -77,7 +81,7 @@ def _scaled(model, oracle, perm, q, qd, held, tau):
 def test_mass_matrix_forcing_and_bias_equal_the_symbolic_lagrange_equations(pair):
     """At 6 seeded states per case (joint torques at t = 2.5 s from a callable): M to
     5e-15 of the unit diagonal, forcing and h to 5e-15 of their largest scaled
-    component (achieved over the cases: M 1.1e-15, forcing 6.6e-16, h 1.2e-15: the
+    component (achieved over the cases: M 1.8e-15, forcing 9.5e-16, h 1.9e-15: the
     rounding of two double-precision evaluations of the same exact function)."""
     model, oracle, perm = pair
     worst = np.zeros(3)
@@ -96,7 +100,7 @@ def test_linearisation_and_shape_integrals_equal_the_symbolic_ones(pair):
     K, M = model.linearise()
     Ko = oracle.stiffness()
     assert np.array_equal(np.diag(K[np.ix_(perm, perm)]) != 0, np.diag(Ko) != 0)
-    assert np.allclose(K[np.ix_(perm, perm)], Ko, rtol=1e-14, atol=1e-14 * np.abs(Ko).max())  # achieved 1.4e-23
+    assert np.allclose(K[np.ix_(perm, perm)], Ko, rtol=1e-14, atol=1e-14 * np.abs(Ko).max())  # achieved 6e-20
     Mo = oracle.mass_matrix(model.q_reference()[perm])
     d = 1.0 / np.sqrt(np.diag(Mo))
     assert np.max(np.abs(d[:, None] * (M[np.ix_(perm, perm)] - Mo) * d)) < 2e-15          # achieved 3.1e-16
