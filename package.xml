@@ -38,6 +38,7 @@
   <test_depend>python3-matplotlib</test_depend>
   <test_depend>python3-dask</test_depend>
   <test_depend>python3-distributed</test_depend>
+  <test_depend>python3-sympy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
