@@ -15,6 +15,7 @@ usage or no answer within --timeout.
 from __future__ import annotations
 
 import argparse
+import difflib
 import json
 import os
 import sys
@@ -145,10 +146,18 @@ class Session:
         types = self.parameter_types([n for n, _ in assignments])
         undeclared = [n for n, _ in assignments if types.get(n, T.PARAMETER_NOT_SET) == T.PARAMETER_NOT_SET]
         if undeclared:
-            return {"successful": False, "reason": f"not declared on {self.target}: {', '.join(undeclared)}"}
+            return {"successful": False, "reason": f"not declared on {self.target}: "
+                                                     f"{', '.join(self._did_you_mean(n) for n in undeclared)}"}
         req = SetParametersAtomically.Request(parameters=self.parameter_msgs(assignments))
         res = self.call(SetParametersAtomically, f"{self.target}/set_parameters_atomically", req).result
         return {"successful": res.successful, "reason": res.reason}
+
+    def _did_you_mean(self, name: str) -> str:
+        """``name``, followed by the closest declared parameter names, if any."""
+        from rcl_interfaces.srv import ListParameters
+        res = self.call(ListParameters, f"{self.target}/list_parameters", ListParameters.Request())
+        close = difflib.get_close_matches(name, res.result.names, n=3, cutoff=0.6)
+        return f"{name} (did you mean {' or '.join(close)}?)" if close else name
 
     def describe(self, names):
         """(descriptors by name, names not declared). Ranges: [from, to], an unbounded end null."""
@@ -184,26 +193,49 @@ def _report(session, kind, assignments):
     return res.successful, res.reason
 
 
+def _version() -> str:
+    try:
+        from importlib import metadata
+        return metadata.version("srms_modal_ros")
+    except Exception:  # noqa: BLE001 -- not installed as a distribution (colcon's symlink install)
+        from srms_core import __version__
+        return __version__
+
+
+def _add_common(parser, defaults: bool) -> None:
+    """--node, --timeout, --compact: before or after the subcommand (after it, a value given
+    overrides the one before; not given, it leaves the one before)."""
+    keep = {} if defaults else {"default": argparse.SUPPRESS}
+    parser.add_argument("--node", help="target node (default /srms_modal)", **({"default": "/srms_modal"} | keep))
+    parser.add_argument("--timeout", type=float, help="seconds to wait for the node (default 10)",
+                        **({"default": 10.0} | keep))
+    parser.add_argument("--compact", action="store_true", help="one-line JSON", **keep)
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="srms-query", description=__doc__.splitlines()[0],
                                 epilog="Exit status: 0 success, 1 failure/rejection, 2 usage or timeout.")
-    p.add_argument("--node", default="/srms_modal", help="target node (default /srms_modal)")
-    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the node (default 10)")
-    p.add_argument("--compact", action="store_true", help="one-line JSON")
+    p.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    _add_common(p, defaults=True)
+    common = argparse.ArgumentParser(add_help=False)
+    _add_common(common, defaults=False)
     sub = p.add_subparsers(dest="command", required=True)
     for kind in ("frequencies", "modes", "table1"):
-        s = sub.add_parser(kind, help=f"the {kind} report (~/get_{kind}, or ~/query_{kind} with --set)")
+        s = sub.add_parser(kind, parents=[common],
+                           help=f"the {kind} report (~/get_{kind}, or ~/query_{kind} with --set)")
         s.add_argument("--set", action="append", metavar="NAME=VALUE",
                        help="override a parameter for this call only (repeatable; the node is not changed)")
-    s = sub.add_parser("get", help="get parameters (all when no NAME)")
+    s = sub.add_parser("get", parents=[common], help="get parameters (all when no NAME)")
     s.add_argument("names", nargs="*")
-    s = sub.add_parser("set", help="set parameters atomically (all or none)")
+    s = sub.add_parser("set", parents=[common], help="set parameters atomically (all or none)")
     s.add_argument("assignments", nargs="+", metavar="NAME=VALUE", help="VALUE in YAML: 7.0, '[1.0,2,3]', true")
-    s = sub.add_parser("describe", help="parameter descriptors (description, unit, range)")
+    s = sub.add_parser("describe", parents=[common], help="parameter descriptors (description, unit, range)")
     s.add_argument("names", nargs="+")
-    s = sub.add_parser("trigger", help="call a std_srvs/Trigger service of the node (e.g. reset, step)")
+    s = sub.add_parser("trigger", parents=[common],
+                       help="call a std_srvs/Trigger service of the node (e.g. reset, step)")
     s.add_argument("service")
-    s = sub.add_parser("setbool", help="call a std_srvs/SetBool service of the node (e.g. pause true)")
+    s = sub.add_parser("setbool", parents=[common],
+                       help="call a std_srvs/SetBool service of the node (e.g. pause true)")
     s.add_argument("service")
     s.add_argument("value", choices=("true", "false"))
     return p

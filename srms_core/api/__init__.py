@@ -21,8 +21,9 @@ from ..exports import lazy_exports
 
 #: subject module -> the public names it provides (each module's ``__all__``)
 PUBLIC = {
-    "modal": ("frequencies", "frequencies_report", "modes_report", "table1_report", "inputs_of", "json_safe",
-              "fundamentals", "MODELS"),
+    "modal": ("frequencies", "frequencies_report", "modes_report", "table1_report", "inputs_of", "fundamentals",
+              "MODELS"),
+    "jsonable": ("json_safe",),
     "lagrange": ("omega_lag", "lagrange_report"),
     "calibration": ("calibration_report", "calibration_text", "write_params", "run_calibration"),
     "sweep": ("run_sweep", "run_sweep_to_stream", "sweep_cli"),

@@ -11,7 +11,7 @@ from ..model import paper_tables, validation
 from ..model.arm import ArmModel, default_model, parse_joints
 from ..modes.shapes import compute_modes
 
-__all__ = ["frequencies", "frequencies_report", "modes_report", "table1_report", "inputs_of", "json_safe",
+__all__ = ["frequencies", "frequencies_report", "modes_report", "table1_report", "inputs_of",
            "fundamentals", "MODELS"]
 
 SCHEMA_VERSION = 1
@@ -23,18 +23,6 @@ def inputs_of(arm: ArmModel, **query) -> dict:
     """The inputs actually used: configuration, query options and all parameters."""
     return {"joints": arm.joints_label, "base": arm.base, "theta_deg": list(arm.theta_deg),
             **query, "params": arm.to_nested()}
-
-
-def json_safe(doc):
-    """A copy of a JSON-ready document with non-finite floats as None (JSON has no
-    NaN or Infinity; ``json.dumps`` would write the invalid tokens)."""
-    if isinstance(doc, float):
-        return doc if np.isfinite(doc) else None
-    if isinstance(doc, dict):
-        return {k: json_safe(v) for k, v in doc.items()}
-    if isinstance(doc, (list, tuple)):
-        return [json_safe(v) for v in doc]
-    return doc
 
 
 def _floats(a) -> list:

@@ -55,6 +55,10 @@ def test_modal_node_matches_cli_follows_changes_rejects_invalid(spawn, tmp_path,
         _params_file(tmp_path / "p3.yaml", {"configuration": second["configuration"]}))["omega_rad_s"]
     r = run_query("get", "payload.mass")
     assert json.loads(r.stdout) == {"payload.mass": 20000.0}
+    r = run_query("get", "payload.mass", "--compact", "--node", "/srms_modal")     # options after the command
+    assert r.returncode == 0 and r.stdout == '{"payload.mass": 20000.0}\n', r.stderr
+    r = run_query("set", "payload.mas=1000.0")                      # a typo: refused, with the name meant
+    assert r.returncode == 1 and "payload.mas (did you mean payload.mass or" in json.loads(r.stdout)["reason"]
     r = run_query("frequencies", "--set", "query.n_modes=0")
     assert r.returncode == 1 and "query.n_modes" in r.stderr
 
@@ -85,3 +89,11 @@ def test_modal_node_bad_params_file_exits_with_reason(spawn, tmp_path):
 def test_srms_query_without_node_times_out_cleanly():
     r = run_query("--node", "/no_such_node", "--timeout", "0.5", "frequencies")
     assert r.returncode == 2 and "not available" in r.stderr
+    r = run_query("frequencies", "--node", "/no_such_node", "--timeout", "0.5")   # the same, after the command
+    assert r.returncode == 2 and "/no_such_node/get_frequencies not available within 0.5 s" in r.stderr
+
+
+def test_srms_query_version_is_the_package_version():
+    import srms_core
+    r = run_query("--version")
+    assert r.returncode == 0 and r.stdout.split() == ["srms-query", srms_core.__version__]
