@@ -4,13 +4,18 @@ Subcommands print text, or with ``--json`` the documented JSON (msg_docs/json.md
 Bad input exits with code 2 and one line naming the parameter; so does any other
 failure (no traceback on any path). ``--output -`` writes the output file to stdout
 (the usual printout then goes to stderr). A closed reader (``srms ... | head``) ends
-the program quietly with status 141, as for other tools.
+the program quietly with status 141, as for other tools. Ctrl-C (SIGINT) and SIGTERM end
+every command with one line and status 130 (``simulate --output`` first writes the series
+so far, marked partial). ``sweep`` exits with 3 when some rows failed (:data:`srms_core.api.sweep.EXIT_BAD_ROWS`).
 """
 from __future__ import annotations
 
 import json
+import logging
 import os
+import signal
 import sys
+import threading
 
 from numpy.linalg import LinAlgError
 
@@ -46,6 +51,27 @@ def _blame(args, error) -> str:
         return ""
 
 
+#: Exit status of an interrupted command (128 + SIGINT), also for SIGTERM
+EXIT_INTERRUPTED = 130
+
+
+def _terminate(signum, frame):
+    """SIGTERM: stop as Ctrl-C does (one line, status 130, partial output kept)."""
+    raise KeyboardInterrupt("terminated (SIGTERM)")
+
+
+class _InfoLines(logging.Handler):
+    """The core's INFO messages (e.g. parameters under /** that no srms node declares,
+    :mod:`srms_core.model.parameter_files`) as ``srms CMD: info: ...`` lines on stderr."""
+
+    def __init__(self, command: str):
+        super().__init__(logging.INFO)
+        self.command = command
+
+    def emit(self, record):
+        print(f"srms {self.command}: info: {_one_line(record.getMessage())}", file=sys.stderr)
+
+
 def _reader_gone() -> int:
     """stdout's reader went away (``srms ... | head``): stop quietly, as a filter does."""
     devnull = os.open(os.devnull, os.O_WRONLY)
@@ -62,6 +88,28 @@ def main(argv=None) -> int:
     if empty:
         print(f"{where} {empty}: empty value", file=sys.stderr)
         return 2
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
+    info = _InfoLines(args.command)
+    logger = logging.getLogger("srms_core")
+    logger.addHandler(info)
+    old_level = logger.level
+    logger.setLevel(logging.INFO)
+    try:
+        return _run(args, where)
+    except KeyboardInterrupt as e:  # also SIGTERM (_terminate); the command's own note, if any
+        note = _one_line(e) if e.args else ""  # _terminate's, or the command's (what it kept)
+        start = "\n" if sys.stderr.isatty() else ""  # after a progress bar
+        print(f"{start}srms {args.command}: interrupted{'; ' + note if note else ''}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        logger.removeHandler(info)
+        logger.setLevel(old_level)
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _run(args, where: str) -> int:
     try:
         out = args.func(args)
         if isinstance(out, dict):
@@ -90,7 +138,7 @@ def main(argv=None) -> int:
             print(text, file=stream, flush=True)
         except BrokenPipeError:
             return _reader_gone()
-    return 0
+    return getattr(args, "exit_status", 0)  # sweep: EXIT_BAD_ROWS when rows failed
 
 
 if __name__ == "__main__":

@@ -47,7 +47,7 @@ CORPUS = {
     "python_tag.yaml": (ROS + "    link1: {length: !!python/object/apply:os.system [ls]}\n", "not valid YAML"),
     "top_scalar.yaml": ("42\n", "mapping"),
     "params_not_mapping.yaml": ("/**: {ros__parameters: [1, 2]}\n", "ros__parameters must be a mapping"),
-    "dev_zero": ("/dev/zero", "KiB"),
+    "dev_zero": ("/dev/zero", "not a regular file"),
     "missing.yaml": (None, "No such file"),
     "a_directory": ("<dir>", "directory"),
 }

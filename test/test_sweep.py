@@ -63,8 +63,8 @@ joints,base,theta2_deg,payload.mass,joints.locked_stiffness[2]
 def test_study_file_with_bad_rows_reports_them_and_computes_the_others(tmp_path, arm):
     (tmp_path / "study.csv").write_text(STUDY)
     rc, out, err = run("sweep", "--study", "study.csv", "--modes", "2", "--output", "out.csv", cwd=tmp_path)
-    assert rc == 0, err
-    assert "3 bad row(s)" in err
+    assert rc == 3, err  # every row written, some bad: exit status 3 (was 0)
+    assert "3 of 6 row(s) bad" in err and "exit status 3" in err
     assert "row 2: column theta2_deg: must be a number, got 'abc'" in err
     assert "row 4: column joints: must be three 0/1 digits" in err and "column payload.mass: must be a finite " \
         "number in (0, inf) [kg], got -5" in err
@@ -125,21 +125,37 @@ def test_random_study_is_seeded_and_in_range(arm):
                                      [(x, y, z) for x in "01" for y in "01" for z in "01"]}
 
 
+def interrupted(study, arm, n_modes, path, chunks, chunk_size, tail):
+    """A run of ``study`` into ``path`` stopped after ``chunks`` chunks (as Ctrl-C stops it),
+    then ``tail`` appended to the output (the part of a row a kill leaves, or a whole row
+    written but not yet recorded)."""
+    seen = []
+
+    def stop(a, res):
+        seen.append(a)
+        if len(seen) == chunks:
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(study, arm, n_modes, path, chunk_size=chunk_size, on_chunk=stop)
+    with open(path, "a") as f:
+        f.write(tail)
+
+
 def test_interrupted_study_resumes_to_the_same_file(tmp_path, arm):
     study = random_study(900, 5)
     full, part = tmp_path / "full.csv", tmp_path / "part.csv"
     run_sweep(study, arm, 2, full, chunk_size=200)
     data = full.read_text()
-    part.write_text(data[: len(data) // 2 + 11])  # cut inside a row, as a kill would
+    interrupted(study, arm, 2, part, 2, 200, data.splitlines(True)[401][:17])  # cut inside a row, as a kill would
     s = run_sweep(study, arm, 2, part, chunk_size=200)
-    assert s["resumed"] == data[: len(data) // 2 + 11].count("\n") - 1 and s["computed"] == 900 - s["resumed"]
+    assert s["resumed"] == 400 and s["computed"] == 500
     _assert_same_rows(part, full)
     rows = _rows(full)
     for r in rows[::150]:
         np.testing.assert_allclose([float(r["omega_1_rad_s"]), float(r["omega_2_rad_s"])], _scalar(arm, r, 2),
                                    rtol=1e-10)
     # another study on the same output is refused; --restart starts again
-    with pytest.raises(ValueError, match="row 1 .* is not this study's"):
+    with pytest.raises(ValueError, match="written with other inputs"):
         run_sweep(random_study(900, 6), arm, 2, part, chunk_size=200)
     s = run_sweep(random_study(50, 6), arm, 2, part, restart=True)
     assert s["resumed"] == 0 and len(_rows(part)) == 50
@@ -150,9 +166,9 @@ def test_interrupted_json_study_resumes_to_the_same_rows(tmp_path, arm):
     full, part = tmp_path / "full.json", tmp_path / "part.json"
     run_sweep(study, arm, 1, full, chunk_size=7)
     text = full.read_text()
-    part.write_text(text[: len(text) * 2 // 3])
+    interrupted(study, arm, 1, part, 3, 7, text.splitlines(True)[22])  # a whole row written, not recorded
     s = run_sweep(study, arm, 1, part, chunk_size=7)
-    assert 0 < s["resumed"] < 40
+    assert s["resumed"] == 21
     a, b = json.loads(full.read_text()), json.loads(part.read_text())
     assert a["schema"] == "srms.sweep/1" and a["rows"] == b["rows"] and len(a["rows"]) == 40
     assert a["summary"]["rows"] == 40 and b["summary"]["resumed"] == s["resumed"]
@@ -188,7 +204,7 @@ def test_cli_errors_are_one_line_exit_2(tmp_path):
                            ((), "no cases: give --study FILE"),
                            (("--random", "3", "--output", "x.txt"), "--output must end in .csv or .json"),
                            (("--study", "missing.csv"), "study file missing.csv: No such file"),
-                           (("--random", "0"), "--random must be a finite integer >= 1"),
+                           (("--random", "0"), "--random must be a finite integer in [1, 1e+06]"),
                            (("--random", "2", "--modes", "0"), "n_modes must be a finite integer in [1, 200]")]:
         rc, out, err = run("sweep", *args, cwd=tmp_path)
         assert rc == 2 and err.count("\n") == 1 and fragment in err, (args, err)

@@ -15,10 +15,39 @@ from ..exact.certify import domain_warnings
 from ..model.arm import ArmModel
 from ..model.validation import number
 from ..reduced.profiles import SmoothBangBang, StepBangBang, Table, read_command_file
-from ..sim.scenarios import JOINT_NAMES, MAX_DURATION, released, residual_vibration, run
+from ..sim.scenarios import JOINT_NAMES, MAX_DURATION, Series, released, residual_vibration, run
 from ..sim.simulator import Simulator
 
-__all__ = ["simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate"]
+__all__ = ["simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate", "MAX_STEPS", "MAX_SAMPLES"]
+
+#: Work bound of one simulation, checked before it runs: at least duration / max_step
+#: steps (duration / step with a fixed step), and one more at every time of a command
+#: file inside the run (the integrator stops at each).  A step took 45 us (adaptive, a
+#: 100 s slew) to 0.8 ms (fixed 1e-4 s steps) of CPU here: 1e6 steps are 1 to 13 minutes.
+#: The default max_step 0.1 s reaches the bound at the CLI's longest duration, 1e5 s.
+MAX_STEPS = 1_000_000
+#: Most output samples (duration / sample_dt) kept in memory
+MAX_SAMPLES = 1_000_000
+
+
+class _Recording:
+    """The simulator as :func:`srms_core.sim.scenarios.run` drives it, keeping every
+    sampled state as it comes, so that an interrupted run still has its samples."""
+
+    def __init__(self, sim):
+        self._sim = sim
+        self.states: list = []
+
+    def __getattr__(self, name):
+        return getattr(self._sim, name)
+
+    def advance(self, dt, samples=None):
+        if not self.states:  # the start, as run() samples it (after the events at t = 0)
+            self.states.append(self._sim.state())
+        out = self._sim.advance(dt, samples)
+        if out:
+            self.states.extend(out)
+        return out
 
 
 def _fields(text, name, n_min, n_max, fmt):
@@ -62,7 +91,7 @@ def parse_rate(text) -> tuple[int, float, float, float | None]:
 
 def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, initial_modal=None,
                     progress=None, *, smooth_bang_bang=None, command_file=None, initial_static_load=None,
-                    sample_dt: float | None = None, **sim_kw) -> dict:
+                    sample_dt: float | None = None, keep_partial: bool = False, **sim_kw) -> dict:
     """JSON-ready time series of a simulation (schema ``srms.simulate/1``).
 
     Parameters
@@ -84,6 +113,9 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     progress : callable(fraction in [0, 1]), optional
     sample_dt : float [s], optional
         Output interval (default duration / 1000, at most 0.5 s).
+    keep_partial : bool
+        On KeyboardInterrupt during the run, return the series up to the interrupt with
+        ``partial`` true (the caller re-raises) instead of raising.
     **sim_kw : options of :class:`Simulator` (basis, max_frequency, modes_per_link,
         foreshortening, damping_ratio, method, step, rtol, atol, rho_inf, ...).
 
@@ -97,6 +129,10 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     duration = number("duration", duration, 0.0, MAX_DURATION, low_open=True, unit="s")
     if sample_dt is None:
         sample_dt = min(0.5, duration / 1000.0)
+    sample_dt = number("sample_dt", sample_dt, 0.0, duration, low_open=True, unit="s")
+    if duration / sample_dt > MAX_SAMPLES:
+        raise ValueError(f"sample_dt (--sample-dt): {duration:g} s / {sample_dt:g} s = {duration / sample_dt:.3g} "
+                         f"samples, above the bound of {MAX_SAMPLES:.0e}: sample less often")
     bb = parse_bang_bang(bang_bang) if bang_bang is not None else None
     sb = parse_bang_bang(smooth_bang_bang, "smooth_bang_bang") if smooth_bang_bang is not None else None
     rt = parse_rate(rate) if rate is not None else None
@@ -108,6 +144,7 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     if initial_static_load is not None and (used or initial_modal is not None):
         raise ValueError("initial_static_load starts a free vibration: it takes no slew input and no initial_modal")
     sim = Simulator(released(arm, used), **sim_kw)
+    _check_work(sim, duration, cf)
     events = []
     if bb:
         sim.set_profile(bb[0] - 1, "effort", StepBangBang(bb[1], bb[2]))
@@ -125,7 +162,14 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     if initial_static_load is not None:
         sim.set_static_load(initial_static_load)
     locked0 = sim.locked
-    ser = run(sim, duration, sample_dt, events, progress)
+    rec = _Recording(sim)
+    partial = False
+    try:
+        ser = run(rec, duration, sample_dt, events, progress)
+    except KeyboardInterrupt:  # Ctrl-C, SIGTERM (the CLI): the samples so far, marked partial
+        if not keep_partial or len(rec.states) < 1:
+            raise
+        ser, partial = Series.of(rec.states), True
     free = arm.base == "free"
     E = ser["energy"]
     inputs = {"joints": arm.joints_label, "base": arm.base, "theta_deg": list(arm.theta_deg),
@@ -142,6 +186,7 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
         "inputs": inputs,
         "frames": {"tip_deflection": "Shuttle body frame (x along the Shuttle axis, y in the arm plane), m",
                    "angular_momentum": "about the inertial origin (reference position of O1), kg m^2/s"},
+        "partial": partial,
         "modal_labels": list(ser.modal_labels),
         "t": ser.t.tolist(),
     }
@@ -165,6 +210,18 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     if not used and not events:
         out["warnings"] += _energy_growth_warnings(E, sim.max_frequency)
     return out
+
+
+def _check_work(sim, duration: float, commands: dict) -> None:
+    """ValueError when the run would take more than :data:`MAX_STEPS` steps."""
+    step = sim.step or sim.max_step
+    name = "step (--step)" if sim.step else "max_step (--max-step)"
+    stops = len({float(x) for _, tb in commands.values() for x in tb.t if 0.0 < x <= duration})
+    n = duration / step + stops
+    if n > MAX_STEPS:
+        where = f" + {stops} command-file times inside the run" if stops else ""
+        raise ValueError(f"{name}: duration {duration:g} s / {step:g} s{where} = {n:.6g} steps, above the work "
+                         f"bound of {MAX_STEPS:.0e} steps: a longer step, a shorter run or fewer command rows")
 
 
 #: Relative energy growth above which a run without inputs is flagged
@@ -204,5 +261,7 @@ def series_to_csv(report: dict) -> str:
         cols += [k] if a.shape[1] == 1 else [f"{k}_{n}" for n in names]
         data.append(a)
     rows = np.hstack(data)
-    lines = [",".join(cols)] + [",".join(f"{v:.10g}" for v in r) for r in rows]
+    lines = [f"# partial: interrupted at t = {report['t'][-1]:g} s of {report['inputs']['duration_s']:g} s"] \
+        if report.get("partial") else []
+    lines += [",".join(cols)] + [",".join(f"{v:.10g}" for v in r) for r in rows]
     return "\n".join(lines) + "\n"

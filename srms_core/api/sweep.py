@@ -23,9 +23,13 @@ from ..model.validation import MAX_MODES, integer
 from ..studies.dask_chunks import chunk_map
 from ..studies.study_sources import Study, grid_study, load_study, random_study
 from ..studies.sweep import DEFAULT_CHUNK, output_columns, solve_chunk
-from .sweep_output import CsvOutput, output_writer
+from .sweep_output import CsvOutput, ResumeRecord, inputs_digest, lock_output, output_writer
 
-__all__ = ["run_sweep", "run_sweep_to_stream", "sweep_cli", "study_of_args", "report_errors"]
+__all__ = ["run_sweep", "run_sweep_to_stream", "sweep_cli", "study_of_args", "report_errors", "EXIT_BAD_ROWS"]
+
+#: Exit status of a sweep that wrote every row but some rows failed (their errors are in
+#: the output's error column and on stderr); 0 when every row was computed, 2 for bad input
+EXIT_BAD_ROWS = 3
 
 
 def _local_map(fn, jobs: Iterable):
@@ -74,9 +78,24 @@ def run_sweep(study: Study, base: ArmModel, n_modes: int = 1, output=None, chunk
     """
     n_modes = integer("n_modes", n_modes, 1, MAX_MODES)
     chunk_size = integer("chunk_size", chunk_size, 1)
-    n = len(study)
-    if n < 1:
+    if len(study) < 1:
         raise ValueError("the study has no rows")
+    if output is None:
+        return _run(study, base, n_modes, None, chunk_size, scheduler, workers, restart, progress, on_chunk,
+                    inputs_doc, stream)
+    output = str(output)
+    output_writer(output, [], {})  # the suffix checked before the lock file is made
+    lock = lock_output(output)  # held until the end: a second sweep on this output is refused
+    try:
+        return _run(study, base, n_modes, output, chunk_size, scheduler, workers, restart, progress, on_chunk,
+                    inputs_doc, stream)
+    finally:
+        lock.close()
+
+
+def _run(study, base, n_modes, output, chunk_size, scheduler, workers, restart, progress, on_chunk,
+         inputs_doc, stream) -> dict:
+    n = len(study)
     inputs = study.echo_columns
     columns = output_columns(study, n_modes)
     doc = dict(inputs_doc or {}, n_modes=n_modes, rows=n, params=base.to_nested())
@@ -86,16 +105,26 @@ def run_sweep(study: Study, base: ArmModel, n_modes: int = 1, output=None, chunk
     first_errors: list = []
     start = 0
     t0 = time.perf_counter()
-    if output is not None and os.path.exists(output) and not restart:
-        old = writer.read(len(inputs), n_modes)
-        if old is not None:
-            start = _check_resume(old, study, base, inputs, output, chunk_size)
-            texts, omega, checked, solver = old
-            summary["resumed"] = start
-            summary["errors"] += int(np.count_nonzero(~checked))
-            summary["fallback"] += sum(s == "scalar" for s in solver)
-            if on_chunk is not None and start:
-                on_chunk(0, {"omega": omega, "checked": checked, "solver": solver})
+    record = None
+    if output is not None:
+        fmt = "csv" if isinstance(writer, CsvOutput) else "json"
+        record = ResumeRecord(output, inputs_digest(fmt, columns, n_modes, base.to_nested(), study))
+        if os.path.exists(output) and os.path.getsize(output) and not restart:
+            held = record.resume()  # refuses other inputs or a changed file; cuts back to the record
+            old = writer.read(len(inputs), n_modes) if held else None
+            if old is not None:
+                if len(old[0]) != held:
+                    raise ValueError(f"output {output} holds {len(old[0])} complete rows, its record "
+                                     f"{record.path} {held}: use another output or --restart")
+                start = _check_resume(old, study, base, inputs, output, chunk_size)
+                texts, omega, checked, solver = old
+                summary["resumed"] = start
+                summary["errors"] += int(np.count_nonzero(~checked))
+                summary["fallback"] += sum(s == "scalar" for s in solver)
+                if on_chunk is not None and start:
+                    on_chunk(0, {"omega": omega, "checked": checked, "solver": solver})
+        if not start:
+            record.start()
     if start >= n and isinstance(writer, CsvOutput):  # nothing left (a JSON file gets its summary again)
         summary.update(elapsed_s=0.0, rows_per_s=None, first_errors=[])
         return summary
@@ -108,20 +137,25 @@ def run_sweep(study: Study, base: ArmModel, n_modes: int = 1, output=None, chunk
     f = stream
     if output is not None:
         try:
-            f = open(output, "a" if start else "w", newline="")
+            f = open(output, "a" if start else "w", newline="", encoding="utf-8")
         except OSError as e:
             if hasattr(results, "close"):
                 results.close()
             raise ValueError(f"cannot write {output}: {e.strerror}") from None
+
+    def write(text, rows=0):
+        f.write(text)
+        f.flush()
+        if record is not None:
+            record.append(text, rows)
     try:
         if start == 0 and f is not None:
-            f.write(writer.header())
+            write(writer.header())
         done = start
         for (_, chunk, _, a), res in zip(jobs, results):
-            if f is not None:
-                f.write(writer.rows(res, inputs, a))
-                f.flush()
             m = len(chunk)
+            if f is not None:
+                write(writer.rows(res, inputs, a), m)
             bad = [e for e, ok in zip(res["error"], res["checked"]) if not ok]
             summary["errors"] += len(bad)
             first_errors += bad[:max(0, 20 - len(first_errors))]
@@ -136,7 +170,7 @@ def run_sweep(study: Study, base: ArmModel, n_modes: int = 1, output=None, chunk
         summary.update(elapsed_s=elapsed, rows_per_s=summary["computed"] / elapsed if elapsed > 0 else None,
                        first_errors=first_errors)
         if f is not None:
-            f.write(writer.footer({k: v for k, v in summary.items() if k != "first_errors"}))
+            f.write(writer.footer({k: v for k, v in summary.items() if k != "first_errors"}))  # not recorded
     finally:
         if hasattr(results, "close"):
             results.close()  # a Dask cluster is shut down also on Ctrl-C
@@ -194,11 +228,11 @@ def sweep_cli(args, progress=None):
         fmt = "json" if args.json else "csv"
         summary = run_sweep_to_stream(study, base, args.modes, fmt, sys.stdout, args.chunk_size,
                                       args.scheduler, args.workers, doc)
-        report_errors(summary)
+        args.exit_status = report_errors(summary)
         return None
     summary = run_sweep(study, base, args.modes, args.output, args.chunk_size, args.scheduler, args.workers,
                         args.restart, progress, inputs_doc=doc)
-    report_errors(summary)
+    args.exit_status = report_errors(summary)
     if args.json:
         return {"schema": "srms.sweep_summary/1", "output": str(args.output), **summary}
     rate = f", {summary['rows_per_s']:.0f} rows/s" if summary.get("rows_per_s") else ""
@@ -231,12 +265,16 @@ def _source(args) -> dict:
     return {"configuration": "params"}
 
 
-def report_errors(summary) -> None:
+def report_errors(summary) -> int:
+    """The bad rows on stderr (up to 20 messages); the exit status: :data:`EXIT_BAD_ROWS`
+    when there are any, else 0."""
     if summary["errors"]:
-        sys.stderr.write(f"srms sweep: {summary['errors']} bad row(s), not computed (their errors are in the "
-                         f"output's error column):\n")
+        sys.stderr.write(f"srms sweep: {summary['errors']} of {summary['rows']} row(s) bad, not computed (their "
+                         f"errors are in the output's error column; exit status {EXIT_BAD_ROWS}):\n")
         for e in summary.get("first_errors", []):
             sys.stderr.write(f"  {e}\n")
         more = summary["errors"] - len(summary.get("first_errors", []))
         if more > 0:
             sys.stderr.write(f"  ... and {more} more\n")
+        return EXIT_BAD_ROWS
+    return 0

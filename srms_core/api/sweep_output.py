@@ -1,19 +1,36 @@
 """The output files of a sweep (``msg_docs/json.md``, "sweep"): CSV rows, or the JSON
 document ``srms.sweep/1`` written one row object per line, both appended chunk by
 chunk and read back to continue an interrupted run (:func:`srms_core.api.sweep.run_sweep`).
+
+Beside an output ``F`` (``msg_docs/sweep.md``, "Resume"):
+
+- ``F.lock``: held (``fcntl.flock``, exclusive, non-blocking) while a sweep writes ``F``:
+  a second sweep on the same output is refused (:func:`lock_output`);
+- ``F.resume.json``: the record of what ``F`` holds (:class:`ResumeRecord`): a SHA-256
+  of the inputs that decide its rows (parameter values, study rows, modes, columns,
+  format), and the length and SHA-256 of the bytes written so far, updated after every
+  chunk.  A resume with other inputs, or of a file changed by hand, is refused.
 """
 from __future__ import annotations
 
 import csv
+import errno
+import fcntl
+import hashlib
 import io
 import json
 import math
+import os
 
 import numpy as np
 
 from ..studies.sweep import SCHEMA
 
-__all__ = ["CsvOutput", "JsonOutput", "output_writer"]
+__all__ = ["CsvOutput", "JsonOutput", "output_writer", "lock_output", "ResumeRecord", "inputs_digest",
+           "RECORD_SCHEMA"]
+
+RECORD_SCHEMA = "srms.sweep_resume/1"
+_RESTART = "use another output or --restart"
 
 
 def _json_value(col: str, text: str, tags):
@@ -61,7 +78,7 @@ class CsvOutput:
     def read(self, n_inputs, n_modes):
         """(input texts, omegas) of the complete rows of an existing file; truncates a
         partial last line."""
-        with open(self.path, "r+", newline="") as f:
+        with open(self.path, "r+", newline="", encoding="utf-8") as f:
             data = f.read()
             if data and not data.endswith("\n"):
                 cut = data.rfind("\n") + 1
@@ -110,7 +127,7 @@ class JsonOutput:
         return '], "summary": ' + json.dumps(summary) + "}\n"
 
     def read(self, n_inputs, n_modes):
-        with open(self.path, "r+") as f:
+        with open(self.path, "r+", newline="", encoding="utf-8") as f:
             lines = f.read().split("\n")
             if not lines or not lines[0]:
                 return None
@@ -120,7 +137,7 @@ class JsonOutput:
             if head != json.loads(json.dumps(self._head())):
                 raise ValueError(f"output {self.path} holds another study (its inputs differ): "
                                  "use another output or --restart")
-            rows, keep = [], len(lines[0]) + 1
+            rows, keep = [], len(lines[0].encode()) + 1
             for ln in lines[1:]:
                 if ln.startswith("]"):
                     break
@@ -128,7 +145,7 @@ class JsonOutput:
                     rows.append(json.loads(ln.lstrip(",")))
                 except json.JSONDecodeError:
                     break  # a partial last line
-                keep += len(ln) + 1
+                keep += len(ln.encode()) + 1
             f.seek(keep)
             f.truncate()
         cols = self.columns[:n_inputs]
@@ -145,3 +162,108 @@ def output_writer(path, columns, inputs_doc, tags=()):
     if path.endswith(".json"):
         return JsonOutput(path, columns, inputs_doc, tags)
     raise ValueError(f"--output must end in .csv or .json, got {path!r}")
+
+
+def lock_output(path):
+    """The open lock file ``<path>.lock``, locked exclusively (release: close it); a
+    ValueError naming the output when another sweep holds it."""
+    lock = f"{path}.lock"
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o644)
+    except OSError as e:
+        raise ValueError(f"cannot write {path}: its lock file {lock}: {e.strerror}") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as e:
+        os.close(fd)
+        if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            raise ValueError(f"output {path} is being written by another sweep (it holds {lock}): wait for it "
+                             "to finish, or use another output") from None
+        raise ValueError(f"cannot lock {lock}: {e.strerror}") from None
+    return os.fdopen(fd, "r+b")
+
+
+def inputs_digest(fmt: str, columns, n_modes: int, params: dict, study) -> str:
+    """SHA-256 of what decides a sweep's rows: the output format and columns, the
+    number of modes, the parameter values (not the file they came from) and every
+    value of the study.  Options that change no row (chunk size, scheduler, workers)
+    are left out, so a study may continue on a cluster."""
+    h = hashlib.sha256()
+    h.update(json.dumps({"format": fmt, "columns": list(columns), "n_modes": int(n_modes), "params": params,
+                         "study_columns": list(study.columns), "tags": list(study.tags)},
+                        sort_keys=True).encode())
+    for c in study.columns:
+        h.update(f"\x1e{c}\x1e".encode())
+        h.update("\x1f".join(map(repr, study.data[c])).encode())
+    h.update(json.dumps(sorted((int(k), str(v)) for k, v in study.row_errors.items())).encode())
+    return h.hexdigest()
+
+
+class ResumeRecord:
+    """``<output>.resume.json``: the inputs' digest and the running SHA-256 of the bytes
+    of ``output`` written so far (header and complete chunks; not a JSON file's footer)."""
+
+    def __init__(self, output, digest: str):
+        self.output, self.path, self.digest = str(output), f"{output}.resume.json", digest
+        self.rows, self.size, self._hash = 0, 0, hashlib.sha256()
+
+    def start(self) -> None:
+        """A new output: nothing written yet."""
+        self.rows, self.size, self._hash = 0, 0, hashlib.sha256()
+        self._save()
+
+    def resume(self) -> int:
+        """Check an existing output against its record and cut it back to the bytes the
+        record covers (rows written after the last record are written again); the
+        number of rows it holds.  ValueError naming the output when its inputs differ,
+        the record is missing or damaged, or the file was changed."""
+        try:
+            with open(self.path, encoding="utf-8") as f:
+                rec = json.load(f)
+            ok = isinstance(rec, dict) and rec.get("schema") == RECORD_SCHEMA and \
+                all(isinstance(rec.get(k), int) and rec[k] >= 0 for k in ("rows", "bytes")) and \
+                isinstance(rec.get("inputs_sha256"), str) and isinstance(rec.get("bytes_sha256"), str)
+        except FileNotFoundError:
+            raise ValueError(f"output {self.output} exists without its record {self.path} (written by another "
+                             f"program or version, or the record was removed): its inputs cannot be checked; "
+                             f"{_RESTART}") from None
+        except (OSError, ValueError) as e:
+            raise ValueError(f"output {self.output}: its record {self.path} cannot be read ({e}); {_RESTART}") \
+                from None
+        if not ok:
+            raise ValueError(f"output {self.output}: its record {self.path} is not a {RECORD_SCHEMA} record; "
+                             f"{_RESTART}")
+        if rec["inputs_sha256"] != self.digest:
+            raise ValueError(f"output {self.output} was written with other inputs (parameters, study, --modes or "
+                             f"format differ from its record {self.path}): {_RESTART}")
+        h = hashlib.sha256()
+        with open(self.output, "r+b") as f:
+            left = rec["bytes"]
+            while left > 0:
+                b = f.read(min(left, 1 << 20))
+                if not b:
+                    break
+                h.update(b)
+                left -= len(b)
+            if left > 0 or h.hexdigest() != rec["bytes_sha256"]:
+                raise ValueError(f"output {self.output} was changed after it was written (its first "
+                                 f"{rec['bytes']} bytes differ from its record {self.path}): {_RESTART}")
+            f.truncate(rec["bytes"])  # rows after the last record (a kill mid-chunk), a JSON footer
+        self.rows, self.size, self._hash = rec["rows"], rec["bytes"], h
+        return self.rows
+
+    def append(self, text: str, rows: int) -> None:
+        """Record ``text`` (already written and flushed to the output) and its rows."""
+        data = text.encode("utf-8")
+        self._hash.update(data)
+        self.size += len(data)
+        self.rows += rows
+        self._save()
+
+    def _save(self) -> None:
+        tmp = f"{self.path}.tmp"
+        with open(tmp, "w", encoding="utf-8") as f:
+            json.dump({"schema": RECORD_SCHEMA, "output": os.path.basename(self.output), "rows": self.rows,
+                       "bytes": self.size, "bytes_sha256": self._hash.hexdigest(), "inputs_sha256": self.digest},
+                      f)
+        os.replace(tmp, self.path)  # atomic: a kill leaves the old record or the new one

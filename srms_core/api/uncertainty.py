@@ -195,6 +195,6 @@ def uncertainty_cli(args, progress=None):
     rep = run_uncertainty(configs, dist, args.samples, args.modes, args.seed, args.percentiles, args.output,
                           args.figure, source=str(args.from_calibration), chunk_size=args.chunk_size,
                           scheduler=args.scheduler, workers=args.workers, restart=args.restart, progress=progress)
-    report_errors(rep["summary"])
+    args.exit_status = report_errors(rep["summary"])
     return rep if args.json else uncertainty_text(rep)
 

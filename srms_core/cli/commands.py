@@ -121,9 +121,13 @@ def cmd_simulate(args):
     rep = api.simulate_report(arm, args.duration, bang_bang=args.bang_bang, rate=args.rate,
                           smooth_bang_bang=args.smooth_bang_bang, command_file=args.command_file,
                           initial_modal=args.initial_modal, initial_static_load=args.initial_static_load,
-                          sample_dt=args.sample_dt, progress=_progress_bar(), **kw)
+                          sample_dt=args.sample_dt, progress=_progress_bar(), keep_partial=True, **kw)
     if args.output:
         _write_output(args.output, api.series_to_csv(rep) if args.output.endswith(".csv") else json.dumps(rep))
+    if rep["partial"]:  # interrupted: the series so far is written; exit 130 (srms_core.__main__)
+        where = "stdout" if args.output == "-" else args.output
+        raise KeyboardInterrupt(f"the series up to t = {rep['t'][-1]:g} s of {args.duration:g} s "
+                                + (f"written to {where}, marked partial" if args.output else "not written (no --output)"))
     if args.json:
         return rep
     summary = rep.get("summary", {})
@@ -143,16 +147,14 @@ def cmd_calibrate(args):
 
 def cmd_sweep(args):
     """Ctrl-C exits with 130 and one line: the rows written so far stay, and the same command
-    continues after them."""
+    continues after them. Exit status 3 (``api.sweep.EXIT_BAD_ROWS``) when some rows failed."""
     if args.output == "-":  # as every command's --output -: stdout
         args.output = None
     propagate = args.samples is not None or args.from_calibration is not None
     try:
         return (api.uncertainty_cli if propagate else api.sweep_cli)(args, _progress_bar())
     except KeyboardInterrupt:
-        sys.stderr.write("\nsrms sweep: interrupted; run the same command again to continue after the last "
-                         "complete row\n")
-        raise SystemExit(130)
+        raise KeyboardInterrupt("run the same command again to continue after the last complete row") from None
 
 
 def cmd_report(args):

@@ -219,7 +219,10 @@ def load_params(path=None) -> ArmModel:
     if isinstance(path, str) and not path.strip():
         raise ValueError("params file: empty file name")
     source = f"params file {path!s}"
-    doc = read_yaml(path) or {}
+    doc = read_yaml(path)
+    if doc is None:  # as the nodes: rcl refuses a parameter file without a node section
+        raise ValueError(f"{source}: empty (no /**: ros__parameters: section); leave --params out for the "
+                         "shipped data set")
     if is_parameter_file(doc):  # `/**:` and node sections: what the srms nodes take (stack_values)
         return ArmModel(stack_values(doc, source))
     params = ros_parameters(doc, source)

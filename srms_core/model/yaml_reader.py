@@ -19,13 +19,15 @@ only then built with the safe constructor.  Error messages quote at most
 from __future__ import annotations
 
 import errno
+import json
 import os
+import re
 import stat
 import sys
 
 import yaml
 
-__all__ = ["load_yaml", "excerpt", "MAX_BYTES", "MAX_DEPTH", "MAX_ITEMS", "MAX_SCALAR", "EXCERPT"]
+__all__ = ["load_yaml", "load_json", "read_bounded", "read_bounded_text", "excerpt", "MAX_BYTES", "MAX_DEPTH", "MAX_ITEMS", "MAX_SCALAR", "EXCERPT"]
 
 MAX_BYTES = 256 * 1024
 MAX_DEPTH = 32
@@ -34,7 +36,27 @@ MAX_SCALAR = 4096
 MAX_EVENTS = 200_000
 EXCERPT = 40
 
-_Loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+_BaseLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+SEXAGESIMAL_TAG = "tag:srms,2024:sexagesimal"
+#: YAML 1.1 base-60 numbers (``1:30`` = 90, ``1:30.5`` = 90.5): PyYAML reads them as
+#: numbers, the ROS 2 parameter parser (YAML 1.2 rules) as strings
+_SEXAGESIMAL = re.compile(r"^[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+(?:\.[0-9_]*)?$")
+
+
+class Sexagesimal(str):
+    """A plain scalar that YAML 1.1 would read as a base-60 number (refused by :func:`load_yaml`)."""
+
+
+class _Loader(_BaseLoader):  # type: ignore[misc,valid-type]
+    """The safe loader with YAML 1.1's base-60 numbers set apart (:class:`Sexagesimal`)."""
+
+
+_Loader.yaml_implicit_resolvers = {
+    k: [(tag, rx) for tag, rx in v if tag not in ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")]
+    + [(SEXAGESIMAL_TAG, _SEXAGESIMAL)] * (k is not None and k in "+-0123456789")
+    + [(tag, rx) for tag, rx in v if tag in ("tag:yaml.org,2002:int", "tag:yaml.org,2002:float")]
+    for k, v in _BaseLoader.yaml_implicit_resolvers.items()}
+_Loader.add_constructor(SEXAGESIMAL_TAG, lambda loader, node: Sexagesimal(loader.construct_scalar(node)))
 _FLOAT_MAX = sys.float_info.max
 
 
@@ -62,25 +84,45 @@ def excerpt(value, limit: int = EXCERPT) -> str:
     return text if len(text) <= limit else text[:limit] + "..."
 
 
-def _read_bounded(path, what: str) -> bytes:
+def _not_regular(st) -> str:
+    kind = ("a directory" if stat.S_ISDIR(st.st_mode) else "a FIFO" if stat.S_ISFIFO(st.st_mode)
+            else "a character device" if stat.S_ISCHR(st.st_mode) else "a block device"
+            if stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a file")
+    return f"not a regular file ({kind})"
+
+
+def read_bounded(path, what: str, max_bytes: int = MAX_BYTES) -> bytes:
+    """The bytes of the regular file ``path``, at most ``max_bytes`` of them.
+
+    The file is checked with ``os.stat`` before it is opened (a FIFO, device, socket or
+    directory is refused, so that nothing can block or stream for ever), opened without
+    blocking, checked again on the open descriptor, and read no further than
+    ``max_bytes`` + 1 bytes (a file that grows meanwhile is refused too).  Every error is
+    a ValueError ``'<what> <path>: <reason>'``."""
     try:
-        fd = os.open(os.fspath(path), os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        name = os.fspath(path)
+        st = os.stat(name)
     except OSError as e:
         raise ValueError(f"{what} {path!s}: {e.strerror}") from None
     except (TypeError, ValueError) as e:
         raise ValueError(f"{what} {excerpt(str(path))}: not a file name ({e})") from None
+    limit = f"larger than {_size(max_bytes)}"
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(f"{what} {path!s}: {_not_regular(st)}")
+    if st.st_size > max_bytes:
+        raise ValueError(f"{what} {path!s}: {limit} ({st.st_size} bytes)")
+    try:
+        fd = os.open(name, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as e:
+        raise ValueError(f"{what} {path!s}: {e.strerror}") from None
     try:
         st = os.fstat(fd)
-        if stat.S_ISDIR(st.st_mode):
-            raise ValueError(f"{what} {path!s}: is a directory")
-        if stat.S_ISREG(st.st_mode) and st.st_size > MAX_BYTES:
-            raise ValueError(f"{what} {path!s}: larger than {MAX_BYTES // 1024} KiB ({st.st_size} bytes)")
-        if hasattr(os, "set_blocking"):
-            os.set_blocking(fd, True)  # O_NONBLOCK only so that opening a FIFO cannot hang
+        if not stat.S_ISREG(st.st_mode):  # replaced between the two looks
+            raise ValueError(f"{what} {path!s}: {_not_regular(st)}")
         chunks, total = [], 0
-        while total <= MAX_BYTES:
+        while total <= max_bytes:
             try:
-                b = os.read(fd, min(65536, MAX_BYTES + 1 - total))
+                b = os.read(fd, min(1 << 20, max_bytes + 1 - total))
             except OSError as e:
                 if e.errno == errno.EISDIR:
                     raise ValueError(f"{what} {path!s}: is a directory") from None
@@ -89,21 +131,68 @@ def _read_bounded(path, what: str) -> bytes:
                 break
             chunks.append(b)
             total += len(b)
-        if total > MAX_BYTES:
-            raise ValueError(f"{what} {path!s}: larger than {MAX_BYTES // 1024} KiB (stopped reading)")
+        if total > max_bytes:
+            raise ValueError(f"{what} {path!s}: {limit} (it grew while being read)")
         return b"".join(chunks)
     finally:
         os.close(fd)
 
 
-def _decode(data: bytes, path, what: str) -> str:
+def _size(n: int) -> str:
+    return f"{n // (1 << 20)} MiB" if n >= 1 << 20 and n % (1 << 20) == 0 else \
+        f"{n // 1024} KiB" if n % 1024 == 0 else f"{n} bytes"
+
+
+def read_bounded_text(path, what: str, max_bytes: int = MAX_BYTES, kind: str = "text") -> str:
+    """The UTF-8 text of the regular file ``path`` (:func:`read_bounded`): refused, with a
+    ValueError naming the file, when it is not a regular file, larger than ``max_bytes``,
+    UTF-16/32, binary (a NUL byte) or not UTF-8.  A UTF-8 byte-order mark is dropped.
+    ``kind`` names what the text should be (``'YAML'``, ``'CSV'``) in the messages."""
+    return _decode(read_bounded(path, what, max_bytes), path, what, kind)
+
+
+def load_json(path, what: str, max_bytes: int = MAX_BYTES):
+    """The parsed JSON of the regular file ``path``, bounded as :func:`load_yaml`: at most
+    ``max_bytes``, UTF-8, nested at most :data:`MAX_DEPTH` levels (checked on the text
+    before parsing, so a deep document cannot reach the recursion limit), no
+    ``NaN``/``Infinity`` tokens.  ValueError ``'<what> <path>: <reason>'``."""
+    text = read_bounded_text(path, what, max_bytes, "JSON")
+    depth = _json_depth(text)
+    if depth > MAX_DEPTH:
+        raise ValueError(f"{what} {path!s}: nested deeper than {MAX_DEPTH} levels")
+
+    def constant(name):
+        raise ValueError(f"{what} {path!s}: {name} is not JSON (non-finite numbers are not allowed)")
+    try:
+        return json.loads(text, parse_constant=constant)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{what} {path!s}: not valid JSON ({e.msg} at line {e.lineno}, column {e.colno})") \
+            from None
+    except RecursionError:  # not reachable within MAX_DEPTH; kept as a last guard
+        raise ValueError(f"{what} {path!s}: nested too deeply") from None
+
+
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+_JSON_BRACKETS = re.compile(r"[\[\]{}]")
+
+
+def _json_depth(text: str) -> int:
+    """Deepest nesting of brackets outside strings (an upper bound for invalid JSON)."""
+    depth = deepest = 0
+    for m in _JSON_BRACKETS.finditer(_JSON_STRING.sub("", text)):
+        depth += 1 if m.group() in "[{" else -1
+        deepest = max(deepest, depth)
+    return deepest
+
+
+def _decode(data: bytes, path, what: str, kind: str = "YAML") -> str:
     for bom, name in ((b"\x00\x00\xfe\xff", "UTF-32"), (b"\xff\xfe\x00\x00", "UTF-32"),
                       (b"\xfe\xff", "UTF-16"), (b"\xff\xfe", "UTF-16")):
         if data.startswith(bom):
             raise ValueError(f"{what} {path!s}: {name} text; save it as UTF-8")
     nul = data.find(b"\x00")
     if nul >= 0:
-        raise ValueError(f"{what} {path!s}: a binary file, not YAML text (NUL byte at offset {nul})")
+        raise ValueError(f"{what} {path!s}: a binary file, not {kind} text (NUL byte at offset {nul})")
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as e:
@@ -167,7 +256,8 @@ def _label(parts: list) -> str:
 
 
 def _check_numbers(doc, path, what: str) -> None:
-    """Integers beyond the range of a float are an error naming where they are."""
+    """Integers beyond the range of a float, and YAML 1.1 base-60 numbers, are an error
+    naming where they are."""
     stack = [(doc, [])]
     while stack:
         node, parts = stack.pop()
@@ -175,6 +265,10 @@ def _check_numbers(doc, path, what: str) -> None:
             stack.extend((v, parts + [k if isinstance(k, (str, int)) else excerpt(k, 20)]) for k, v in node.items())
         elif isinstance(node, list):
             stack.extend((v, parts + [i]) for i, v in enumerate(node))
+        elif isinstance(node, Sexagesimal):
+            raise ValueError(f"{what} {path!s}: {_label(parts) or 'value'}: {excerpt(str(node))} is a YAML 1.1 "
+                             "base-60 number, which the ROS 2 parameter parser reads as a string: write it in "
+                             "decimal (or quote it if a string is meant)")
         elif isinstance(node, int) and not isinstance(node, bool) and abs(node) > _FLOAT_MAX:
             raise ValueError(f"{what} {path!s}: {_label(parts) or 'value'}: {excerpt(node)} is beyond the "
                              f"range of a float (|x| <= {_FLOAT_MAX:.4g})")
@@ -199,7 +293,7 @@ def load_yaml(path, what: str = "params file"):
     ValueError
         One line naming the file and what is wrong (module docstring).
     """
-    text = _decode(_read_bounded(path, what), path, what)
+    text = read_bounded_text(path, what, MAX_BYTES, "YAML")
     try:
         _check_events(text, path, what)
         doc = yaml.load(text, Loader=_Loader)  # noqa: S506 -- a safe loader

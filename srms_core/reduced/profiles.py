@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from ..model.validation import number
+from ..model.yaml_reader import read_bounded_text
 
 __all__ = ["Profile", "Constant", "Ramp", "Table", "StepBangBang", "SmoothBangBang", "read_command_file",
            "COMMAND_FILE_LIMITS"]
@@ -156,20 +157,11 @@ def read_command_file(path, joint_names, max_bytes: int | None = None) -> dict:
     dict joint index (0..2) -> (interface, :class:`Table`)
     """
     limit = COMMAND_FILE_LIMITS["bytes"] if max_bytes is None else max_bytes
+    text = read_bounded_text(path, "command file", limit, "CSV")  # regular files only, UTF-8, bounded
     try:
-        with open(path, "rb") as f:
-            raw = f.read(limit + 1)
-    except OSError as e:
-        raise ValueError(f"command file {path!s}: {e.strerror}") from None
-    if len(raw) > limit:
-        raise ValueError(f"command file {path!s}: larger than {limit} bytes")
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise ValueError(f"command file {path!s}: not UTF-8 text (byte {e.start})") from None
-    if "\x00" in text:
-        raise ValueError(f"command file {path!s}: not a text file (NUL byte)")
-    rows = list(csv.reader(io.StringIO(text)))
+        rows = list(csv.reader(io.StringIO(text)))
+    except csv.Error as e:  # e.g. a field beyond csv's own limit
+        raise ValueError(f"command file {path!s}: not valid CSV ({e})") from None
     rows = [r for r in rows if r and any(c.strip() for c in r)]
     if len(rows) < 2:
         raise ValueError(f"command file {path!s}: needs a header and at least one row")

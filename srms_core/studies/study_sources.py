@@ -11,13 +11,16 @@ computed); a bad grid or count is a ValueError naming the option.
 from __future__ import annotations
 
 import csv
+import io
 import itertools
+import math
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from ..model.arm import BASES, format_joints, read_yaml
 from ..model.validation import integer
+from ..model.yaml_reader import read_bounded_text
 from .study_table import (
     CONFIG_COLUMNS,
     JOINT_PATTERNS,
@@ -30,10 +33,22 @@ from .study_table import (
 )
 
 __all__ = ["Study", "CONFIG_COLUMNS", "column_spec", "load_study", "grid_study", "random_study",
-           "product_study", "parse_grid", "JOINT_PATTERNS"]
+           "product_study", "parse_grid", "JOINT_PATTERNS", "STUDY_LIMITS", "check_rows"]
+
+#: Bounds of a study, checked before anything of that size is allocated: the bytes of a
+#: study file, the rows of any study (file, grid, random, configurations x draws), the
+#: characters of one CSV field.  1e6 rows of fundamentals take about a minute.
+STUDY_LIMITS = {"bytes": 64 * 1024 * 1024, "rows": 1_000_000, "field": 1024}
 
 #: Ranges of random studies [deg]
 RANDOM_THETA_DEG = ((-180.0, 180.0), (-150.0, 150.0), (-150.0, 150.0))
+
+
+def check_rows(n: int, what: str) -> None:
+    """ValueError when a study of ``n`` rows (``what``: how they come about) is above
+    :data:`STUDY_LIMITS`; checked before the rows are made."""
+    if n > STUDY_LIMITS["rows"]:
+        raise ValueError(f"{what} = {n} rows, above the study limit of {STUDY_LIMITS['rows']}: split the study")
 
 
 def load_study(path) -> Study:
@@ -49,16 +64,14 @@ def load_study(path) -> Study:
     path = str(path)
     if path.endswith((".yaml", ".yml")):
         return _yaml_study(read_yaml(path, "study file"), path)
-    try:
-        with open(path, newline="") as f:
-            lines = [ln for ln in f if ln.strip() and not ln.lstrip().startswith("#")]
-    except OSError as e:
-        raise ValueError(f"study file {path}: {e.strerror}") from None
-    reader = csv.reader(lines)
+    buf = io.StringIO(read_bounded_text(path, "study file", STUDY_LIMITS["bytes"], "CSV"))
+    reader = csv.reader(ln for ln in buf if ln.strip() and not ln.lstrip().startswith("#"))
     try:
         header = [h.strip() for h in next(reader)]
     except StopIteration:
         raise ValueError(f"study file {path}: empty (expected a header row of column names)") from None
+    except csv.Error as e:  # e.g. a field beyond csv's own limit
+        raise ValueError(f"study file {path}: header: not valid CSV ({e})") from None
     dup = sorted({h for h in header if header.count(h) > 1})
     if dup:
         raise ValueError(f"study file {path}: column(s) {dup} given twice")
@@ -66,15 +79,29 @@ def load_study(path) -> Study:
         columns = ordered_columns(header)
     except ValueError as e:
         raise ValueError(f"study file {path}: {e}") from None
-    rows, errors = [], {}
-    for i, rec in enumerate(reader):
-        if len(rec) != len(header):
-            errors[i] = f"{len(rec)} fields, the header has {len(header)}"
-            rec = (rec + [""] * len(header))[:len(header)]
-        rows.append(rec)
-    if not rows:
+    cols, errors, n = [[] for _ in header], {}, 0
+    field = STUDY_LIMITS["field"]
+    try:
+        for i, rec in enumerate(reader):
+            if i >= STUDY_LIMITS["rows"]:
+                raise ValueError(f"study file {path}: more than {STUDY_LIMITS['rows']} rows: split the study")
+            if len(rec) != len(header):
+                errors[i] = f"{len(rec)} fields, the header has {len(header)}"
+                rec = (rec + [""] * len(header))[:len(header)]
+            for col, c in zip(cols, rec):
+                if len(c) > field:
+                    raise ValueError(f"study file {path}: row {i + 1}: a field longer than {field} characters")
+                col.append(c)
+            n += 1
+    except csv.Error as e:  # e.g. a field beyond csv's own limit
+        raise ValueError(f"study file {path}: row {n + 1}: not valid CSV ({e})") from None
+    del buf
+    if not n:
         raise ValueError(f"study file {path}: no rows after the header")
-    data = {h: np.array([r[k] for r in rows], dtype=object) for k, h in enumerate(header)}
+    data = {}
+    for h, col in zip(header, cols):
+        data[h] = np.array(col, dtype=object)
+        col.clear()
     return Study(columns, data, (), errors)
 
 
@@ -125,11 +152,14 @@ def _grid_values(name: str, spec: str) -> list:
             a, b, c = float(parts[0]), float(parts[1]), parts[2]
             if not c.strip().isdigit() or int(c) < 1:
                 raise ValueError
+            if int(c) > STUDY_LIMITS["rows"]:
+                raise ValueError(f"--grid {name}={spec}: COUNT above the study limit of {STUDY_LIMITS['rows']} rows")
             return [float(x) for x in np.linspace(a, b, int(c))]
         if len(parts) == 1:
             return [float(x) for x in spec.split(",")]
-    except ValueError:
-        pass
+    except ValueError as e:
+        if str(e).startswith("--grid"):
+            raise
     raise ValueError(f"--grid {name}={spec}: expected START:STOP:COUNT (COUNT an integer >= 1, "
                      "both ends included) or a comma-separated list of numbers")
 
@@ -152,6 +182,10 @@ def parse_grid(items: Sequence[str]) -> list[tuple[str, list]]:
             if b:
                 raise ValueError(f"--grid {name}={spec}: {b}")
         out.append((name, vals))
+        rows = math.prod(len(v) for _, v in out)
+        if rows > STUDY_LIMITS["rows"]:
+            raise ValueError(f"--grid: {' x '.join(str(len(v)) for _, v in out)} = {rows} rows, above the study "
+                             f"limit of {STUDY_LIMITS['rows']}: split the study")
     if not out:
         raise ValueError("no --grid given")
     return out
@@ -170,7 +204,7 @@ def random_study(n: int, seed: int = 0) -> Study:
     """``n`` random configurations: each brake on or off with probability 1/2, base
     fixed or free with probability 1/2, theta1 uniform in [-180, 180] deg, theta2 and
     theta3 in [-150, 150] deg (numpy's default_rng(seed))."""
-    n = integer("--random", n, 1)
+    n = integer("--random", n, 1, STUDY_LIMITS["rows"])
     rng = np.random.default_rng(seed)
     locked = rng.integers(0, 2, (n, 3)).astype(bool)
     free = rng.integers(0, 2, n).astype(bool)
@@ -186,6 +220,7 @@ def product_study(configs: Study, samples: Mapping[str, np.ndarray], tag: str = 
     """Every configuration row with every sample (configuration-major): the sample's
     parameter columns and its 1-based number in the tag column."""
     n_c, n_s = len(configs), len(next(iter(samples.values())))
+    check_rows(n_c * n_s, f"{n_c} configurations x {n_s} draws")
     data = {c: np.repeat(v, n_s) for c, v in configs.data.items()}
     for name, v in samples.items():
         data[name] = np.tile(np.asarray(v, dtype=object), n_c)
