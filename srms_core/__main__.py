@@ -55,9 +55,31 @@ def _blame(args, error) -> str:
 EXIT_INTERRUPTED = 130
 
 
-def _terminate(signum, frame):
-    """SIGTERM: stop as Ctrl-C does (one line, status 130, partial output kept)."""
-    raise KeyboardInterrupt("terminated (SIGTERM)")
+#: Code that calls Python back from C through ctypes, where an exception is printed and
+#: dropped ("Exception ignored on calling ctypes callback function"): numba's compiler
+_SWALLOWING = ("llvmlite",)
+_RETRY_S = 0.05
+
+
+def _interrupt(signum, frame):
+    """SIGINT, SIGTERM: KeyboardInterrupt (one line, status 130, partial output kept).
+    Inside numba's compiler, which would swallow it, it is raised again 50 ms later
+    (SIGALRM), until it lands in ordinary code."""
+    if signum == signal.SIGALRM:
+        signum = _PENDING.pop() if _PENDING else None
+        if signum is None:
+            return
+    f = frame
+    while f is not None:
+        if any(s in f.f_code.co_filename for s in _SWALLOWING):
+            _PENDING[:] = [signum]
+            signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
+            return
+        f = f.f_back
+    raise KeyboardInterrupt("terminated (SIGTERM)") if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+_PENDING: list = []
 
 
 class _InfoLines(logging.Handler):
@@ -89,7 +111,8 @@ def main(argv=None) -> int:
         print(f"{where} {empty}: empty value", file=sys.stderr)
         return 2
     main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
+    signals = (signal.SIGINT, signal.SIGTERM, signal.SIGALRM)
+    previous = {s: signal.signal(s, _interrupt) for s in signals} if main_thread else {}
     info = _InfoLines(args.command)
     logger = logging.getLogger("srms_core")
     logger.addHandler(info)
@@ -97,7 +120,7 @@ def main(argv=None) -> int:
     logger.setLevel(logging.INFO)
     try:
         return _run(args, where)
-    except KeyboardInterrupt as e:  # also SIGTERM (_terminate); the command's own note, if any
+    except KeyboardInterrupt as e:  # also SIGTERM (_interrupt); the command's own note, if any
         note = _one_line(e) if e.args else ""  # _terminate's, or the command's (what it kept)
         start = "\n" if sys.stderr.isatty() else ""  # after a progress bar
         print(f"{start}srms {args.command}: interrupted{'; ' + note if note else ''}", file=sys.stderr)
@@ -105,8 +128,8 @@ def main(argv=None) -> int:
     finally:
         logger.removeHandler(info)
         logger.setLevel(old_level)
-        if main_thread:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _run(args, where: str) -> int:

@@ -163,3 +163,233 @@ def test_grid_and_random_are_bounded_before_allocation(capsys):
         assert rc == 2 and len(err) == 1 and ("--grid" in err[0] or "--random" in err[0]), err
         assert time.perf_counter() - t0 < 1.0
     assert len(grid_study(["theta2_deg=0:1:1000", "joints=all"])) == 8000
+
+
+# -- 1. a resumed sweep must have the same inputs -----------------------------------------------
+@pytest.mark.parametrize("fmt", ["csv", "json"])
+def test_resume_refuses_other_parameters_modes_or_study(tmp_path, arm, fmt, capsys):
+    """Was: a CSV resumed with other --params mixed the rows of two arms (exit 0)."""
+    out = str(tmp_path / f"o.{fmt}")
+    heavy = tmp_path / "heavy.yaml"
+    heavy.write_text(ROS + "    payload: {mass: 20000.0}\n")
+    grid = ["--grid", "theta2_deg=0:90:30"]
+    rc, _, err = cli(capsys, "sweep", *grid, "--output", out, "--chunk-size", "7")
+    assert rc == 0, err
+    for other in (["--params", str(heavy)], ["--modes", "2"], ["--grid", "theta2_deg=0:90:31"]):
+        args = (grid if other[0] != "--grid" else []) + other
+        rc, _, err = cli(capsys, "sweep", *args, "--output", out)
+        assert rc == 2 and len(err) == 1 and out in err[0], err
+        assert "other inputs" in err[0] or "more than this study" in err[0], err
+    rc, _, err = cli(capsys, "sweep", *grid, "--output", out, "--chunk-size", "3")  # same rows: continued
+    assert rc == 0, err
+    rc, _, err = cli(capsys, "sweep", *grid, "--params", str(heavy), "--output", out, "--restart")
+    assert rc == 0, err
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json"])
+def test_resume_refuses_a_row_changed_by_hand(tmp_path, arm, fmt):
+    out = tmp_path / f"o.{fmt}"
+    study = grid_study(["theta2_deg=0:90:20"])
+    run_sweep(study, arm, 1, out, chunk_size=5)
+    text = out.read_text()
+    i = text.index("0.16") if "0.16" in text else text.index("0.1")
+    out.write_text(text[:i] + "9" + text[i + 1:])  # one digit of one frequency
+    with pytest.raises(ValueError, match=r"was changed after it was written"):
+        run_sweep(study, arm, 1, out, chunk_size=5)
+    (tmp_path / f"o.{fmt}.resume.json").unlink()
+    with pytest.raises(ValueError, match=r"exists without its record"):
+        run_sweep(study, arm, 1, out, chunk_size=5)
+
+
+# -- 2. one sweep per output --------------------------------------------------------------------
+def test_second_sweep_on_the_same_output_is_refused(tmp_path, arm):
+    """Was: both exit 0, duplicated rows and a torn line."""
+    out = tmp_path / "o.csv"
+    study = grid_study(["theta2_deg=0:90:40"])
+    started, release, errors = threading.Event(), threading.Event(), []
+
+    def first():
+        def wait(a, res):
+            started.set()
+            release.wait(30)
+        try:
+            run_sweep(study, arm, 1, out, chunk_size=10, on_chunk=wait)
+        except Exception as e:  # noqa: BLE001
+            errors.append(e)
+    t = threading.Thread(target=first)
+    t.start()
+    assert started.wait(60)
+    try:
+        p = run("sweep", "--grid", "theta2_deg=0:90:40", "--output", str(out))
+        line = one_line(p)
+        assert str(out) in line and "being written by another sweep" in line
+    finally:
+        release.set()
+        t.join(60)
+    assert not errors
+    rows = out.read_text().splitlines()
+    assert len(rows) == 41 and len(set(rows)) == 41
+
+
+# -- 3. a calibration report is checked field by field ------------------------------------------
+@pytest.fixture(scope="module")
+def report(arm):
+    cases = load_measurements(example_measurements_path())
+    res = calibrate(arm, cases, FIT, starts=1)
+    return calibration_report(arm, cases, FIT, result=res, starts=1)
+
+
+def _tamper(report, change):
+    bad = json.loads(json.dumps(report))
+    change(bad)
+    return bad
+
+
+TAMPERED = {
+    "non-PSD": (None, "not positive semi-definite"),  # needs 3 parameters: built in the test
+    "asymmetric": (lambda r: r["correlation"].update(matrix=[[1.0, 0.5], [0.2, 1.0]]), "not symmetric"),
+    "diagonal": (lambda r: r["correlation"].update(matrix=[[2.0, 0.0], [0.0, 1.0]]), "diagonal"),
+    "relative_sigma": (lambda r: r["parameters"][0].update(relative_sigma=-0.1), "relative_sigma"),
+    "success": (lambda r: r.update(success=False), "success"),
+    "identifiable": (lambda r: r.update(identifiable=False), "identifiable"),
+    "param_identifiable": (lambda r: r["parameters"][1].update(identifiable=False), r"parameters\[1\].*identifiable"),
+    "sigma0": (lambda r: r["parameters"][0].update(sigma=0), r"parameters\[0\].*sigma: must be a finite number > 0"),
+    "targets": (lambda r: r["parameters"][0].update(targets=[]), r"targets: expected a non-empty list"),
+    "value": (lambda r: r["parameters"][0].update(value="7"), r"value: expected a number"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(TAMPERED))
+def test_tampered_calibration_report_is_refused_naming_the_field(report, name, tmp_path, capsys):
+    """Was: propagated with exit 0 (an empty targets list: internal error (IndexError))."""
+    change, match = TAMPERED[name]
+    if name == "non-PSD":  # symmetric, unit diagonal, |rho| < 1, an eigenvalue -0.8
+        bad = _tamper(report, lambda r: None)
+        bad["parameters"].append(dict(bad["parameters"][1], name="x", targets=["link1.flexural_rigidity"]))
+        bad["correlation"]["names"].append("x")
+        bad["correlation"]["matrix"] = [[1.0, 0.9, 0.9], [0.9, 1.0, -0.9], [0.9, -0.9, 1.0]]
+    else:
+        bad = _tamper(report, change)
+    with pytest.raises(ValueError, match=match):
+        distribution_from_report(bad)
+    f = tmp_path / "fit.json"
+    f.write_text(json.dumps(bad))
+    rc, _, err = cli(capsys, "sweep", "--samples", "5", "--from-calibration", str(f))
+    assert rc == 2 and len(err) == 1 and str(f) in err[0], err
+    distribution_from_report(report)  # the untouched report is taken
+
+
+# -- 4. measured frequencies in a physical range ------------------------------------------------
+def test_measured_omega_outside_the_physical_range_is_refused(tmp_path, capsys):
+    """Was: omega 1e-300 reported 'ok' with chi2 = 0."""
+    from srms_core.exact.paper_model import NEAR_ZERO_RAD_S, OMEGA_SEARCH_CAP
+    from srms_core.studies.measurements import OMEGA_RANGE_RAD_S
+    assert OMEGA_RANGE_RAD_S == (NEAR_ZERO_RAD_S, OMEGA_SEARCH_CAP)
+    m = tmp_path / "m.yaml"
+    for omega in ("1.0e-300", "1.0e+7", "0.01"):
+        m.write_text("cases:\n  - {joints: 1-0-1, base: fixed, theta_deg: [90, 0, 0], mode: 1, "
+                     f"omega_rad_s: {omega}}}\n")
+        rc, _, err = cli(capsys, "calibrate", "--measured", str(m), "--fit", "end_effector.length")
+        assert rc == 2 and len(err) == 1 and str(m) in err[0] and "omega_rad_s must be a finite number in " \
+            "(0.01, 1e+06] [rad/s]" in err[0], err
+
+
+# -- 7. Ctrl-C and SIGTERM: one line, status 130 ------------------------------------------------
+MARKED = """import sys, srms_core.api as api
+from srms_core.__main__ import main
+name = sys.argv[1]
+real = getattr(api, name)
+def marked(*a, **k):
+    if "progress" in k and k["progress"] is None:
+        k["progress"] = lambda f: print("MARK", file=sys.stderr, flush=True)
+    print("MARK", file=sys.stderr, flush=True)
+    return real(*a, **k)
+setattr(api, name, marked)
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def interrupt(tmp_path, api_name, args, sig=signal.SIGINT, marks=1):
+    """Run the CLI with ``api.<api_name>`` marked (a line MARK on stderr when it starts,
+    and at every progress report), send ``sig`` after ``marks`` marks; (code, other lines)."""
+    script = tmp_path / "marked.py"
+    script.write_text(MARKED)
+    p = subprocess.Popen([sys.executable, str(script), api_name, *args], stderr=subprocess.PIPE,
+                         stdout=subprocess.DEVNULL, text=True, cwd=tmp_path)
+    seen = 0
+    try:
+        for line in p.stderr:
+            if line.startswith("MARK"):
+                seen += 1
+                if seen == marks:
+                    time.sleep(0.2)
+                    p.send_signal(sig)
+                    break
+        rest = p.stderr.read()
+        rc = p.wait(60)
+    finally:
+        p.kill()
+    return rc, [ln for ln in rest.splitlines() if ln.strip() and not ln.startswith("MARK")]
+
+
+@pytest.mark.parametrize("cmd,api_name,args", [
+    ("report", "write_report", ["--output", "rep"]),
+    ("calibrate", "run_calibration", ["--measured", str(example_measurements_path()), "--fit",
+                                      "end_effector.length", "link1.flexural_rigidity", "link2.flexural_rigidity"]),
+])
+def test_every_command_stops_with_one_line_on_ctrl_c(tmp_path, cmd, api_name, args):
+    """Was: a traceback of 31 (report) and 94 (calibrate) lines."""
+    rc, lines = interrupt(tmp_path, api_name, [cmd, *args])
+    assert rc == 130 and lines == [f"srms {cmd}: interrupted"], lines
+
+
+@pytest.mark.parametrize("fmt,sig", [("json", signal.SIGINT), ("csv", signal.SIGTERM)])
+def test_interrupted_simulation_keeps_the_series_marked_partial(tmp_path, fmt, sig):
+    """Was: a 25-line traceback and no output."""
+    out = tmp_path / f"s.{fmt}"
+    rc, lines = interrupt(tmp_path, "simulate_report", ["simulate", "--duration", "5000", "--bang-bang", "1:10:20",
+                                                        "--output", str(out)], sig, marks=3)
+    assert rc == 130 and len(lines) == 1, lines
+    assert lines[0].startswith("srms simulate: interrupted; the series up to t = ") and "marked partial" in lines[0]
+    if fmt == "json":
+        doc = json.loads(out.read_text())
+        assert doc["partial"] is True and 0 < doc["t"][-1] < 5000 and len(doc["t"]) == len(doc["energy"]) > 2
+        assert np.all(np.diff(doc["t"]) > 0)
+    else:
+        first, header, *rows = out.read_text().splitlines()
+        assert first.startswith("# partial: interrupted at t = ") and header.startswith("t,theta_1") and rows
+
+
+def test_uninterrupted_simulation_is_not_partial(capsys):
+    rc, out, err = cli(capsys, "simulate", "--duration", "0.5", "--json")
+    assert rc == 0 and json.loads(out)["partial"] is False
+
+
+# -- 8. a sweep with bad rows exits 3 -----------------------------------------------------------
+def test_sweep_with_bad_rows_exits_3_with_the_counts(tmp_path, capsys):
+    s = tmp_path / "s.csv"
+    s.write_text("theta2_deg\n10\nabc\n20\n")
+    rc, out, err = cli(capsys, "sweep", "--study", str(s))
+    assert rc == 3 and err[0] == "srms sweep: 1 of 3 row(s) bad, not computed (their errors are in the output's " \
+        "error column; exit status 3):", err
+    s.write_text("theta2_deg\n10\n20\n")
+    assert cli(capsys, "sweep", "--study", str(s))[0] == 0
+
+
+# -- 9. shared stack files ----------------------------------------------------------------------
+def test_stack_file_keys_for_other_nodes_are_ignored_with_one_info_line(tmp_path, capsys):
+    """Was: robot_state_publisher's publish_frequency under /** refused."""
+    p = tmp_path / "stack.yaml"
+    p.write_text(ROS + "    publish_frequency: 30.0\n    use_sim_time: true\n    link1: {length: 6.5}\n"
+                 "robot_state_publisher:\n  ros__parameters:\n    robot_description: x\n"
+                 "srms_sim:\n  ros__parameters:\n    publish_rate: 20.0\n")
+    rc, out, err = cli(capsys, "frequencies", "--params", str(p), "--modes", "1", "--json")
+    assert rc == 0 and len(err) == 1, err
+    assert err[0].startswith("srms frequencies: info: params file") and "publish_frequency" in err[0]
+    assert json.loads(out)["inputs"]["params"]["link1"]["length"] == 6.5
+    assert load_params(p).L1 == 6.5
+    p.write_text(ROS + "    link1: {length: 6.5}\nsrms_sim:\n  ros__parameters:\n    publish_rate: 20.0\n"
+                 "    publish_rat: 20.0\n")
+    rc, out, err = cli(capsys, "frequencies", "--params", str(p))
+    assert rc == 2 and len(err) == 1 and "unknown parameter 'publish_rat' under 'srms_sim'" in err[0] and \
+        "did you mean 'publish_rate'" in err[0], err

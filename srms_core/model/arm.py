@@ -16,6 +16,7 @@ Angles are radians inside the code; only names ending in ``_deg`` hold degrees.
 """
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from importlib import resources
 from types import MappingProxyType
@@ -26,6 +27,7 @@ import yaml
 
 from .parameter_files import (
     NODE_PARAMETERS,
+    ignored_message,
     ROS_NODE_PARAMETERS,
     check_parameter_names,
     is_parameter_file,
@@ -35,6 +37,8 @@ from .parameter_files import (
 )
 from .schema import BASES, SCHEMA, SPEC_BY_NAME, ParamSpec, flatten, format_joints, parse_joints, validate_value
 from .yaml_reader import excerpt, load_yaml
+
+_LOG = logging.getLogger(__name__)
 
 __all__ = [
     "ParamSpec", "SCHEMA", "ArmModel", "load_params", "default_model", "default_params_path",
@@ -242,13 +246,15 @@ def stack_values(doc: Mapping[str, Any], source: str) -> dict:
     arm parameter they would get with different values is an error, since the CLI has
     one model."""
     own = [n for n in NODE_PARAMETERS if any(not w and n in ns for w, ns in map(section_nodes, doc))]
-    models = {}
+    models, ignored = {}, set()
     for node in own or NODE_PARAMETERS:
-        flat = node_parameters(doc, source, node)
+        flat = node_parameters(doc, source, node, ignored)
         try:
             models[node] = ArmModel.from_dict({k: v for k, v in flat.items() if k in SPEC_BY_NAME})
         except ValueError as e:
             raise ValueError(f"{source}: {e}") from None
+    if ignored:  # keys under /** for the stack's other nodes: one INFO line, as a node logs it
+        _LOG.info(ignored_message(ignored, source))
     first, *others = models.items()
     for node, model in others:
         for name in SPEC_BY_NAME:

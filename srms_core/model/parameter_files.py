@@ -6,21 +6,25 @@ undeclared name.  :func:`srms_core.model.arm.load_params` and the nodes
 from __future__ import annotations
 
 import difflib
+import logging
 from typing import Any, Mapping
 
 from .schema import SPEC_BY_NAME, flatten
 from .yaml_reader import excerpt
 
 __all__ = ["NODE_PARAMETERS", "ROS_NODE_PARAMETERS", "unknown_parameter", "check_parameter_names",
-           "is_parameter_file", "section_nodes", "node_parameters"]
+           "is_parameter_file", "section_nodes", "node_parameters", "ignored_message"]
+
+_LOG = logging.getLogger(__name__)
 
 # -- ROS 2 parameter files: one behaviour for the CLI and the nodes -----------------------------
 # A node started with `--ros-args --params-file F` takes, in file order (later wins), the
 # `ros__parameters` of every section whose name matches it: `/**`, `/*`, `srms_sim`,
 # `/srms_sim`, `/<ns>/srms_sim`, `/**/srms_sim` (rcl's rules; other nodes' sections are
-# ignored). Both srms nodes reject a key they do not declare (start-up exits 2 naming it);
-# the CLI takes the same sections and applies the same check, so one file gives one model
-# everywhere.
+# ignored). A key under a node's own section that it does not declare is refused (start-up
+# exits 2 naming it, with a close match); a key under a wildcard section (`/**`, `/*`) that
+# no srms node declares belongs to another node of the stack (robot_state_publisher's
+# publish_frequency) and is ignored, as ROS 2 ignores it, with one INFO line naming it.
 
 #: Parameters of the srms nodes besides the arm model, by node name. The nodes define them
 #: (srms_modal_ros.reports / sim_support); test/ros/test_params_files.py checks these lists
@@ -77,11 +81,28 @@ def section_nodes(key: str) -> tuple[bool, tuple[str, ...]]:
     return False, (last,) if last in NODE_PARAMETERS else ()
 
 
-def node_parameters(doc: Mapping[str, Any], source: str, node: str) -> dict:
+def ignored_message(names, source: str) -> str:
+    """The INFO line for keys under a wildcard section that no srms node declares."""
+    known = set(SPEC_BY_NAME) | set(ROS_NODE_PARAMETERS) | {n for ns in NODE_PARAMETERS.values() for n in ns}
+    parts = []
+    for name in sorted(names):
+        close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.75)
+        parts.append(excerpt(name, 60)[1:-1] + (f" (did you mean {close[0]!r}?)" if close else ""))
+    return (f"{source}: ignoring {len(parts)} parameter(s) under /** that no srms node declares (for the "
+            f"other nodes of the stack, as ROS 2 does): {', '.join(parts[:20])}"
+            + (f", ... ({len(parts) - 20} more)" if len(parts) > 20 else ""))
+
+
+def node_parameters(doc: Mapping[str, Any], source: str, node: str, ignored: set | None = None) -> dict:
     """Flat ``{dotted name: value}`` that ``node`` (srms_sim or srms_modal) takes from a
-    parameter file, keys checked as the node checks them."""
+    parameter file, keys checked as the node checks them: under the node's own section
+    an undeclared key is a ValueError (:func:`unknown_parameter`); under a wildcard
+    section a key no srms node declares is left out, and added to ``ignored`` (None:
+    logged at once, one INFO line, :func:`ignored_message`)."""
     arm = set(SPEC_BY_NAME)
+    every_node = {n for ns in NODE_PARAMETERS.values() for n in ns}
     out: dict = {}
+    skipped: set = set()
     for key, block in doc.items():
         if not isinstance(block, Mapping) or "ros__parameters" not in block:
             raise ValueError(f"{source}: section {excerpt(key)} has no ros__parameters (a ROS 2 parameter file "
@@ -94,8 +115,18 @@ def node_parameters(doc: Mapping[str, Any], source: str, node: str) -> dict:
             raise ValueError(f"{source}: section {excerpt(key)}: ros__parameters must be a mapping, "
                              f"got {excerpt(params)}")
         flat = flatten(params)
-        known = arm | set(ROS_NODE_PARAMETERS) | (set() if wildcard else set(NODE_PARAMETERS[node]))
-        check_parameter_names(flat, known, f" under {excerpt(key)} in {source}", None if wildcard else node)
+        if wildcard:
+            declared = arm | set(ROS_NODE_PARAMETERS) | every_node
+            skipped |= {k for k in flat if k not in declared and not k.startswith(_IGNORED_PREFIXES)}
+            flat = {k: v for k, v in flat.items() if k not in skipped and
+                    (k not in every_node or k in NODE_PARAMETERS[node])}
+        else:
+            known = arm | set(ROS_NODE_PARAMETERS) | set(NODE_PARAMETERS[node])
+            check_parameter_names(flat, known, f" under {excerpt(key)} in {source}", node)
         out.update(flat)
+    if skipped:
+        if ignored is None:
+            _LOG.info(ignored_message(skipped, source))
+        else:
+            ignored |= skipped
     return out
-

@@ -18,7 +18,7 @@ from ..model.validation import MAX_MODES, choice, integer, number
 from ..model.yaml_reader import excerpt
 
 __all__ = ["Measurement", "parse_measurements", "load_measurements", "example_measurements_path",
-           "DEFAULT_SIGMA_RAD_S"]
+           "DEFAULT_SIGMA_RAD_S", "OMEGA_RANGE_RAD_S"]
 
 #: Default measurement uncertainty [rad/s]: half the last printed digit of a
 #: two-decimal frequency (the paper's rounding).
@@ -27,8 +27,20 @@ DEFAULT_SIGMA_RAD_S = 0.005
 _CASE_KEYS = ("joints", "base", "theta_deg", "mode", "omega_rad_s", "sigma_rad_s", "weight", "label")
 
 
+#: Range of a measured natural frequency [rad/s]: above the near-zero modes (mechanisms,
+#: rigid-body motion) and at most the solvers' search cap: NEAR_ZERO_RAD_S and
+#: OMEGA_SEARCH_CAP of srms_core.exact.paper_model (not imported: it loads scipy; a test
+#: keeps them equal).  The arm's flexible modes lie between 0.1 and 1e3 rad/s.
+OMEGA_RANGE_RAD_S = (1e-2, 1e6)
+
+
 def _positive(what: str, value) -> float:
     return number(what, value, 0.0, low_open=True)
+
+
+def _omega(value) -> float:
+    lo, hi = OMEGA_RANGE_RAD_S
+    return number("omega_rad_s", value, lo, hi, low_open=True, unit="rad/s")
 
 
 @dataclass(frozen=True)
@@ -46,7 +58,7 @@ class Measurement:
         Flexible mode number, 1-based (1 = fundamental, the first mode above the
         near-zero mechanism and rigid-body modes).
     omega_rad_s : float
-        Measured natural frequency [rad/s], > 0.
+        Measured natural frequency [rad/s], in (0.01, 1e6] (:data:`OMEGA_RANGE_RAD_S`).
     sigma_rad_s : float
         1-sigma measurement uncertainty [rad/s], > 0.
     label : str
@@ -66,7 +78,7 @@ class Measurement:
         choice("base", self.base, BASES)
         object.__setattr__(self, "theta_deg", validate_value("configuration.theta_deg", self.theta_deg))
         object.__setattr__(self, "mode", integer("mode (1-based flexible mode number)", self.mode, 1, MAX_MODES))
-        object.__setattr__(self, "omega_rad_s", _positive("omega_rad_s", self.omega_rad_s))
+        object.__setattr__(self, "omega_rad_s", _omega(self.omega_rad_s))
         object.__setattr__(self, "sigma_rad_s", _positive("sigma_rad_s", self.sigma_rad_s))
         object.__setattr__(self, "label", str(self.label))
 
