@@ -4,13 +4,18 @@ Subcommands print text, or with ``--json`` the documented JSON (msg_docs/json.md
 Bad input exits with code 2 and one line naming the parameter; so does any other
 failure (no traceback on any path). ``--output -`` writes the output file to stdout
 (the usual printout then goes to stderr). A closed reader (``srms ... | head``) ends
-the program quietly with status 141, as for other tools.
+the program quietly with status 141, as for other tools. Ctrl-C (SIGINT) and SIGTERM end
+every command with one line and status 130 (``simulate --output`` first writes the series
+so far, marked partial). ``sweep`` exits with 3 when some rows failed (:data:`srms_core.api.sweep.EXIT_BAD_ROWS`).
 """
 from __future__ import annotations
 
 import json
+import logging
 import os
+import signal
 import sys
+import threading
 
 from numpy.linalg import LinAlgError
 
@@ -46,6 +51,49 @@ def _blame(args, error) -> str:
         return ""
 
 
+#: Exit status of an interrupted command (128 + SIGINT), also for SIGTERM
+EXIT_INTERRUPTED = 130
+
+
+#: Code that calls Python back from C through ctypes, where an exception is printed and
+#: dropped ("Exception ignored on calling ctypes callback function"): numba's compiler
+_SWALLOWING = ("llvmlite",)
+_RETRY_S = 0.05
+
+
+def _interrupt(signum, frame):
+    """SIGINT, SIGTERM: KeyboardInterrupt (one line, status 130, partial output kept).
+    Inside numba's compiler, which would swallow it, it is raised again 50 ms later
+    (SIGALRM), until it lands in ordinary code."""
+    if signum == signal.SIGALRM:
+        signum = _PENDING.pop() if _PENDING else None
+        if signum is None:
+            return
+    f = frame
+    while f is not None:
+        if any(s in f.f_code.co_filename for s in _SWALLOWING):
+            _PENDING[:] = [signum]
+            signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
+            return
+        f = f.f_back
+    raise KeyboardInterrupt("terminated (SIGTERM)") if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+_PENDING: list = []
+
+
+class _InfoLines(logging.Handler):
+    """The core's INFO messages (e.g. parameters under /** that no srms node declares,
+    :mod:`srms_core.model.parameter_files`) as ``srms CMD: info: ...`` lines on stderr."""
+
+    def __init__(self, command: str):
+        super().__init__(logging.INFO)
+        self.command = command
+
+    def emit(self, record):
+        print(f"srms {self.command}: info: {_one_line(record.getMessage())}", file=sys.stderr)
+
+
 def _reader_gone() -> int:
     """stdout's reader went away (``srms ... | head``): stop quietly, as a filter does."""
     devnull = os.open(os.devnull, os.O_WRONLY)
@@ -62,6 +110,29 @@ def main(argv=None) -> int:
     if empty:
         print(f"{where} {empty}: empty value", file=sys.stderr)
         return 2
+    main_thread = threading.current_thread() is threading.main_thread()
+    signals = (signal.SIGINT, signal.SIGTERM, signal.SIGALRM)
+    previous = {s: signal.signal(s, _interrupt) for s in signals} if main_thread else {}
+    info = _InfoLines(args.command)
+    logger = logging.getLogger("srms_core")
+    logger.addHandler(info)
+    old_level = logger.level
+    logger.setLevel(logging.INFO)
+    try:
+        return _run(args, where)
+    except KeyboardInterrupt as e:  # also SIGTERM (_interrupt); the command's own note, if any
+        note = _one_line(e) if e.args else ""  # _terminate's, or the command's (what it kept)
+        start = "\n" if sys.stderr.isatty() else ""  # after a progress bar
+        print(f"{start}srms {args.command}: interrupted{'; ' + note if note else ''}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        logger.removeHandler(info)
+        logger.setLevel(old_level)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _run(args, where: str) -> int:
     try:
         out = args.func(args)
         if isinstance(out, dict):
@@ -90,7 +161,7 @@ def main(argv=None) -> int:
             print(text, file=stream, flush=True)
         except BrokenPipeError:
             return _reader_gone()
-    return 0
+    return getattr(args, "exit_status", 0)  # sweep: EXIT_BAD_ROWS when rows failed
 
 
 if __name__ == "__main__":
