@@ -22,7 +22,7 @@ CORE = pathlib.Path(__file__).parents[1] / "srms_core"
 
 #: the layers, bottom to top (docs/design.md); ``exports`` is the lazy-name helper, ``__init__`` the
 #: package facade (its names load lazily, so it imports nothing above)
-LAYERS = ["exports", "__init__", "model", "exact", "modes", "reduced", "sim", "studies", "api", "cli", "__main__"]
+LAYERS = ["exports", "__init__", "model", "exact", "modes", "reduced", "sim", "shaping", "studies", "api", "cli", "__main__"]
 LEVEL = {name: i for i, name in enumerate(LAYERS)}
 #: optional dependencies (setup.py extras): imported where they are used
 OPTIONAL = {"numba", "matplotlib", "distributed", "dask", "sympy"}

@@ -1,0 +1,157 @@
+"""Shaper design for a released joint's drive: which modes, which shaper, over which band.
+
+1. **Modes** (:func:`srms_core.shaping.participation.participation`): the vibration modes of the
+   arm under the joint's drive at the start of the move; the first ``modes`` of them (ascending)
+   whose share of the joint's static compliance is at least :data:`PARTICIPATION_TOL` somewhere
+   along the path are shaped.  None: ValueError (the drive excites only rigid-body/mechanism
+   motion, nothing to shape).
+2. **Band** of each shaped mode: its frequency along the planned path (the joint swept over
+   ``slew_deg`` from the start, sampled every :data:`PATH_STEP_DEG`; the k-th mode taken at each
+   angle), widened by the relative frequency ``spread`` (e.g. from a calibration) on either
+   side: [omega_min (1 - spread), omega_max (1 + spread)].
+3. **Shaper** per mode: a band of zero width gets the single-mode ``kind`` shaper at the mode's
+   damped frequency and damping ratio; a band, the shortest cascade of ``kind`` shapers that keeps
+   V <= ``target`` over it (:func:`srms_core.shaping.shapers.band_shaper`).  ``kind='auto'``: the
+   shortest of the ZV, ZVD and EI designs that meet ``target`` over the band (no band: ZV;
+   a few per cent of spread: ZVD or EI; wider: a cascade).  The modes' shapers are convolved.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..model.arm import ArmModel
+from ..model.validation import choice, integer, number
+from ..modes.craig_bampton import DEFAULT_MAX_FREQUENCY
+from ..reduced.joints import DriveParams, check_joint
+from .participation import participation, reduced_model
+from .shapers import (DEFAULT_VIBRATION_TOLERANCE, SHAPERS, Shaper, band_shaper, check_vibration_tolerance,
+                      convolve, single_mode)
+
+__all__ = ["ShaperDesign", "design_shaper", "PARTICIPATION_TOL", "PATH_STEP_DEG", "KINDS", "MAX_SPREAD"]
+
+#: Shaper kinds of :func:`design_shaper`.
+KINDS = SHAPERS + ("auto",)
+#: Modes with at least this share of the joint's static compliance are shaped.  0.1 %: the
+#: elbow's first mode of 1-0-1 at theta2 = 0 carries 0.45 % (fixed base) against 99 % of the
+#: 14.9 rad/s mode, yet it dominates the residual of smooth slews (the profile's spectrum falls
+#: as omega^-3, 1e-3 of it at 14.9 rad/s for a 10 s half period); the modes below 0.1 % (the
+#: elbow servo's 1.02 rad/s pole, 0.015 %) left their residual below 1e-3 of the slews' in the
+#: tests (test/test_shaping.py).
+PARTICIPATION_TOL = 1e-3
+#: Joint-angle step [deg] of the path sampling.
+PATH_STEP_DEG = 5.0
+#: Largest relative frequency spread accepted (a band to 0 rad/s cannot be shaped).
+MAX_SPREAD = 0.5
+
+
+@dataclass
+class ShaperDesign:
+    """A designed shaper and what it covers.
+
+    shaper : Shaper (the convolution of the modes' shapers)
+    modes : list of dict, one per shaped mode: index (0-based among the vibration modes),
+        omega / zeta / share at the start, band [lo, hi] [rad/s], kind, shaper (its dict)
+    participation : list of dict, the vibration modes at the start (ModeParticipation.to_dict)
+    joint (0..2), drive, kind (requested), vibration_tolerance, target, spread, slew_deg
+    """
+
+    shaper: Shaper
+    modes: list
+    participation: list
+    joint: int
+    drive: str
+    kind: str
+    vibration_tolerance: float
+    target: float
+    spread: float
+    slew_deg: float
+    warnings: list = field(default_factory=list)
+
+    @property
+    def added_time(self) -> float:
+        """Time the shaper adds to the move [s] (its last impulse)."""
+        return self.shaper.duration
+
+    @property
+    def lowest_period(self) -> float:
+        """Damped period 2 pi / omega_d [s] of the lowest shaped mode at the start."""
+        m = self.modes[0]
+        return 2.0 * np.pi / (m["omega_rad_s"] * np.sqrt(1.0 - m["zeta"] ** 2))
+
+
+def _path_angles(theta0, joint, slew_deg):
+    n = max(2, int(np.ceil(abs(slew_deg) / PATH_STEP_DEG)) + 1) if slew_deg else 1
+    out = []
+    for a in np.linspace(0.0, slew_deg, n):
+        th = list(theta0)
+        th[joint] += float(a)
+        out.append(tuple(th))
+    return out
+
+
+def design_shaper(arm: ArmModel, joint: int, kind: str = "auto", drive: str = "velocity", modes: int = 3, *,
+                  vibration_tolerance: float = DEFAULT_VIBRATION_TOLERANCE,
+                  target: float = DEFAULT_VIBRATION_TOLERANCE, spread: float = 0.0, slew_deg: float = 0.0,
+                  damping_ratio: float = 0.0, drive_params: DriveParams | None = None,
+                  max_frequency: float = DEFAULT_MAX_FREQUENCY) -> ShaperDesign:
+    """Design the shaper of joint ``joint`` (0..2, released in ``arm``) under ``drive`` (see the
+    module docstring).
+
+    Parameters
+    ----------
+    kind : 'zv', 'zvd', 'ei' or 'auto'
+    modes : int >= 1, the most modes shaped (the first ``modes`` vibration modes are candidates)
+    vibration_tolerance : EI's V_tol in (0, 1)
+    target : residual V a band design keeps over its band, in (0, 1)
+    spread : relative frequency uncertainty in [0, MAX_SPREAD]
+    slew_deg : planned motion of the joint [deg] (0: a design at the start only)
+    damping_ratio, drive_params, max_frequency : the simulator's
+    """
+    j = check_joint(joint)
+    choice("shaper", kind, KINDS)
+    n_modes = integer("--modes", modes, 1, 40)
+    vtol = check_vibration_tolerance(vibration_tolerance)
+    target = number("target residual", target, 0.0, 1.0, low_open=True, high_open=True, unit="1")
+    spread = number("frequency spread", spread, 0.0, MAX_SPREAD, unit="1")
+    slew_deg = number("slew_deg", slew_deg, -360.0, 360.0, unit="deg")
+    model = reduced_model(arm, max_frequency)
+    kw = dict(damping_ratio=damping_ratio, drive_params=drive_params, max_frequency=max_frequency, model=model)
+    along = [participation(arm, j, drive, th, **kw)[:n_modes] for th in _path_angles(arm.theta_deg, j, slew_deg)]
+    start = along[0]
+    n = min(len(p) for p in along)
+    shaped, shapers = [], []
+    for k in range(n):
+        share = max(p[k].share for p in along)
+        if share < PARTICIPATION_TOL:
+            continue
+        w = [p[k].omega for p in along]
+        lo, hi = min(w) * (1.0 - spread), max(w) * (1.0 + spread)
+        zeta = start[k].zeta
+        candidates = SHAPERS if kind == "auto" else (kind,)
+        best = None
+        for c in candidates:
+            try:
+                s = (single_mode(c, start[k].omega, zeta, vtol) if hi == lo else
+                     band_shaper(c, lo, hi, zeta, target, vtol if c == "ei" else None))
+            except ValueError:
+                if kind != "auto":
+                    raise
+                continue
+            if best is None or s.duration < best[1].duration:
+                best = (c, s)
+        if best is None:
+            raise ValueError(f"mode {k + 1} ({start[k].omega:.4g} rad/s): band [{lo:.4g}, {hi:.4g}] rad/s cannot "
+                             f"be kept below V = {target:g} by {', '.join(SHAPERS)} cascades")
+        shapers.append(best[1])
+        shaped.append({"index": k, "omega_rad_s": start[k].omega, "zeta": zeta, "share": start[k].share,
+                       "max_share_along_path": share, "band_rad_s": [lo, hi], "kind": best[0],
+                       "shaper": best[1].to_dict()})
+    if not shaped:
+        first = ", ".join(f"{p.omega:.4g} rad/s {p.share:.1e}" for p in start) or "none"
+        raise ValueError(f"joint {j + 1} ({drive} drive) in {arm.joints_label}: no vibration mode among the first "
+                         f"{n_modes} has a participation >= {PARTICIPATION_TOL:g} (modes: {first}); the drive "
+                         f"excites only rigid-body/mechanism motion: nothing to shape")
+    return ShaperDesign(convolve(*shapers), shaped, [p.to_dict() for p in start], j, drive, kind, vtol, target,
+                        spread, slew_deg)
