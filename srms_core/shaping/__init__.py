@@ -16,7 +16,7 @@ from ..exports import lazy_exports
 #: submodule -> its public names
 PUBLIC = {
     "shapers": ("Shaper", "zv", "zvd", "ei", "convolve", "residual", "band_shaper"),
-    "participation": ("participation", "ModeParticipation"),
+    "participation": ("mode_participation", "ModeParticipation"),
     "design": ("design_shaper", "ShaperDesign", "PARTICIPATION_TOL"),
     "profile": ("ShapedProfile", "sample_profile"),
 }

@@ -1,6 +1,6 @@
 """Shaper design for a released joint's drive: which modes, which shaper, over which band.
 
-1. **Modes** (:func:`srms_core.shaping.participation.participation`): the vibration modes of the
+1. **Modes** (:func:`srms_core.shaping.participation.mode_participation`): the vibration modes of the
    arm under the joint's drive at the start of the move; the first ``modes`` of them (ascending)
    whose share of the joint's static compliance is at least :data:`PARTICIPATION_TOL` somewhere
    along the path are shaped.  None: ValueError (the drive excites only rigid-body/mechanism
@@ -25,7 +25,7 @@ from ..model.arm import ArmModel
 from ..model.validation import choice, integer, number
 from ..modes.craig_bampton import DEFAULT_MAX_FREQUENCY
 from ..reduced.joints import DriveParams, check_joint
-from .participation import participation, reduced_model
+from .participation import mode_participation, reduced_model
 from .shapers import (DEFAULT_VIBRATION_TOLERANCE, SHAPERS, Shaper, band_shaper, check_vibration_tolerance,
                       convolve, single_mode)
 
@@ -118,7 +118,7 @@ def design_shaper(arm: ArmModel, joint: int, kind: str = "auto", drive: str = "v
     slew_deg = number("slew_deg", slew_deg, -360.0, 360.0, unit="deg")
     model = reduced_model(arm, max_frequency)
     kw = dict(damping_ratio=damping_ratio, drive_params=drive_params, max_frequency=max_frequency, model=model)
-    along = [participation(arm, j, drive, th, **kw)[:n_modes] for th in _path_angles(arm.theta_deg, j, slew_deg)]
+    along = [mode_participation(arm, j, drive, th, **kw)[:n_modes] for th in _path_angles(arm.theta_deg, j, slew_deg)]
     start = along[0]
     n = min(len(p) for p in along)
     shaped, shapers = [], []

@@ -41,7 +41,7 @@ from ..modes.craig_bampton import DEFAULT_MAX_FREQUENCY, craig_bampton_basis
 from ..reduced.joints import DriveParams, check_damping_ratio, check_joint, modal_damping_matrix
 from ..reduced.tangent_model import ReducedModel
 
-__all__ = ["ModeParticipation", "participation", "SHAPED_DRIVES", "RIGID_FREQUENCY", "reduced_model"]
+__all__ = ["ModeParticipation", "mode_participation", "SHAPED_DRIVES", "RIGID_FREQUENCY", "reduced_model"]
 
 #: Drives whose modes can be shaped.
 SHAPED_DRIVES = ("effort", "velocity", "position")
@@ -76,7 +76,7 @@ def reduced_model(arm: ArmModel, max_frequency: float = DEFAULT_MAX_FREQUENCY) -
     return ReducedModel(arm, craig_bampton_basis(arm, max_frequency))
 
 
-def participation(arm: ArmModel, joint: int, drive: str = "velocity", theta_deg=None, *,
+def mode_participation(arm: ArmModel, joint: int, drive: str = "velocity", theta_deg=None, *,
                   damping_ratio: float = 0.0, drive_params: DriveParams | None = None,
                   max_frequency: float = DEFAULT_MAX_FREQUENCY, model: ReducedModel | None = None) -> list:
     """The vibration modes of ``arm`` with joint ``joint`` (0..2, released in ``arm``) under
