@@ -12,6 +12,7 @@ serve what they return.  One module per subject:
 - ``simulation``: the simulation report and its files (``srms simulate``)
 - ``reproduction`` (with ``figures``): the reproduction report, ``srms report``
 - ``urdf``: the arm's URDF (``robot_description``)
+- ``shaping``: the input-shaping report (``srms shape``) and ``simulate --shaper``
 
 Every subject's names load on first use (:mod:`srms_core.exports`), so that a report of one
 subject does not import the others' dependencies (the reduced model's and the simulator's
@@ -31,6 +32,7 @@ PUBLIC = {
     "simulation": ("simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate"),
     "reproduction": ("reproduction_markdown", "write_report"),
     "urdf": ("arm_urdf",),
+    "shaping": ("shape_report", "shaped_profile", "shaped_command_csv", "sensitivity_figure"),
 }
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, PUBLIC)

@@ -15,6 +15,7 @@ from ..exact.certify import domain_warnings
 from ..model.arm import ArmModel
 from ..model.validation import number
 from ..reduced.profiles import SmoothBangBang, StepBangBang, Table, read_command_file
+from ..shaping.design import simulation_shaper
 from ..sim.scenarios import JOINT_NAMES, MAX_DURATION, released, residual_vibration, run
 from ..sim.simulator import Simulator
 
@@ -62,7 +63,8 @@ def parse_rate(text) -> tuple[int, float, float, float | None]:
 
 def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, initial_modal=None,
                     progress=None, *, smooth_bang_bang=None, command_file=None, initial_static_load=None,
-                    sample_dt: float | None = None, **sim_kw) -> dict:
+                    sample_dt: float | None = None, shaper: str | None = None, shaper_modes: int = 3,
+                    vibration_tolerance: float = 0.05, **sim_kw) -> dict:
     """JSON-ready time series of a simulation (schema ``srms.simulate/1``).
 
     Parameters
@@ -84,6 +86,10 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     progress : callable(fraction in [0, 1]), optional
     sample_dt : float [s], optional
         Output interval (default duration / 1000, at most 0.5 s).
+    shaper : 'zv', 'zvd', 'ei' or 'auto', optional
+        Convolve the one slew input (rate, bang_bang or smooth_bang_bang) with the input shaper
+        designed for its joint over its planned path (:func:`srms_core.shaping.design.simulation_shaper`;
+        ``shaper_modes`` modes at most, EI tolerance ``vibration_tolerance``); ``summary.shaper``.
     **sim_kw : options of :class:`Simulator` (basis, max_frequency, modes_per_link,
         foreshortening, damping_ratio, method, step, rtol, atol, rho_inf, ...).
 
@@ -120,6 +126,18 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
             events.append((tb, lambda s: (s.set_command(jr, "none"), s.set_locked(jr, True))))
     for j, (iface, table) in cf.items():
         sim.set_profile(j, iface, table)
+    shaping = None
+    if shaper is not None:
+        slews = [(x[0] - 1, m, t) for x, m, t in ((bb, "effort", bb and 2 * bb[2]), (sb, "effort", sb and 2 * sb[2]),
+                                                   (rt, "velocity", rt and rt[2])) if x]
+        if len(slews) != 1 or (rt and rt[3] is not None):
+            raise ValueError("--shaper shapes one slew: give exactly one of --rate (without T_BRAKE_S), --bang-bang, "
+                             "--smooth-bang-bang")
+        js, mode, t_move = slews[0]
+        shaped, shaping = simulation_shaper(sim.arm, js, mode, sim.drives.profile[js], t_move, shaper, shaper_modes,
+                                            vibration_tolerance=vibration_tolerance, damping_ratio=sim.damping_ratio,
+                                            max_frequency=sim.max_frequency, drive_params=sim.drives.params)
+        sim.set_profile(js, mode, shaped)
     if initial_modal is not None:
         sim.set_modal(initial_modal)
     if initial_static_load is not None:
@@ -137,6 +155,7 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
               "joints_during_run": "-".join("1" if b else "0" for b in locked0),
               "modes_at_deg": list(sim.modes_at_deg), "params": arm.to_nested()}
     inputs.update(sim.settings())
+    inputs["shaper"] = shaper
     out = {
         "schema": "srms.simulate/1",
         "inputs": inputs,
@@ -155,8 +174,11 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
                "max_tip_deflection_m": float(np.max(np.linalg.norm(ser["tip_deflection"], axis=1))),
                "energy_initial_J": float(E[0]), "energy_final_J": float(E[-1])}
     summary.update(sim.statistics())
+    if shaping:
+        summary["shaper"] = shaping
     quiet = [2 * x[2] for x in (bb, sb) if x] + [x[2] for x in (rt,) if x] + [e[0] for e in events]
     quiet += [float(tb.t[-1]) for _, tb in cf.values()]
+    quiet += [shaping["move_end_s"]] if shaping else []
     t_quiet = max([0.0] + quiet)
     if t_quiet < duration and np.count_nonzero(ser.t >= t_quiet) >= 6:
         summary["residual_vibration"] = residual_vibration(ser, t_quiet)

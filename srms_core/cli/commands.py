@@ -12,7 +12,7 @@ from .. import api
 from ..model.arm import ArmModel, load_params, parse_joints
 
 __all__ = ["arm_from_args", "MAX_DURATION"] + [f"cmd_{c}" for c in (
-    "frequencies", "modes", "table1", "lagrange", "simulate", "calibrate", "sweep", "report", "urdf")]
+    "frequencies", "modes", "table1", "lagrange", "simulate", "calibrate", "sweep", "report", "urdf", "shape")]
 
 #: Longest simulated time the CLI accepts [s] (samples every 0.5 s are kept in memory).
 MAX_DURATION = 1e5
@@ -121,7 +121,8 @@ def cmd_simulate(args):
     rep = api.simulate_report(arm, args.duration, bang_bang=args.bang_bang, rate=args.rate,
                           smooth_bang_bang=args.smooth_bang_bang, command_file=args.command_file,
                           initial_modal=args.initial_modal, initial_static_load=args.initial_static_load,
-                          sample_dt=args.sample_dt, progress=_progress_bar(), **kw)
+                          sample_dt=args.sample_dt, progress=_progress_bar(), shaper=args.shaper,
+                          shaper_modes=args.shaper_modes, vibration_tolerance=args.vibration_tolerance, **kw)
     if args.output:
         _write_output(args.output, api.series_to_csv(rep) if args.output.endswith(".csv") else json.dumps(rep))
     if args.json:
@@ -130,6 +131,37 @@ def cmd_simulate(args):
     where = "stdout" if args.output == "-" else args.output
     lines = [f"simulated {args.duration:g} s" + (f", written to {where}" if args.output else "")]
     lines += [f"  {k}: {v}" for k, v in summary.items()]
+    return "\n".join(lines + [f"warning: {w}" for w in rep["warnings"]])
+
+
+def cmd_shape(args):
+    arm = arm_from_args(args)
+    rep = api.shape_report(arm, args.joint, args.shaper, args.modes, drive=args.drive, rate=args.rate,
+                           bang_bang=args.bang_bang, smooth_bang_bang=args.smooth_bang_bang,
+                           from_calibration=args.from_calibration, vibration_tolerance=args.vibration_tolerance,
+                           slew_deg=args.slew_deg, damping_ratio=args.damping_ratio)
+    if args.output:
+        drive, prof, t_end = api.shaped_profile(rep)
+        _write_output(args.output, api.shaped_command_csv(prof, args.joint, drive, t_end))
+    if args.figure:
+        api.sensitivity_figure(rep, args.figure)
+    if args.json:
+        return rep
+    i = rep["inputs"]
+    lines = [f"joint {i['joint']} ({i['drive']} drive), joints {i['joints']}, {i['base']} base, theta = "
+             f"{i['theta_deg']} deg, shaper {i['shaper']}, slew {i['slew_deg']:.3g} deg"
+             + (f", frequency spread {rep['frequency_spread']['spread']:.3g}" if rep["frequency_spread"] else ""),
+             f"{'mode':>4} {'omega [rad/s]':>14} {'zeta':>7} {'share':>9} {'band [rad/s]':>20} {'kind':>5}"]
+    for m in rep["modes_shaped"]:
+        lo, hi = m["band_rad_s"]
+        lines.append(f"{m['index'] + 1:>4} {m['omega_rad_s']:14.6f} {m['zeta']:7.4f} {m['share']:9.2e} "
+                     f"{lo:9.4f}-{hi:<10.4f} {m['kind']:>5}")
+    lines.append(f"impulses ({len(rep['impulses']['times_s'])}): " + ", ".join(
+        f"{a:.4f}@{t:.4g}s" for t, a in zip(rep["impulses"]["times_s"], rep["impulses"]["amplitudes"])))
+    lines.append(f"added move time {rep['added_time_s']:.4g} s (lowest shaped damped period "
+                 f"{rep['lowest_shaped_period_s']:.4g} s)")
+    if args.output and args.output != "-":
+        lines.append(f"shaped profile written to {args.output}")
     return "\n".join(lines + [f"warning: {w}" for w in rep["warnings"]])
 
 

@@ -16,7 +16,7 @@ from ..model.arm import BASES
 from ..studies.sweep import DEFAULT_CHUNK
 from . import commands
 
-__all__ = ["build_parser", "add_sweep_arguments", "MODELS", "PARAMS_HELP", "DESCRIPTION"]
+__all__ = ["build_parser", "add_sweep_arguments", "add_shape_arguments", "add_shaper_arguments", "MODELS", "PARAMS_HELP", "DESCRIPTION"]
 
 #: First line of ``srms --help``
 DESCRIPTION = "Command line: ``python -m srms_core SUBCOMMAND ...`` (also the ``srms`` script)."
@@ -125,7 +125,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-step", type=float, metavar="S", help="largest adaptive step [s] (default: 0.1)")
     p.add_argument("--output", metavar="FILE.json|FILE.csv|-",
                    help="write the time series: CSV for *.csv, else JSON; - = JSON on stdout (default: not written)")
+    add_shaper_arguments(p)
     p.set_defaults(func=commands.cmd_simulate)
+    p = sub.add_parser("shape", help="input shaper of a released joint's drive: impulses, modes shaped, added "
+                       "time, residual-vibration sensitivity (docs/shaping.md)")
+    add_shape_arguments(p)
+    p.set_defaults(func=commands.cmd_shape)
     p = sub.add_parser("calibrate", help="fit named parameters to measured frequencies")
     p.add_argument("--params", metavar="FILE", help="starting parameters: " + PARAMS_HELP)
     p.add_argument("--measured", required=True, metavar="MEASURED.yaml",
@@ -156,6 +161,49 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", default="-", metavar="FILE|-", help="where to write it (default: - = stdout)")
     p.set_defaults(func=commands.cmd_urdf)
     return parser
+
+
+SHAPERS = ("zv", "zvd", "ei", "auto")
+
+
+def add_shaper_arguments(p) -> None:
+    """``simulate``'s shaper options."""
+    p.add_argument("--shaper", choices=SHAPERS, help="convolve the one slew input (--rate, --bang-bang, "
+                   "--smooth-bang-bang) with this input shaper, designed over its planned path (default: none)")
+    p.add_argument("--shaper-modes", type=int, default=3, metavar="N",
+                   help="most vibration modes the shaper covers (default: %(default)s)")
+    p.add_argument("--vibration-tolerance", type=float, default=0.05, metavar="V",
+                   help="EI's vibration tolerance and the band designs' residual target, in (0, 1) "
+                        "(default: %(default)s)")
+
+
+def add_shape_arguments(p) -> None:
+    """The ``shape`` subcommand's options (argparse)."""
+    _add_model_options(p, modes_default=3)
+    p.add_argument("--joint", type=int, required=True, metavar="J", help="the driven (released) joint, 1-3")
+    p.add_argument("--shaper", choices=SHAPERS, default="auto",
+                   help="zv, zvd, ei, or auto (the shortest meeting the residual target over the band) "
+                        "(default: %(default)s)")
+    p.add_argument("--drive", choices=("velocity", "effort", "position"),
+                   help="the joint's drive (default: the base profile's, else velocity: the rate servo)")
+    p.add_argument("--rate", metavar="JOINT:RAD_S:T_S", help="base profile: a rate slew (as simulate) (default: none)")
+    p.add_argument("--bang-bang", metavar="JOINT:TORQUE_NM:T_HALF_S", help="base profile: step bang-bang torque "
+                   "(default: none)")
+    p.add_argument("--smooth-bang-bang", metavar="JOINT:TMAX_NM:T_HALF_S",
+                   help="base profile: 1 - cos bang-bang torque (default: none)")
+    p.add_argument("--slew-deg", type=float, metavar="DEG",
+                   help="planned motion of the joint [deg]: the design covers the band the modes sweep "
+                        "(default: the base profile's, else 0)")
+    p.add_argument("--vibration-tolerance", type=float, default=0.05, metavar="V",
+                   help="EI's vibration tolerance and the band designs' residual target, in (0, 1) "
+                        "(default: %(default)s)")
+    p.add_argument("--damping-ratio", type=float, default=0.0, help="modal damping ratio (default: %(default)s)")
+    p.add_argument("--from-calibration", metavar="FIT.json",
+                   help="calibration report (`calibrate --json`): its fitted parameters, and its spread sets "
+                        "the insensitivity (default: none)")
+    p.add_argument("--figure", metavar="FILE.png", help="plot of the sensitivity curves (matplotlib) (default: none)")
+    p.add_argument("--output", metavar="CMDS.csv|-",
+                   help="the shaped base profile as a --command-file (default: not written)")
 
 
 def add_sweep_arguments(p) -> None:

@@ -26,10 +26,11 @@ from ..model.validation import choice, integer, number
 from ..modes.craig_bampton import DEFAULT_MAX_FREQUENCY
 from ..reduced.joints import DriveParams, check_joint
 from .participation import mode_participation, reduced_model
+from .profile import ShapedProfile
 from .shapers import (DEFAULT_VIBRATION_TOLERANCE, SHAPERS, Shaper, band_shaper, check_vibration_tolerance,
                       convolve, single_mode)
 
-__all__ = ["ShaperDesign", "design_shaper", "PARTICIPATION_TOL", "PATH_STEP_DEG", "KINDS", "MAX_SPREAD"]
+__all__ = ["ShaperDesign", "design_shaper", "planned_slew_deg", "simulation_shaper", "PARTICIPATION_TOL", "PATH_STEP_DEG", "KINDS", "MAX_SPREAD"]
 
 #: Shaper kinds of :func:`design_shaper`.
 KINDS = SHAPERS + ("auto",)
@@ -155,3 +156,44 @@ def design_shaper(arm: ArmModel, joint: int, kind: str = "auto", drive: str = "v
                          f"excites only rigid-body/mechanism motion: nothing to shape")
     return ShaperDesign(convolve(*shapers), shaped, [p.to_dict() for p in start], j, drive, kind, vtol, target,
                         spread, slew_deg)
+
+
+def planned_slew_deg(arm: ArmModel, joint: int, drive: str, profile, t_end: float,
+                     max_frequency: float = DEFAULT_MAX_FREQUENCY) -> float:
+    """The joint's motion [deg] a command ``profile`` plans up to ``t_end`` [s], rigid arm:
+    'velocity': the integral of the rate command; 'effort': the double integral of the torque
+    over the joint's effective rigid inertia at the start, 1 / (M_rr^-1)_jj (M_rr: the mass
+    matrix of the Shuttle pose and joint angles, the other joints held by their brakes; the
+    free base's reaction included); 'position': the final setpoint minus the start angle."""
+    j = check_joint(joint)
+    t_end = number("t_end", t_end, 0.0, 1e7, low_open=True, unit="s")
+    if drive == "position":
+        return float(np.degrees(profile(t_end)) - arm.theta_deg[j])
+    t = np.linspace(0.0, t_end, 4001)
+    v = np.array([profile(x) for x in t])
+    if drive == "velocity":
+        return float(np.degrees(np.trapezoid(v, t)))
+    model = reduced_model(arm, max_frequency)
+    _, M = model.linearise(np.radians(arm.theta_deg))
+    lay = model.layout
+    rigid = list(range(lay.nb)) + [int(lay.theta[k]) for k in range(3) if not arm.locked[k]]
+    Mrr = M[np.ix_(rigid, rigid)]
+    inv = np.linalg.inv(Mrr)[rigid.index(int(lay.theta[j]))][rigid.index(int(lay.theta[j]))]
+    rate = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(t))]) * inv
+    return float(np.degrees(np.trapezoid(rate, t)))
+
+
+def simulation_shaper(arm: ArmModel, joint: int, drive: str, profile, t_move: float, kind: str, modes: int = 3, *,
+                      vibration_tolerance: float = DEFAULT_VIBRATION_TOLERANCE, damping_ratio: float = 0.0,
+                      max_frequency: float = DEFAULT_MAX_FREQUENCY, drive_params: DriveParams | None = None):
+    """(ShapedProfile, JSON-ready summary) of ``simulate --shaper``: ``profile`` of joint ``joint``
+    (0..2) convolved with the shaper designed over the path it plans up to ``t_move`` [s]."""
+    slew = planned_slew_deg(arm, joint, drive, profile, t_move, max_frequency)
+    d = design_shaper(arm, joint, kind, drive, modes, vibration_tolerance=vibration_tolerance, slew_deg=slew,
+                      damping_ratio=damping_ratio, max_frequency=max_frequency, drive_params=drive_params)
+    keys = ("index", "omega_rad_s", "zeta", "share", "band_rad_s", "kind")
+    return ShapedProfile(profile, d.shaper), {
+        "shaper": kind, "joint": joint + 1, "drive": drive, "planned_slew_deg": slew,
+        "vibration_tolerance": d.vibration_tolerance, "impulses": d.shaper.to_dict(),
+        "modes_shaped": [{k: m[k] for k in keys} for m in d.modes], "added_time_s": d.added_time,
+        "move_end_s": float(t_move + d.added_time)}
