@@ -1,0 +1,297 @@
+"""Input shaping (issue 20): shapers, participation, and rest-to-rest slews on the simulator.
+
+Every acceptance figure is computed here from the Simulator's SimState: the residual is the RMS
+of the payload deflection |tip_deflection| over a fixed window after the (shaped) move, the same
+window for the unshaped and the shaped run of one move.  Choices to keep the file at about two
+minutes: rate slews are trapezoids (2 s ramps; a rate step restarts the integrator at every
+shifted copy and costs 5-30x more), torque slews smooth bang-bang (1 - cos); the window is two
+damped periods of the lowest shaped mode; samples every 0.25 s.  docs/shaping.md quotes the
+figures (printed with ``pytest -s``).
+"""
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import srms_core
+from srms_core.reduced.joints import DriveParams
+from srms_core.reduced.profiles import SmoothBangBang, Table, read_command_file
+from srms_core.shaping.design import PARTICIPATION_TOL, design_shaper, planned_slew_deg
+from srms_core.shaping.participation import mode_participation, reduced_model
+from srms_core.shaping.profile import ShapedProfile
+from srms_core.shaping.shapers import band_shaper, convolve, ei, residual, zv, zvd
+from srms_core.sim.scenarios import JOINT_NAMES, run
+from srms_core.sim.simulator import Simulator
+
+ARM = srms_core.default_model()
+SAMPLE = 0.25
+
+
+def _released(j, base="fixed", theta=None, arm=ARM):
+    locked = [True] * 3
+    locked[j] = False
+    return arm.with_configuration(locked=locked, base=base, theta_deg=theta)
+
+
+def _rms(ser, t0, window):
+    d = np.linalg.norm(ser["tip_deflection"], axis=1)
+    sel = (ser.t >= t0 - 1e-9) & (ser.t <= t0 + window + 1e-9)
+    return float(np.sqrt(np.mean(d[sel] ** 2)))
+
+
+def _run(arm, j, drive, profile, duration, drive_params=None):
+    sim = Simulator(arm, drive_params=drive_params)
+    sim.set_profile(j, drive, profile)
+    return run(sim, duration, SAMPLE)
+
+
+def _slew(j, drive):
+    """(profile, end of move [s]): a 20 s trapezoidal rate slew at 40 % of the servo's torque
+    limit, or a 2 x 10 s smooth bang-bang of 2000 N m (0.5-13 deg)."""
+    if drive == "velocity":
+        r = 0.4 * 1.0e4 / DriveParams().rate_gain[j]
+        return Table([0.0, 2.0, 18.0, 20.0], [0.0, r, r, 0.0]), 20.0
+    return SmoothBangBang(2000.0, 10.0), 20.0
+
+
+def _compare(arm, j, drive, profile, t_move, design, run_arm=None, drive_params=None):
+    """(unshaped RMS, shaped RMS) over [t_move + added, + 2 lowest periods]."""
+    t0 = t_move + design.added_time
+    window = 2.0 * design.lowest_period
+    out = []
+    for p in (profile, ShapedProfile(profile, design.shaper)):
+        ser = _run(run_arm or arm, j, drive, p, t0 + window, drive_params)
+        out.append(_rms(ser, t0, window))
+    return out
+
+
+# -- shapers ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("zeta", [0.0, 0.05, 0.185, 0.3])
+def test_shapers_meet_their_conditions(zeta):
+    w, h = 0.8, 1e-5
+    for s in (zv(w, zeta), zvd(w, zeta)):
+        assert abs(s.amplitudes.sum() - 1) < 1e-14 and s.residual(w, zeta)[0] < 1e-12
+    d = zvd(w, zeta)
+    assert abs(d.residual(w + h, zeta)[0] - d.residual(w - h, zeta)[0]) / (2 * h) < 1e-6    # dV/domega = 0
+    wd = w * math.sqrt(1 - zeta ** 2)
+    assert zv(w, zeta).duration == pytest.approx(math.pi / wd) and d.duration == pytest.approx(2 * math.pi / wd)
+    for V in (0.02, 0.05, 0.15, 0.5):
+        e = ei(w, zeta, V)
+        assert e.residual(w, zeta)[0] == pytest.approx(V, abs=1e-9)
+        assert abs(e.residual(w + h, zeta)[0] - e.residual(w - h, zeta)[0]) / (2 * h) < 1e-4
+        assert np.all(e.amplitudes > 0) and abs(e.amplitudes.sum() - 1) < 1e-12
+        if V <= 0.05:                    # EI's band where V <= V_tol is wider than ZVD's (default V)
+            grid = np.linspace(0.5 * w, 1.5 * w, 2001)
+            assert np.count_nonzero(e.residual(grid, zeta) <= V) > np.count_nonzero(zvd(w, zeta).residual(grid, zeta) <= V)
+    # undamped EI: Singhose's closed form
+    np.testing.assert_allclose(ei(1.0, 0.0, 0.05).amplitudes, [1.05 / 4, 0.95 / 2, 1.05 / 4], atol=2e-4)
+
+
+def test_convolution_and_band_cascade():
+    a, b = zv(1.0, 0.02), zvd(3.7, 0.1)
+    c = convolve(a, b)
+    grid = np.linspace(0.2, 6.0, 300)
+    np.testing.assert_allclose(c.residual(grid, 0.0), a.residual(grid, 0.0) * b.residual(grid, 0.0), atol=1e-12)
+    assert c.duration == pytest.approx(a.duration + b.duration)
+    for kind in ("zv", "zvd", "ei"):
+        s = band_shaper(kind, 0.73, 1.02, 0.0, 0.05)
+        assert s.residual(np.linspace(0.73, 1.02, 400), 0.0).max() <= 0.05 + 1e-9
+    with pytest.raises(ValueError, match="vibration tolerance V"):
+        ei(1.0, 0.0, 1.0)
+    with pytest.raises(ValueError, match="vibration tolerance V"):
+        ei(1.0, 0.0, 0.0)
+
+
+def test_participation_is_the_static_share_of_the_undamped_modes():
+    """Torque drive, no damping: share_k = f_k^2 / omega_k^2 / sum, f_k = phi_k^T b, from
+    scipy.linalg.eigh of the linearised model (an independent path to the first-order residues)."""
+    import scipy.linalg
+    for j, base in ((0, "fixed"), (1, "free"), (2, "fixed")):
+        arm = _released(j, base)
+        m = reduced_model(arm)
+        K, M = m.linearise(arm.theta)
+        lam, V = scipy.linalg.eigh(K, M)
+        k0 = m.n_near_zero()
+        f = V[:, k0:].T[:, m.layout.theta[j]]
+        s = f ** 2 / lam[k0:]
+        p = mode_participation(arm, j, "effort", model=m)
+        n = min(6, len(p))
+        np.testing.assert_allclose([x.omega for x in p[:n]], np.sqrt(lam[k0:k0 + n]), rtol=1e-6)    # 7e-8 achieved (non-symmetric eig)
+        np.testing.assert_allclose([x.share for x in p[:n]], (s / s.sum())[:n], rtol=1e-6, atol=1e-12)
+
+
+def test_perturbed_arm_has_every_frequency_ten_percent_higher():
+    """The robustness arm: every stiffness x 1.21 (links EI, joint springs) and the rate gain x 1.1,
+    so M s^2 + 1.1 Kv s + 1.21 K = 0 has exactly 1.1 x the poles (zeta unchanged)."""
+    arm, pert, dp = _released(0), _perturbed(_released(0)), _perturbed_drives()
+    for drive in ("effort", "velocity"):
+        a = mode_participation(arm, 0, drive)[:3]
+        b = mode_participation(pert, 0, drive, drive_params=dp)[:3]
+        np.testing.assert_allclose([y.omega / x.omega for x, y in zip(a, b)], 1.1, rtol=1e-6)
+        np.testing.assert_allclose([y.zeta for y in b], [x.zeta for x in a], atol=1e-6)
+
+
+def _perturbed(arm):
+    v = arm.values
+    return arm.with_values({"link1.flexural_rigidity": 1.21 * v["link1.flexural_rigidity"],
+                            "link2.flexural_rigidity": 1.21 * v["link2.flexural_rigidity"],
+                            "joints.locked_stiffness": tuple(1.21 * np.asarray(v["joints.locked_stiffness"])),
+                            "joints.unlocked_stiffness": tuple(1.21 * np.asarray(v["joints.unlocked_stiffness"]))})
+
+
+def _perturbed_drives():
+    return DriveParams(rate_gain=1.1 * DriveParams().rate_gain)
+
+
+# -- acceptance: rest-to-rest slews ------------------------------------------------------------
+
+CASES = []
+_rng = np.random.default_rng(20)
+for _i in range(12):
+    _theta = (float(_rng.uniform(30, 150)), float(_rng.uniform(-90, 90)), float(_rng.uniform(-90, 90)))
+    CASES.append((_i % 3, ("fixed", "free")[(_i // 3) % 2], ("velocity", "effort")[_i // 6], tuple(round(t, 1) for t in _theta)))
+
+
+@pytest.mark.parametrize("j,base,drive,theta", CASES)
+def test_shaped_slew_leaves_five_percent_of_the_residual(j, base, drive, theta):
+    """12 seeded random configurations: each joint alone, both bases, rate servo and torque."""
+    arm = _released(j, base, theta)
+    profile, t_move = _slew(j, drive)
+    slew = planned_slew_deg(arm, j, drive, profile, t_move)
+    d = design_shaper(arm, j, "auto", drive, 3, slew_deg=slew)
+    un, sh = _compare(arm, j, drive, profile, t_move, d)
+    kinds = [m["kind"] for m in d.modes]
+    print(f"\nSLEW joint {j + 1} {base} {drive} theta {theta} slew {slew:.2f} deg: modes "
+          f"{[round(m['omega_rad_s'], 3) for m in d.modes]} {kinds} added {d.added_time:.2f} s "
+          f"(period {d.lowest_period:.2f} s) residual {un:.3e} -> {sh:.3e} m ratio {sh / un:.4f}")
+    assert sh <= 0.05 * un
+    zv_d, zvd_d = (design_shaper(arm, j, k, drive, 3) for k in ("zv", "zvd"))
+    assert zv_d.added_time <= zv_d.lowest_period
+    higher = sum(2 * math.pi / (m["omega_rad_s"] * math.sqrt(1 - m["zeta"] ** 2)) for m in zvd_d.modes[1:])
+    assert zvd_d.added_time <= zvd_d.lowest_period + higher + 1e-9      # = the sum of the modes' periods
+
+
+@pytest.mark.parametrize("j,base,drive", [(0, "fixed", "velocity"), (2, "free", "effort")])
+def test_ei_and_zvd_keep_ten_percent_on_an_arm_ten_percent_off(j, base, drive):
+    arm = _released(j, base)
+    pert, dp = _perturbed(arm), _perturbed_drives()
+    profile, t_move = _slew(j, drive)
+    ratios = {}
+    for kind in ("zv", "zvd", "ei"):
+        d = design_shaper(arm, j, kind, drive, 3)
+        un, sh = _compare(arm, j, drive, profile, t_move, d, run_arm=pert, drive_params=dp)
+        ratios[kind] = sh / un
+    print(f"\nROBUST joint {j + 1} {base} {drive}, arm 10 % stiffer in frequency: residual ratio "
+          + ", ".join(f"{k} {v:.4f}" for k, v in ratios.items()))
+    assert ratios["zvd"] <= 0.10 and ratios["ei"] <= 0.10
+    assert ratios["zv"] > ratios["zvd"]
+
+
+def test_large_angle_slew_needs_the_path_band():
+    """1-0-1, elbow torque slew 30 -> 70 deg: the first mode 0.99 -> 0.77 rad/s (paper Table 2: 0.98
+    at 30 deg, 0.73 at 90 deg).  Designed at the start only, the shaper misses; over the band it
+    keeps <= 10 %.  Both band designs are measured (ZV cascade and EI)."""
+    arm = _released(1, "fixed", (90.0, 30.0, 0.0))
+    t_half = 15.0
+    torque = 2000.0 * 40.0 / planned_slew_deg(arm, 1, "effort", SmoothBangBang(2000.0, t_half), 2 * t_half)
+    profile = SmoothBangBang(torque, t_half)
+    slew = planned_slew_deg(arm, 1, "effort", profile, 2 * t_half)
+    fixed = design_shaper(arm, 1, "zv", "effort", 3)
+    designs = {"fixed zv at start": fixed, "path zv cascade": design_shaper(arm, 1, "zv", "effort", 3, slew_deg=slew),
+               "path ei": design_shaper(arm, 1, "ei", "effort", 3, slew_deg=slew),
+               "path auto": design_shaper(arm, 1, "auto", "effort", 3, slew_deg=slew)}
+    t0 = 2 * t_half + max(d.added_time for d in designs.values())
+    window = 2.0 * fixed.lowest_period * 1.35        # two periods of the end configuration's first mode
+    ser = _run(arm, 1, "effort", profile, t0 + window)
+    un = _rms(ser, t0, window)
+    final = float(np.degrees(ser["theta"][-1][1]))
+    ratios = {}
+    for name, d in designs.items():
+        ser = _run(arm, 1, "effort", ShapedProfile(profile, d.shaper), t0 + window)
+        ratios[name] = _rms(ser, t0, window) / un
+    band = designs["path ei"].modes[0]["band_rad_s"]
+    print(f"\nLARGE slew elbow 30 -> {final:.1f} deg ({torque:.0f} N m peak), mode 1 band {band[0]:.3f}-{band[1]:.3f}"
+          f" rad/s, unshaped {un:.3e} m: " + ", ".join(f"{k} {v:.4f} (+{designs[k].added_time:.2f} s)"
+                                                   for k, v in ratios.items()))
+    assert final - 30.0 >= 30.0
+    assert ratios["path auto"] <= 0.10
+    assert ratios["fixed zv at start"] > 3 * ratios["path auto"]
+
+
+def _calibration(rel_sigma):
+    """A calibration report (schema srms.calibration/1) of link 2's EI with ``rel_sigma``."""
+    ei2 = ARM.values["link2.flexural_rigidity"]
+    return {"schema": "srms.calibration/1", "params": ARM.to_nested(),
+            "parameters": [{"name": "link2.flexural_rigidity", "value": ei2, "sigma": rel_sigma * ei2,
+                            "sigma_scaled": rel_sigma * ei2, "relative_sigma": rel_sigma, "log_scale": True,
+                            "targets": ["link2.flexural_rigidity"]}],
+            "correlation": {"names": ["link2.flexural_rigidity"], "matrix": [[1.0]]}}
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "srms_core", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_calibration_spread_sets_the_insensitivity(tmp_path):
+    kinds = {}
+    for rel in (1e-4, 0.3):
+        path = tmp_path / f"fit{rel}.json"
+        path.write_text(json.dumps(_calibration(rel)))
+        out = _cli("shape", "--joints", "0-1-1", "--joint", "1", "--drive", "effort", "--modes", "1",
+                   "--from-calibration", str(path), "--json")
+        assert out.returncode == 0, out.stderr
+        rep = json.loads(out.stdout)
+        m = rep["modes_shaped"][0]
+        spread = rep["frequency_spread"]["spread"]
+        kinds[rel] = m["kind"]
+        w = np.linspace(m["band_rad_s"][0], m["band_rad_s"][1], 50)
+        assert residual(rep["impulses"]["times_s"], rep["impulses"]["amplitudes"], w, 0.0).max() <= 0.05 + 1e-9
+        print(f"\nCALIBRATION sigma(EI2) {rel:g}: spread {spread:.4f}, mode 1 {m['kind']}, "
+              f"added {rep['added_time_s']:.2f} s")
+    assert kinds[1e-4] == "zv" and kinds[0.3] != "zv"
+
+
+def test_shape_cli_output_is_a_command_file(tmp_path):
+    out = _cli("shape", "--joints", "1-1-0", "--joint", "3", "--smooth-bang-bang", "3:2000:10", "--shaper", "zvd",
+               "--output", str(tmp_path / "c.csv"), "--json")
+    assert out.returncode == 0, out.stderr
+    rep = json.loads(out.stdout)
+    assert rep["schema"] == "srms.shape/1" and rep["inputs"]["drive"] == "effort"
+    assert rep["move_time_s"]["shaped"] == pytest.approx(20.0 + rep["added_time_s"])
+    cols = read_command_file(tmp_path / "c.csv", JOINT_NAMES)
+    iface, table = cols[2]
+    from srms_core.shaping.shapers import Shaper
+    shaped = ShapedProfile(SmoothBangBang(2000.0, 10.0), Shaper(np.array(rep["impulses"]["times_s"]),
+                                                                np.array(rep["impulses"]["amplitudes"])))
+    t = np.linspace(0.0, rep["move_time_s"]["shaped"] + 5.0, 777)
+    assert iface == "effort"
+    np.testing.assert_allclose([table(x) for x in t], [shaped(x) for x in t], atol=2000.0 * 3e-4)
+
+
+def test_simulate_shaper_cli():
+    out = _cli("simulate", "--joints", "1-1-0", "--duration", "60", "--smooth-bang-bang", "3:2000:10", "--shaper",
+               "auto", "--json")
+    assert out.returncode == 0, out.stderr
+    s = json.loads(out.stdout)["summary"]
+    assert s["shaper"]["added_time_s"] > 0 and s["residual_vibration"]["t_from_s"] == pytest.approx(
+        s["shaper"]["move_end_s"])
+
+
+@pytest.mark.parametrize("args,names", [
+    (["--joints", "1-1-1", "--joint", "2"], "--joint 2 is locked"),
+    (["--joints", "1-0-1", "--joint", "2", "--theta-deg", "90", "0", "90", "--drive", "effort", "--modes", "1"],
+     "rigid-body/mechanism motion"),
+    (["--joints", "1-0-1", "--joint", "2", "--shaper", "ei", "--vibration-tolerance", "1.5"], "vibration tolerance V"),
+    (["--joints", "1-0-1", "--joint", "2", "--from-calibration", "srms_core/data/default.yaml"],
+     "not a calibration report"),
+])
+def test_bad_input_exits_2_naming_the_parameter(args, names):
+    out = _cli("shape", *args)
+    assert out.returncode == 2 and out.stdout == ""
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and names in lines[0], out.stderr
+    assert PARTICIPATION_TOL == 1e-3
