@@ -341,9 +341,10 @@ def test_brake_switch_keeps_the_state_exactly(base):
 
 def test_brake_release_keeps_the_state_and_the_arm_then_moves_released():
     """Releasing the elbow brake (1-1-1 -> 1-0-1): (1) at a vibrating, loaded state the
-    state is unchanged and the energy changes by what the parameters say (the locked
-    spring's energy about the held angle becomes the residual spring's, the gear inertia
-    joins); (2) from a deflected rest state, the motion after the release is that of an arm
+    configuration is unchanged, the gear train joins at rest (a plastic impact: the
+    generalised momentum is kept, the kinetic energy falls) and the potential energy
+    changes by what the parameters say (the locked spring's energy about the held angle
+    becomes the residual spring's); (2) from a deflected rest state, the motion after the release is that of an arm
     built released in that state; (3) a mode excited after the release vibrates at the
     exact 1-0-1 frequency (srms_core.frequencies), not at the locked arm's."""
     lk, lu, Ig = (float(ARM.values[k][1]) for k in ("joints.locked_stiffness", "joints.unlocked_stiffness",
@@ -352,16 +353,21 @@ def test_brake_release_keeps_the_state_and_the_arm_then_moves_released():
     sim = Simulator(_arm())
     sim.set_static_load(LOAD)
     sim.advance(3.0)
-    a = sim.state()
+    a, Ma, va = sim.state(), sim.model.mass_matrix(sim._q), sim._v.copy()
     sim.set_locked(1, False)
-    b = sim.state()
+    b, Mb, vb = sim.state(), sim.model.mass_matrix(sim._q), sim._v
     assert b.locked == (True, False, True)
-    for k in ("theta", "theta_dot", "modal", "modal_dot", "tip_deflection"):
+    for k in ("theta", "modal", "tip_deflection"):
         assert np.array_equal(getattr(a, k), getattr(b, k)), k
     d, w = a.theta[1] - ARM.theta[1], a.theta_dot[1]
     assert abs(d) > 1e-4 and abs(w) > 1e-6                              # loaded and moving
-    # achieved: 2e-11 and 6e-16 relative
-    assert b.kinetic_energy - a.kinetic_energy == pytest.approx(0.5 * Ig * w * w, rel=1e-10)
+    # the released gear train (at rest under the brake) joins the elbow: M_b v_b = M_a v_a
+    # (achieved 1e-16 of the momenta), and loses 1/2 (v_a - v_b)^T M_a v_a (never gains
+    # the 1/2 Ig theta'^2 that keeping the rates would create)
+    assert np.max(np.abs(Mb @ vb - Ma @ va)) <= 1e-12 * np.max(np.abs(Ma @ va))
+    loss = 0.5 * (va - vb) @ Ma @ va
+    assert loss > 0.0 and a.kinetic_energy - b.kinetic_energy == pytest.approx(loss, rel=1e-9)
+    assert abs(b.theta_dot[1]) < abs(w)
     assert b.potential_energy - a.potential_energy == pytest.approx(-0.5 * (lk - lu) * d * d, rel=1e-12)
     assert a.effort[1] == pytest.approx(-lk * d, rel=1e-12) and b.effort[1] == pytest.approx(-lu * d, rel=1e-12)
     # after it the energy only falls, by the high-mode damping of the release's transient

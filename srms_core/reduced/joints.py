@@ -25,9 +25,18 @@ exact when the new shapes span the old deflection; otherwise the elastic and
 kinetic energies change by the projection residual (with one mode per link,
 typically a few per cent at a brake change; less with more modes).  For the free
 base the Shuttle's velocity is then corrected so that the linear and angular
-momentum are exactly those before the switch (a brake is internal).  Applying a
-brake releases the gear inertia of that joint (Ig acts only while unlocked), so
-the kinetic energy also changes by 1/2 Ig theta_dot^2.
+momentum are exactly those before the switch (a brake is internal).
+
+The gear inertia Ig_j acts only while joint j is unlocked (:func:`gear_coupling`):
+applying a brake stops the gear train, the brake absorbs its 1/2 Ig theta_dot^2 and
+the joint goes on at its rate through the locked spring, which starts unloaded (the
+held angle is the present one); releasing a brake couples the gear train, at rest
+while the brake held it, to the joint rate: a plastic impact that keeps the
+generalised momentum, (M + Ig e_j e_j^T) q'_+ = M q'_-, and loses
+1/2 (q'_- - q'_+)^T M q'_- >= 0 (keeping q' instead would create 1/2 Ig theta_dot^2
+at every release: a brake toggled every 10 ms under a small rate command pumped
+the arm to 1e8 J).  The locked spring's energy 1/2 (lambda_locked - lambda_unlocked)
+(theta - theta_held)^2 leaves with the brake.  So a switch never adds energy.
 
 Drives (act only while the joint is unlocked; a locked joint's drive is idle and
 its command is kept for the release)
@@ -61,7 +70,7 @@ from ..model.yaml_reader import excerpt
 from .profiles import Constant, Profile
 
 __all__ = ["DRIVE_MODES", "DriveParams", "Drives", "saturate", "SATURATION_KNEE", "modal_damping_matrix",
-           "carry_over", "projection_matrix", "check_joint", "check_damping_ratio"]
+           "carry_over", "gear_coupling", "projection_matrix", "check_joint", "check_damping_ratio"]
 
 #: Drive modes of :meth:`Drives.set_command`.
 DRIVE_MODES = ("effort", "velocity", "position", "none")
@@ -282,6 +291,29 @@ def carry_over(old_model, new_model, q, qd) -> tuple[np.ndarray, np.ndarray]:
         Cn = new_model.charge_matrix(qn)
         qdn[:3] += np.linalg.solve(Cn[:, :3], old_model.charge_matrix(q) @ qd - Cn @ qdn)
     return qn, qdn
+
+
+def gear_coupling(model, q, qd, released) -> np.ndarray:
+    """Rates q' (nq,) just after the brakes ``released`` (3 bool) of ``model`` (the
+    configuration after the switch, in its coordinates) were released at (q, q'):
+    the gear train of a released joint was at rest under its brake and is coupled to
+    the joint rate by a plastic impact that keeps the generalised momentum,
+
+        M(q) q'_+ = M(q) q'_- - sum_{j released} Ig_j theta_j'_- e_j,
+
+    so the kinetic energy does not grow (it falls by 1/2 (q'_- - q'_+)^T M q'_-).  The
+    impulse is internal to the joint (Ig is on the relative rotation only): the
+    Shuttle's momenta are unchanged.  Unchanged q' when nothing is released or the
+    released joints carry no gear inertia."""
+    released = np.asarray(released, dtype=bool)
+    th = model.layout.theta
+    Ig = np.where(released, model.Ig, 0.0)
+    if not np.any(Ig > 0.0):
+        return np.array(qd, dtype=float)
+    M = model.mass_matrix(q)
+    p = M @ qd
+    p[th] -= Ig * qd[th]
+    return scipy.linalg.solve(M, p, assume_a="pos")
 
 
 def projection_matrix(old_model, new_model, q_rigid) -> np.ndarray:

@@ -67,7 +67,7 @@ from ..model.arm import ArmModel
 from ..model.validation import angles_deg, choice, integer, number
 from ..modes.craig_bampton import DEFAULT_MAX_FREQUENCY, craig_bampton_basis
 from ..modes.ritz_basis import SHAPE_SOURCES, mode_basis
-from ..reduced.joints import DriveParams, Drives, carry_over, check_damping_ratio, modal_damping_matrix
+from ..reduced.joints import DriveParams, Drives, carry_over, check_damping_ratio, gear_coupling, modal_damping_matrix
 from ..reduced.tangent_model import ReducedModel
 
 # re-exported (noqa: F401): the names tests, the node and the docs import from srms_core.sim.simulator
@@ -286,6 +286,8 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
         new = self._config(key)[0]
         if new.basis is not old.basis:
             q, qd = carry_over(old, new, q, qd)
+        # a released gear train joins at rest: momentum kept, no energy created
+        qd = gear_coupling(new, q, qd, [a and not b for a, b in zip(self._locked, locked)])
         self._install(key, q, qd)
 
     @property

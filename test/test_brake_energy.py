@@ -1,0 +1,51 @@
+"""Brake switches create no energy (issue 19, item 3): applying a brake may remove energy
+(the brake absorbs the gear train's kinetic energy), releasing one may add none (the gear
+train joins at rest: srms_core.reduced.joints.gear_coupling).  Random switch sequences of
+test/brake_sequences.py; the full 1000 are bench/bench_brake_energy.py (not run by CI)."""
+import numpy as np
+import pytest
+
+import brake_sequences
+from srms_core.sim.simulator import Simulator
+
+#: Sequences run here: short ones (at most 1 s, at most 40 switches), about 30 s in all (142 switches)
+#: on one core; bench/bench_brake_energy.py runs 1000 of 0.1-60 s.
+N_SEQUENCES = 48
+MAX_DURATION = 1.0
+
+
+def test_random_brake_sequences_never_gain_energy_beyond_the_drive_work():
+    results = [brake_sequences.run(brake_sequences.draw(seed, MAX_DURATION, 40)) for seed in range(N_SEQUENCES)]
+    jump = np.array([r["switch_excess"] for r in results])
+    excess = np.array([r["excess"] for r in results])
+    # no switch adds energy: achieved max -1.5e-11 of the scale (every switch lost some);
+    # keeping the rates at a release (the gear train's 1/2 Ig theta'^2 created): 0.99
+    # (seed 12: 0.17 J grows to 31 J), and the 10 ms toggling below diverges
+    worst = int(np.argmax(jump))
+    assert jump.max() <= brake_sequences.TOLERANCE, (worst, results[worst])
+    # the whole run: E <= E0 + W to the integration's energy error (achieved 3.4e-8, seed 7,
+    # gained in free vibration before its first switch)
+    worst = int(np.argmax(excess))
+    assert excess.max() <= brake_sequences.RUN_TOLERANCE, (worst, results[worst])
+    # the draw covers both bases, driven and undriven runs, moving starts and many switches
+    assert {r["base"] for r in results} == {"fixed", "free"}
+    assert any(r["W"] != 0.0 for r in results) and any(r["E0"] > 0.0 for r in results)
+    assert sum(r["switches"] for r in results) >= 140
+
+
+def test_brakes_toggled_every_10_ms_under_rate_commands_stay_bounded():
+    """The reported case: all brakes toggled every 10 ms for 0.6 s from rest, small rate
+    commands (before: 1.5e8 J, 3918 rad/s and a Newton failure at 0.39 s)."""
+    sim = Simulator(brake_sequences.ARM)
+    for j in range(3):
+        sim.set_command(j, "velocity", 1e-3 * (j + 1))
+    locked, E = True, []
+    for _ in range(60):
+        locked = not locked
+        for j in range(3):
+            sim.set_locked(j, locked)
+        sim.advance(0.01)
+        E.append(sim.state().energy)
+    # achieved max 0.023 J (the servos' work at 1-3 mrad/s); rates at most the commands
+    assert max(E) < 0.1
+    assert np.max(np.abs(sim.state().theta_dot)) < 0.01
