@@ -101,9 +101,12 @@ class Equations:
             R[:3] = self.charges(q, M, qd) - self.p0
         return R
 
-    def jacobian(self, t, q, qd, qdd):
+    def jacobian(self, t, q, qd, qdd, conserved=True):
         """(dR/dq, dR/dq', dR/dq'') (nq, nq) each: the complete analytic Jacobian of
-        :meth:`residual` (inertia, springs, damping, servo gains; momentum rows)."""
+        :meth:`residual` (inertia, springs, damping, servo gains; momentum rows).
+        ``conserved=False``: of Eq. 27 itself, the Shuttle's rows as equations of motion
+        (dR/dq'' = M, regular; the form of the first-order ODE of the reference method,
+        whose momentum-row form has dR/dq'' singular)."""
         m = self.m
         M, F, Kq, Cq = m.inertia(q, qd, qdd, tangent=True)
         Kq = Kq + m.K
@@ -114,7 +117,7 @@ class Equations:
         Kq[th, th] -= kth
         Cq[th, th] -= kd
         Mq = M.copy()
-        if self.momentum_rows:
+        if self.momentum_rows and conserved:
             G = M[3:, :3] @ np.linalg.inv(M[:3, :3])    # (the derivative of G itself is left out)
             for A in (Kq, Cq, Mq):
                 A[3:] -= G @ A[:3]
