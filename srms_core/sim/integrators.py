@@ -227,7 +227,12 @@ class GeneralizedAlpha:
         """The same step by a damped Newton method (fresh Jacobian every iteration,
         step length halved until the natural monotonicity test of Deuflhard holds:
         |S^-1 R(x + l dx)| < |S^-1 R(x)|); the fallback for steps where the plain
-        iteration cycles, e.g. across the knee of a saturating servo."""
+        iteration cycles, e.g. across the knee of a saturating servo.
+
+        Converged when the full Newton correction |S^-1 R(x)| (scaled as in :meth:`step`)
+        is below the tolerance, not the shortened one of a line search; a line search
+        that runs out (step length below 1/64) raises :class:`NewtonFailure`, so that the
+        caller takes a smaller step."""
         t1 = t + h
         am, af, bet, gam = self.coefficients(len(q), getattr(system, "algebraic", ()))
         k = (1.0 - af) / (1.0 - am)
@@ -250,19 +255,23 @@ class GeneralizedAlpha:
             base = float(np.max(scale * np.abs(dx)))
             if not math.isfinite(base):
                 break
+            if base <= tol:                             # the full correction: converged
+                x = x + dx
+                q1, v1, a1 = state(x)
+                return StepResult(q1, v1, x, a1, it, it)
             lam = 1.0
-            while lam > 1.0 / 64:
+            while True:
                 xn = x + lam * dx
                 qn, vn, _ = state(xn)
                 dn, _ = dgetrs(lu[0], lu[1].astype(np.int32), -system.residual(t1, qn, vn, xn))
                 self.n_residuals += 1
-                if float(np.max(scale * np.abs(dn))) < (1.0 - 0.5 * lam) * base or base <= tol:
+                if float(np.max(scale * np.abs(dn))) < (1.0 - 0.5 * lam) * base:
                     break
                 lam *= 0.5
+                if lam <= 1.0 / 64:                      # tried 1, 1/2, ..., 1/32
+                    raise NewtonFailure(f"damped Newton iteration: the line search ran out at t = {t1:.6g} s "
+                                        f"(correction {base:.3g} after {it} iterations)")
             x = xn
-            if lam * base <= tol:
-                q1, v1, a1 = state(x)
-                return StepResult(q1, v1, x, a1, it, it)
         raise NewtonFailure(f"damped Newton iteration did not converge at t = {t1:.6g} s")
 
     def _step_compiled(self, system, comp, t1, q, qd, qdd, a, h) -> StepResult:
