@@ -717,14 +717,29 @@ def test_an_integration_failure_is_an_integration_error_and_keeps_the_state(step
     assert sim.time == 0.0 and np.array_equal(sim.state().tip_deflection, before.tip_deflection)
 
 
-def test_a_diverging_reference_solver_is_an_integration_error_and_keeps_the_state():
-    """DOP853 on the stiff loaded arm: its first trial step reaches a state whose mass
-    matrix is singular; that is an IntegrationError (it was numpy's LinAlgError)."""
+def test_a_diverging_reference_solver_is_an_integration_error_and_keeps_the_state(monkeypatch):
+    """DOP853 on the stiff loaded arm: its first trial step used to reach a state whose mass
+    matrix is singular (scipy's first-step guess ignores the stiffness); now it starts within
+    its stability limit and agrees with the generalised-alpha method (test_reference_method.py).
+    A solver that cannot go on (here every trial state's M(q) made singular) is an
+    IntegrationError, and the simulator keeps its state."""
+    sim, ga = Simulator(_arm(), method="DOP853"), Simulator(_arm())
+    for s in (sim, ga):
+        s.set_static_load(LOAD)
+    before = sim.state()
+    sim.advance(0.02)
+    ga.advance(0.02)
+    # achieved 3.5e-6 of the deflection (the generalised-alpha method's own error)
+    assert np.max(np.abs(sim.state().tip_deflection - ga.state().tip_deflection)) <= 2e-5 * np.max(
+        np.abs(before.tip_deflection))
     sim = Simulator(_arm(), method="DOP853")
     sim.set_static_load(LOAD)
     before = sim.state()
-    with warnings.catch_warnings(), \
-            pytest.raises(IntegrationError, match=r"integration failed at t = 0 s: the mass matrix is singular"):
-        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)   # ill-conditioned on the way
+
+    def singular(t, q, qd):
+        raise np.linalg.LinAlgError("planted: singular")
+    monkeypatch.setattr(sim._eq, "acceleration", singular)
+    with warnings.catch_warnings(), pytest.raises(IntegrationError, match=r"integration failed at t = 0 s"):
+        warnings.simplefilter("ignore", RuntimeWarning)
         sim.advance(1.0)
     assert sim.time == 0.0 and np.array_equal(sim.state().tip_deflection, before.tip_deflection)
