@@ -341,9 +341,10 @@ def test_brake_switch_keeps_the_state_exactly(base):
 
 def test_brake_release_keeps_the_state_and_the_arm_then_moves_released():
     """Releasing the elbow brake (1-1-1 -> 1-0-1): (1) at a vibrating, loaded state the
-    state is unchanged and the energy changes by what the parameters say (the locked
-    spring's energy about the held angle becomes the residual spring's, the gear inertia
-    joins); (2) from a deflected rest state, the motion after the release is that of an arm
+    configuration is unchanged, the gear train joins at rest (a plastic impact: the
+    generalised momentum is kept, the kinetic energy falls) and the potential energy
+    changes by what the parameters say (the locked spring's energy about the held angle
+    becomes the residual spring's); (2) from a deflected rest state, the motion after the release is that of an arm
     built released in that state; (3) a mode excited after the release vibrates at the
     exact 1-0-1 frequency (srms_core.frequencies), not at the locked arm's."""
     lk, lu, Ig = (float(ARM.values[k][1]) for k in ("joints.locked_stiffness", "joints.unlocked_stiffness",
@@ -352,16 +353,21 @@ def test_brake_release_keeps_the_state_and_the_arm_then_moves_released():
     sim = Simulator(_arm())
     sim.set_static_load(LOAD)
     sim.advance(3.0)
-    a = sim.state()
+    a, Ma, va = sim.state(), sim.model.mass_matrix(sim._q), sim._v.copy()
     sim.set_locked(1, False)
-    b = sim.state()
+    b, Mb, vb = sim.state(), sim.model.mass_matrix(sim._q), sim._v
     assert b.locked == (True, False, True)
-    for k in ("theta", "theta_dot", "modal", "modal_dot", "tip_deflection"):
+    for k in ("theta", "modal", "tip_deflection"):
         assert np.array_equal(getattr(a, k), getattr(b, k)), k
     d, w = a.theta[1] - ARM.theta[1], a.theta_dot[1]
     assert abs(d) > 1e-4 and abs(w) > 1e-6                              # loaded and moving
-    # achieved: 2e-11 and 6e-16 relative
-    assert b.kinetic_energy - a.kinetic_energy == pytest.approx(0.5 * Ig * w * w, rel=1e-10)
+    # the released gear train (at rest under the brake) joins the elbow: M_b v_b = M_a v_a
+    # (achieved 1e-16 of the momenta), and loses 1/2 (v_a - v_b)^T M_a v_a (never gains
+    # the 1/2 Ig theta'^2 that keeping the rates would create)
+    assert np.max(np.abs(Mb @ vb - Ma @ va)) <= 1e-12 * np.max(np.abs(Ma @ va))
+    loss = 0.5 * (va - vb) @ Ma @ va
+    assert loss > 0.0 and a.kinetic_energy - b.kinetic_energy == pytest.approx(loss, rel=1e-9)
+    assert abs(b.theta_dot[1]) < abs(w)
     assert b.potential_energy - a.potential_energy == pytest.approx(-0.5 * (lk - lu) * d * d, rel=1e-12)
     assert a.effort[1] == pytest.approx(-lk * d, rel=1e-12) and b.effort[1] == pytest.approx(-lu * d, rel=1e-12)
     # after it the energy only falls, by the high-mode damping of the release's transient
@@ -711,14 +717,29 @@ def test_an_integration_failure_is_an_integration_error_and_keeps_the_state(step
     assert sim.time == 0.0 and np.array_equal(sim.state().tip_deflection, before.tip_deflection)
 
 
-def test_a_diverging_reference_solver_is_an_integration_error_and_keeps_the_state():
-    """DOP853 on the stiff loaded arm: its first trial step reaches a state whose mass
-    matrix is singular; that is an IntegrationError (it was numpy's LinAlgError)."""
+def test_a_diverging_reference_solver_is_an_integration_error_and_keeps_the_state(monkeypatch):
+    """DOP853 on the stiff loaded arm: its first trial step used to reach a state whose mass
+    matrix is singular (scipy's first-step guess ignores the stiffness); now it starts within
+    its stability limit and agrees with the generalised-alpha method (test_reference_method.py).
+    A solver that cannot go on (here every trial state's M(q) made singular) is an
+    IntegrationError, and the simulator keeps its state."""
+    sim, ga = Simulator(_arm(), method="DOP853"), Simulator(_arm())
+    for s in (sim, ga):
+        s.set_static_load(LOAD)
+    before = sim.state()
+    sim.advance(0.02)
+    ga.advance(0.02)
+    # achieved 3.5e-6 of the deflection (the generalised-alpha method's own error)
+    assert np.max(np.abs(sim.state().tip_deflection - ga.state().tip_deflection)) <= 2e-5 * np.max(
+        np.abs(before.tip_deflection))
     sim = Simulator(_arm(), method="DOP853")
     sim.set_static_load(LOAD)
     before = sim.state()
-    with warnings.catch_warnings(), \
-            pytest.raises(IntegrationError, match=r"integration failed at t = 0 s: the mass matrix is singular"):
-        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)   # ill-conditioned on the way
+
+    def singular(t, q, qd):
+        raise np.linalg.LinAlgError("planted: singular")
+    monkeypatch.setattr(sim._eq, "acceleration", singular)
+    with warnings.catch_warnings(), pytest.raises(IntegrationError, match=r"integration failed at t = 0 s"):
+        warnings.simplefilter("ignore", RuntimeWarning)
         sim.advance(1.0)
     assert sim.time == 0.0 and np.array_equal(sim.state().tip_deflection, before.tip_deflection)
