@@ -229,10 +229,10 @@ def test_large_angle_slew_needs_the_path_band():
 def _calibration(rel_sigma):
     """A calibration report (schema srms.calibration/1) of link 2's EI with ``rel_sigma``."""
     ei2 = ARM.values["link2.flexural_rigidity"]
-    return {"schema": "srms.calibration/1", "params": ARM.to_nested(),
+    return {"schema": "srms.calibration/1", "params": ARM.to_nested(), "success": True, "identifiable": True,
             "parameters": [{"name": "link2.flexural_rigidity", "value": ei2, "sigma": rel_sigma * ei2,
                             "sigma_scaled": rel_sigma * ei2, "relative_sigma": rel_sigma, "log_scale": True,
-                            "targets": ["link2.flexural_rigidity"]}],
+                            "targets": ["link2.flexural_rigidity"], "identifiable": True}],
             "correlation": {"names": ["link2.flexural_rigidity"], "matrix": [[1.0]]}}
 
 
