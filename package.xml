@@ -26,6 +26,7 @@
   <!-- launch/srms.launch.py (not needed by the nodes or the tests) -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>robot_state_publisher</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
 
   <!-- every module the tests import beyond the exec_depends (test/test_package.py checks it) -->

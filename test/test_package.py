@@ -12,8 +12,8 @@ import xml.etree.ElementTree as ET
 import pytest
 
 ROOT = pathlib.Path(__file__).parents[1]
-LOCAL = {"srms_core", "srms_modal_ros", "fem_reference", "multibody_reference", "conftest", "ros_helpers",
-         "installed", "certify_sweep", "rigid_reference", "strategies", "symbolic_oracle"}
+#: the project's own packages and the test folder's helper modules (references, fixtures)
+LOCAL = {"srms_core", "srms_modal_ros"} | {p.stem for p in (ROOT / "test").rglob("*.py")}
 #: rosdep keys of the non-ROS modules (ROS packages are their own key)
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "pytest": "python3-pytest",
           "hypothesis": "python3-hypothesis", "matplotlib": "python3-matplotlib",
@@ -97,11 +97,13 @@ def _stub_launch(monkeypatch, share):
         mods[name] = types.ModuleType(name)
         monkeypatch.setitem(sys.modules, name, mods[name])
     for mod, cls in (("launch", "LaunchDescription"), ("launch.actions", "DeclareLaunchArgument"),
-                     ("launch.substitutions", "LaunchConfiguration"), ("launch_ros.actions", "Node"),
+                     ("launch.substitutions", "LaunchConfiguration"), ("launch.substitutions", "Command"),
+                     ("launch_ros.actions", "Node"),
                      ("launch_ros.parameter_descriptions", "ParameterValue")):
         setattr(mods[mod], cls, type(cls, (_Recorder,), {}))
     mods["ament_index_python.packages"].get_package_share_directory = \
         lambda pkg: f"{share}/{pkg}"
+    mods["ament_index_python.packages"].get_package_prefix = lambda pkg: share.rsplit("/share", 1)[0]
 
 
 def test_launch_file_starts_both_nodes_with_shipped_params_and_sim_time(monkeypatch):
@@ -121,6 +123,7 @@ def test_launch_file_starts_both_nodes_with_shipped_params_and_sim_time(monkeypa
     kw = _setup_kwargs(monkeypatch)
     scripts = {s.split("=")[0].strip() for s in kw["entry_points"]["console_scripts"]}
     from srms_core.model.arm import NODE_PARAMETERS
+    rsp = nodes.pop("robot_state_publisher")
     assert set(nodes) == set(NODE_PARAMETERS)
     for name, node in nodes.items():
         assert node["package"] == "srms_modal_ros" and node["executable"] in scripts
@@ -133,6 +136,16 @@ def test_launch_file_starts_both_nodes_with_shipped_params_and_sim_time(monkeypa
     for value in (sim["publish_clock"], modal["use_sim_time"]):
         assert value.args[0].args == ("use_sim_time",) and value.kwargs == {"value_type": bool}
     assert sim["start_paused"].args[0].args == ("start_paused",)
+    # robot_state_publisher: the URDF of the same params file, by the installed srms script (setup.cfg's
+    # install_scripts), its own copy of robot_description out of the simulator's way
+    assert (rsp["package"], rsp["executable"]) == ("robot_state_publisher", "robot_state_publisher")
+    (params,) = rsp["parameters"]
+    assert params["use_sim_time"] is modal["use_sim_time"]
+    command = params["robot_description"].args[0].args[0]
+    script, *words = command[:-1] + [command[-1].args]
+    assert script == "/opt/ws/install/srms_modal_ros/lib/srms_modal_ros/srms" and "srms" in scripts
+    assert "".join(map(str, words)).split() == ["urdf", "--output", "-", "--params", "('params_file',)"]
+    assert rsp["remappings"] == [("robot_description", "robot_state_publisher/robot_description")]
 
 
 def test_tests_run_the_installed_executables():
