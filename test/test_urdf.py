@@ -159,3 +159,34 @@ def test_cli_urdf_file_and_stdout(tmp_path, changed):
     assert out.read_text() == arm_urdf(changed, NAMES)
     p = run()  # default: stdout
     assert p.returncode == 0 and p.stdout == arm_urdf(changed)
+
+
+def test_ros2_control_block_for_topic_based_ros2_control(arm):
+    """--ros2-control topic_based: one <ros2_control> system whose hardware publishes on the
+    simulator's joint_commands and reads its joint_states (the topics of msg_docs/ros.md),
+    every joint with the chosen command interface and position/velocity/effort states."""
+    plain = ET.fromstring(arm_urdf(arm))
+    assert plain.find("ros2_control") is None                           # not without the option
+    names = ("j_a", "j_b", "j_c")
+    robot = ET.fromstring(arm_urdf(arm, names, ros2_control="topic_based", command_interface="effort"))
+    (rc,) = robot.findall("ros2_control")
+    assert rc.get("type") == "system" and rc.findtext("hardware/plugin") == "topic_based_ros2_control/TopicBasedSystem"
+    params = {p.get("name"): p.text for p in rc.findall("hardware/param")}
+    doc = (pathlib.Path(__file__).parents[1] / "msg_docs" / "ros.md").read_text()
+    for key, direction in (("joint_commands_topic", "in"), ("joint_states_topic", "out")):
+        assert f"| `{params[key].lstrip('/')}` | {direction} | sensor_msgs/msg/JointState |" in doc
+    assert [j.get("name") for j in rc.findall("joint")] == list(names)
+    assert {j.get("name") for j in robot.findall("joint") if j.get("type") == "revolute"} == set(names)
+    for j in rc.findall("joint"):
+        assert [c.get("name") for c in j.findall("command_interface")] == ["effort"]
+        assert [s.get("name") for s in j.findall("state_interface")] == ["position", "velocity", "effort"]
+    with pytest.raises(ValueError, match="ros2_control"):
+        arm_urdf(arm, ros2_control="mock")
+    with pytest.raises(ValueError, match="command_interface"):
+        arm_urdf(arm, ros2_control="topic_based", command_interface="torque")
+    out = subprocess.run(console_script("srms", "srms_core") + ["urdf", "--ros2-control", "topic_based"],
+                         capture_output=True, text=True, timeout=120, check=True)
+    assert ET.fromstring(out.stdout).find("ros2_control/joint/command_interface").get("name") == "velocity"
+    # the default is the simulator node's command_interface default, and its choices are the node's
+    row = next(r for r in doc.splitlines() if r.startswith("| `command_interface` |"))
+    assert row.split("|")[4].strip() == "one of 'effort', 'velocity', 'position'" and row.split("|")[5].strip() == "velocity"

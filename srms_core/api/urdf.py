@@ -36,9 +36,10 @@ import xml.etree.ElementTree as ET
 from typing import Sequence
 
 from ..model.arm import ArmModel
+from ..model.validation import choice
 from ..reduced.joints import DriveParams
 
-__all__ = ["DEFAULT_JOINT_NAMES", "DEFAULT_BASE_LINK", "LINK_NAMES", "arm_urdf"]
+__all__ = ["DEFAULT_JOINT_NAMES", "DEFAULT_BASE_LINK", "LINK_NAMES", "ROS2_CONTROL", "COMMAND_INTERFACES", "arm_urdf"]
 
 #: Joint names of joints 1-3 (the simulator node's ``joints`` parameter default).
 DEFAULT_JOINT_NAMES = ("shoulder_pitch", "elbow_pitch", "wrist_pitch")
@@ -46,6 +47,14 @@ DEFAULT_JOINT_NAMES = ("shoulder_pitch", "elbow_pitch", "wrist_pitch")
 DEFAULT_BASE_LINK = "srms_base"
 #: Child links of joints 1-3, then the payload.
 LINK_NAMES = ("upper_arm", "lower_arm", "end_effector", "payload")
+
+#: ``<ros2_control>`` hardware of each ``ros2_control`` choice: the plugin and its parameters.
+#: ``topic_based``: topic_based_ros2_control's TopicBasedSystem, which publishes the commands
+#: on the simulator's ``joint_commands`` and reads its ``joint_states``.
+ROS2_CONTROL = {"topic_based": ("topic_based_ros2_control/TopicBasedSystem",
+                                {"joint_commands_topic": "/joint_commands", "joint_states_topic": "/joint_states"})}
+#: the command interfaces the simulator takes on joint_commands (its ``command_interface``)
+COMMAND_INTERFACES = ("effort", "velocity", "position")
 
 TUBE_RADIUS = 0.165  # m, display only: the 0.33 m tube of msg_docs/dataset.md
 PAYLOAD_RADIUS = 0.5  # m, display only
@@ -88,13 +97,36 @@ def _check_names(joint_names: Sequence[str], base_link: str) -> tuple[str, str, 
     return names
 
 
+def _ros2_control(robot, kind: str, names, command_interface: str) -> None:
+    """The ``<ros2_control>`` block of ``kind`` (:data:`ROS2_CONTROL`): one command interface
+    per joint (the simulator's ``command_interface``), position, velocity and effort states."""
+    plugin, params = ROS2_CONTROL[kind]
+    rc = ET.SubElement(robot, "ros2_control", name=robot.get("name"), type="system")
+    hw = ET.SubElement(rc, "hardware")
+    ET.SubElement(hw, "plugin").text = plugin
+    for key, value in params.items():
+        ET.SubElement(hw, "param", name=key).text = value
+    for joint in names:
+        el = ET.SubElement(rc, "joint", name=joint)
+        ET.SubElement(el, "command_interface", name=command_interface)
+        for state in ("position", "velocity", "effort"):
+            ET.SubElement(el, "state_interface", name=state)
+
+
 def arm_urdf(arm: ArmModel, joint_names: Sequence[str] = DEFAULT_JOINT_NAMES,
-             base_link: str = DEFAULT_BASE_LINK, drive_params=None, name: str = "srms") -> str:
+             base_link: str = DEFAULT_BASE_LINK, drive_params=None, name: str = "srms",
+             ros2_control: str | None = None, command_interface: str = "velocity") -> str:
     """URDF text (UTF-8 XML) of ``arm``'s rigid skeleton; see the module docstring.
 
     ``drive_params``: a :class:`srms_core.reduced.joints.DriveParams` for the joint limits
-    (default: its defaults, the simulator's). Raises ValueError for bad names."""
+    (default: its defaults, the simulator's). ``ros2_control``: None, or a key of
+    :data:`ROS2_CONTROL` to add the ``<ros2_control>`` block of that hardware interface, with
+    ``command_interface`` (one of :data:`COMMAND_INTERFACES`, as the simulator node's
+    parameter) on every joint. Raises ValueError for bad names or choices."""
     names = _check_names(joint_names, base_link)
+    if ros2_control is not None:
+        choice("ros2_control", ros2_control, tuple(ROS2_CONTROL))
+    choice("command_interface", command_interface, COMMAND_INTERFACES)
     drives = drive_params if drive_params is not None else DriveParams()
     robot = ET.Element("robot", name=name)
     robot.append(ET.Comment(
@@ -137,6 +169,8 @@ def arm_urdf(arm: ArmModel, joint_names: Sequence[str] = DEFAULT_JOINT_NAMES,
     ET.SubElement(j, "parent", link=LINK_NAMES[2])
     ET.SubElement(j, "child", link=LINK_NAMES[3])
     ET.SubElement(j, "origin", xyz=_xyz(arm.L3 + arm.a), rpy="0 0 0")
+    if ros2_control is not None:
+        _ros2_control(robot, ros2_control, names, command_interface)
 
     ET.indent(robot, space="  ")
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"

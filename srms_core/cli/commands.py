@@ -200,7 +200,8 @@ def cmd_report(args):
 
 
 def cmd_urdf(args):
-    _write_output(args.output, api.arm_urdf(load_params(args.params), args.joint_names, args.base_link))
+    _write_output(args.output, api.arm_urdf(load_params(args.params), args.joint_names, args.base_link,
+                                            ros2_control=args.ros2_control, command_interface=args.command_interface))
     return None if args.output == "-" else f"wrote {args.output}"
 
 

@@ -10,8 +10,10 @@ import sys
 from importlib import metadata
 
 from .. import __version__
+from ..api.urdf import COMMAND_INTERFACES as URDF_INTERFACES
 from ..api.urdf import DEFAULT_BASE_LINK as URDF_BASE
 from ..api.urdf import DEFAULT_JOINT_NAMES as URDF_JOINTS
+from ..api.urdf import ROS2_CONTROL as URDF_ROS2_CONTROL
 from ..model.arm import BASES
 from ..studies.sweep import DEFAULT_CHUNK
 from . import commands
@@ -158,6 +160,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="names of joints 1-3, as the simulator's joints parameter (default: %(default)s)")
     p.add_argument("--base-link", default=URDF_BASE, metavar="NAME",
                    help="root link, the simulator's frame_id (default: %(default)s)")
+    p.add_argument("--ros2-control", choices=tuple(URDF_ROS2_CONTROL),
+                   help="add the <ros2_control> block of this hardware interface: topic_based = "
+                        "topic_based_ros2_control on joint_commands / joint_states (default: none)")
+    p.add_argument("--command-interface", choices=URDF_INTERFACES, default="velocity",
+                   help="with --ros2-control: the command interface of every joint, as the simulator's "
+                        "command_interface parameter (default: %(default)s)")
     p.add_argument("--output", default="-", metavar="FILE|-", help="where to write it (default: - = stdout)")
     p.set_defaults(func=commands.cmd_urdf)
     return parser
