@@ -52,7 +52,7 @@ def test_compiled_newton_gives_the_python_trajectory(base):
         sim = Simulator(arm, step=0.005)              # the same steps: only the Newton loops differ
         sim.set_profile(0, "effort", StepBangBang(500.0, 1.0))
         if not compiled:
-            sim._eq.compiled = None                   # GeneralizedAlpha's Python Newton loop
+            sim.current.eq.compiled = None                   # GeneralizedAlpha's Python Newton loop
         out = sim.advance(3.0, [1.0, 2.0, 3.0])
         runs.append((np.array([s.tip_deflection for s in out]), sim.n_steps))
     (a, na), (b, nb) = runs
@@ -71,10 +71,10 @@ def test_compiled_error_ratio_equals_the_numpy_form(base):
     sim = Simulator(arm)
     sim.set_profile(0, "effort", StepBangBang(500.0, 1.0))
     sim.advance(1.5)
-    w, B, (nf, nr) = sim._modal[:3]
+    w, B, (nf, nr) = sim.current.modal[:3]
     assert nf > 0 and nr > 0 and len(w) > nf          # all three kinds of rows are exercised
     rng = np.random.default_rng(3)
-    q, qd, q_ref = sim._q, sim._v, sim._q_ref()
+    q, qd, q_ref = sim.current.q, sim.current.v, sim.current.q_ref()
     for scale in (1e-12, 1e-9, 1e-6, 1e-3):
         for resolve_max in (np.inf, float(np.median(w[nf:])), 0.0):     # every mode, half of them, none
             for _ in range(20):

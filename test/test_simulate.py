@@ -96,11 +96,11 @@ def test_projection_restores_the_momenta_summed_body_by_body():
     sim = Simulator(_arm(locked=(False, True, True), base="free"))
     sim.set_profile(0, "effort", SmoothBangBang(200.0, 5.0))
     sim.advance(7.0)
-    m, q, qd = sim.model, sim._q, sim._v
+    m, q, qd = sim.model, sim.current.q, sim.current.v
     P0, H0 = m.momentum(q, qd)
     bad = qd + 1e-3 * np.random.default_rng(2).standard_normal(len(qd))
     P_bad, H_bad = m.momentum(q, bad)
-    fixed = sim._eq.project(q, bad)
+    fixed = sim.current.eq.project(q, bad)
     P, H = m.momentum(q, fixed)
     scale_P, scale_H = ARM.Ms * 1e-3, ARM.Is * 1e-3 + ARM.Ms * 1e-3 * ARM.dy
     assert np.max(np.abs(P_bad - P0)) > scale_P and abs(H_bad - H0) > scale_H     # 7.7 and 5.0 scales off
@@ -206,8 +206,8 @@ def test_jacobian_equals_finite_differences(base, mode):
     value = {"velocity": 1e-3, "position": 1.58, "effort": 500.0}[mode]
     sim.set_command(0, mode, value)
     sim.advance(3.0)
-    eq, t = sim._eq, sim.time
-    q, v, a = sim._q, sim._v, sim._qdd
+    eq, t = sim.current.eq, sim.time
+    q, v, a = sim.current.q, sim.current.v, sim.current.qdd
     Kq, Cq, Mq = eq.jacobian(t, q, v, a)
     n, eps = len(q), 1e-7
 
@@ -283,7 +283,7 @@ def test_elastic_coordinates_have_their_documented_sense():
     # along the link, the tip foreshortens by 1/2 q^T D q (D = int phi' phi'^T dx; here
     # 6/5 q^2 / L1 for the cubic Hermite shape, 1.9e-5 m) towards the shoulder
     short = 0.6 * 0.01 ** 2 / ARM.L1
-    assert sim._model.i1.D[k, k] == pytest.approx(1.2 / ARM.L1, rel=1e-12)
+    assert sim.current.model.i1.D[k, k] == pytest.approx(1.2 / ARM.L1, rel=1e-12)
     assert sim.state().tip_deflection[:2] == pytest.approx([-0.01, -short], rel=1e-9, abs=1e-12)
     vals[k] = 0.0
     vals[sim.modal_labels.index("link1.tip_rotation")] = 1e-3
@@ -703,7 +703,7 @@ def test_an_integration_failure_is_an_integration_error_and_keeps_the_state(step
     sim = Simulator(_arm(), step=step)
     sim.set_static_load(LOAD)
     before = sim.state()
-    eq = sim._eq
+    eq = sim.current.eq
     eq.compiled = None
     eq.residual = lambda t, q, qd, qdd: np.full(len(q), np.nan)     # equations that no step can solve
     with pytest.raises(IntegrationError, match="converge"):

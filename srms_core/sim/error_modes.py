@@ -122,7 +122,7 @@ def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float
 
 def error_ratio(w, B, nf, nr, q, q_ref, qd, e, atol, rtol, floor_frac, resolve_frac, resolve_max):
     """The local error ``e`` (nq,) against the tolerance in the modal energy norm
-    (see Simulator._error_norm); numpy form of ``fast_step.error_ratio``.
+    (see srms_core.sim.stepping.Stepper.error_norm); numpy form of ``fast_step.error_ratio``.
 
     w (nf + nh,) [rad/s]: the kept flexible modes, then those above the cut-off;
     B (nf + nr + nh, nq): their rows of Phi^T M, the nr rigid/mechanism rows in

@@ -170,7 +170,7 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
 
 def _error_ratio(w, B, nf, nr, q, qref, qd, e, atol, rtol, floor_frac, resolve_frac, resolve_max):
     """The local error against the tolerance in the modal energy norm: the
-    arithmetic of :func:`srms_core.sim.error_modes.error_ratio` (Simulator._error_norm explains it)
+    arithmetic of :func:`srms_core.sim.error_modes.error_ratio` (srms_core.sim.stepping.Stepper.error_norm explains it)
     as one compiled call.  w (nf + nh,) [rad/s], B (nf + nr + nh, n)."""
     k, n = B.shape
     z = np.empty(k)

@@ -20,11 +20,23 @@ from ..reduced.joints import check_joint
 from ..reduced.profiles import Constant, Profile, Ramp
 from .statics import static_deflection
 
-__all__ = ["InputsMixin"]
+__all__ = ["Inputs"]
 
 
-class InputsMixin:
-    """Brakes, drives, step and set states of :class:`srms_core.sim.simulator.Simulator`."""
+class Inputs:
+    """Brakes, drives, step and set states of :class:`srms_core.sim.simulator.Simulator`:
+    they change the simulator's :class:`srms_core.sim.state.SimulatorState` ``st`` through
+    its :class:`srms_core.sim.configuration.Configurations` ``configs``.
+
+    Parameters
+    ----------
+    st : SimulatorState
+    configs : Configurations
+    drives : srms_core.reduced.joints.Drives
+    """
+
+    def __init__(self, st, configs, drives):
+        self.st, self.configs, self.drives = st, configs, drives
 
     def set_locked(self, j, locked) -> None:
         """Apply (``locked=True``) or release joint ``j``'s brake (j in 0..2).
@@ -35,13 +47,13 @@ class InputsMixin:
         j = check_joint(j)
         if not isinstance(locked, (bool, np.bool_)):
             raise ValueError(f"locked must be a boolean (True = brake on), got {locked!r}")
-        new = list(self._locked)
+        new = list(self.st.locked)
         new[j] = bool(locked)
-        if tuple(new) == self._locked:
+        if tuple(new) == self.st.locked:
             return
         if locked:
-            self._held[j] = self._q[self._model.layout.theta[j]]
-        self._switch(tuple(new))
+            self.st.held[j] = self.st.q[self.st.model.layout.theta[j]]
+        self.configs.switch(self.st, tuple(new))
 
     def set_command(self, j, mode: str, value: float = 0.0, ramp: float = 0.0) -> None:
         """Drive command of joint ``j`` (0..2): ``mode`` 'effort' [N m], 'velocity'
@@ -60,19 +72,19 @@ class InputsMixin:
         for j, mode, value in checked:
             same = self.drives.mode[j] == mode
             prof = self.drives.profile[j]
-            if same and prof(math.inf) == value and (mode == "none" or prof(self.time) == value
+            if same and prof(math.inf) == value and (mode == "none" or prof(self.st.time) == value
                                                      or isinstance(prof, Ramp)):
                 continue                                  # unchanged target: the integrator goes on
             changed = True
             if same and ramp > 0 and mode != "none":
-                self.drives.profile[j] = Ramp(prof(self.time), value, self.time, self.time + ramp)
+                self.drives.profile[j] = Ramp(prof(self.st.time), value, self.st.time, self.st.time + ramp)
             else:
                 mode_changed |= not same
                 jump = True
                 self.drives.mode[j] = mode
                 self.drives.profile[j] = Constant(value)
         if changed:
-            self._inputs_changed(mode_changed, jump)
+            self.inputs_changed(mode_changed, jump)
 
     def set_profiles(self, profiles) -> None:
         """Several time-varying setpoints [(j, mode, profile)] at once, all or nothing:
@@ -93,7 +105,7 @@ class InputsMixin:
             mode_changed |= self.drives.mode[j] != mode
             self.drives.mode[j], self.drives.profile[j] = mode, profile
         if checked:
-            self._inputs_changed(mode_changed)
+            self.inputs_changed(mode_changed)
 
     @property
     def drive_modes(self) -> tuple:
@@ -109,8 +121,8 @@ class InputsMixin:
 
     def drive_torques(self) -> np.ndarray:
         """Torques (3,) [N m] the drives apply now (zero on locked joints and 'none')."""
-        th = self._model.layout.theta
-        return self.drives.torque(self.time, self._q[th], self._v[th], self._eq.unlocked)
+        th = self.st.model.layout.theta
+        return self.drives.torque(self.st.time, self.st.q[th], self.st.v[th], self.st.eq.unlocked)
 
     def check_command(self, j, mode: str, value: float = 0.0) -> None:
         """ValueError unless the command is within the drive limits (nothing applied)."""
@@ -119,35 +131,35 @@ class InputsMixin:
     def set_step(self, step=None, max_step=None) -> None:
         """Fixed step [s] of the generalised-alpha method (None: adaptive) and the
         largest adaptive step [s]; takes effect at the next step."""
-        self.step = None if step is None else number("step", step, 0.0, 10.0, low_open=True, unit="s")
+        self.st.step = None if step is None else number("step", step, 0.0, 10.0, low_open=True, unit="s")
         if max_step is not None:
-            self.max_step = number("max_step", max_step, 0.0, 10.0, low_open=True, unit="s")
-        self._h = None
+            self.st.max_step = number("max_step", max_step, 0.0, 10.0, low_open=True, unit="s")
+        self.st.h = None
 
     def set_profile(self, j, mode: str, profile: Profile) -> None:
         """A time-varying setpoint (:mod:`srms_core.reduced.profiles`) for joint ``j``."""
         old = self.drives.mode[check_joint(j)]
         self.drives.set_profile(j, mode, profile)
-        self._inputs_changed(old != mode)
+        self.inputs_changed(old != mode)
 
-    def _inputs_changed(self, mode_changed: bool, jump: bool = True) -> None:
+    def inputs_changed(self, mode_changed: bool, jump: bool = True) -> None:
         """After new commands: a drive mode change may change the mode set ('modes'
         basis) and always the Jacobian; a jump of a setpoint restarts the
         acceleration history; a ramp (continuous) needs neither."""
-        if mode_changed and self.basis_kind == "modes":
-            self._switch(self._locked)
+        if mode_changed and self.configs.settings.basis == "modes":
+            self.configs.switch(self.st, self.st.locked)
             return
-        self._eq.drives = self.drives
-        self._solver = None
+        self.st.eq.drives = self.drives
+        self.st.solver = None
         if mode_changed:
-            self._restart()
+            self.configs.restart(self.st)
         elif jump:
-            self._qdd = self._eq.acceleration(self.time, self._q, self._v)
-            self._a = self._qdd.copy()
+            self.st.qdd = self.st.eq.acceleration(self.st.time, self.st.q, self.st.v)
+            self.st.a = self.st.qdd.copy()
 
     def set_modal(self, values, rates=None) -> None:
         """Set the elastic coordinates (k,) (and rates (k,), default unchanged), link 1 first."""
-        m = self._model
+        m = self.st.model
         k = m.n_modal
         idx = np.concatenate([m.layout.eta1, m.layout.eta2])
         for name, v in (("modal values", values), ("modal rates", rates)):
@@ -156,11 +168,11 @@ class InputsMixin:
             if floats(v, (k,)) is None:
                 raise ValueError(f"{name} must be {k} finite numbers ({', '.join(m.basis.labels)}), "
                                  f"got {excerpt(v)}")
-        q, qd = self._q.copy(), self._v.copy()
+        q, qd = self.st.q.copy(), self.st.v.copy()
         q[idx] = floats(values, (k,))
         if rates is not None:
             qd[idx] = floats(rates, (k,))
-        self._install(self._key, q, qd)
+        self.configs.install(self.st, self.st.key, q, qd)
 
     def excite_mode(self, amplitude: float, mode: int = 0) -> None:
         """Displace the arm (at rest) along flexible mode ``mode`` (0-based) of the
@@ -168,18 +180,18 @@ class InputsMixin:
         coordinate of the mass-normalised eigenvector [kg^0.5 m], signed as the exact
         modes are (a positive amplitude moves the payload centre along +n3)."""
         amplitude = number("amplitude", amplitude, unit="kg^0.5 m")
-        m = self._model
-        K, M = m.linearise(self._q[m.layout.theta])
+        m = self.st.model
+        K, M = m.linearise(self.st.q[m.layout.theta])
         lam, V = scipy.linalg.eigh(K, M)
         k = m.n_near_zero()
         mode = integer("mode", mode, 0, len(lam) - k - 1)
         v = V[:, k + mode]
         # the exact modes' sign convention (srms_core.modes.shapes): the payload centre moves along
         # +n3, the normal of the end effector
-        a3 = float(m.g3 @ self._q)
-        if np.array([-math.sin(a3), math.cos(a3)]) @ (m.point_jacobian(self._q, "G") @ v) < 0.0:
+        a3 = float(m.g3 @ self.st.q)
+        if np.array([-math.sin(a3), math.cos(a3)]) @ (m.point_jacobian(self.st.q, "G") @ v) < 0.0:
             v = -v
-        self._install(self._key, self._q + amplitude * v, np.zeros(m.nq))
+        self.configs.install(self.st, self.st.key, self.st.q + amplitude * v, np.zeros(m.nq))
 
     def set_static_load(self, force) -> None:
         """Start from rest in the static deflection under a force (2,) [N] at the
@@ -191,10 +203,10 @@ class InputsMixin:
         f = floats(force, (2,))
         if f is None:
             raise ValueError(f"static load must be 2 finite numbers (FX, FY) [N], got {excerpt(force)}")
-        free = [j + 1 for j in range(3) if not self._locked[j] and self.drives.mode[j] != "position"]
+        free = [j + 1 for j in range(3) if not self.st.locked[j] and self.drives.mode[j] != "position"]
         if free:
             raise ValueError(f"static load: joint(s) {free} are released without a position servo; "
                              f"lock them first (no static equilibrium)")
-        m, eq = self._model, self._eq
-        q = static_deflection(m, self._q, eq.q_held, self.drives, self.time, eq.unlocked, f)
-        self._install(self._key, q, np.zeros(m.nq))
+        m, eq = self.st.model, self.st.eq
+        q = static_deflection(m, self.st.q, eq.q_held, self.drives, self.st.time, eq.unlocked, f)
+        self.configs.install(self.st, self.st.key, q, np.zeros(m.nq))

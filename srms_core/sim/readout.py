@@ -16,27 +16,39 @@ import numpy as np
 from . import fast_step
 from .state import SimState
 
-__all__ = ["ReadoutMixin", "hermite"]
+__all__ = ["Readout", "hermite"]
 
 
-class ReadoutMixin:
-    """State readout of :class:`srms_core.sim.simulator.Simulator` (its attributes: the
-    current model ``_model``, equations ``_eq``, held angles ``_held``, drives,
-    brakes ``_locked``, time and state ``_q``, ``_v``)."""
+class Readout:
+    """State readout of :class:`srms_core.sim.simulator.Simulator`: snapshots of its
+    :class:`srms_core.sim.state.SimulatorState` ``st`` (the current model, equations,
+    held angles, brakes, time and state).
+
+    Parameters
+    ----------
+    arm : ArmModel
+    drives : srms_core.reduced.joints.Drives
+    st : SimulatorState
+    """
+
+    def __init__(self, arm, drives, st):
+        self.arm, self.drives, self.st = arm, drives, st
 
     def state(self) -> SimState:
         """The current :class:`SimState`."""
-        return self._states(np.array([self.time]), self._q[None], self._v[None])[0]
+        st = self.st
+        return self.states(np.array([st.time]), st.q[None], st.v[None])[0]
 
-    def _states(self, ts, Q, V) -> list:
+    def states(self, ts, Q, V) -> list:
         """SimStates at times ts (n,) with coordinates Q, V (n, nq), vectorised."""
-        m, eq = self._model, self._eq
+        st = self.st
+        m, eq = st.model, st.eq
         lay = m.layout
         arm = self.arm
         TH, THD = Q[:, lay.theta], V[:, lay.theta]
         unlocked = eq.unlocked
         tau = np.array([self.drives.torque(t, th, thd, unlocked) for t, th, thd in zip(ts, TH, THD)])
-        tau -= m.lam * (TH - self._held)
+        tau -= m.lam * (TH - st.held)
         kin = m.kinematics(Q)
         if m.free:
             phi = Q[:, 2]
@@ -55,7 +67,7 @@ class ReadoutMixin:
         idx = np.concatenate([lay.eta1, lay.eta2])
         out = []
         labels = list(m.basis.labels)
-        held = np.array(self._held, dtype=float)
+        held = np.array(st.held, dtype=float)
         for i in range(len(ts)):
             q, qd = Q[i].copy(), V[i].copy()
             if m.free:                                  # the momenta need M(q): energies at once
@@ -70,7 +82,7 @@ class ReadoutMixin:
                 t=float(ts[i]), theta=TH[i].copy(), theta_dot=THD[i].copy(), effort=tau[i],
                 modal=q[idx], modal_dot=qd[idx], modal_labels=labels,
                 tip_deflection=tipG[i], ee_tip_deflection=tipE[i], shuttle_pose=pose[i].copy(),
-                shuttle_velocity=vel[i].copy(), locked=self._locked, _energies=energies, _momentum=mom))
+                shuttle_velocity=vel[i].copy(), locked=st.locked, _energies=energies, _momentum=mom))
         return out
 
 

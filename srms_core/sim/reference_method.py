@@ -10,7 +10,7 @@ import numpy as np
 
 from .state import IntegrationError
 
-__all__ = ["ReferenceMethodMixin", "REFERENCE_SOLVERS"]
+__all__ = ["advance_reference", "REFERENCE_SOLVERS"]
 
 #: scipy.integrate solvers of the reference method.
 REFERENCE_SOLVERS = ("DOP853", "RK45", "Radau", "BDF", "LSODA")
@@ -24,76 +24,75 @@ def _scipy_integrate():
     return scipy.integrate
 
 
-class ReferenceMethodMixin:
-    """``method='reference'`` of :class:`srms_core.sim.simulator.Simulator`."""
+def advance_reference(st, drives, settings, t_end, te, samples):
+    """``method='reference'`` of :class:`srms_core.sim.simulator.Simulator`: the state
+    ``st`` (:class:`srms_core.sim.state.SimulatorState`) advanced to ``t_end`` by scipy's
+    adaptive solver ``settings.reference_solver`` on y = [q - q_ref, q'], kept alive across
+    calls while the inputs are unchanged; the samples at the times ``te`` appended to
+    ``samples`` as (t, q, q')."""
+    m, eq = st.model, st.eq
+    nq = m.nq
+    qr = st.q_ref()
+    breaks, _ = drives.breaks()
 
-    def _advance_reference(self, t_end, te, samples):
-        """scipy's adaptive solvers on y = [q - q_ref, q'], kept alive across calls
-        while the inputs are unchanged."""
-        m, eq = self._model, self._eq
-        nq = m.nq
-        qr = self._q_ref()
-        breaks, _ = self.drives.breaks()
-        sim = self
+    def fun(t, y):
+        st.n_rhs += 1
+        return np.concatenate([y[nq:], eq.acceleration(t, qr + y[:nq], y[nq:])])
 
-        def fun(t, y):
-            sim.n_rhs += 1
-            return np.concatenate([y[nq:], eq.acceleration(t, qr + y[:nq], y[nq:])])
+    def jac(t, y):
+        q, qd = qr + y[:nq], y[nq:]
+        qdd = eq.acceleration(t, q, qd)
+        Kq, Cq, Mq = eq.jacobian(t, q, qd, qdd)
+        Minv = np.linalg.inv(Mq)
+        J = np.zeros((2 * nq, 2 * nq))
+        J[:nq, nq:] = np.eye(nq)
+        J[nq:, :nq] = -Minv @ Kq
+        J[nq:, nq:] = -Minv @ Cq
+        return J
 
-        def jac(t, y):
-            q, qd = qr + y[:nq], y[nq:]
-            qdd = eq.acceleration(t, q, qd)
-            Kq, Cq, Mq = eq.jacobian(t, q, qd, qdd)
-            Minv = np.linalg.inv(Mq)
-            J = np.zeros((2 * nq, 2 * nq))
-            J[:nq, nq:] = np.eye(nq)
-            J[nq:, :nq] = -Minv @ Kq
-            J[nq:, nq:] = -Minv @ Cq
-            return J
+    def failed(t, e):
+        # a trial state far off (an explicit solver's step on a stiff problem) whose mass
+        # matrix is singular: the integration failed, the simulator keeps its state
+        st.solver = None
+        return IntegrationError(f"integration failed at t = {t:.6g} s: the mass matrix is singular at a "
+                                f"trial state of {settings.reference_solver} ({e})")
 
-        def failed(t, e):
-            # a trial state far off (an explicit solver's step on a stiff problem) whose mass
-            # matrix is singular: the integration failed, the simulator keeps its state
-            self._solver = None
-            return IntegrationError(f"integration failed at t = {t:.6g} s: the mass matrix is singular at a "
-                                    f"trial state of {self.reference_solver} ({e})")
-
-        k = 0
-        while self.time < t_end - 1e-12 * max(1.0, t_end):
-            nb = [b for b in breaks if self.time + 1e-12 < b < t_end]
-            stop = min([t_end] + nb)
-            solver = self._solver
-            if solver is None or getattr(self, "_solver_stop", None) != stop:
-                y0 = np.concatenate([self._q - qr, self._v])
-                kw = {"jac": jac} if self.reference_solver in _IMPLICIT else {}
-                try:
-                    solver = getattr(_scipy_integrate(), self.reference_solver)(fun, self.time, y0, stop,
-                                                                              rtol=self.rtol, atol=self.atol, **kw)
-                except np.linalg.LinAlgError as e:
-                    raise failed(self.time, e) from None
-                self._solver, self._solver_stop = solver, stop
-            while solver.t < stop:
-                try:
-                    message = solver.step()      # an OdeSolver has no .message: step() returns it
-                except np.linalg.LinAlgError as e:
-                    raise failed(solver.t, e) from None
-                if solver.status == "failed":
-                    self._solver = None
-                    raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")
-                if te is not None and solver.t_old is not None:
-                    sol = solver.dense_output()
-                    while k < len(te) and te[k] <= solver.t + 1e-12:
-                        y = sol(min(te[k], solver.t))
-                        samples.append((te[k], qr + y[:nq], y[nq:].copy()))
-                        k += 1
-            y = solver.y
-            self._q, self._v = qr + y[:nq], y[nq:].copy()
-            self.time = stop
-            if stop < t_end:
-                self._solver = None
-        self._qdd = eq.acceleration(self.time, self._q, self._v)
-        self._a = self._qdd.copy()
-        if te is not None:
-            while k < len(te):
-                samples.append((te[k], self._q.copy(), self._v.copy()))
-                k += 1
+    k = 0
+    while st.time < t_end - 1e-12 * max(1.0, t_end):
+        nb = [b for b in breaks if st.time + 1e-12 < b < t_end]
+        stop = min([t_end] + nb)
+        solver = st.solver
+        if solver is None or st.solver_stop != stop:
+            y0 = np.concatenate([st.q - qr, st.v])
+            kw = {"jac": jac} if settings.reference_solver in _IMPLICIT else {}
+            try:
+                solver = getattr(_scipy_integrate(), settings.reference_solver)(fun, st.time, y0, stop, rtol=settings.rtol,
+                                                                            atol=settings.atol, **kw)
+            except np.linalg.LinAlgError as e:
+                raise failed(st.time, e) from None
+            st.solver, st.solver_stop = solver, stop
+        while solver.t < stop:
+            try:
+                message = solver.step()      # an OdeSolver has no .message: step() returns it
+            except np.linalg.LinAlgError as e:
+                raise failed(solver.t, e) from None
+            if solver.status == "failed":
+                st.solver = None
+                raise IntegrationError(f"integration failed at t = {solver.t:.6g} s: {message}")
+            if te is not None and solver.t_old is not None:
+                sol = solver.dense_output()
+                while k < len(te) and te[k] <= solver.t + 1e-12:
+                    y = sol(min(te[k], solver.t))
+                    samples.append((te[k], qr + y[:nq], y[nq:].copy()))
+                    k += 1
+        y = solver.y
+        st.q, st.v = qr + y[:nq], y[nq:].copy()
+        st.time = stop
+        if stop < t_end:
+            st.solver = None
+    st.qdd = eq.acceleration(st.time, st.q, st.v)
+    st.a = st.qdd.copy()
+    if te is not None:
+        while k < len(te):
+            samples.append((te[k], st.q.copy(), st.v.copy()))
+            k += 1

@@ -46,9 +46,14 @@ end-effector tip relative to the rigid arm at the same joint angles (a vector
 linear momentum [kg m/s] and angular momentum [kg m^2/s] about the inertial
 origin (the reference position of the shoulder O1).
 
-Modules (this one composes :class:`Simulator` and re-exports their public names):
+Composition: a :class:`Simulator` owns one :class:`SimulatorState` (everything that changes:
+state, time, brakes, held angles, configuration, equations, step, statistics) and one frozen
+:class:`SimulatorSettings`; its collaborators receive them:
 
-* :mod:`srms_core.sim.state`: :class:`SimState`, :class:`IntegrationError`;
+* :mod:`srms_core.sim.settings`: :class:`SimulatorSettings`, validated once;
+* :mod:`srms_core.sim.state`: :class:`SimulatorState`, :class:`SimState`, :class:`IntegrationError`;
+* :mod:`srms_core.sim.configuration`: the basis, model and error modes of each brake
+  configuration, and making one current (install, switch, reset);
 * :mod:`srms_core.sim.equations`: Lagrange's equations (Eq. 27) of one brake
   configuration, with the free base's momentum rows, residual and Jacobian;
 * :mod:`srms_core.sim.error_modes`: the modes of the linearisation (Eq. 28) used by
@@ -58,21 +63,34 @@ Modules (this one composes :class:`Simulator` and re-exports their public names)
 * :mod:`srms_core.sim.stepping`: ``advance`` and the generalised-alpha stepping;
   :mod:`srms_core.sim.reference_method`: scipy's adaptive solvers;
 * :mod:`srms_core.sim.readout`: vectorised state readout, quintic Hermite samples.
+
+Example: a 2 s shoulder slew at 200 N m from the default arm (fixed 0.05 s steps)::
+
+    >>> from srms_core import default_model
+    >>> from srms_core.sim.simulator import Simulator
+    >>> from srms_core.reduced.profiles import SmoothBangBang
+    >>> sim = Simulator(default_model(), step=0.05)
+    >>> sim.set_locked(0, False)
+    >>> sim.set_profile(0, "effort", SmoothBangBang(200.0, 1.0))
+    >>> states = sim.advance(2.0, [1.0, 2.0])
+    >>> [round(float(s.theta[0]), 6) for s in states]
+    EXAMPLE_THETA
+    >>> sim.statistics()["steps"]
+    EXAMPLE_STEPS
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..model.arm import ArmModel
-from ..model.validation import angles_deg, choice, integer, number
-from ..modes.craig_bampton import DEFAULT_MAX_FREQUENCY, craig_bampton_basis
-from ..modes.ritz_basis import SHAPE_SOURCES, mode_basis
-from ..reduced.joints import DriveParams, Drives, carry_over, check_damping_ratio, modal_damping_matrix
+from ..model.validation import angles_deg
+from ..reduced.joints import Drives
 from ..reduced.tangent_model import ReducedModel
 
 # re-exported (noqa: F401): the names tests, the node and the docs import from srms_core.sim.simulator
-from .equations import FREE_BASE_NEWTON_TOL, MOMENTUM_ROWS, AtTime, Equations  # noqa: F401
-from .error_modes import (
+from .configuration import Configurations
+from .equations import FREE_BASE_NEWTON_TOL, AtTime, Equations  # noqa: F401
+from .error_modes import (  # noqa: F401
     AMPLITUDE_FLOOR,
     ERROR_MODES_MOVE,
     HIGH_MODE_DAMPING,
@@ -81,232 +99,114 @@ from .error_modes import (
     error_ratio,
     linearised_modes,
 )
-from .inputs import InputsMixin
+from .inputs import Inputs
 from .integrators import GeneralizedAlpha
-from .readout import ReadoutMixin, hermite  # noqa: F401
-from .reference_method import REFERENCE_SOLVERS, ReferenceMethodMixin
-from .state import IntegrationError, SimState
-from .stepping import SteppingMixin
+from .readout import Readout, hermite  # noqa: F401
+from .reference_method import REFERENCE_SOLVERS
+from .settings import BASES, DEFAULT_TOL, METHODS, MODE_SETS, SimulatorSettings  # noqa: F401
+from .state import IntegrationError, SimState, SimulatorState
+from .stepping import Stepper
 
-__all__ = ["SimState", "Simulator", "METHODS", "REFERENCE_SOLVERS", "BASES", "MODE_SETS", "IntegrationError"]
+__all__ = ["SimState", "Simulator", "SimulatorSettings", "SimulatorState", "METHODS", "REFERENCE_SOLVERS",
+           "BASES", "MODE_SETS", "IntegrationError"]
 
-#: Shape bases of the reduced model (see :class:`Simulator`).
-BASES = ("craig-bampton", "modes", "clamped-free")
-#: Which configuration's exact modes a joint's state selects (basis 'modes').
-MODE_SETS = ("held", "brakes")
-#: Integration methods.
-METHODS = ("generalized-alpha", "reference")
-#: Default tolerances: generalised-alpha (local error per step of each mode below the
-#: cut-off, relative to that mode's amplitude in the energy norm, and absolute in
-#: kg^0.5 m/s; calibrated against the flexible-multibody reference,
-#: docs/reproduction.md) and scipy's (rtol, atol on the state).
-DEFAULT_TOL = {"generalized-alpha": (1e-6, 1e-9), "reference": (1e-9, 1e-12)}
+#: the read-only attributes of a Simulator that are its settings' fields (attribute: field)
+SETTING_ATTRIBUTES = {"basis_kind": "basis", "max_frequency": "max_frequency", "modes_per_link": "modes_per_link",
+                      "foreshortening": "foreshortening", "damping_ratio": "damping_ratio",
+                      "high_mode_damping": "high_mode_damping", "method": "method",
+                      "reference_solver": "reference_solver", "rtol": "rtol", "atol": "atol",
+                      "mode_set": "mode_set", "source": "source", "tol": "tol"}
 
 
-class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
+class Simulator:
     """Stepping engine for the reduced model with brakes, drives and time-varying commands.
 
     Parameters
     ----------
     arm : ArmModel
         Parameters, initial brakes, base and initial joint angles.
-    basis : {'craig-bampton', 'modes', 'clamped-free'}
-        Link shapes (see the module docstring).
-    max_frequency : float > 0 [rad/s]
-        Cut-off: fixed-interface link modes below it enter the Craig-Bampton basis,
-        and the adaptive step resolves the modes below it (those above are quasi-static).
-    modes_per_link : int, 1..40
-        Shapes per link of the 'modes' and 'clamped-free' bases.
-    foreshortening : bool
-        Second-order axial shortening of the links (geometric nonlinearity).
-    damping_ratio : float in [0, 1)
-        Modal damping ratio of every flexible mode (default 0: conservative).
-    high_mode_damping : float in [0, 10]
-        Damping ratio given to the modes of the linearisation above ``max_frequency``
-        (recomputed as the joints move), so that their vibration, which the basis does
-        not represent, dies out instead of ringing on (a brake engaging under load
-        excites an 830 Hz joint-spring mode that the undamped generalised-alpha method
-        with rho_inf near 1 would carry for ever); their quasi-static deflection is kept.
-        Default 0.01: measured on the 2000 N m slew against the reference, peak -0.97 %,
-        RMS error 1.0 % of the peak (0: +0.6 %, 6.1 %; 1: -2.1 %, 10 %).
-    method : {'generalized-alpha', 'reference'} or one of REFERENCE_SOLVERS
-    step : float [s], optional
-        Fixed step of the generalised-alpha method (None: error-controlled).
-    rho_inf : float in [0, 1]
-        Spectral radius of the generalised-alpha method at infinite frequency.
-    rtol, atol : float, optional
-        Tolerances (defaults in :data:`DEFAULT_TOL`).
-    max_step : float [s]
-        Largest adaptive step.
-    reference_solver : one of REFERENCE_SOLVERS
-    drive_params : DriveParams, optional
-    modes_at_deg : 3 floats [deg], optional
-        Joint angles of the mode sets ('modes' basis) and of the linearisation that
-        defines the modal damping and the error norm (default: the arm's).
-    mode_set : {'held', 'brakes'}
-        'modes' basis: 'held' lets a joint under a rate or position servo take the
-        locked configuration's modes.
-    source : {'poly', 'exact', 'clamped-free'}, tol : float
-        Shape representation of the 'modes' basis (polynomial tolerance, Section 6.2).
+    settings : SimulatorSettings, optional
+        Basis, mode resolution, damping and integrator (see :class:`SimulatorSettings`).
+    **options : the fields of :class:`SimulatorSettings` (basis, max_frequency, modes_per_link,
+        foreshortening, damping_ratio, high_mode_damping, method, step, rho_inf, rtol, atol,
+        max_step, reference_solver, drive_params, modes_at_deg, mode_set, source, tol),
+        which build the settings (with ``settings``: replace its fields).
+
+    Attributes
+    ----------
+    arm, drives, integrator : the arm, the joint drives and the generalised-alpha integrator;
+    simulator_settings : SimulatorSettings
+    current : SimulatorState
+        The one mutable state (its collaborators ``configs``, ``inputs``, ``stepper``,
+        ``readout`` change and read it).
+    basis_kind, max_frequency, ... : the settings' fields (read-only); ``step``,
+        ``max_step`` (see :meth:`set_step`), ``time`` [s] and the statistics ``n_steps``,
+        ``n_rejected``, ``n_rhs``, ``n_damped`` of the state.
     """
 
-    def __init__(self, arm: ArmModel, *, basis: str = "craig-bampton",
-                 max_frequency: float = DEFAULT_MAX_FREQUENCY, modes_per_link: int = 1,
-                 foreshortening: bool = True, damping_ratio: float = 0.0, method: str = "generalized-alpha",
-                 step: float | None = None, rho_inf: float = 0.98, rtol: float | None = None,
-                 atol: float | None = None, max_step: float = 0.1, reference_solver: str = "DOP853",
-                 drive_params: DriveParams | None = None, modes_at_deg=None, mode_set: str = "held",
-                 source: str = "poly", tol: float = 1e-3, high_mode_damping: float = HIGH_MODE_DAMPING):
+    def __init__(self, arm: ArmModel, settings: SimulatorSettings | None = None, **options):
         if not isinstance(arm, ArmModel):
             raise ValueError(f"arm must be an srms_core.ArmModel, got {type(arm).__name__}")
-        choice("basis", basis, BASES)
-        modes_per_link = integer("modes_per_link", modes_per_link, 1, 40)
-        if method in REFERENCE_SOLVERS:
-            method, reference_solver = "reference", method
-        choice("method", method, METHODS + REFERENCE_SOLVERS)
-        choice("reference_solver", reference_solver, REFERENCE_SOLVERS)
-        choice("source", source, SHAPE_SOURCES)
-        choice("mode_set", mode_set, MODE_SETS)
-        if not isinstance(foreshortening, (bool, np.bool_)):
-            raise ValueError(f"foreshortening must be a boolean, got {foreshortening!r}")
+        if settings is None:
+            settings = SimulatorSettings(**options)
+        elif not isinstance(settings, SimulatorSettings):
+            raise ValueError(f"settings must be an srms_core.sim.settings.SimulatorSettings, "
+                             f"got {type(settings).__name__}")
+        elif options:
+            settings = settings.replace(**options)
         self.arm = arm
-        self.basis_kind = basis
-        self.max_frequency = number("max_frequency", max_frequency, 0.0, 1e9, low_open=True, unit="rad/s")
-        self.modes_per_link = int(modes_per_link)
-        self.foreshortening = bool(foreshortening)
-        self.damping_ratio = check_damping_ratio(damping_ratio)
-        self.high_mode_damping = number("high_mode_damping", high_mode_damping, 0.0, 10.0, unit="1")
-        self.method = method
-        self.reference_solver = reference_solver
-        r0, a0 = DEFAULT_TOL[method]
-        self.rtol = number("rtol", r0 if rtol is None else rtol, 0.0, 0.1, low_open=True, unit="1")
-        self.atol = number("atol", a0 if atol is None else atol, 0.0, 1.0, low_open=True, unit="state units")
-        self.step = None if step is None else number("step", step, 0.0, 10.0, low_open=True, unit="s")
-        self.max_step = number("max_step", max_step, 0.0, 10.0, low_open=True, unit="s")
-        self.integrator = GeneralizedAlpha(rho_inf)
-        self.mode_set = mode_set
-        self.source, self.tol = source, tol
-        self.modes_at_deg = angles_deg("modes_at_deg", arm.theta_deg if modes_at_deg is None else modes_at_deg)
-        self.drives = Drives(drive_params)
-        self._cache: dict = {}
-        self._bases: dict = {}
-        self._key = None
-        self.n_rhs = 0
-        self.n_steps = 0
-        self.n_rejected = 0
-        self.n_damped = 0
+        self.simulator_settings = settings
+        self.integrator = GeneralizedAlpha(settings.rho_inf)
+        self.modes_at_deg = settings.modes_at_deg if settings.modes_at_deg is not None else \
+            angles_deg("modes_at_deg", arm.theta_deg)
+        self.drives = Drives(settings.drive_params)
+        self.current = SimulatorState(step=settings.step, max_step=settings.max_step)
+        self.configs = Configurations(arm, settings, self.modes_at_deg, self.drives, self.integrator)
+        self.inputs = Inputs(self.current, self.configs, self.drives)
+        self.readout = Readout(arm, self.drives, self.current)
+        self.stepper = Stepper(self.current, self.configs, self.drives, self.integrator, settings, self.readout)
         self.reset()
 
-    # -- configuration ----------------------------------------------------------------------
-    def _mode_set_locked(self, locked) -> tuple:
-        if self.basis_kind != "modes" or self.mode_set == "brakes":
-            return tuple(locked) if self.basis_kind == "modes" else ()
-        return tuple(bool(b) or self.drives.mode[j] in ("velocity", "position") for j, b in enumerate(locked))
+    # -- state and settings -----------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self.current.time
 
-    def _basis(self, ms_locked):
-        if ms_locked not in self._bases:
-            if self.basis_kind == "craig-bampton":
-                b = craig_bampton_basis(self.arm, self.max_frequency)
-            else:
-                src = "clamped-free" if self.basis_kind == "clamped-free" else self.source
-                ms_arm = self.arm.with_configuration(locked=ms_locked or self.arm.locked,
-                                                     theta_deg=self.modes_at_deg)
-                b = mode_basis(ms_arm, self.modes_per_link, src, self.tol)
-            self._bases[ms_locked] = b
-        return self._bases[ms_locked]
+    @property
+    def step(self):
+        """Fixed step [s] of the generalised-alpha method (None: error-controlled)."""
+        return self.current.step
 
-    def _config(self, key):
-        """(ReducedModel, damping matrix or None, modal analysis) of a key (brakes,
-        mode-set brakes), cached."""
-        if key not in self._cache:
-            locked, ms_locked = key
-            model = ReducedModel(self.arm.with_configuration(locked=locked), self._basis(ms_locked),
-                                 foreshortening=self.foreshortening)
-            theta = np.radians(self.modes_at_deg)
-            C = modal_damping_matrix(model, self.damping_ratio, theta)
-            self._cache[key] = (model, C)
-        return self._cache[key]
+    @property
+    def max_step(self) -> float:
+        """Largest adaptive step [s]."""
+        return self.current.max_step
 
-    def _error_modes(self, theta=None):
-        """(omega (f,), B (k, nq), (nf, nr), theta, C_high, P_kept): the modes of the step
-        control at the joint angles ``theta`` [rad] (default the present ones;
-        :func:`srms_core.sim.error_modes.linearised_modes`), joints under a rate or
-        position servo held by their brake stiffness.  Cached per configuration,
-        servo state and angles rounded to ERROR_MODES_MOVE; recomputed when the
-        joints have moved by ERROR_MODES_MOVE since (a mode set of other angles would
-        let the modes above the cut-off leak into the error of those below)."""
-        if theta is None:
-            theta = self._q[self._model.layout.theta]
-        theta = np.round(np.asarray(theta, dtype=float) / ERROR_MODES_MOVE) * ERROR_MODES_MOVE
-        servo = tuple(not self._locked[j] and self.drives.mode[j] in ("velocity", "position") for j in range(3))
-        key = ("error", self._key, servo, tuple(theta))
-        if key not in self._cache:
-            lk = np.asarray(self.arm.values["joints.locked_stiffness"], float)
-            w, B, counts, C_high, P_kept = linearised_modes(self._model, theta, servo, lk, self.max_frequency,
-                                                            self.high_mode_damping)
-            if len(self._cache) > 4096:                        # bounded: long slews revisit few angles
-                self._cache = {k: v for k, v in self._cache.items() if k[0] != "error"}
-            self._cache[key] = (w, B, counts, theta, C_high, P_kept)
-        return self._cache[key]
-
-    def _install(self, key, q, qd):
-        """Make configuration ``key`` current with the state (q, q')."""
-        self._key = key
-        self._locked = key[0]
-        self._model, self._C = self._config(key)
-        m = self._model
-        self._q = np.array(q, dtype=float)
-        self._v = np.array(qd, dtype=float)
-        p0 = None
-        if m.free:
-            M = m.mass_matrix(self._q)
-            p = M @ self._v
-            p0 = np.array([p[0], p[1], p[2] + self._q[0] * p[1] - self._q[1] * p[0]])
-        self._eq = Equations(m, self._held, self.drives, self._C, self._locked, p0)
-        self._restart()
-
-    def _restart(self):
-        """Consistent accelerations at the current state (after any change of the
-        equations: the generalised-alpha history starts afresh)."""
-        self._modal = self._error_modes()
-        self._eq.set_high_damping(self._modal[4])
-        self._qdd = self._eq.acceleration(self.time, self._q, self._v)
-        self._a = self._qdd.copy()
-        self.integrator.reset_jacobian()
-        self._solver = None
-
-    def _switch(self, locked: tuple) -> None:
-        key = (tuple(locked), self._mode_set_locked(locked))
-        if key == self._key:
-            self._eq = Equations(self._model, self._held, self.drives, self._C, self._locked, self._eq.p0)
-            self._restart()
-            return
-        old = self._model
-        q, qd = self._q, self._v
-        new = self._config(key)[0]
-        if new.basis is not old.basis:
-            q, qd = carry_over(old, new, q, qd)
-        self._install(key, q, qd)
+    n_steps = property(lambda self: self.current.n_steps, doc="Steps taken.")
+    n_rejected = property(lambda self: self.current.n_rejected, doc="Steps rejected.")
+    n_rhs = property(lambda self: self.current.n_rhs, doc="Right-hand sides / Newton residuals.")
+    n_damped = property(lambda self: self.current.n_damped, doc="Steps of the damped Newton fallback.")
 
     @property
     def model(self) -> ReducedModel:
         """The reduced model of the current brake configuration."""
-        return self._model
+        return self.current.model
 
     @property
     def locked(self) -> tuple:
         """Current brake states (3 bool, True = locked)."""
-        return self._locked
+        return self.current.locked
 
     @property
     def mode_set_locked(self) -> tuple:
         """Brake states of the configuration whose exact modes are in use ('modes' basis)."""
-        return self._key[1] if self.basis_kind == "modes" else self._locked
+        return self.current.key[1] if self.basis_kind == "modes" else self.current.locked
 
     @property
     def modal_labels(self) -> list:
         """Names of the elastic coordinates, link 1 first."""
-        return list(self._model.basis.labels)
+        return list(self.current.model.basis.labels)
 
     def settings(self) -> dict:
         """The model and integration settings (JSON-ready, for reports)."""
@@ -330,11 +230,86 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
     def reset(self) -> None:
         """Back to t = 0: the arm's brakes and joint angles, at rest, undeformed,
         drives off ('none')."""
-        for j in range(3):
-            self.drives.set_command(j, "none")
-        self.time = 0.0
-        locked = tuple(bool(b) for b in self.arm.locked)
-        key = (locked, self._mode_set_locked(locked))
-        model = self._config(key)[0]
-        self._held = np.array(self.arm.theta, dtype=float)
-        self._install(key, model.q_reference(self.arm.theta), np.zeros(model.nq))
+        self.configs.reset(self.current)
+
+    # -- time integration and readout (srms_core.sim.stepping, srms_core.sim.readout) -------
+    def advance(self, dt: float, sample_times=None):
+        """Integrate ``dt`` >= 0 seconds with the present inputs; the list of
+        :class:`SimState` at the increasing ``sample_times`` in (t, t + dt] [s], or None
+        (:meth:`srms_core.sim.stepping.Stepper.advance`)."""
+        return self.stepper.advance(dt, sample_times)
+
+    def state(self) -> SimState:
+        """The current :class:`SimState`."""
+        return self.readout.state()
+
+    # -- inputs (srms_core.sim.inputs.Inputs documents each) --------------------------------
+    def set_locked(self, j, locked) -> None:
+        """Apply (``locked=True``) or release joint ``j``'s brake (j in 0..2); applying
+        holds the current joint angle (:meth:`Inputs.set_locked`)."""
+        self.inputs.set_locked(j, locked)
+
+    def set_command(self, j, mode: str, value: float = 0.0, ramp: float = 0.0) -> None:
+        """Drive command of joint ``j`` (0..2): ``mode`` 'effort' [N m], 'velocity'
+        [rad/s], 'position' [rad] or 'none'; ``ramp`` [s]: a first-order hold to the new
+        value (:meth:`Inputs.set_command`)."""
+        self.inputs.set_command(j, mode, value, ramp)
+
+    def set_commands(self, commands, ramp: float = 0.0) -> None:
+        """Several commands [(j, mode, value)] at once, all or nothing (:meth:`Inputs.set_commands`)."""
+        self.inputs.set_commands(commands, ramp)
+
+    def set_profile(self, j, mode: str, profile) -> None:
+        """A time-varying setpoint (:mod:`srms_core.reduced.profiles`) for joint ``j``."""
+        self.inputs.set_profile(j, mode, profile)
+
+    def set_profiles(self, profiles) -> None:
+        """Several time-varying setpoints [(j, mode, profile)] at once, all or nothing
+        (:meth:`Inputs.set_profiles`)."""
+        self.inputs.set_profiles(profiles)
+
+    @property
+    def drive_modes(self) -> tuple:
+        """Drive mode of each joint (3 str: 'effort', 'velocity', 'position' or 'none');
+        a locked joint keeps its mode, idle until the release."""
+        return tuple(self.drives.mode)
+
+    @property
+    def drive_setpoints(self) -> np.ndarray:
+        """Commanded targets (3,) [N m, rad/s or rad by mode]: a profile's value at its
+        last definition time (a ramp's end value)."""
+        return self.drives.value
+
+    def drive_torques(self) -> np.ndarray:
+        """Torques (3,) [N m] the drives apply now (zero on locked joints and 'none')."""
+        return self.inputs.drive_torques()
+
+    def check_command(self, j, mode: str, value: float = 0.0) -> None:
+        """ValueError unless the command is within the drive limits (nothing applied)."""
+        self.drives.check(j, mode, value)
+
+    def set_step(self, step=None, max_step=None) -> None:
+        """Fixed step [s] of the generalised-alpha method (None: adaptive) and the
+        largest adaptive step [s]; takes effect at the next step."""
+        self.inputs.set_step(step, max_step)
+
+    def set_modal(self, values, rates=None) -> None:
+        """Set the elastic coordinates (k,) (and rates (k,), default unchanged), link 1 first."""
+        self.inputs.set_modal(values, rates)
+
+    def excite_mode(self, amplitude: float, mode: int = 0) -> None:
+        """Displace the arm (at rest) along flexible mode ``mode`` (0-based) of the
+        linearised model at the current joint angles (:meth:`Inputs.excite_mode`)."""
+        self.inputs.excite_mode(amplitude, mode)
+
+    def set_static_load(self, force) -> None:
+        """Start from rest in the static deflection under a force (2,) [N] at the
+        payload centre G, Shuttle frame (:meth:`Inputs.set_static_load`)."""
+        self.inputs.set_static_load(force)
+
+
+for _attribute, _field in SETTING_ATTRIBUTES.items():
+    setattr(Simulator, _attribute, property(lambda self, f=_field: getattr(self.simulator_settings, f),
+                                            doc=f"The setting ``{_field}`` (:class:`SimulatorSettings`)."))
+
+del _attribute, _field

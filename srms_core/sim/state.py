@@ -1,16 +1,94 @@
-"""What the simulator returns: the state snapshot :class:`SimState` and the
-failure :class:`IntegrationError` (both re-exported by :mod:`srms_core.sim.simulator`)."""
+"""The simulator's state and what it returns: :class:`SimulatorState`, the one mutable state
+a :class:`srms_core.sim.simulator.Simulator` owns and its collaborators (configurations,
+inputs, stepping, readout) receive; the snapshot :class:`SimState` it returns and the failure
+:class:`IntegrationError` (both re-exported by :mod:`srms_core.sim.simulator`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["SimState", "IntegrationError"]
+__all__ = ["SimulatorState", "SimState", "IntegrationError"]
 
 
 class IntegrationError(RuntimeError):
     """The integration failed (the simulator keeps its last good state)."""
+
+
+@dataclass(eq=False)
+class SimulatorState:
+    """Everything of a running simulation that changes (SI units, radians).
+
+    The current brake configuration (``key``, ``locked``, ``model``, ``C``, ``eq``) changes
+    together through :class:`srms_core.sim.configuration.Configurations`; the integrator's
+    state (``q``, ``v``, ``qdd``, ``a``) at ``time`` through the stepping.
+
+    Attributes
+    ----------
+    time : float [s]
+    q, v, qdd : ndarray (nq,)
+        Coordinates of the current model (Shuttle pose on the free base, joint angles,
+        elastic coordinates), their rates and accelerations q''.
+    a : ndarray (nq,)
+        The generalised-alpha method's algorithmic acceleration.
+    held : ndarray (3,) [rad]
+        Held joint angles: the joint springs act about them (a brake holds the angle at
+        which it engaged).
+    locked : tuple of 3 bool
+        Brake states (True = locked).
+    key : tuple
+        The configuration: (brake states, brake states of the mode set in use).
+    model : ReducedModel
+        The reduced model of the configuration.
+    C : ndarray (nq, nq) or None
+        Its modal damping matrix (None: undamped).
+    eq : Equations
+        The equations of motion of the configuration (:mod:`srms_core.sim.equations`).
+    modal : tuple
+        The error modes at the present joint angles
+        (:meth:`srms_core.sim.configuration.Configurations.error_modes`).
+    step : float [s] or None
+        Fixed step of the generalised-alpha method (None: error-controlled).
+    max_step : float [s]
+        Largest adaptive step.
+    h : float [s] or None
+        The adaptive step to try next (None: an initial one).
+    solver, solver_stop
+        The reference method's scipy solver kept alive across calls, and its end time.
+    n_steps, n_rejected, n_rhs, n_damped : int
+        Statistics: steps, rejected steps, residual evaluations, damped Newton steps.
+    """
+
+    step: float | None = None
+    max_step: float = 0.1
+    time: float = 0.0
+    q: np.ndarray = None
+    v: np.ndarray = None
+    qdd: np.ndarray = None
+    a: np.ndarray = None
+    held: np.ndarray = None
+    locked: tuple = None
+    key: tuple = None
+    model: object = None
+    C: np.ndarray = None
+    eq: object = None
+    modal: tuple = None
+    h: float | None = None
+    solver: object = None
+    solver_stop: float | None = None
+    n_steps: int = 0
+    n_rejected: int = 0
+    n_rhs: int = 0
+    n_damped: int = 0
+    q_ref_key: tuple = None
+    q_ref_value: np.ndarray = None
+
+    def q_ref(self) -> np.ndarray:
+        """The model's rest coordinates at the held angles (cached: read every step)."""
+        key = (id(self.model), tuple(np.asarray(self.held, dtype=float).ravel()))
+        if self.q_ref_key != key:
+            self.q_ref_key, self.q_ref_value = key, self.model.q_reference(self.held)
+        return self.q_ref_value
 
 
 @dataclass

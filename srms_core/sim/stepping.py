@@ -24,13 +24,32 @@ from .equations import AtTime
 from .error_modes import AMPLITUDE_FLOOR, ERROR_MODES_MOVE, RESOLVE_FRACTION, RESOLVE_MAX_FACTOR, error_ratio
 from .integrators import NewtonFailure
 from .readout import hermite
+from .reference_method import advance_reference
 from .state import IntegrationError
 
-__all__ = ["SteppingMixin"]
+__all__ = ["Stepper"]
 
 
-class SteppingMixin:
-    """Time integration of :class:`srms_core.sim.simulator.Simulator`."""
+class Stepper:
+    """Time integration of :class:`srms_core.sim.simulator.Simulator`: advances its
+    :class:`srms_core.sim.state.SimulatorState` ``st``.
+
+    Parameters
+    ----------
+    st : SimulatorState
+    configs : srms_core.sim.configuration.Configurations
+        The error modes of the step control.
+    drives : srms_core.reduced.joints.Drives
+    integrator : srms_core.sim.integrators.GeneralizedAlpha
+    settings : srms_core.sim.settings.SimulatorSettings
+        Method, tolerances and cut-off.
+    readout : srms_core.sim.readout.Readout
+        The states at the samples.
+    """
+
+    def __init__(self, st, configs, drives, integrator, settings, readout):
+        self.st, self.configs, self.drives, self.integrator = st, configs, drives, integrator
+        self.settings, self.readout = settings, readout
 
     def advance(self, dt: float, sample_times=None):
         """Integrate ``dt`` seconds with the present inputs.
@@ -46,7 +65,7 @@ class SteppingMixin:
         list[SimState] at ``sample_times``, or None.
         """
         dt = number("dt", dt, 0.0, unit="s")
-        t0, t1 = self.time, self.time + float(dt)
+        t0, t1 = self.st.time, self.st.time + float(dt)
         te = None
         if sample_times is not None:
             te = floats(sample_times)
@@ -58,18 +77,18 @@ class SteppingMixin:
                                  f"got {excerpt(sample_times)}")
             te = np.clip(te, t0, t1)
         if dt == 0:
-            return None if te is None else [self.state() for _ in te]
+            return None if te is None else [self.readout.state() for _ in te]
         samples = [] if te is not None else None
-        if self.method == "reference":
-            self._advance_reference(t1, te, samples)
+        if self.settings.method == "reference":
+            advance_reference(self.st, self.drives, self.settings, t1, te, samples)
         else:
-            self._advance_alpha(t1, te, samples)
+            self.advance_alpha(t1, te, samples)
         if samples is None:
             return None
-        return self._states(np.array([s[0] for s in samples]), np.array([s[1] for s in samples]),
-                            np.array([s[2] for s in samples]))
+        return self.readout.states(np.array([s[0] for s in samples]), np.array([s[1] for s in samples]),
+                                   np.array([s[2] for s in samples]))
 
-    def _error_norm(self, e, q, qd):
+    def error_norm(self, e, q, qd):
         """The local error against the tolerance, per mode below the cut-off, in the
         energy norm: a flexible mode's error omega_k |e_k| (kg^0.5 m/s) is held to
         atol + rtol times its own amplitude sqrt(omega_k^2 z_k^2 + z_k'^2) (the square
@@ -80,39 +99,34 @@ class SteppingMixin:
         least RESOLVE_FRACTION of the largest amplitude and lies below RESOLVE_MAX_FACTOR
         times the cut-off (then it is the motion: held to the same tolerance).
         Rigid-body and mechanism modes: |e_k| against atol + rtol |z_k|."""
-        theta = q[self._model.layout.theta]
-        if np.max(np.abs(theta - self._modal[3])) > ERROR_MODES_MOVE:
-            self._modal = self._error_modes(theta)
-            self._eq.set_high_damping(self._modal[4])
-        w, B, (nf, nr) = self._modal[:3]
-        ratio = fast_step.error_ratio if self._eq.compiled is not None else error_ratio
-        return ratio(w, B, nf, nr, q, self._q_ref(), qd, e, self.atol, self.rtol, AMPLITUDE_FLOOR,
-                     RESOLVE_FRACTION, RESOLVE_MAX_FACTOR * self.max_frequency)
+        st, cfg = self.st, self.settings
+        theta = q[st.model.layout.theta]
+        if np.max(np.abs(theta - st.modal[3])) > ERROR_MODES_MOVE:
+            st.modal = self.configs.error_modes(self.st, theta)
+            st.eq.set_high_damping(st.modal[4])
+        w, B, (nf, nr) = st.modal[:3]
+        ratio = fast_step.error_ratio if st.eq.compiled is not None else error_ratio
+        return ratio(w, B, nf, nr, q, st.q_ref(), qd, e, cfg.atol, cfg.rtol, AMPLITUDE_FLOOR, RESOLVE_FRACTION,
+                     RESOLVE_MAX_FACTOR * cfg.max_frequency)
 
-    def _servo_mask(self):
+    def servo_mask(self):
         """Coordinates under a rate or position servo (boolean, (nq,))."""
-        mask = np.zeros(self._model.nq, dtype=bool)
-        th = self._model.layout.theta
+        mask = np.zeros(self.st.model.nq, dtype=bool)
+        th = self.st.model.layout.theta
         for j in range(3):
-            mask[th[j]] = not self._locked[j] and self.drives.mode[j] in ("velocity", "position")
+            mask[th[j]] = not self.st.locked[j] and self.drives.mode[j] in ("velocity", "position")
         return mask
 
-    def _q_ref(self):
-        """The model's rest coordinates at the held angles (cached: read every step)."""
-        key = (id(self._model), tuple(np.asarray(self._held, dtype=float).ravel()))
-        if getattr(self, "_q_ref_key", None) != key:
-            self._q_ref_key, self._q_ref_value = key, self._model.q_reference(self._held)
-        return self._q_ref_value
-
-    def _advance_alpha(self, t_end, te, samples):
-        ga, eq = self.integrator, self._eq
+    def advance_alpha(self, t_end, te, samples):
+        st, ga = self.st, self.integrator
+        eq = st.eq
         breaks, jumps = self.drives.breaks()
-        fixed = self.step is not None
-        h = self.step if fixed else getattr(self, "_h", None) or self._initial_step()
+        fixed = st.step is not None
+        h = st.step if fixed else st.h or self.initial_step()
         k = 0
-        servo = self._servo_mask() if te is not None else None   # the drives do not change within a call
-        while self.time < t_end - 1e-12 * max(1.0, t_end):
-            t = self.time
+        servo = self.servo_mask() if te is not None else None   # the drives do not change within a call
+        while st.time < t_end - 1e-12 * max(1.0, t_end):
+            t = st.time
             nb = [b for b in breaks if t + 1e-12 < b < t_end]
             stop = min([t_end] + nb)
             if te is not None and k < len(te) and not fixed and te[k] < t + h and \
@@ -130,72 +144,72 @@ class SteppingMixin:
             sys_t = AtTime(eq, t_force)
             try:
                 try:
-                    r = ga.step(sys_t, t, self._q, self._v, self._qdd, self._a, hh)
+                    r = ga.step(sys_t, t, st.q, st.v, st.qdd, st.a, hh)
                 except NewtonFailure:
-                    r = ga.step_damped(sys_t, t, self._q, self._v, self._qdd, self._a, hh)
+                    r = ga.step_damped(sys_t, t, st.q, st.v, st.qdd, st.a, hh)
                     ga.reset_jacobian()
-                    self.n_damped += 1
+                    st.n_damped += 1
             except NewtonFailure as e:
                 # a stiff transient (a saturating servo, a torque step): smaller steps; a fixed
                 # step is covered by error-controlled substeps that end on its own end time
                 if fixed:
-                    self.n_rejected += 1
+                    st.n_rejected += 1
                     n_before = len(samples) if samples is not None else 0
-                    step, self.step, self._h = self.step, None, 0.25 * hh
+                    step, st.step, st.h = st.step, None, 0.25 * hh
                     sub = None if te is None else te[k:][te[k:] <= t + hh + 1e-12 * max(1.0, t + hh)]
                     try:
-                        self._advance_alpha(t + hh, sub, samples)
+                        self.advance_alpha(t + hh, sub, samples)
                     finally:
-                        self.step = step
+                        st.step = step
                     if samples is not None:
                         k += len(samples) - n_before
                     continue
                 if hh > 1e-6:
                     h = 0.25 * hh
-                    self.n_rejected += 1
+                    st.n_rejected += 1
                     continue
                 raise IntegrationError(str(e)) from None
-            if self.step is None:
-                err = self._error_norm(ga.error_estimate(hh, self._qdd, r.qdd), r.q, r.qd)
+            if st.step is None:
+                err = self.error_norm(ga.error_estimate(hh, st.qdd, r.qdd), r.q, r.qd)
                 fac = 0.9 * err ** (-1.0 / 3.0) if err > 0 else 2.0
                 if not err <= 1.0:                       # a NaN too
                     if hh <= 1e-9:
                         raise IntegrationError(f"the local error estimate is {err:g} even at a step of "
                                                f"{hh:g} s at t = {t:.6g} s")
                     h = hh * max(0.2, fac) if math.isfinite(fac) else 0.25 * hh
-                    self.n_rejected += 1
+                    st.n_rejected += 1
                     continue
-                cand = min(self.max_step, hh * min(2.0, max(0.3, fac)))
+                cand = min(st.max_step, hh * min(2.0, max(0.3, fac)))
                 if hh < h:                               # a step clipped at a break or the end
                     h = min(h, cand) if fac < 1.0 else h
                 elif not 0.9 <= fac <= 1.25:             # hysteresis: keep h and the Newton matrix
                     h = cand
-            q0, v0, a0 = self._q, self._v, self._qdd
-            self._q, self._v, self._qdd, self._a = r.q, r.qd, r.qdd, r.a
-            self.time = t_eval if stop - t_eval > 1e-12 else stop
-            self.n_steps += 1
-            self.n_rhs += r.iterations
-            if te is not None and k < len(te) and te[k] <= self.time + 1e-12:
-                k1 = k + int(np.searchsorted(te[k:], self.time + 1e-12, side="right"))
+            q0, v0, a0 = st.q, st.v, st.qdd
+            st.q, st.v, st.qdd, st.a = r.q, r.qd, r.qdd, r.a
+            st.time = t_eval if stop - t_eval > 1e-12 else stop
+            st.n_steps += 1
+            st.n_rhs += r.iterations
+            if te is not None and k < len(te) and te[k] <= st.time + 1e-12:
+                k1 = k + int(np.searchsorted(te[k:], st.time + 1e-12, side="right"))
                 s = np.clip((te[k:k1] - t) / hh, 0.0, 1.0)      # the samples of this step, at once
-                P = self._modal[5]        # accelerations of the kept modes only (error_modes)
-                Qs, Vs = hermite(q0, v0, P @ a0, self._q, self._v, P @ self._qdd, hh, s, servo,
+                P = st.modal[5]        # accelerations of the kept modes only (error_modes)
+                Qs, Vs = hermite(q0, v0, P @ a0, st.q, st.v, P @ st.qdd, hh, s, servo,
                                  compiled=eq.compiled is not None)
                 for i in range(k1 - k):
                     vs = eq.project(Qs[i], Vs[i]) if eq.momentum_rows and 0.0 < s[i] < 1.0 else Vs[i]
                     samples.append((te[k + i], Qs[i], vs))
                 k = k1
             if at_jump:
-                self._qdd = eq.acceleration(self.time, self._q, self._v)
-                self._a = self._qdd.copy()
+                st.qdd = eq.acceleration(st.time, st.q, st.v)
+                st.a = st.qdd.copy()
                 ga.reset_jacobian()
-        if self.step is None:
-            self._h = h
+        if st.step is None:
+            st.h = h
         if te is not None:
             while k < len(te):
-                samples.append((te[k], self._q.copy(), self._v.copy()))
+                samples.append((te[k], st.q.copy(), st.v.copy()))
                 k += 1
 
-    def _initial_step(self):
-        w, _, (nf, _) = self._modal[:3]
-        return min(self.max_step, 0.02 / float(np.max(w[:nf]))) if nf else self.max_step
+    def initial_step(self):
+        w, _, (nf, _) = self.st.modal[:3]
+        return min(self.st.max_step, 0.02 / float(np.max(w[:nf]))) if nf else self.st.max_step
