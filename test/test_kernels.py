@@ -13,6 +13,7 @@ import pytest
 import srms_core
 from srms_core.reduced import kernels
 from srms_core.sim.simulator import Simulator
+from srms_core.sim.backend import NUMPY
 from srms_core.reduced.profiles import StepBangBang
 
 needs_numba = pytest.mark.skipif(not kernels.AVAILABLE, reason="numba not installed (the 'fast' extra)")
@@ -52,7 +53,7 @@ def test_compiled_newton_gives_the_python_trajectory(base):
         sim = Simulator(arm, step=0.005)              # the same steps: only the Newton loops differ
         sim.set_profile(0, "effort", StepBangBang(500.0, 1.0))
         if not compiled:
-            sim.current.eq.compiled = None                   # GeneralizedAlpha's Python Newton loop
+            sim.current.eq.use_backend(NUMPY)             # GeneralizedAlpha's Python Newton loop, numpy norm
         out = sim.advance(3.0, [1.0, 2.0, 3.0])
         runs.append((np.array([s.tip_deflection for s in out]), sim.n_steps))
     (a, na), (b, nb) = runs

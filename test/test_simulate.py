@@ -15,6 +15,7 @@ import scipy.optimize
 
 import srms_core
 import srms_core.sim.scenarios
+from srms_core.sim.backend import NUMPY
 from srms_core.sim.simulator import IntegrationError, Simulator
 from srms_core.reduced.profiles import Ramp, SmoothBangBang, StepBangBang, Table, read_command_file
 from srms_core.reduced.joints import DriveParams, saturate
@@ -704,7 +705,7 @@ def test_an_integration_failure_is_an_integration_error_and_keeps_the_state(step
     sim.set_static_load(LOAD)
     before = sim.state()
     eq = sim.current.eq
-    eq.compiled = None
+    eq.use_backend(NUMPY)
     eq.residual = lambda t, q, qd, qdd: np.full(len(q), np.nan)     # equations that no step can solve
     with pytest.raises(IntegrationError, match="converge"):
         sim.advance(0.01)

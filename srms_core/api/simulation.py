@@ -16,6 +16,7 @@ from ..model.arm import ArmModel
 from ..model.validation import number
 from ..reduced.profiles import SmoothBangBang, StepBangBang, Table, read_command_file
 from ..sim.scenarios import JOINT_NAMES, MAX_DURATION, released, residual_vibration, run
+from ..sim.settings import SimulatorSettings
 from ..sim.simulator import Simulator
 
 __all__ = ["simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate"]
@@ -62,7 +63,7 @@ def parse_rate(text) -> tuple[int, float, float, float | None]:
 
 def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, initial_modal=None,
                     progress=None, *, smooth_bang_bang=None, command_file=None, initial_static_load=None,
-                    sample_dt: float | None = None, **sim_kw) -> dict:
+                    sample_dt: float | None = None, settings: SimulatorSettings | None = None, **sim_kw) -> dict:
     """JSON-ready time series of a simulation (schema ``srms.simulate/1``).
 
     Parameters
@@ -84,8 +85,10 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     progress : callable(fraction in [0, 1]), optional
     sample_dt : float [s], optional
         Output interval (default duration / 1000, at most 0.5 s).
-    **sim_kw : options of :class:`Simulator` (basis, max_frequency, modes_per_link,
-        foreshortening, damping_ratio, method, step, rtol, atol, rho_inf, ...).
+    settings : SimulatorSettings, optional
+        The simulator's settings; ``**sim_kw``: its fields (basis, max_frequency,
+        modes_per_link, foreshortening, damping_ratio, method, step, rtol, atol, rho_inf, ...),
+        which build the settings (with ``settings``: replace its fields).
 
     Returns
     -------
@@ -107,7 +110,8 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
                          "one input per joint")
     if initial_static_load is not None and (used or initial_modal is not None):
         raise ValueError("initial_static_load starts a free vibration: it takes no slew input and no initial_modal")
-    sim = Simulator(released(arm, used), **sim_kw)
+    settings = SimulatorSettings(**sim_kw) if settings is None else settings.replace(**sim_kw)
+    sim = Simulator(released(arm, used), settings=settings)
     events = []
     if bb:
         sim.set_profile(bb[0] - 1, "effort", StepBangBang(bb[1], bb[2]))

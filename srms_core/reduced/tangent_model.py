@@ -164,6 +164,12 @@ class ReducedModel(ChainKinematics):
             short = (e1, e2, self.i1.D, self.i2.D) if self.foreshortening else None
             self._sparse = kernels.SparseExpansion(self._view, self.expansion, short)
 
+    @property
+    def sparse_expansion(self):
+        """The inertia expansion in the layout of the compiled kernels
+        (:class:`srms_core.reduced.kernels.SparseExpansion`; None without numba)."""
+        return self._sparse
+
     def with_integrals(self, i1: LinkIntegrals, i2: LinkIntegrals) -> "ReducedModel":
         """A new model of the same arm, basis and options with the shape integrals
         ``i1``, ``i2`` of link 1 and link 2 (this model is unchanged)."""

@@ -6,7 +6,8 @@ accelerations and, on the free base, the momentum rows.
 angles, the drives and the damping; :class:`AtTime` freezes its inputs at one
 time (the left limit at a jump of a setpoint).  The generalised-alpha method
 (:mod:`srms_core.sim.integrators`) and scipy's solvers (:mod:`srms_core.sim.reference_method`)
-call them; :mod:`srms_core.sim.fast_step` compiles the same arithmetic.
+call them; :mod:`srms_core.sim.fast_step` compiles the same arithmetic (the ``backend`` of
+:mod:`srms_core.sim.backend` says which runs).
 """
 from __future__ import annotations
 
@@ -14,12 +15,10 @@ import numpy as np
 import scipy.linalg
 
 from ..reduced.tangent_model import charge_rows
-from . import fast_step
+from .backend import backend_for
 
-__all__ = ["Equations", "AtTime", "MOMENTUM_ROWS", "FREE_BASE_NEWTON_TOL"]
+__all__ = ["Equations", "AtTime", "FREE_BASE_NEWTON_TOL"]
 
-#: Free base: the Shuttle's three equations integrated in their conserved form (momentum rows).
-MOMENTUM_ROWS = True
 #: Newton tolerance [m, rad] of the free base's momentum-row equations (see Equations)
 FREE_BASE_NEWTON_TOL = 1e-13
 
@@ -32,9 +31,13 @@ class Equations:
     conservation of linear and angular momentum (joint torques and damping are
     internal).  They are integrated in their conserved form, C(q) q' = p0, and
     eliminated from the arm's equations (Schur complement), so the Shuttle's
-    velocities are exact to the Newton tolerance and its accelerations enter no
-    equation (``algebraic`` components: see GeneralizedAlpha.coefficients); Newton
-    then takes at least two iterations (``min_iterations``).
+    velocities are exact to the Newton tolerance; its accelerations keep the
+    generalised-alpha method's coefficients (docs/simulator-notes.md).  Newton then
+    takes at least two iterations (``min_iterations``).
+
+    ``backend`` (:mod:`srms_core.sim.backend`) is the arithmetic of the step:
+    ``compiled`` its arrays of this configuration for the compiled Newton iteration
+    (None: the Python loop); :meth:`use_backend` changes both.
 
     Parameters
     ----------
@@ -62,14 +65,18 @@ class Equations:
         self.unlocked = ~np.asarray(locked)
         self.free = model.free
         self.p0 = p0
-        self.momentum_rows = MOMENTUM_ROWS and self.free
+        self.momentum_rows = self.free
         self.min_iterations = 2 if self.momentum_rows else 1
-        self.algebraic = ()          # the Shuttle coordinates keep the method's coefficients (measured: best)
-        # the momentum rows hold the Shuttle's velocities: energy is conserved to
-        # 1e-7 over 1000 s only if they are solved to rounding (measured)
+        # the momentum rows hold the Shuttle's velocities: solved to rounding, for the
+        # energy to be conserved (docs/simulator-notes.md)
         self.newton_tol = FREE_BASE_NEWTON_TOL if self.momentum_rows else None
-        self.compiled = fast_step.Compiled(self) if (fast_step.AVAILABLE and model._sparse is not None) else None
         self.C_model = C
+        self.use_backend(backend_for(model))
+
+    def use_backend(self, backend) -> None:
+        """Run the equations on ``backend`` (:data:`srms_core.sim.backend.NUMPY` or ``NUMBA``)."""
+        self.backend = backend
+        self.compiled = backend.kernels(self)
 
     def set_high_damping(self, C_high) -> None:
         """Total damping = the model's (modal ratio) + ``C_high`` (the modes above the
@@ -164,7 +171,6 @@ class AtTime:
     def __init__(self, eq, t):
         self.eq, self.t = eq, t
         self.min_iterations = eq.min_iterations
-        self.algebraic = eq.algebraic
         self.newton_tol = eq.newton_tol
         self.compiled = eq.compiled
 

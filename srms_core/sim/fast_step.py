@@ -47,9 +47,14 @@ def _lu_solve(LU, piv, b):
     return x
 
 
-def _eom(q, v, a, short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
-         K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, R):
-    """R(q, q', q'') of the equations of motion (see equations.Equations.residual)."""
+def _eom(q, v, a, inertia, springs, drive, base, R):
+    """R(q, q', q'') of the equations of motion (see equations.Equations.residual), into R;
+    the configuration's arrays in the tuples of :class:`Compiled` (``inertia``, ``springs``,
+    ``drive``, ``base``)."""
+    short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc = inertia
+    K, qh, C, has_c = springs
+    th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac = drive
+    free, p0 = base
     n = q.shape[0]
     M = np.empty((n, n))
     F = np.empty(n)
@@ -98,13 +103,17 @@ def _eom(q, v, a, short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, 
         R[2] = p[2] + q[0] * p[1] - q[1] * p[0] - p0[2]
 
 
-def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, min_it, theta, early, refresh,
-            short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
-            K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, out):
-    """The chord iteration of one step.  Returns (iterations, status, theta, measured):
-    status 0 converged, 1 slow (a fresh Jacobian is wanted), 2 diverged.
-    measured: the contraction theta was measured in this call.
-    out (4, n) receives q1, q'1, q''1, a1."""
+def _newton(q, v, qdd, a, h, coef, lu, control, inertia, springs, drive, base, out):
+    """The chord iteration of one step from (q, q', q'', a) (n,) each, step h [s].  Returns
+    (iterations, status, theta, measured): status 0 converged, 1 slow (a fresh Jacobian is
+    wanted), 2 diverged; measured: the contraction theta was measured in this call.
+    out (4, n) receives q1, q'1, q''1, a1.  Tuples: ``coef`` the method's (alpha_m,
+    alpha_f, beta, gamma) (n,) each, ``lu`` the Newton matrix's (LU, pivots), ``control``
+    (tol, roundoff, max_it, min_it, theta, early, refresh) of the iteration, and the
+    configuration's ``inertia``, ``springs``, ``drive``, ``base`` (:func:`_eom`)."""
+    am, af, bet, gam = coef
+    LU, piv = lu
+    tol, roundoff, max_it, min_it, theta, early, refresh = control
     n = q.shape[0]
     k = np.empty(n)
     scale = np.empty(n)
@@ -131,8 +140,7 @@ def _newton(q, v, qdd, a, h, am, af, bet, gam, LU, piv, tol, roundoff, max_it, m
             a1[i] = a_hist[i] + k[i] * x[i]
             q1[i] = base_q[i] + h * h * bet[i] * a1[i]
             v1[i] = base_v[i] + h * gam[i] * a1[i]
-        _eom(q1, v1, x, short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
-             K, qh, C, has_c, th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac, free, p0, R)
+        _eom(q1, v1, x, inertia, springs, drive, base, R)
         for i in range(n):
             R[i] = -R[i]
         dx = _lu_solve(LU, piv, R)
@@ -264,43 +272,47 @@ else:
 
 class Compiled:
     """The arrays of one configuration (model, springs, damping, drives) in the
-    layout of the compiled step; rebuilt when the configuration changes."""
+    layout of the compiled step, grouped in the tuples the kernels take (``inertia``:
+    the sparse inertia expansion with the foreshortening arrays, ``springs``: stiffness,
+    held coordinates and damping, ``drive``: the drives' gains and limits with the modes
+    and setpoints of the step, ``base``: the free base's momentum rows); rebuilt when the
+    configuration changes."""
 
     def __init__(self, eq):
         m = eq.m
-        sp = m._sparse
-        self.short = sp.shortening is not None
-        if self.short:
-            self.i1, self.i2, self.D1, self.D2 = sp.shortening
+        sp = m.sparse_expansion
+        short = sp.shortening is not None
+        if short:
+            i1, i2, D1, D2 = sp.shortening
         else:
-            self.i1 = self.i2 = np.zeros(0, dtype=np.int64)
-            self.D1 = self.D2 = np.zeros((0, 0))
-        self.arrays = (sp.GT, sp.gptr, sp.gidx, sp.phase0, sp.ir, sp.is_, sp.tptr, sp.rows, sp.cols, sp.vals, sp.Mc)
+            i1 = i2 = np.zeros(0, dtype=np.int64)
+            D1 = D2 = np.zeros((0, 0))
+        self.inertia = (short, i1, i2, D1, D2, sp.GT, sp.gptr, sp.gidx, sp.phase0, sp.ir, sp.is_, sp.tptr, sp.rows,
+                        sp.cols, sp.vals, sp.Mc)
         self.K = np.ascontiguousarray(m.K)
         self.qh = np.ascontiguousarray(eq.q_held)
-        self.has_c = eq.C is not None
-        self.C = np.ascontiguousarray(eq.C) if self.has_c else np.zeros((1, 1))
+        self.set_damping(eq.C)
         self.th = np.ascontiguousarray(m.layout.theta, dtype=np.int64)
         self.unlocked = np.ascontiguousarray(eq.unlocked, dtype=np.bool_)
         p = eq.drives.params
         self.kv, self.kp, self.kd, self.lim = (np.ascontiguousarray(x, dtype=float) for x in
                                                (p.rate_gain, p.position_kp, p.position_kd, p.torque_limit))
-        self.free = bool(eq.momentum_rows)
-        self.p0 = np.ascontiguousarray(eq.p0 if eq.p0 is not None else np.zeros(3), dtype=float)
+        self.base = (bool(eq.momentum_rows),
+                     np.ascontiguousarray(eq.p0 if eq.p0 is not None else np.zeros(3), dtype=float))
         self.drives = eq.drives
 
     def set_damping(self, C) -> None:
-        self.has_c = C is not None
-        self.C = np.ascontiguousarray(C) if self.has_c else np.zeros((1, 1))
+        has_c = C is not None
+        self.springs = (self.K, self.qh, np.ascontiguousarray(C) if has_c else np.zeros((1, 1)), has_c)
 
-    def newton(self, q, v, qdd, a, h, t1, coef, lu, tol, roundoff, max_it, min_it, theta, early, refresh):
+    def newton(self, q, v, qdd, a, h, t1, coef, lu, control):
+        """One step's chord iteration (:func:`_newton`) with the drives' modes and setpoints
+        at ``t1`` [s]: (out (4, n), iterations, status, theta, measured)."""
         d = self.drives
         modes = np.array([MODE_CODE[x] for x in d.mode], dtype=np.int64)
         setp = np.array([d.profile[j](t1) for j in range(3)])
+        drive = (self.th, self.unlocked, modes, setp, self.kv, self.kp, self.kd, self.lim, SATURATION_KNEE)
         out = np.empty((4, len(q)))
-        it, status, theta, measured = _newton_c(q, v, qdd, a, h, *coef, lu[0], lu[1],
-                                      tol, roundoff, max_it, min_it, theta, early, refresh, self.short, self.i1, self.i2, self.D1,
-                                      self.D2, *self.arrays, self.K, self.qh, self.C, self.has_c, self.th,
-                                      self.unlocked, modes, setp, self.kv, self.kp, self.kd, self.lim,
-                                      SATURATION_KNEE, self.free, self.p0, out)
+        it, status, theta, measured = _newton_c(q, v, qdd, a, h, tuple(coef), tuple(lu), control, self.inertia,
+                                                self.springs, drive, self.base, out)
         return out, it, status, theta, measured

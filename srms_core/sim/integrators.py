@@ -31,8 +31,9 @@ The system is any object with
     ``jacobian(t, q, qd, qdd) -> (dR/dq, dR/dqd, dR/dqdd)``, each (n, n),
 
 and optionally ``min_iterations`` (Newton iterations before the convergence test
-may stop; above 1, for algebraic rows, every step iterates until its correction
-is below the tolerance, without the rate-based early stop) and ``newton_tol``
+may stop; above 1, for constraint rows such as the free base's momentum rows, every
+step iterates until its correction is below the tolerance, without the rate-based
+early stop) and ``newton_tol``
 (a tolerance of its own).
 """
 from __future__ import annotations
@@ -90,8 +91,6 @@ class GeneralizedAlpha:
     REFRESH_RATE = 0.1
     #: corrections that stop decreasing below ROUNDOFF * newton_tol are rounding: converged
     ROUNDOFF = 100.0
-    #: gamma of the algebraic components (see :meth:`coefficients`)
-    ALGEBRAIC_GAMMA = 0.6
 
     def __init__(self, rho_inf: float = 0.9, newton_tol: float = 1e-11, max_iterations: int = 12):
         self.rho_inf = number("rho_inf", rho_inf, 0.0, 1.0, unit="1")
@@ -113,23 +112,13 @@ class GeneralizedAlpha:
         self.n_residuals = 0
         self.n_jacobians = 0
 
-    def coefficients(self, n: int, algebraic=()) -> tuple:
-        """(alpha_m, alpha_f, beta, gamma) as vectors (n,): the method's values, and on
-        the ``algebraic`` components (whose velocities a constraint fixes and whose
-        accelerations no equation uses, as the Shuttle coordinates under the momentum
-        rows) alpha_m = alpha_f = 0, gamma = ALGEBRAIC_GAMMA, beta = gamma / 2: their
-        positions advance by the trapezoidal rule on the constrained velocities
-        (second order), and the acceleration recursion's root -(1 - gamma) / gamma
-        stays inside the unit circle."""
-        key = (n, tuple(algebraic))
-        if getattr(self, "_coef_key", None) != key:
+    def coefficients(self, n: int) -> tuple:
+        """(alpha_m, alpha_f, beta, gamma) as vectors (n,) of the method's values (vectors:
+        the compiled iteration takes them per component)."""
+        if getattr(self, "_coef_key", None) != n:
             am, af = np.full(n, self.alpha_m), np.full(n, self.alpha_f)
             bet, gam = np.full(n, self.beta), np.full(n, self.gamma)
-            idx = list(algebraic)
-            if idx:
-                g = self.ALGEBRAIC_GAMMA
-                am[idx], af[idx], bet[idx], gam[idx] = 0.0, 0.0, 0.5 * g, g
-            self._coef_key, self._coef = key, (am, af, bet, gam)
+            self._coef_key, self._coef = n, (am, af, bet, gam)
         return self._coef
 
     def reset_jacobian(self) -> None:
@@ -145,7 +134,7 @@ class GeneralizedAlpha:
             self._jac = system.jacobian(t, q, qd, qdd)
             self.n_jacobians += 1
         Kq, Cq, Mq = self._jac
-        am, af, bet, gam = self.coefficients(len(q), getattr(system, "algebraic", ()))
+        am, af, bet, gam = self.coefficients(len(q))
         k = (1.0 - af) / (1.0 - am)
         S = Mq + Cq * (gam * k * h) + Kq * (bet * k * h * h)       # columns scaled per component
         lu, piv, info = dgetrf(S)
@@ -165,7 +154,7 @@ class GeneralizedAlpha:
         comp = getattr(system, "compiled", None)
         if comp is not None:
             return self._step_compiled(system, comp, t1, q, qd, qdd, a, h)
-        am, af, bet, gam = self.coefficients(len(q), getattr(system, "algebraic", ()))
+        am, af, bet, gam = self.coefficients(len(q))
         k = (1.0 - af) / (1.0 - am)
         base_q = q + h * qd + (h * h * (0.5 - bet)) * a
         base_v = qd + (h * (1.0 - gam)) * a
@@ -229,7 +218,7 @@ class GeneralizedAlpha:
         |S^-1 R(x + l dx)| < |S^-1 R(x)|); the fallback for steps where the plain
         iteration cycles, e.g. across the knee of a saturating servo."""
         t1 = t + h
-        am, af, bet, gam = self.coefficients(len(q), getattr(system, "algebraic", ()))
+        am, af, bet, gam = self.coefficients(len(q))
         k = (1.0 - af) / (1.0 - am)
         base_q = q + h * qd + (h * h * (0.5 - bet)) * a
         base_v = qd + (h * (1.0 - gam)) * a
@@ -279,7 +268,7 @@ class GeneralizedAlpha:
         for attempt in range(3):
             if lu is None:
                 # a fresh Jacobian at the predictor (constant acceleration)
-                am, af, bet, gam = self.coefficients(len(q), getattr(system, "algebraic", ()))
+                am, af, bet, gam = self.coefficients(len(q))
                 k = (1.0 - af) / (1.0 - am)
                 a1 = (af * qdd - am * a) / (1.0 - am) + k * qdd
                 q1 = q + h * qd + h * h * ((0.5 - bet) * a + bet * a1)
@@ -287,12 +276,10 @@ class GeneralizedAlpha:
                 lu = self.newton_matrix(system, t1, q1, v1, qdd, h)
                 updates += 1
             early = self._checked < self.CHECK_EVERY
-            out, it, status, theta, measured = comp.newton(q, qd, qdd, a, h, t_in,
-                                                 self.coefficients(len(q), getattr(system, "algebraic", ())),
-                                                 lu, getattr(system, "newton_tol", None) or self.newton_tol,
-                                                 self.ROUNDOFF,
-                                                 self.max_iterations, min_it, self._theta, early,
-                                                 self.REFRESH_RATE)
+            control = (getattr(system, "newton_tol", None) or self.newton_tol, self.ROUNDOFF, self.max_iterations,
+                       min_it, self._theta, early, self.REFRESH_RATE)
+            out, it, status, theta, measured = comp.newton(q, qd, qdd, a, h, t_in, self.coefficients(len(q)), lu,
+                                                           control)
             self.n_residuals += it
             its += it
             if status == 2:

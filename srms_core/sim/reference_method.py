@@ -65,9 +65,9 @@ def advance_reference(st, drives, settings, t_end, te, samples):
         if solver is None or st.solver_stop != stop:
             y0 = np.concatenate([st.q - qr, st.v])
             kw = {"jac": jac} if settings.reference_solver in _IMPLICIT else {}
+            method = getattr(_scipy_integrate(), settings.reference_solver)
             try:
-                solver = getattr(_scipy_integrate(), settings.reference_solver)(fun, st.time, y0, stop, rtol=settings.rtol,
-                                                                            atol=settings.atol, **kw)
+                solver = method(fun, st.time, y0, stop, rtol=settings.rtol, atol=settings.atol, **kw)
             except np.linalg.LinAlgError as e:
                 raise failed(st.time, e) from None
             st.solver, st.solver_stop = solver, stop

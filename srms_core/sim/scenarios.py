@@ -115,7 +115,7 @@ def bang_bang_slew(arm: ArmModel, joint: int, torque: float, t_half: float, dura
     t_half : float > 0 [s]
     duration : float > 0 [s]
     sample_dt : float > 0 [s]
-    **sim_kw : passed to :class:`Simulator`
+    **sim_kw : passed to :class:`Simulator` (``settings``: a SimulatorSettings, or its fields)
 
     Returns
     -------

@@ -7,7 +7,8 @@ modal coordinates of the modes below ``max_frequency`` (each to its own
 amplitude, :mod:`srms_core.sim.error_modes`), at most ``max_step``; ``step=h``: fixed
 steps.  A step ends on every break of the drives' profiles and lands on a lone
 sample time (samples sparser than the step); denser samples come from the
-quintic Hermite interpolant of the steps (:func:`srms_core.sim.readout.hermite`)
+quintic Hermite interpolant of the steps (:func:`srms_core.sim.readout.hermite`, through the
+equations' backend, :mod:`srms_core.sim.backend`)
 with the accelerations of the kept modes only, on the free base with the
 Shuttle velocity that restores the conserved momenta.
 """
@@ -19,11 +20,9 @@ import numpy as np
 
 from ..model.validation import floats, number
 from ..model.yaml_reader import excerpt
-from . import fast_step
 from .equations import AtTime
-from .error_modes import AMPLITUDE_FLOOR, ERROR_MODES_MOVE, RESOLVE_FRACTION, RESOLVE_MAX_FACTOR, error_ratio
+from .error_modes import AMPLITUDE_FLOOR, ERROR_MODES_MOVE, RESOLVE_FRACTION, RESOLVE_MAX_FACTOR
 from .integrators import NewtonFailure
-from .readout import hermite
 from .reference_method import advance_reference
 from .state import IntegrationError
 
@@ -105,9 +104,8 @@ class Stepper:
             st.modal = self.configs.error_modes(self.st, theta)
             st.eq.set_high_damping(st.modal[4])
         w, B, (nf, nr) = st.modal[:3]
-        ratio = fast_step.error_ratio if st.eq.compiled is not None else error_ratio
-        return ratio(w, B, nf, nr, q, st.q_ref(), qd, e, cfg.atol, cfg.rtol, AMPLITUDE_FLOOR, RESOLVE_FRACTION,
-                     RESOLVE_MAX_FACTOR * cfg.max_frequency)
+        return st.eq.backend.error_ratio(w, B, nf, nr, q, st.q_ref(), qd, e, cfg.atol, cfg.rtol, AMPLITUDE_FLOOR,
+                                         RESOLVE_FRACTION, RESOLVE_MAX_FACTOR * cfg.max_frequency)
 
     def servo_mask(self):
         """Coordinates under a rate or position servo (boolean, (nq,))."""
@@ -193,8 +191,7 @@ class Stepper:
                 k1 = k + int(np.searchsorted(te[k:], st.time + 1e-12, side="right"))
                 s = np.clip((te[k:k1] - t) / hh, 0.0, 1.0)      # the samples of this step, at once
                 P = st.modal[5]        # accelerations of the kept modes only (error_modes)
-                Qs, Vs = hermite(q0, v0, P @ a0, st.q, st.v, P @ st.qdd, hh, s, servo,
-                                 compiled=eq.compiled is not None)
+                Qs, Vs = eq.backend.hermite(q0, v0, P @ a0, st.q, st.v, P @ st.qdd, hh, s, servo)
                 for i in range(k1 - k):
                     vs = eq.project(Qs[i], Vs[i]) if eq.momentum_rows and 0.0 < s[i] < 1.0 else Vs[i]
                     samples.append((te[k + i], Qs[i], vs))
