@@ -64,19 +64,24 @@ state, time, brakes, held angles, configuration, equations, step, statistics) an
   :mod:`srms_core.sim.reference_method`: scipy's adaptive solvers;
 * :mod:`srms_core.sim.readout`: vectorised state readout, quintic Hermite samples.
 
-Example: a 2 s shoulder slew at 200 N m from the default arm (fixed 0.05 s steps)::
+Example: the first 2 s of a 200 N m smooth bang-bang shoulder slew of the default arm, in
+fixed 0.05 s steps (shoulder rotation [urad] and payload-centre deflection [um] along the
+Shuttle's x axis, at 1 s and 2 s)::
 
     >>> from srms_core import default_model
     >>> from srms_core.sim.simulator import Simulator
     >>> from srms_core.reduced.profiles import SmoothBangBang
     >>> sim = Simulator(default_model(), step=0.05)
-    >>> sim.set_locked(0, False)
+    >>> sim.set_locked(0, False)                       # release the shoulder brake
     >>> sim.set_profile(0, "effort", SmoothBangBang(200.0, 1.0))
+    >>> theta0 = sim.state().theta[0]
     >>> states = sim.advance(2.0, [1.0, 2.0])
-    >>> [round(float(s.theta[0]), 6) for s in states]
-    EXAMPLE_THETA
-    >>> sim.statistics()["steps"]
-    EXAMPLE_STEPS
+    >>> [round(1e6 * float(s.theta[0] - theta0), 2) for s in states]
+    [27.91, 80.23]
+    >>> [round(1e6 * float(s.tip_deflection[0]), 1) for s in states]
+    [60.6, 698.6]
+    >>> sim.statistics()["steps"], sim.time
+    (40, 2.0)
 """
 from __future__ import annotations
 

@@ -49,6 +49,15 @@ def solve_chunk(base_values: dict, chunk: Study, n_modes: int, offset: int) -> d
     dict
         ``text`` (column -> normalised input text per row), ``omega`` (m, K) [rad/s]
         (NaN for a bad row), ``checked`` (m,) bool, ``solver`` and ``error`` (m,) str.
+
+    Example: the two lowest frequencies [rad/s] of the default arm with the elbow at 0 and
+    90 deg::
+
+        >>> from srms_core import default_model
+        >>> from srms_core.studies.study_sources import grid_study
+        >>> res = solve_chunk(default_model().values, grid_study(["theta2_deg=0,90"]), 2, 0)
+        >>> res["omega"].round(4).tolist(), res["checked"].tolist(), res["solver"]
+        ([[0.1708, 1.0221], [0.1967, 0.8574]], [True, True], ['batch', 'batch'])
     """
     base = ArmModel(base_values)
     cases, good, errors, text = chunk.cases(base, offset)
