@@ -17,11 +17,9 @@ __all__ = ["pencil_modes", "linearised_modes", "error_ratio", "ERROR_MODES_MOVE"
            "RESOLVE_FRACTION", "RESOLVE_MAX_FACTOR", "HIGH_MODE_DAMPING", "RIGID_FREQUENCY"]
 
 #: Joint motion [rad] after which the modes of the error norm (and the damping of the modes
-#: above the cut-off) are computed anew.  Measured against 0.001 (the value before): the
-#: reference slews' peak and RMS errors equal to 6 digits (the large slew's peak -1.115 % ->
-#: -1.119 %), an elbow rate-servo slew's deflection within 3.4e-6 of its peak, the same step
-#: counts to 0.4 %, and a fifth of the recomputations (200 us each; a node slewing at
-#: 0.01 rad/s and publishing at 10 Hz had spent a fifth of its time on them).
+#: above the cut-off) are computed anew: small enough that the modes of the error norm stay
+#: those of the present angles, large enough that a slew recomputes them rarely
+#: (docs/simulator-notes.md).
 ERROR_MODES_MOVE = 0.005
 #: Modes whose amplitude is below this fraction of the largest one do not limit the step.
 AMPLITUDE_FLOOR = 1e-2
@@ -32,8 +30,8 @@ AMPLITUDE_FLOOR = 1e-2
 RESOLVE_FRACTION = 0.5
 #: ... but only up to this multiple of the cut-off: a state whose energy sits in the joint-spring
 #: and constraint-shape modes of hundreds of Hz (undamped with high_mode_damping = 0) would
-#: otherwise be integrated at microsecond steps (measured: 4.4 million steps for 10 s of a pure
-#: link-2 constraint-shape start of 1-1-1); 10 x 30 rad/s keeps 1-1-1's 66 and 241 rad/s modes
+#: otherwise be integrated at microsecond steps (docs/simulator-notes.md); 10 x 30 rad/s keeps
+#: 1-1-1's 66 and 241 rad/s modes
 RESOLVE_MAX_FACTOR = 10.0
 #: default damping ratio of the modes above the cut-off
 HIGH_MODE_DAMPING = 0.01
@@ -46,8 +44,8 @@ def pencil_modes(K, M):
     each, Phi M-orthonormal (columns); negative eigenvalues (rounding) clipped to
     omega = 0."""
     # LAPACK's dsygvd, the driver of scipy.linalg.eigh(K, M) called directly: the same
-    # numbers at a third of the cost (15 against 44 us at nq = 11; the step control
-    # recomputes these modes every ERROR_MODES_MOVE of a slew)
+    # numbers at less cost (the step control recomputes these modes every ERROR_MODES_MOVE
+    # of a slew; docs/simulator-notes.md)
     lam, Phi, info = scipy.linalg.lapack.dsygvd(K, M)
     if info != 0:
         raise np.linalg.LinAlgError(f"the linearised mass matrix is not positive definite (LAPACK dsygvd info {info})")

@@ -85,9 +85,9 @@ class GeneralizedAlpha:
 
     #: steps between two measurements of the convergence rate (at least two iterations)
     CHECK_EVERY = 16
-    #: a chord iteration contracting slower than this gets a fresh Jacobian (0.1 with 12
-    #: iterations: on the 600 s loaded free-base slew 473 Jacobians and 51 damped-Newton
-    #: fallbacks, against 1 959 and 243 with 0.05 and 8 iterations; CPU time -32 %)
+    #: a chord iteration contracting slower than this gets a fresh Jacobian (with 12 iterations
+    #: per Jacobian: fewer Jacobians and damped-Newton fallbacks than a stricter rate with
+    #: fewer iterations, docs/simulator-notes.md)
     REFRESH_RATE = 0.1
     #: corrections that stop decreasing below ROUNDOFF * newton_tol are rounding: converged
     ROUNDOFF = 100.0

@@ -18,8 +18,8 @@ _IMPLICIT = ("Radau", "BDF", "LSODA")
 
 
 def _scipy_integrate():
-    """scipy.integrate, imported when the reference method first runs (0.3-0.4 s of
-    the CLI's start-up otherwise)."""
+    """scipy.integrate, imported when the reference method first runs (a large part of
+    the CLI's start-up otherwise: docs/simulator-notes.md)."""
     import scipy.integrate
     return scipy.integrate
 

@@ -114,11 +114,11 @@ class SimState:
     shuttle_pose : ndarray (3,) [m, m, rad]
     shuttle_velocity : ndarray (3,) [m/s, m/s, rad/s]
     energy, kinetic_energy, potential_energy : float [J]
-        Evaluated on first access (35 us; a node publishing joint states skips it).
+        Evaluated on first access (a node publishing joint states skips it).
     linear_momentum : ndarray (2,) [kg m/s]
     angular_momentum : float [kg m^2/s]
         About the inertial origin (O1's reference position).  Fixed base: evaluated
-        on first access (130 us each; the readout of long series skips it).
+        on first access (the readout of long series skips it).
     locked : tuple of 3 bool
     """
 
