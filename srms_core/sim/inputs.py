@@ -107,26 +107,10 @@ class Inputs:
         if checked:
             self.inputs_changed(mode_changed)
 
-    @property
-    def drive_modes(self) -> tuple:
-        """Drive mode of each joint (3 str: 'effort', 'velocity', 'position' or 'none');
-        a locked joint keeps its mode, idle until the release."""
-        return tuple(self.drives.mode)
-
-    @property
-    def drive_setpoints(self) -> np.ndarray:
-        """Commanded targets (3,) [N m, rad/s or rad by mode]: a profile's value at its
-        last definition time (a ramp's end value)."""
-        return self.drives.value
-
     def drive_torques(self) -> np.ndarray:
         """Torques (3,) [N m] the drives apply now (zero on locked joints and 'none')."""
         th = self.st.model.layout.theta
         return self.drives.torque(self.st.time, self.st.q[th], self.st.v[th], self.st.eq.unlocked)
-
-    def check_command(self, j, mode: str, value: float = 0.0) -> None:
-        """ValueError unless the command is within the drive limits (nothing applied)."""
-        self.drives.check(j, mode, value)
 
     def set_step(self, step=None, max_step=None) -> None:
         """Fixed step [s] of the generalised-alpha method (None: adaptive) and the
