@@ -46,8 +46,10 @@ def _feature(t, q, v, GT, gptr, gidx, phase0, ir, is_):
     return math.cos(ph), -math.sin(ph), Av, r, s, (1.0 if r < 0 else q[r]), (1.0 if s < 0 else q[s])
 
 
-def _residual(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, M, F):
-    """M and F = M a + h only, with the sparsity of every feature: O(nonzeros)."""
+def _residual(q, v, a, expansion, M, F):
+    """M and F = M a + h only, with the sparsity of every feature: O(nonzeros);
+    ``expansion`` the arrays of :attr:`SparseExpansion.arrays`."""
+    GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc = expansion
     nt, nx = GT.shape
     for i in range(nx):
         F[i] = 0.0
@@ -84,15 +86,17 @@ def _residual(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, 
         F[i] += acc
 
 
-def _kernel(q, v, a, tangent, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, M, F, Kx, Cv):
+def _kernel(q, v, a, tangent, expansion, M, F, Kx, Cv):
     """Fill M, F = M a + h and (tangent) Kx = dF/dq, Cv = dF/dq' in place.
 
-    Feature t: f_t = cos(phase0_t + GT_t . q) z_r z_s with z = 1 (index -1) or
-    q[index]; M_t in rows/cols/vals[tptr[t]:tptr[t+1]] (full symmetric storage);
-    gidx[gptr[t]:gptr[t+1]] the nonzero columns of GT_t."""
+    ``expansion`` = (GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc)
+    (:attr:`SparseExpansion.arrays`). Feature t: f_t = cos(phase0_t + GT_t . q) z_r z_s
+    with z = 1 (index -1) or q[index]; M_t in rows/cols/vals[tptr[t]:tptr[t+1]] (full
+    symmetric storage); gidx[gptr[t]:gptr[t+1]] the nonzero columns of GT_t."""
     if not tangent:
-        residual_kernel(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, M, F)
+        residual_kernel(q, v, a, expansion, M, F)
         return
+    GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc = expansion
     nt, nx = GT.shape
     for i in range(nx):
         for j in range(nx):
@@ -157,11 +161,12 @@ def _kernel(q, v, a, tangent, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols,
         F[i] = acc
 
 
-def _shortened(q, v, a, tangent, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc,
-               M, F, Kq, Cq):
+def _shortened(q, v, a, tangent, shortening, expansion, M, F, Kq, Cq):
     """The foreshortened model's forces in q from the kernel in the extended
     coordinates [q, u1, u2], u_i = 1/2 eta_i^T D_i eta_i (chain rule through
-    J = d[q, u]/dq = [I; Ds]; see ReducedModel.inertia)."""
+    J = d[q, u]/dq = [I; Ds]; see ReducedModel.inertia); ``shortening`` = (i1, i2, D1,
+    D2) (:attr:`SparseExpansion.shortening`), ``expansion`` as for :func:`_kernel`."""
+    i1, i2, D1, D2 = shortening
     nq = q.shape[0]
     ne = nq + 2
     idx = (i1, i2)
@@ -199,7 +204,7 @@ def _shortened(q, v, a, tangent, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_
     Fe = np.empty(ne)
     Ke = np.empty((ne, ne)) if tangent else np.empty((1, 1))
     Ce = np.empty((ne, ne)) if tangent else np.empty((1, 1))
-    _KERNEL(qe, ve, ae, tangent, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, Me, Fe, Ke, Ce)
+    _KERNEL(qe, ve, ae, tangent, expansion, Me, Fe, Ke, Ce)
     # M = J^T Me J, F = J^T Fe
     for i in range(nq):
         F[i] = Fe[i] + Ds[0, i] * Fe[nq] + Ds[1, i] * Fe[nq + 1]
@@ -281,6 +286,9 @@ class SparseExpansion:
         self.tptr = np.array(ptr, dtype=np.int64)
         self.Mc = np.ascontiguousarray(view.M_const, dtype=float)
         self.nx = view.nx
+        #: the arrays the kernels take, in their order
+        self.arrays = (self.GT, self.gptr, self.gidx, self.phase0, self.ir, self.is_, self.tptr, self.rows, self.cols,
+                       self.vals, self.Mc)
 
     def inertia(self, q, qd, qdd, tangent: bool = True, compiled: bool = True):
         """(M, F, dF/dq or None, dF/dq' or None), as ExpansionView.inertia (in q:
@@ -290,8 +298,6 @@ class SparseExpansion:
         qd = np.ascontiguousarray(qd, dtype=float)
         qdd = np.ascontiguousarray(qdd, dtype=float)
         fast = compiled and AVAILABLE
-        args = (self.GT, self.gptr, self.gidx, self.phase0, self.ir, self.is_, self.tptr, self.rows, self.cols,
-                self.vals, self.Mc)
         if self.shortening is None:
             nx = self.nx
         else:
@@ -301,9 +307,8 @@ class SparseExpansion:
         Kx = np.empty((nx, nx)) if tangent else np.empty((1, 1))
         Cv = np.empty((nx, nx)) if tangent else np.empty((1, 1))
         if self.shortening is None:
-            (_compiled if fast else _kernel)(q, qd, qdd, bool(tangent), *args, M, F, Kx, Cv)
+            (_compiled if fast else _kernel)(q, qd, qdd, bool(tangent), self.arrays, M, F, Kx, Cv)
         else:
-            i1, i2, D1, D2 = self.shortening
-            (shortened_kernel if fast else _shortened)(q, qd, qdd, bool(tangent), i1, i2, D1, D2, *args,
+            (shortened_kernel if fast else _shortened)(q, qd, qdd, bool(tangent), self.shortening, self.arrays,
                                                        M, F, Kx, Cv)
         return (M, F, Kx, Cv) if tangent else (M, F, None, None)

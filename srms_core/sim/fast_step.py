@@ -51,7 +51,7 @@ def _eom(q, v, a, inertia, springs, drive, base, R):
     """R(q, q', q'') of the equations of motion (see equations.Equations.residual), into R;
     the configuration's arrays in the tuples of :class:`Compiled` (``inertia``, ``springs``,
     ``drive``, ``base``)."""
-    short, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc = inertia
+    short, shortening, expansion = inertia
     K, qh, C, has_c = springs
     th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac = drive
     free, p0 = base
@@ -60,10 +60,9 @@ def _eom(q, v, a, inertia, springs, drive, base, R):
     F = np.empty(n)
     dummy = np.empty((1, 1))
     if short:
-        kernels.shortened_kernel(q, v, a, False, i1, i2, D1, D2, GT, gptr, gidx, phase0, ir, is_, tptr, rows,
-                                 cols, vals, Mc, M, F, dummy, dummy)
+        kernels.shortened_kernel(q, v, a, False, shortening, expansion, M, F, dummy, dummy)
     else:
-        kernels.residual_kernel(q, v, a, GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, M, F)
+        kernels.residual_kernel(q, v, a, expansion, M, F)
     for i in range(n):
         acc = F[i]
         for j in range(n):
@@ -282,13 +281,8 @@ class Compiled:
         m = eq.m
         sp = m.sparse_expansion
         short = sp.shortening is not None
-        if short:
-            i1, i2, D1, D2 = sp.shortening
-        else:
-            i1 = i2 = np.zeros(0, dtype=np.int64)
-            D1 = D2 = np.zeros((0, 0))
-        self.inertia = (short, i1, i2, D1, D2, sp.GT, sp.gptr, sp.gidx, sp.phase0, sp.ir, sp.is_, sp.tptr, sp.rows,
-                        sp.cols, sp.vals, sp.Mc)
+        none = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 0)), np.zeros((0, 0)))
+        self.inertia = (short, sp.shortening if short else none, sp.arrays)
         self.K = np.ascontiguousarray(m.K)
         self.qh = np.ascontiguousarray(eq.q_held)
         self.set_damping(eq.C)
