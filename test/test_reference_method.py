@@ -44,7 +44,7 @@ def test_radau_runs_the_free_base_elbow_step_slew():
 
 def test_reference_jacobian_is_that_of_eq_27_on_the_free_base():
     sim = Simulator(ARM.with_configuration(locked=(True, False, True), base="free"))
-    eq, q, v = sim._eq, sim._q, sim._v + 1e-3
+    eq, q, v = sim.current.eq, sim.current.q, sim.current.v + 1e-3
     qdd = eq.acceleration(0.0, q, v)
     Kc, Cc, Mc = eq.jacobian(0.0, q, v, qdd)
     K, C, M = eq.jacobian(0.0, q, v, qdd, conserved=False)
