@@ -13,6 +13,7 @@ locked.  Achieved figures are in the comments; msg_docs and docs/reproduction.md
 quote them.
 """
 import ast
+import functools
 import json
 import math
 import sys
@@ -63,12 +64,24 @@ def _errors(ref, got):
     return peak, rms
 
 
-def _check_report(name, peak, rms):
-    """docs/reproduction.md quotes these figures (docs/figures/dynamics_reference.json)."""
-    quoted = json.loads((Path(__file__).parents[1] / "docs" / DYNAMICS_JSON).read_text())
-    if name in quoted:
-        assert quoted[name]["peak_error"] == pytest.approx(peak, rel=1e-6, abs=1e-9)
-        assert quoted[name]["rms_error"] == pytest.approx(rms, rel=1e-6, abs=1e-9)
+@functools.lru_cache(maxsize=None)
+def _scenario_errors(name):
+    """(peak error, RMS error) of a reference scenario at the defaults (computed once: the
+    physics tests and the documentation check below read the same numbers)."""
+    return _errors(*_simulate(name)[:2])
+
+
+QUOTED = json.loads((Path(__file__).parents[1] / "docs" / DYNAMICS_JSON).read_text())
+
+
+@pytest.mark.parametrize("name", sorted(QUOTED))
+def test_the_report_quotes_the_figures_the_simulator_gives_now(name):
+    """Documentation, not physics: docs/reproduction.md quotes these figures
+    (docs/figures/dynamics_reference.json). A failure here means the quoted figures are stale
+    (regenerate: python -m srms_core report --output docs); the tests above judge the physics."""
+    peak, rms = _scenario_errors(name)
+    assert QUOTED[name]["peak_error"] == pytest.approx(peak, rel=1e-6, abs=1e-9), "stale docs"
+    assert QUOTED[name]["rms_error"] == pytest.approx(rms, rel=1e-6, abs=1e-9), "stale docs"
 
 
 # -- the reference itself -----------------------------------------------------------------------
@@ -105,18 +118,14 @@ def test_stored_reference_is_what_its_code_computes():
 # -- the simulator at its defaults ------------------------------------------------------------
 @pytest.mark.parametrize("name", ["smooth_fixed", "smooth_free"])
 def test_smooth_slews_agree_with_the_reference(name):
-    ref, got, _ = _simulate(name)
-    peak, rms = _errors(ref, got)
-    _check_report(name, peak, rms)
+    peak, rms = _scenario_errors(name)
     # achieved: peak +8.1e-6 / +1.8e-5, RMS 2.4e-5 / 2.2e-5 of the peak (acceptance: 0.5 %)
     assert abs(peak) <= 1e-4 and rms <= 1e-4, (peak, rms)
 
 
 @pytest.mark.parametrize("name", ["step_fixed", "step_free", "large_fixed"])
 def test_step_and_large_slews_agree_with_the_reference(name):
-    ref, got, _ = _simulate(name)
-    peak, rms = _errors(ref, got)
-    _check_report(name, peak, rms)
+    peak, rms = _scenario_errors(name)
     # achieved: peak +1.2 % / +1.0 % / -1.1 %, RMS 1.7 % / 1.6 % / 0.8 % of the peak (acceptance: 3 %)
     assert abs(peak) <= 0.03 and rms <= 0.03, (peak, rms)
 
