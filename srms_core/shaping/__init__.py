@@ -1,4 +1,4 @@
-"""Input shaping (issue 20): impulse trains that cancel the residual vibration of the modes a
+"""Input shaping: impulse trains that cancel the residual vibration of the modes a
 joint's drive excites, between the simulator (``sim``) and the studies.
 
 - ``shapers``: ZV, ZVD, EI, their convolution (multi-mode) and band cascades, the residual
