@@ -27,7 +27,7 @@ __all__ = ["NODE_PARAMETERS", "ROS_NODE_PARAMETERS", "unknown_parameter", "check
 NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
     "srms_modal": ("query.model", "query.n_modes", "query.n_mode_shapes", "query.n_samples", "query.tolerance",
                    "markers.frame_id", "markers.amplitude"),
-    "srms_sim": ("joints", "command_interface", "publish_rate", "integration_step", "real_time_factor",
+    "srms_sim": ("joints", "command_interface", "publish_rate", "integration_step", "real_time_factor", "free_run.periods",
                  "damping_ratio", "basis", "max_frequency", "modes_per_link", "high_mode_damping", "foreshortening",
                  "integrator.method", "integrator.reference_solver", "integrator.step", "integrator.adaptive",
                  "integrator.max_step", "integrator.rho_inf", "integrator.rtol", "integrator.atol",

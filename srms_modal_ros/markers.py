@@ -88,3 +88,10 @@ def mode_shape_markers(rigid, modes, frame_id, error: str | None = None) -> Mark
 def arm_shape_markers(outline, frame_id, stamp) -> MarkerArray:
     """``~/arm_shape``: the simulated arm (ns 'arm_shape'), stamped with the sim time."""
     return MarkerArray(markers=outline_markers(outline, frame_id, "arm_shape", (0.2, 0.6, 0.9), 0.12, stamp))
+
+
+def simulator_shape_markers(sim, scale: float, frame_id: str, stamp) -> MarkerArray:
+    """``~/arm_shape`` of a core simulator's present state: its deflected outline
+    (srms_core.outline, elastic deflection magnified ``scale`` times)."""
+    from srms_core.outline import deflected_outline
+    return arm_shape_markers(deflected_outline(sim, scale=scale), frame_id, stamp)

@@ -6,9 +6,13 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from visualization_msgs.msg import MarkerArray
+
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 MODAL_ROWS = "eta,eta_dot"
 
@@ -68,6 +72,14 @@ class StateMessages:
         return self
 
 
+def trajectory(msg) -> tuple[int, list, list]:
+    """A trajectory_msgs/JointTrajectory -> (header stamp [ns], joint names, points as
+    (time_from_start [s], positions, velocities))."""
+    points = [(p.time_from_start.sec + p.time_from_start.nanosec * 1e-9, p.positions, p.velocities)
+              for p in msg.points]
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, list(msg.joint_names), points
+
+
 def diagnostics(t_ns: int, level: bytes, message: str, values: dict) -> DiagnosticArray:
     msg = DiagnosticArray()
     msg.header.stamp = stamp(t_ns)
@@ -76,3 +88,25 @@ def diagnostics(t_ns: int, level: bytes, message: str, values: dict) -> Diagnost
                      for k, v in values.items()]
     msg.status = [status]
     return msg
+
+
+class StatePublishers:
+    """The simulator node's output topics (RELIABLE, depth 10): joint_states, tip_deflection,
+    ~/modal_state and /clock of one state (:class:`StateMessages`), ~/arm_shape and
+    /diagnostics."""
+
+    def __init__(self, node):
+        pub = lambda kind, topic: node.create_publisher(kind, topic, RELIABLE)  # noqa: E731
+        self.joint_states, self.tip = pub(JointState, "joint_states"), pub(Vector3Stamped, "tip_deflection")
+        self.modal, self.clock = pub(Float64MultiArray, "~/modal_state"), pub(Clock, "/clock")
+        self.diagnostics, self.shape = pub(DiagnosticArray, "/diagnostics"), pub(MarkerArray, "~/arm_shape")
+        self._messages = StateMessages()
+
+    def state(self, st, joints, frame_id: str, t_ns: int, clock: bool) -> None:
+        """State ``st`` at ``t_ns`` [ns]; /clock too if ``clock``."""
+        m = self._messages.fill(st, joints, frame_id, t_ns)
+        self.joint_states.publish(m.joint_state)
+        self.tip.publish(m.tip_deflection)
+        self.modal.publish(m.modal_state)
+        if clock:
+            self.clock.publish(m.clock)

@@ -1,14 +1,16 @@
-"""The simulator node's pure part (no rclpy): its parameters, command checking and
-wall-clock pacing of a fixed integration step."""
+"""The simulator node's pure part (no rclpy): its parameters and command checking (its
+time and pacing: pacing.py; free-run batches: batching.py; model rebuilds: rebuild.py;
+/diagnostics: sim_diagnostics.py)."""
 from __future__ import annotations
 
 import math
 from typing import Mapping, Sequence
 
+from .pacing import Pacer, substeps_per_period  # noqa: F401 -- re-exported (their home until pacing.py)
 from .ros_params import NodeParam
 
 __all__ = ["SIM_PARAMS", "INTERFACES", "CommandError", "joint_state_command", "array_command",
-           "trajectory_tables", "substeps_per_period", "Pacer"]
+           "trajectory_tables", "set_commands", "set_trajectory", "substeps_per_period", "Pacer"]
 
 INTERFACES = ("effort", "velocity", "position")
 DEFAULT_JOINTS = ["shoulder_pitch", "elbow_pitch", "wrist_pitch"]
@@ -27,6 +29,9 @@ SIM_PARAMS = (
               unit="s", low=1e-4, high=0.1),
     NodeParam("real_time_factor", 1.0, "simulated seconds per wall second; 0 = as fast as possible",
               low=0.0, high=1000.0),
+    NodeParam("free_run.periods", 0, "real_time_factor 0: publish periods integrated per executor turn in "
+              "one call of the core; 0 = as many as take about 20 ms of wall time (at most 10), n = exactly n, "
+              "so that the integrator's steps, and the results, do not depend on wall time", low=0, high=10),
     NodeParam("damping_ratio", 0.0, "modal damping ratio of the flexible modes (applied at ~/reset)",
               low=0.0, high=1.0, high_inclusive=False),
     NodeParam("basis", "craig-bampton", "link shapes of the reduced model: craig-bampton (constraint shapes, "
@@ -167,45 +172,20 @@ def trajectory_tables(joints: Sequence[str], names: Sequence[str], points: Seque
     return out
 
 
-def substeps_per_period(publish_rate: float, step: float) -> int:
-    """Integration steps per publish period; ValueError unless a whole number."""
-    n = (1.0 / publish_rate) / step
-    k = round(n)
-    if k < 1 or abs(n - k) > 1e-9 * max(1.0, n):
-        raise ValueError(f"1/publish_rate = {1.0 / publish_rate:g} s must be a whole number of "
-                         f"integration_step = {step:g} s (got {n:.6g} steps)")
-    return k
+def set_commands(sim, mode: str, commands: Sequence[tuple[int, float]], ramp: float) -> None:
+    """[(joint index, value)] as setpoints of ``mode`` of the core simulator ``sim``, all or
+    nothing (the core checks every limit first, ValueError); a new setpoint of an unchanged
+    mode is ramped over ``ramp`` seconds (first-order hold), an unchanged one leaves the
+    integrator alone."""
+    sim.set_commands([(j, mode, value) for j, value in commands], ramp=ramp)
 
 
-class Pacer:
-    """How many fixed steps are due at a wall time for a real-time factor.
-
-    Simulated time is advanced only in whole steps; timer jitter changes how many
-    are taken per tick, never their size.  When more than ``max_lag`` wall seconds
-    behind (a stall, or a simulation slower than asked), the lag is dropped and
-    counted in ``overruns`` instead of bursting."""
-
-    def __init__(self, step: float, rtf: float, max_lag: float = 0.25):
-        self.step, self.rtf, self.max_lag = step, rtf, max_lag
-        self.overruns = 0
-        self._wall0 = None
-        self._done = 0
-
-    def restart(self, wall: float) -> None:
-        self._wall0, self._done = wall, 0
-
-    def due(self, wall: float) -> int:
-        if self.rtf <= 0.0:
-            raise ValueError("as fast as possible: no pacing")
-        if self._wall0 is None:
-            self.restart(wall)
-        target = int(math.floor((wall - self._wall0) * self.rtf / self.step + 1e-9))
-        n = target - self._done
-        if n * self.step > self.max_lag * self.rtf:  # more than max_lag behind: drop the lag
-            self.overruns += 1
-            self.restart(wall)
-            return 0
-        return max(n, 0)
-
-    def took(self, n: int) -> None:
-        self._done += n
+def set_trajectory(sim, joints: Sequence[str], stamp_ns: int, names: Sequence[str], points: Sequence[tuple],
+                   t_ns: int) -> None:
+    """A trajectory (header stamp [ns], joint names, points as :func:`trajectory_tables`
+    takes them) as position tables of the core simulator ``sim`` at node time ``t_ns``:
+    from the stamp (0: now), starting from the joints' present angles; all or nothing."""
+    from srms_core.inputs import Table
+    t0 = sim.time + ((stamp_ns - t_ns) * 1e-9 if stamp_ns else 0.0)
+    tables = trajectory_tables(joints, names, points, t0, sim.state().theta)
+    sim.set_profiles([(j, "position", Table(ts, vs)) for j, ts, vs in tables])

@@ -74,9 +74,9 @@ class Rig:
 
     def deliver(self, publish, counter="commands_received"):
         """Publish until the node has taken the message (counted), with a deadline."""
-        before = self.node._stats[counter]
+        before = self.node.diag.stats[counter]
         publish()
-        spin_until(self.ex, lambda: self.node._stats[counter] > before, what=f"{counter} to increase")
+        spin_until(self.ex, lambda: self.node.diag.stats[counter] > before, what=f"{counter} to increase")
 
 
 @pytest.fixture
@@ -178,8 +178,8 @@ def test_bad_commands_rejected_node_keeps_running(rig):
         rig.deliver(lambda m=msg: rig.cmd.publish(m), counter="commands_rejected")
     for data in ([0.1, 0.2], [0.1, 0.2, 0.3, 0.4], [float("nan"), 0.0, 0.0], []):
         rig.deliver(lambda d=data: rig.arr.publish(Float64MultiArray(data=d)), counter="commands_rejected")
-    assert rig.node._stats["commands_received"] == 0
-    assert rig.node._stats["commands_rejected"] == 12
+    assert rig.node.diag.stats["commands_received"] == 0
+    assert rig.node.diag.stats["commands_rejected"] == 12
     spin_until(rig.ex, lambda: any("command rejected" in m.msg for m in logs), what="a warning on /rosout")
     warnings = [m for m in logs if "command rejected" in m.msg]
     assert warnings[0].level == Log.WARN and len(warnings) <= 3  # throttled: at most one a second
@@ -237,7 +237,7 @@ def test_reset_rebuild_calls_during_reset_fail_then_work(context, executor, clie
         r.deliver(lambda: r.cmd.publish(JointState(name=JOINTS, velocity=[0.02, 0.0, 0.0])),
                   counter="commands_rejected")
         gate.set()
-        spin_until(executor, lambda: r.node._rebuild is None, what="rebuild to finish")
+        spin_until(executor, lambda: not r.node._rebuild.pending, what="rebuild to finish")
         out = r.step()
         assert out["sim_time_ns"] == 10_000_000
     finally:
@@ -324,59 +324,97 @@ def test_step_output_equals_the_core_simulator(context, executor, client_node):
     assert abs(st.theta_dot[0]) > 1e-3                              # it moved
 
 
-def test_free_run_publishes_every_period_what_the_core_computes(context, executor, client_node):
-    """real_time_factor 0: periods are integrated in batches (one core call, samples
-    read out together), yet every publish period gets its joint_states, stamped at
-    the period, equal to the core simulator advanced period by period."""
-    seen = {}
-
+def _recording_factory(seen, calls):
+    """A factory whose simulators record every advance(dt, sample_times) call in ``calls``."""
     def factory(arm, values):
         seen["arm"], seen["values"] = arm, dict(values)
-        return _default_factory(arm, values)
+        sim = _default_factory(arm, values)
+        real = sim.advance
 
-    r = Rig(context, executor, client_node, extra=LIGHT + ["configuration.locked:=[false,true,true]",
-                                                            "real_time_factor:=0.0"], factory=factory)
+        def advance(dt, sample_times=None):
+            calls.append((dt, None if sample_times is None else np.array(sample_times, dtype=float)))
+            return real(dt, sample_times)
+        sim.advance = advance
+        return sim
+    return factory
+
+
+def _state_row(st):
+    return np.concatenate([st.theta, st.theta_dot, st.effort])
+
+
+@pytest.mark.parametrize("periods", [0, 5], ids=["adaptive_batches", "fixed_batches"])
+def test_free_run_publishes_every_period_what_the_core_computes(context, executor, client_node, periods):
+    """real_time_factor 0: periods are integrated in batches (one core call, samples
+    read out together), yet every publish period gets its joint_states, stamped at
+    the period, equal to the core simulator given the same calls (to rounding, whatever
+    the batches, which with free_run.periods 0 follow the wall time); with
+    free_run.periods 5 the batches are fixed, and so are the steps and the results."""
+    seen, calls = {}, []
+    r = Rig(context, executor, client_node, factory=_recording_factory(seen, calls),
+            extra=LIGHT + ["configuration.locked:=[false,true,true]", "real_time_factor:=0.0",
+                           f"free_run.periods:={periods}"])
     try:
         r.run(1)
         r.deliver(lambda: r.cmd.publish(JointState(name=["shoulder_pitch"], effort=[0.0], velocity=[0.02])))
         t_cmd = _ns(r.states[-1].header.stamp)
-        published, publish = [], r.node._js_pub.publish
-        r.node._js_pub.publish = lambda m: (published.append(_ns(m.header.stamp)), publish(m))
+        published, publish = [], r.node._pubs.joint_states.publish
+        r.node._pubs.joint_states.publish = lambda m: (published.append(
+            (_ns(m.header.stamp), np.array(list(m.position) + list(m.velocity) + list(m.effort)))), publish(m))
         assert call(r.ex, r.pause_cli, SetBool.Request(data=False)).message == "running"
         spin_until(r.ex, lambda: r.node.t_ns >= t_cmd + 2_000_000_000, what="2 s of simulated time")
         assert call(r.ex, r.pause_cli, SetBool.Request(data=True)).message == "paused"
-        assert r.node._batch > 1                                     # the batches were used
         spin_until(r.ex, lambda: _ns(r.states[-1].header.stamp) == r.node.t_ns, what="the last joint_states")
     finally:
         executor.remove_node(r.node)
         r.node.destroy_node()
-    # every period published, in order (a subscriber in the same single-threaded executor takes
-    # one message per turn, so it sees a subset: those are compared with the core below)
-    assert published == list(range(t_cmd + 10_000_000, r.node.t_ns + 1, 10_000_000))
-    got = {_ns(m.header.stamp): np.array(m.position + m.velocity + m.effort) for m in r.states}
-    stamps = sorted(t for t in got if t > t_cmd)
-    assert len(stamps) >= 20 and set(stamps) <= set(published)
+    # every period published, in order; a subscriber in the same single-threaded executor takes
+    # one message per turn, so it receives a subset, as published
+    stamps = [t for t, _ in published]
+    assert stamps == list(range(t_cmd + 10_000_000, r.node.t_ns + 1, 10_000_000))
+    got = dict(published)
+    received = [(_ns(m.header.stamp), np.array(m.position + m.velocity + m.effort)) for m in r.states]
+    received = [(t, v) for t, v in received if t > t_cmd]
+    assert len(received) >= 20 and all(np.array_equal(v, got[t]) for t, v in received)
+    # the calls: ~/step's period, then batches of whole periods, a sample at each period's end
+    assert calls[0][1] is None and all(te is not None for _, te in calls[1:])
+    sampled = np.concatenate([te for _, te in calls[1:]])
+    assert np.round(sampled * 1e9).astype(int).tolist() == stamps
+    for dt, te in calls[1:]:
+        assert dt == pytest.approx(te[-1] - te[0] + 0.01, abs=1e-12)
+    sizes = [len(te) for _, te in calls[1:]]
+    if periods:
+        assert sizes == [periods] * len(sizes)               # fixed: independent of wall time
+    # the node's messages are the core's states given the same calls (the node only translates)
     sim = _default_factory(seen["arm"], seen["values"])
-    assert sim.step is None and sim.max_step == 0.1 == seen["values"]["integrator.max_step"]  # the core's default
+    replay = {}
+    for k, (dt, te) in enumerate(calls):
+        if k == 1:
+            sim.set_commands([(0, "velocity", 0.02)], ramp=0.01)
+        out = sim.advance(dt, te)
+        replay.update({} if te is None else {round(t * 1e9): _state_row(st) for t, st in zip(te, out)})
+    ref = np.array([replay[t] for t in stamps])
+    gots = np.array([got[t] for t in stamps])
+    assert np.max(np.abs(gots - ref) / np.maximum(np.abs(ref), 1e-9)) <= 1e-12
+    assert abs(ref[-1, 3]) > 1e-3                                    # it moved
+    if not periods:
+        return
+    # fixed batches against the core advanced period by period over the first 2 s: the batches
+    # take other integrator steps (up to integrator.max_step, the periods' states interpolated
+    # between them), so they agree to the integration tolerance, per quantity against its range;
+    # with fixed batches the figures are fixed too (the batch patterns wall time chose before
+    # free_run.periods, run on past 2 s: up to 1.5e-3 of the locked elbow's rate, which carries the
+    # joint-spring modes above the cut-off that the error control leaves unresolved)
+    first = stamps[:200]
+    sim = _default_factory(seen["arm"], seen["values"])
     sim.advance(0.01)
     sim.set_commands([(0, "velocity", 0.02)], ramp=0.01)
-    t, refs = t_cmd, []
-    for t_next in stamps:
-        while t < t_next:
-            sim.advance(0.01)
-            t += 10_000_000
-        st = sim.state()
-        refs.append(np.concatenate([st.theta, st.theta_dot, st.effort]))
-    refs, gots = np.array(refs), np.array([got[t] for t in stamps])
-    # per quantity (angle, rate, effort of each joint), against its range over the run: the
-    # batches take other integrator steps (up to integrator.max_step, the periods' states
-    # interpolated between them), so they agree to the integration tolerance, not to rounding
-    span = np.ptp(refs, axis=0) + 1e-12
-    worst = np.max(np.abs(gots - refs) / span, axis=0)
-    # angles and efforts: achieved 3.4e-11 .. 1.1e-5 over runs (the batches, and so the
-    # steps, follow the wall time each batch takes)
-    assert np.all(worst[[0, 1, 2, 6, 7, 8]] <= 3e-5)
-    # rates of the locked joints carry the joint-spring modes above the cut-off, which the
-    # error control leaves unresolved (achieved up to 2.7e-6 shoulder, 5.1e-4 elbow, 5.2e-5 wrist)
-    assert np.all(worst[[3, 4, 5]] <= 1e-3)
-    assert abs(st.theta_dot[0]) > 1e-3                               # it moved
+    refs = []
+    for _ in first:
+        sim.advance(0.01)
+        refs.append(_state_row(sim.state()))
+    refs, gots = np.array(refs), np.array([got[t] for t in first])
+    worst = np.max(np.abs(gots - refs) / (np.ptp(refs, axis=0) + 1e-12), axis=0)
+    # achieved: angles and efforts 2.7e-14 .. 1.0e-13; rates 9.7e-14 shoulder, 5.0e-11 elbow, 7.5e-12 wrist
+    assert np.all(worst[[0, 1, 2, 6, 7, 8]] <= 1e-10), worst
+    assert np.all(worst[[3, 4, 5]] <= 1e-8), worst

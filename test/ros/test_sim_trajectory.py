@@ -115,7 +115,7 @@ def test_malformed_trajectories_rejected_counted_node_alive(rig):
     ]
     for msg in bad:
         rig.deliver(lambda m=msg: rig.traj.publish(m), counter="trajectories_rejected")
-    assert rig.node._stats["trajectories_rejected"] == len(bad) and rig.node._stats["trajectories_received"] == 0
+    assert rig.node.diag.stats["trajectories_rejected"] == len(bad) and rig.node.diag.stats["trajectories_received"] == 0
     assert rig.node.sim.drive_modes[0] == "none"  # nothing applied
     spin_until(rig.ex, lambda: any("trajectory rejected" in m.msg for m in logs), what="a warning on /rosout")
     warnings = [m for m in logs if "trajectory rejected" in m.msg]
