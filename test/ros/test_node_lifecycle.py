@@ -5,14 +5,13 @@ import signal
 import subprocess
 import time
 
-import numpy as np
 import pytest
 import yaml
 from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from .ros_helpers import DEADLINE, call, console_script, trigger_json
+from .ros_helpers import DEADLINE, call, console_script, spin_until, trigger_json
 from srms_core.params import NODE_PARAMETERS, ROS_NODE_PARAMETERS, SPEC_BY_NAME, load_params
 
 NODES = {"srms_modal": ("srms_modal_node", "srms_modal_ros.modal_node"),
@@ -124,57 +123,50 @@ def test_stack_file_gives_the_cli_and_both_nodes_one_model(context, tmp_path):
         load_params(_write(tmp_path / "bad.yaml", bad))
 
 
-def test_parameters_answer_within_100_ms_during_a_long_query(spawn, executor, client_node):
-    p = spawn(*NODES["srms_modal"])
-    long_query = client_node.create_client(SetParametersAtomically, "/srms_modal/query_modes")
-    get = client_node.create_client(GetParameters, "/srms_modal/get_parameters")
-    freq = client_node.create_client(Trigger, "/srms_modal/get_frequencies")
-    reference = trigger_json(executor, freq)  # warm: discovery done, answer cached
-    idle = []
-    for _ in range(50):
-        t = time.monotonic()
-        call(executor, get, GetParameters.Request(names=["link1.length"]))
-        idle.append(time.monotonic() - t)
-    # 20 shapes, all joints free, with the paper model's frequencies beside them: 1-3 s of
-    # computing each here; the default 21 samples keep the answer small (100 kB: its transfer
-    # is not what is measured). One after the other, each new (the cache cannot answer), for
-    # at least 3 s, probed all the while.
-    heavy = [Parameter(n, value=v).to_parameter_msg() for n, v in (
-        ("query.n_mode_shapes", 20), ("query.model", "paper"), ("configuration.locked", [False, False, False]))]
-    queries = []
+def test_parameters_and_cached_reports_answer_while_a_query_computes(context, executor, client_node):
+    """A long query (20 shapes, all joints free, the paper model) never blocks the parameter
+    services or a cached report: the core's computation is held at a gate until 20 probes of
+    each have been answered, so the test depends on no wall time (it fails, at the probes'
+    deadline, if the query's callback shares their thread or group)."""
+    import threading
+    from rclpy.executors import MultiThreadedExecutor
+    from srms_modal_ros.modal_node import PARALLEL_QUERIES, ModalNode
+    node = ModalNode(context=context)
+    node_ex = MultiThreadedExecutor(num_threads=PARALLEL_QUERIES + 2, context=context)  # as node_main runs it
+    node_ex.add_node(node)
+    spinner = threading.Thread(target=node_ex.spin, daemon=True)
+    spinner.start()
+    entered, release = threading.Event(), threading.Event()
+    compute = node.cache._compute
 
-    def start_query():
-        mass = Parameter("payload.mass", value=20000.0 + len(queries)).to_parameter_msg()
-        queries.append([time.monotonic(), None])
-        return long_query.call_async(SetParametersAtomically.Request(parameters=heavy + [mass]))
-
-    t0 = time.monotonic()
-    fut = start_query()
-    lat_get, lat_freq = [], []
-    while True:
-        if fut.done():
-            queries[-1][1] = time.monotonic()
-            res = fut.result().result
-            assert res.successful, res.reason
-            assert len(json.loads(res.reason)["modes"]) == 20
-            if time.monotonic() - t0 > 3.0:
-                break
-            fut = start_query()
-        t = time.monotonic()
-        values = call(executor, get, GetParameters.Request(names=["link1.length", "query.n_samples"])).values
-        lat_get.append(time.monotonic() - t)
-        assert values[0].double_value == 6.37 and values[1].integer_value == 21  # the queries change nothing
-        t = time.monotonic()
-        assert trigger_json(executor, freq) == reference  # another report, from the cache
-        lat_freq.append(time.monotonic() - t)
-        assert time.monotonic() - t0 < 120, "long queries did not finish"
-    busy = [end - begin for begin, end in queries]
-    q = lambda v: np.round(1e3 * np.percentile(v, [50, 90, 100]), 1)  # noqa
-    print(f"queries {np.round(busy, 2)} s, {len(lat_get)} probes; ms p50/p90/max: idle {q(idle)}, "
-          f"get_parameters {q(lat_get)}, get_frequencies {q(lat_freq)}")
-    assert sum(busy) > 3.0 and min(busy) > 0.3 and len(lat_get) >= 10, (busy, len(lat_get))  # long (> 3x)
-    # within 100 ms (90 % of the probes: a loaded 2-core machine deschedules a process now
-    # and then), never near the query's duration (before: each probe waited for all of it)
-    for lat in (lat_get, lat_freq):
-        assert np.percentile(lat, 90) < 0.1 and max(lat) < 0.5, sorted(lat)[-5:]
-    assert p.stop() == 0, p.output()
+    def gated(kind, arm, query):
+        if query["query.n_mode_shapes"] == 20:
+            entered.set()
+            release.wait(DEADLINE)
+        return compute(kind, arm, query)
+    try:
+        long_query = client_node.create_client(SetParametersAtomically, "/srms_modal/query_modes")
+        get = client_node.create_client(GetParameters, "/srms_modal/get_parameters")
+        freq = client_node.create_client(Trigger, "/srms_modal/get_frequencies")
+        reference = trigger_json(executor, freq)  # warm: discovery done, answer cached
+        node.cache._compute = gated
+        heavy = [Parameter(n, value=v).to_parameter_msg() for n, v in (
+            ("query.n_mode_shapes", 20), ("query.model", "paper"), ("configuration.locked", [False, False, False]),
+            ("payload.mass", 20000.0))]
+        fut = long_query.call_async(SetParametersAtomically.Request(parameters=heavy))
+        spin_until(executor, entered.is_set, what="the long query to reach the core")
+        for _ in range(20):
+            values = call(executor, get, GetParameters.Request(names=["link1.length", "query.n_samples"])).values
+            assert values[0].double_value == 6.37 and values[1].integer_value == 21  # the query changes nothing
+            assert trigger_json(executor, freq) == reference  # another report, from the cache
+            assert not fut.done()  # answered while the query is held in the core
+        release.set()
+        spin_until(executor, fut.done, what="the long query's answer")
+        res = fut.result().result
+        assert res.successful, res.reason
+        assert len(json.loads(res.reason)["modes"]) == 20
+    finally:
+        release.set()
+        node_ex.shutdown(timeout_sec=DEADLINE)
+        spinner.join(DEADLINE)
+        node.destroy_node()
