@@ -30,6 +30,8 @@
 
   <!-- every module the tests import beyond the exec_depends (test/test_package.py checks it) -->
   <test_depend>python3-pytest</test_depend>
+  <!-- the per-test timeout of setup.cfg [tool:pytest] (a hang fails instead of stalling CI) -->
+  <test_depend>python3-pytest-timeout</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-setuptools</test_depend>
 

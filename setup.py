@@ -29,7 +29,7 @@ setup(
     install_requires=["setuptools", "numpy", "scipy", "PyYAML"],
     extras_require={
         "ros-wheels": ["ros-jazzy-rclpy[fastrtps]", "ros-jazzy-common-interfaces"],
-        "test": ["pytest", "hypothesis", "dask[distributed]"],  # dask: the sweep's 2-worker test
+        "test": ["pytest", "pytest-timeout", "hypothesis", "dask[distributed]"],  # dask: the sweep's 2-worker test
         "plots": ["matplotlib"],
         # compiled inertia kernel and Newton loop of the simulator (optional: the numpy
         # path gives the same results, bench/bench_simulate.py measures the gain)

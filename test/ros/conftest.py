@@ -3,6 +3,11 @@
 Isolation: LOCALHOST discovery, a random ROS_DOMAIN_ID and a temporary
 ROS_LOG_DIR, set (by importing ros_helpers) before any context is created;
 test/run_tests.sh sets them too.
+
+Warm-up: the numba kernels of the simulator (the ``fast`` extra) are compiled once per
+session before the first test (on a fresh clone about 25 s here, more than a 20 s deadline;
+then cached on disk, so the node processes the tests start load them). Deadlines scale with
+SRMS_TEST_TIME_FACTOR (ros_helpers.py).
 """
 import os
 import random
@@ -15,6 +20,23 @@ import rclpy  # noqa: E402 -- ROS wheels are part of the test install (no skip)
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
+
+
+@pytest.fixture(scope="session", autouse=True)
+def warm_simulator_kernels():
+    """Compile (or load) the simulator's numba kernels as the nodes use them: the default
+    node parameters, a rate command, samples read out in a batch, a fixed-step run."""
+    import numpy as np
+    from srms_core import default_model
+    from srms_modal_ros.rebuild import default_factory
+    from srms_modal_ros.sim_support import SIM_PARAMS
+    values = {p.name: p.default for p in SIM_PARAMS}
+    arm = default_model().with_configuration(locked=(False, True, True))
+    for adaptive in (True, False):
+        sim = default_factory(arm, values | {"integrator.adaptive": adaptive})
+        sim.set_commands([(0, "velocity", 0.01)], ramp=0.01)
+        sim.advance(0.05, sim.time + 0.01 * np.arange(1, 6))
+        sim.advance(0.01)
 
 
 @pytest.fixture

@@ -4,6 +4,13 @@ Isolation: LOCALHOST discovery, a random ROS_DOMAIN_ID and a temporary
 ROS_LOG_DIR, set before any context is created (test/run_tests.sh sets them
 too; these defaults make a bare ``pytest test/ros`` safe as well).
 Waiting is always on a condition with a deadline, never a fixed sleep.
+
+Deadlines: every timeout here and in the tests is a nominal figure in seconds that
+:func:`scaled` multiplies by the environment variable ``SRMS_TEST_TIME_FACTOR``
+(default 1; e.g. 3 on a slow or loaded machine or under a debugger). A deadline only
+bounds how long a wait may take before the test fails; no test asserts on wall time.
+The first compilation of the numba kernels is done before the first test
+(conftest.py's session fixture), so it is not charged to any deadline.
 """
 from __future__ import annotations
 
@@ -22,11 +29,29 @@ os.environ.setdefault("ROS_LOG_DIR", tempfile.mkdtemp(prefix="srms_ros_log_"))
 os.environ.setdefault("RCUTILS_LOGGING_USE_STDOUT", "0")
 
 
-DEADLINE = 20.0  # s, generous upper bound for any single wait (discovery is < 0.5 s here)
+DEADLINE = 20.0  # s (nominal, see scaled), generous upper bound for any single wait (discovery is < 0.5 s here)
+
+
+def time_factor() -> float:
+    """SRMS_TEST_TIME_FACTOR (default 1), a positive number."""
+    raw = os.environ.get("SRMS_TEST_TIME_FACTOR", "1")
+    try:
+        factor = float(raw)
+    except ValueError:
+        factor = float("nan")
+    if not factor > 0 or factor == float("inf"):
+        raise ValueError(f"SRMS_TEST_TIME_FACTOR must be a positive number, got {raw!r}")
+    return factor
+
+
+def scaled(seconds: float) -> float:
+    """A nominal deadline [s] scaled by SRMS_TEST_TIME_FACTOR."""
+    return seconds * time_factor()
 
 
 def spin_until(executor, predicate, timeout: float = DEADLINE, what: str = "condition"):
-    """Spin ``executor`` until ``predicate()`` is true; fail after ``timeout`` seconds."""
+    """Spin ``executor`` until ``predicate()`` is true; fail after ``scaled(timeout)`` seconds."""
+    timeout = scaled(timeout)
     end = time.monotonic() + timeout
     while not predicate():
         if time.monotonic() > end:
@@ -83,10 +108,10 @@ class Proc:
         if self.alive():
             self.popen.send_signal(signal.SIGINT)
             try:
-                self.popen.wait(timeout)
+                self.popen.wait(scaled(timeout))
             except subprocess.TimeoutExpired:
                 self.popen.kill()
-                self.popen.wait(5)
+                self.popen.wait(scaled(5))
         self._fh.close()
         return self.popen.returncode
 
@@ -94,4 +119,4 @@ class Proc:
 def run_query(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
     """Run the srms-query console script to completion."""
     return subprocess.run(console_script("srms-query", "srms_modal_ros.query") + list(args),
-                          capture_output=True, text=True, timeout=timeout, env=dict(os.environ))
+                          capture_output=True, text=True, timeout=scaled(timeout), env=dict(os.environ))

@@ -6,7 +6,7 @@ import pytest
 import yaml
 from std_srvs.srv import Trigger
 
-from .ros_helpers import console_script, run_query, trigger_json
+from .ros_helpers import console_script, run_query, scaled, trigger_json
 
 
 def _params_file(path, changes):
@@ -17,7 +17,7 @@ def _params_file(path, changes):
 
 def _cli_frequencies(params_file):
     out = subprocess.run(console_script("srms", "srms_core") + ["frequencies", "--json", "--params", str(params_file)],
-                         capture_output=True, text=True, timeout=60, check=True)
+                         capture_output=True, text=True, timeout=scaled(60), check=True)
     return json.loads(out.stdout)
 
 
@@ -77,7 +77,7 @@ def test_modal_node_matches_cli_follows_changes_rejects_invalid(spawn, tmp_path,
 def test_modal_node_bad_params_file_exits_with_reason(spawn, tmp_path):
     bad = _params_file(tmp_path / "bad.yaml", {"link2": {"length": -1.0}})
     node = spawn("srms_modal_node", "srms_modal_ros.modal_node", "--ros-args", "--params-file", str(bad))
-    node.popen.wait(60)
+    node.popen.wait(scaled(60))
     assert node.popen.returncode == 2
     assert "link2.length" in node.output()
 

@@ -8,7 +8,7 @@ from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from .ros_helpers import DEADLINE, call, make_node, spin_until, trigger
+from .ros_helpers import DEADLINE, call, make_node, scaled, spin_until, trigger
 from srms_modal_ros.modal_node import ModalNode
 from srms_modal_ros.node_main import params_files
 from srms_modal_ros.sim_support import CommandError, joint_state_command
@@ -37,7 +37,7 @@ def _write(tmp_path, name):
 def _one_line_exit_2(proc, fragments, started=False):
     """``started``: the node got as far as its ready line (issue 10) before it learned of the
     duplicate; that INFO line is left out, the refusal itself must be one line."""
-    proc.popen.wait(60)
+    proc.popen.wait(scaled(60))
     out = proc.output().strip().splitlines()
     if started:
         out = [line for line in out if not (line.startswith("[INFO]") and " ready: services " in line)]

@@ -11,7 +11,7 @@ from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from .ros_helpers import DEADLINE, call, console_script, spin_until, trigger_json
+from .ros_helpers import DEADLINE, call, console_script, scaled, spin_until, trigger_json
 from srms_core.params import NODE_PARAMETERS, ROS_NODE_PARAMETERS, SPEC_BY_NAME, load_params
 
 NODES = {"srms_modal": ("srms_modal_node", "srms_modal_ros.modal_node"),
@@ -22,6 +22,7 @@ BATCH = 10  # started at once: the cycles overlap, the test stays short
 
 def _wait_for_output(proc, text, timeout=60.0):
     """Poll the process log (a condition with a deadline)."""
+    timeout = scaled(timeout)
     end = time.monotonic() + timeout
     while text not in proc.output():
         if not proc.alive():
@@ -41,7 +42,7 @@ def test_signal_stops_cleanly_every_time_and_ready_line(spawn, node):
             _wait_for_output(p, " ready: ")
             p.popen.send_signal(signal.SIGINT if k % 2 else signal.SIGTERM)
         for k, p in enumerate(procs):
-            rc = p.popen.wait(DEADLINE)
+            rc = p.popen.wait(scaled(DEADLINE))
             out = p.output()
             codes.append(rc)
             assert rc == 0 and "Traceback" not in out and "Error" not in out and "never retrieved" not in out, \
@@ -69,11 +70,11 @@ def _write(path, doc):
 def test_unknown_key_exits_2_naming_it_as_the_cli_does(spawn, tmp_path, node, doc, key, hint):
     f = _write(tmp_path / "typo.yaml", doc)
     p = spawn(*NODES[node], "--ros-args", "--params-file", str(f))
-    assert p.popen.wait(60) == 2
+    assert p.popen.wait(scaled(60)) == 2
     lines = p.output().strip().splitlines()
     assert len(lines) == 1 and f"unknown parameter '{key}'" in lines[0] and hint in lines[0], lines
     cli = subprocess.run(console_script("srms", "srms_core") + ["frequencies", "--params", str(f)],
-                         capture_output=True, text=True, timeout=60)
+                         capture_output=True, text=True, timeout=scaled(60))
     if node == "srms_modal":  # the CLI reads /** and srms_* sections; srms_sim's keys are srms_sim's
         assert cli.returncode == 2 and f"unknown parameter '{key}'" in cli.stderr and hint in cli.stderr
     else:
@@ -110,7 +111,7 @@ def test_stack_file_gives_the_cli_and_both_nodes_one_model(context, tmp_path):
         sim.destroy_node()
     out = subprocess.run(console_script("srms", "srms_core") + ["frequencies", "--json", "--modes", "1",
                                                                 "--params", str(f)],
-                         capture_output=True, text=True, timeout=120)
+                         capture_output=True, text=True, timeout=scaled(120))
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["inputs"]["params"] == cli_model.to_nested()
     # two node sections that would give the nodes different models: the CLI says so
@@ -142,7 +143,7 @@ def test_parameters_and_cached_reports_answer_while_a_query_computes(context, ex
     def gated(kind, arm, query):
         if query["query.n_mode_shapes"] == 20:
             entered.set()
-            release.wait(DEADLINE)
+            release.wait(scaled(DEADLINE))
         return compute(kind, arm, query)
     try:
         long_query = client_node.create_client(SetParametersAtomically, "/srms_modal/query_modes")
@@ -167,6 +168,6 @@ def test_parameters_and_cached_reports_answer_while_a_query_computes(context, ex
         assert len(json.loads(res.reason)["modes"]) == 20
     finally:
         release.set()
-        node_ex.shutdown(timeout_sec=DEADLINE)
-        spinner.join(DEADLINE)
+        node_ex.shutdown(timeout_sec=scaled(DEADLINE))
+        spinner.join(scaled(DEADLINE))
         node.destroy_node()

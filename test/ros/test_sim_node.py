@@ -14,7 +14,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import SetBool, Trigger
 
-from .ros_helpers import call, spin_until, trigger
+from .ros_helpers import DEADLINE, call, scaled, spin_until, trigger
 
 from srms_core.joints import DriveParams
 from srms_modal_ros.sim_node import SimNode, _default_factory  # noqa: E402
@@ -218,7 +218,7 @@ def test_reset_rebuild_calls_during_reset_fail_then_work(context, executor, clie
     def slow_factory(arm, values):
         sim = _default_factory(arm, values)
         if values["damping_ratio"] == 0.1:
-            gate.wait(20)
+            gate.wait(scaled(DEADLINE))
         return sim
     r = Rig(context, executor, client_node, factory=slow_factory,
             extra=LIGHT + ["configuration.locked:=[false,true,false]"])
