@@ -418,3 +418,45 @@ def test_free_run_publishes_every_period_what_the_core_computes(context, executo
     # achieved: angles and efforts 2.7e-14 .. 1.0e-13; rates 9.7e-14 shoulder, 5.0e-11 elbow, 7.5e-12 wrist
     assert np.all(worst[[0, 1, 2, 6, 7, 8]] <= 1e-10), worst
     assert np.all(worst[[3, 4, 5]] <= 1e-8), worst
+
+
+def test_reset_after_an_arm_parameter_change_rebuilds_the_model(context, executor, client_node):
+    """payload.mass 1 t -> 2 t acts at ~/reset: the model is rebuilt (pending_reset until
+    then), and after it ~/step gives what the core gives for the 2 t arm, not the 1 t one."""
+    seen = []
+
+    def factory(arm, values):
+        seen.append((arm, dict(values)))
+        return _default_factory(arm, values)
+    r = Rig(context, executor, client_node, factory=factory, extra=LIGHT + ["configuration.locked:=[false,true,true]"])
+    try:
+        assert r.set("payload.mass", 2000.0).successful
+        assert r.node.sim.arm.values["payload.mass"] == 1000.0                 # not at the set
+        r.node._publish_diagnostics()
+        spin_until(executor, lambda: r.diags, what="/diagnostics")
+        assert {v.key: v.value for v in r.diags[-1].status[0].values}["pending_reset"] == "True"
+        res = trigger(executor, r.reset_cli)
+        assert res.success and json.loads(res.message)["rebuilt"] is True
+        spin_until(executor, lambda: not r.node._rebuild.pending and r.step_cli.service_is_ready(),
+                   what="the rebuild")
+        r.step()                                                               # takes the finished rebuild
+        assert len(seen) == 2 and seen[1][0].values["payload.mass"] == 2000.0
+        assert r.node.sim.arm.values["payload.mass"] == 2000.0
+        r.deliver(lambda: r.cmd.publish(JointState(name=["shoulder_pitch"], velocity=[0.02])))
+        t = r.run(50)
+        got = np.array(r.states[-1].position + r.states[-1].velocity + r.states[-1].effort)
+        assert _ns(r.states[-1].header.stamp) == t == 510_000_000
+    finally:
+        executor.remove_node(r.node)
+        r.node.destroy_node()
+    refs = []
+    for arm, values in (seen[1], seen[0]):                                     # 2 t, then 1 t
+        sim = _default_factory(arm, values)
+        sim.advance(0.01)
+        sim.set_commands([(0, "velocity", 0.02)], ramp=0.01)
+        for _ in range(50):
+            sim.advance(0.01)                                                  # the node's calls
+        refs.append(np.concatenate([sim.state().theta, sim.state().theta_dot, sim.state().effort]))
+    heavy, light = refs
+    assert np.max(np.abs(got - heavy) / np.maximum(np.abs(heavy), 1e-9)) <= 1e-9
+    assert np.max(np.abs(got - light) / np.maximum(np.abs(light), 1e-9)) > 1e-3  # the old model differs
