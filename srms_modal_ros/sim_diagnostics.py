@@ -8,7 +8,8 @@ __all__ = ["OK", "WARN", "ERROR", "SimDiagnostics", "DRIFT_LIMIT"]
 OK, WARN, ERROR = 0, 1, 2
 #: relative energy drift flagged without commands or damping
 DRIFT_LIMIT = 1e-3
-COUNTERS = ("commands_received", "commands_rejected", "trajectories_received", "trajectories_rejected")
+COUNTERS = ("commands_received", "commands_rejected", "trajectories_received", "trajectories_rejected",
+            "trajectories_braked")
 
 
 class SimDiagnostics:

@@ -1,9 +1,8 @@
-"""srms_sim: the core's reduced flexible dynamics as a ROS node (see msg_docs/ros.md).
-
-Commands in on joint_commands / ~/commands / ~/joint_trajectory; joint_states, tip_deflection,
-~/modal_state, ~/arm_shape, robot_description, /clock and /diagnostics out; ~/reset, ~/pause,
-~/step. The node translates messages and calls; time and pacing (pacing.py), stepping and
-free-run batches (batching.py), rebuilds (rebuild.py), /diagnostics (sim_diagnostics.py)."""
+"""srms_sim: the core's reduced flexible dynamics as a ROS node (msg_docs/ros.md): commands in on
+joint_commands / ~/commands / ~/joint_trajectory; joint_states, tip_deflection, ~/modal_state,
+~/arm_shape, robot_description, /clock and /diagnostics out; ~/reset, ~/pause, ~/step. The node
+translates messages and calls; time and pacing (pacing.py), stepping and free-run batches
+(batching.py), rebuilds (rebuild.py), /diagnostics (sim_diagnostics.py) are plain classes."""
 import json
 import time
 
@@ -25,11 +24,13 @@ from .rebuild import Rebuilder, build_key as _build_key, default_factory as _def
 from . import sim_messages as msgs
 from .ros_params import ParameterGuard, declare_arm, declare_node_params
 from .sim_diagnostics import SimDiagnostics
-from .sim_support import SIM_PARAMS, CommandError, array_command, joint_state_command, set_commands, set_trajectory
+from .sim_support import SIM_PARAMS, CommandError, array_command, braked_joints, joint_state_command, set_commands, \
+    set_trajectory
 
 COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # setpoints: the newest win
 WALL = RclpyClock(clock_type=ClockType.STEADY_TIME)  # pacing timers: wall time even with use_sim_time
 FREE_RUN_MAX_PERIODS = msgs.RELIABLE.depth  # real_time_factor 0: the largest batch, the queue depth
+_check = lambda arm, values: SimClock(values["integration_step"], values["publish_rate"])  # noqa: E731
 
 
 class SimNode(Node):
@@ -39,17 +40,17 @@ class SimNode(Node):
         try:
             arm = declare_arm(self)
             values = declare_node_params(self, SIM_PARAMS)
-            self._check(arm, values)
+            _check(arm, values)
         except (ParameterException, ValueError) as e:
             raise ValueError(f"invalid parameter override: {e}") from None
         self.sim = simulator_factory(arm, values)
-        self._built = _build_key(arm, values)
+        self._built, self._model_arm = _build_key(arm, values), arm  # of the model in force
         self._rebuild = Rebuilder(simulator_factory)
-        self.guard = ParameterGuard(self, arm, values, SIM_PARAMS, self._on_change, self._check)
+        self.guard = ParameterGuard(self, arm, values, SIM_PARAMS, self._on_change, _check)
         self.clock, self.paused = SimClock(values["integration_step"], values["publish_rate"]), values["start_paused"]
-        # reasons: of an integration failure, until ~/reset; of the last failed rebuild, until one succeeds
-        self.fault = self.rebuild_error = None
-        self.diag, self._shapes, self._pubs = SimDiagnostics(time.monotonic()), ShapeSchedule(), msgs.StatePublishers(self)
+        self.fault = self.rebuild_error = None  # why integration failed (until ~/reset), why the last rebuild did
+        self.diag, self._shapes = SimDiagnostics(time.monotonic()), ShapeSchedule()
+        self._pubs = msgs.StatePublishers(self)
         self._stepper = Stepper(self.clock, self.diag, self._publish, self._on_fault)
         self.create_subscription(JointState, "joint_commands", self._on_joint_commands, COMMANDS)
         self.create_subscription(Float64MultiArray, "~/commands", self._on_array_commands, COMMANDS)
@@ -57,11 +58,11 @@ class SimNode(Node):
         for kind, name, handler in ((Trigger, "reset", self._reset), (SetBool, "pause", self._pause),
                                     (Trigger, "step", self._step)):
             self.create_service(kind, f"~/{name}", self._service(handler))
-        self._tick_timer = self._rebuild_timer = None
+        self._tick_timer, self._rebuild_timer = None, None
         self._diag_timer = self._timer(None, values["diagnostics_period"], self._publish_diagnostics)
         self._configure_timing(values)
         self._publish()
-        self._description = RobotDescription(self)  # robot_description (latched), regenerated on changes
+        self._description = RobotDescription(self)  # robot_description (latched): of the model in force
         self._description.update(arm, values)
 
     @property
@@ -69,12 +70,9 @@ class SimNode(Node):
         return self.clock.t_ns
 
     # -- parameters ---------------------------------------------------------------------------
-    @staticmethod
-    def _check(arm, values):
-        SimClock(values["integration_step"], values["publish_rate"])
 
     def _on_change(self, arm, values, changed):
-        self._description.update(arm, values)
+        self._description.update(self._model_arm, values)  # joints, frame_id: at once; the model at ~/reset
         if "configuration.locked" in changed:  # brakes act at once; other model changes at ~/reset
             for j, locked in enumerate(arm.locked):
                 self.sim.set_locked(j, locked)
@@ -118,8 +116,7 @@ class SimNode(Node):
             self._publish_shape(wall_cap=True)
 
     def _publish(self, st=None, shape=True):
-        """joint_states, tip_deflection, ~/modal_state and /clock of state ``st`` (default
-        the present one) at the node's time; ~/arm_shape too when due (``shape``)."""
+        """State ``st`` (default: the present one) at the node's time; ~/arm_shape too if ``shape``."""
         st = self.sim.state() if st is None else st
         v = self.guard.values
         self.diag.published(msgs.get(st, "energy"))
@@ -137,8 +134,7 @@ class SimNode(Node):
 
     # -- commands -----------------------------------------------------------------------------
     def _command(self, kind, convert):
-        """Apply ``convert()`` -> core inputs (all or nothing: the core checks every limit
-        first), or count and log the rejection; ``kind`` 'commands' or 'trajectories'."""
+        """``convert()`` (-> the core, all or nothing), counted; else the rejection counted, logged."""
         try:
             if self._rebuild.pending:
                 raise CommandError("reset in progress")
@@ -149,6 +145,7 @@ class SimNode(Node):
             return self.get_logger().warning(f"{what} rejected: {e}", throttle_duration_sec=1.0)
         self.diag.count(f"{kind}_received")
         self.diag.commanded()
+        return True
 
     def _on_joint_commands(self, msg):
         v = self.guard.values
@@ -162,15 +159,17 @@ class SimNode(Node):
             v["joints"], msg.data), self.clock.step))
 
     def _on_trajectory(self, msg):
-        """A JointTrajectory (positions, as joint_trajectory_controller takes it): linear
-        position tables in sim time; joints not named keep their commands (sim_support)."""
-        self._command("trajectories", lambda: set_trajectory(self.sim, self.guard.values["joints"],
-                                                             *msgs.trajectory(msg), self.t_ns))
+        """Positions, as joint_trajectory_controller takes them (sim_support.set_trajectory)."""
+        joints, (stamp_ns, names, points) = self.guard.values["joints"], msgs.trajectory(msg)
+        if self._command("trajectories", lambda: set_trajectory(self.sim, joints, stamp_ns, names, points, self.t_ns)) \
+                and (braked := braked_joints(joints, self.guard.arm.locked, names)):
+            self.diag.count("trajectories_braked")
+            self.get_logger().warning(f"trajectory for braked joint(s) {braked}: kept, no motion until the brake is "
+                                      "released (configuration.locked)", throttle_duration_sec=1.0)
 
     # -- services -----------------------------------------------------------------------------
     def _service(self, handler):
-        """A service callback: ``handler(request)`` -> (success, message), or a failure while
-        a rebuild is in progress (a finished one is taken first)."""
+        """Callback of ``handler(request)`` -> (success, message); fails while a rebuild runs."""
         def callback(request, response):
             self._poll_rebuild()
             response.success, response.message = (False, "reset in progress (rebuilding the reduced model)") \
@@ -187,7 +186,8 @@ class SimNode(Node):
             self.get_logger().error(self.rebuild_error)
             self.sim.reset()
         else:
-            self.sim, self._built = sim, self._rebuild.key
+            self.sim, self._built, self._model_arm = sim, self._rebuild.key, self._rebuild.arm
+            self._description.update(self._model_arm, self.guard.values)
         self._restart_time()
 
     def _restart_time(self):

@@ -10,7 +10,7 @@ from .pacing import Pacer, substeps_per_period  # noqa: F401 -- re-exported (the
 from .ros_params import NodeParam
 
 __all__ = ["SIM_PARAMS", "INTERFACES", "CommandError", "joint_state_command", "array_command",
-           "trajectory_tables", "set_commands", "set_trajectory", "substeps_per_period", "Pacer"]
+           "trajectory_tables", "braked_joints", "set_commands", "set_trajectory", "substeps_per_period", "Pacer"]
 
 INTERFACES = ("effort", "velocity", "position")
 DEFAULT_JOINTS = ["shoulder_pitch", "elbow_pitch", "wrist_pitch"]
@@ -189,3 +189,8 @@ def set_trajectory(sim, joints: Sequence[str], stamp_ns: int, names: Sequence[st
     t0 = sim.time + ((stamp_ns - t_ns) * 1e-9 if stamp_ns else 0.0)
     tables = trajectory_tables(joints, names, points, t0, sim.state().theta)
     sim.set_profiles([(j, "position", Table(ts, vs)) for j, ts, vs in tables])
+
+
+def braked_joints(joints: Sequence[str], locked: Sequence[bool], names: Sequence[str]) -> list[str]:
+    """The names among ``names`` of our joints whose brake is on (``locked``, joints order)."""
+    return [n for n in names if n in joints and locked[list(joints).index(n)]]

@@ -131,3 +131,29 @@ def test_malformed_trajectories_rejected_counted_node_alive(rig):
     # a later joint_commands message on the same joint replaces the trajectory (last command wins)
     rig.deliver(lambda: rig.cmd.publish(JointState(name=["shoulder_pitch"], velocity=[0.0])))
     assert rig.node.sim.drive_modes[0] == "velocity"
+
+
+def test_trajectory_for_a_braked_joint_is_kept_warned_and_counted(rig):
+    """The elbow's brake is on (configuration.locked [false, true, true]): its trajectory is
+    accepted and kept for the release, as a command is, but it cannot move the joint; the node
+    says so (a warning naming the joint, trajectories_braked in /diagnostics)."""
+    logs = []
+    rig.c.create_subscription(Log, "/rosout", lambda m: logs.append(m) if m.name == "srms_sim" else None, 100)
+    st0 = rig.node.sim.state()
+    rig.deliver(lambda: rig.traj.publish(_traj(["shoulder_pitch", "elbow_pitch"],
+                                               [(1.0, [st0.theta[0], st0.theta[1] + 0.01])])),
+                counter="trajectories_received")
+    assert rig.node.diag.stats["trajectories_braked"] == 1
+    assert rig.node.sim.drive_modes[1] == "position"                     # kept for the release
+    spin_until(rig.ex, lambda: any("braked" in m.msg for m in logs), what="a warning on /rosout")
+    warning = next(m for m in logs if "braked" in m.msg)
+    assert warning.level == Log.WARN and "elbow_pitch" in warning.msg and "shoulder_pitch" not in warning.msg
+    rig.run(4)                                                           # 2 s: the elbow is held
+    assert abs(rig.states[-1].position[1] - st0.theta[1]) < 1e-3 * 0.01
+    rig.deliver(lambda: rig.traj.publish(_traj(["shoulder_pitch"], [(1.0, [st0.theta[0]])])),
+                counter="trajectories_received")
+    assert rig.node.diag.stats["trajectories_braked"] == 1               # a free joint's: not counted
+    rig.node._publish_diagnostics()
+    spin_until(rig.ex, lambda: rig.diags, what="/diagnostics")
+    values = {v.key: v.value for v in rig.diags[-1].status[0].values}
+    assert values["trajectories_braked"] == "1" and values["trajectories_received"] == "2"
