@@ -38,29 +38,36 @@ MARKER_PARAMS = (
 
 KINDS = ("frequencies", "modes", "table1")
 
-#: Which query parameters each report depends on (the cache key uses only these).
-_USES = {
-    "frequencies": ("query.model", "query.n_modes"),
-    "modes": ("query.model", "query.n_mode_shapes", "query.n_samples", "query.tolerance"),
-    "table1": ("query.model",),
+#: Each report: the srms_core.api function, the keyword it takes the arm as (None: the first
+#: positional argument), and {keyword: query parameter} of what it reads. The call and the
+#: cache key both come from this one table, so the key holds exactly what the report reads.
+_REPORTS = {
+    "frequencies": ("frequencies_report", None, {"n_modes": "query.n_modes", "model": "query.model"}),
+    "modes": ("modes_report", None, {"n_modes": "query.n_mode_shapes", "model": "query.model",
+                                     "n_samples": "query.n_samples", "tolerance": "query.tolerance"}),
+    "table1": ("table1_report", "params", {"model": "query.model"}),
 }
 
 
+def reads(kind: str) -> tuple[str, ...]:
+    """The query parameters report ``kind`` reads, sorted."""
+    return tuple(sorted(set(_REPORTS[kind][2].values())))
+
+
 def query_key(kind: str, arm: ArmModel, query: Mapping[str, Any]) -> tuple:
-    """Cache key: report kind, every arm value, and the query values that report uses."""
-    return (kind, tuple(arm.values.values()), tuple(query[n] for n in _USES[kind]))
+    """Cache key: report kind, every arm value, and the query values that report reads."""
+    return (kind, tuple(arm.values.values()), tuple(query[n] for n in reads(kind)))
 
 
 def _call_core(kind: str, arm: ArmModel, q: Mapping[str, Any]) -> dict:
     from srms_core import api
-    if kind == "frequencies":
-        return api.frequencies_report(arm, n_modes=q["query.n_modes"], model=q["query.model"])
-    if kind == "modes":
-        return api.modes_report(arm, n_modes=q["query.n_mode_shapes"], model=q["query.model"],
-                                n_samples=q["query.n_samples"], tolerance=q["query.tolerance"])
-    if kind == "table1":
-        return api.table1_report(model=q["query.model"], params=arm)
-    raise ValueError(f"unknown report {kind!r}; known: {', '.join(KINDS)}")
+    if kind not in _REPORTS:
+        raise ValueError(f"unknown report {kind!r}; known: {', '.join(KINDS)}")
+    function, arm_keyword, args = _REPORTS[kind]
+    kwargs = {keyword: q[name] for keyword, name in args.items()}
+    if arm_keyword is None:
+        return getattr(api, function)(arm, **kwargs)
+    return getattr(api, function)(**kwargs, **{arm_keyword: arm})
 
 
 def compute_json(kind: str, arm: ArmModel, query: Mapping[str, Any]) -> tuple[str, dict]:

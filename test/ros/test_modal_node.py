@@ -193,3 +193,41 @@ def test_params_file_with_integers_and_invalid_file(context, executor, tmp_path)
     bad.write_text("/**:\n  ros__parameters:\n    payload:\n      mass: 0.0\n")
     with pytest.raises(ValueError, match="payload.mass"):
         ModalNode(context=context, cli_args=["--ros-args", "--params-file", str(bad)])
+
+
+CHANGED = {"query.model": "paper", "query.n_modes": 3, "query.n_mode_shapes": 2, "query.n_samples": 5,
+           "query.tolerance": 1e-6}
+
+
+@pytest.mark.parametrize("name", list(CHANGED))
+def test_reports_follow_every_query_parameter_changed_at_run_time(modal, executor, client_node, name):
+    """After a run-time change of one query parameter, every ~/get_<kind> answers what the
+    core's api computes for the new values (called here, written out); a report that does
+    not read the parameter is not computed again."""
+    from srms_modal_ros.reports import KINDS, QUERY_PARAMS
+
+    def compute_json(kind, arm, q):
+        report = {"frequencies": lambda: api.frequencies_report(arm, n_modes=q["query.n_modes"], model=q["query.model"]),
+                  "modes": lambda: api.modes_report(arm, n_modes=q["query.n_mode_shapes"], model=q["query.model"],
+                                                    n_samples=q["query.n_samples"], tolerance=q["query.tolerance"]),
+                  "table1": lambda: api.table1_report(model=q["query.model"], params=arm)}[kind]()
+        return json.dumps(report, separators=(",", ":"), allow_nan=True), report
+    assert set(CHANGED) == {p.name for p in QUERY_PARAMS}          # every query parameter
+    clients = {k: client_node.create_client(Trigger, f"/srms_modal/get_{k}") for k in KINDS}
+    before = {k: trigger(executor, c).message for k, c in clients.items()}
+    old = {p.name: p.default for p in QUERY_PARAMS}
+    assert all(before[k] == compute_json(k, default_model(), old)[0] for k in KINDS)
+    computed, compute = [], modal.cache._compute
+    modal.cache._compute = lambda kind, arm, query: (computed.append(kind), compute(kind, arm, query))[1]
+    assert _set_atomically(executor, client_node, [(name, CHANGED[name])]).successful
+    new = old | {name: CHANGED[name]}
+    answers = {kind: trigger(executor, cli) for kind, cli in clients.items()}
+    changed = set()
+    for kind, res in answers.items():
+        expected = compute_json(kind, default_model(), new)[0]
+        assert res.success and res.message == expected, (kind, name)
+        if expected != before[kind]:
+            changed.add(kind)
+    assert changed                                                  # the parameter is read by some report
+    # the reports that do not read it were not computed again (the latched topics ask too)
+    assert set(computed) == changed, (name, computed)
