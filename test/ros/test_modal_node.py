@@ -207,7 +207,8 @@ def test_reports_follow_every_query_parameter_changed_at_run_time(modal, executo
     from srms_modal_ros.reports import KINDS, QUERY_PARAMS
 
     def compute_json(kind, arm, q):
-        report = {"frequencies": lambda: api.frequencies_report(arm, n_modes=q["query.n_modes"], model=q["query.model"]),
+        report = {"frequencies": lambda: api.frequencies_report(arm, n_modes=q["query.n_modes"],
+                                                                model=q["query.model"]),
                   "modes": lambda: api.modes_report(arm, n_modes=q["query.n_mode_shapes"], model=q["query.model"],
                                                     n_samples=q["query.n_samples"], tolerance=q["query.tolerance"]),
                   "table1": lambda: api.table1_report(model=q["query.model"], params=arm)}[kind]()
