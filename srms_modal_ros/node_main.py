@@ -187,14 +187,28 @@ def ready_line(node) -> str:
             f"subscribes {names(node.subscriptions, 'topic_name')}")
 
 
-def check_overrides(node) -> None:
-    """ValueError naming the first parameter override (``--params-file``, ``-p``) the node
-    does not declare: it would be silently ignored otherwise."""
-    from srms_core.model.arm import check_parameter_names
+def check_overrides(node, args=()) -> None:
+    """The parameter overrides the node does not declare, read as the CLI reads them
+    (srms_core.model.parameter_files): a key under a wildcard section (``/**``) of a
+    ``--params-file`` in ``args`` is the stack's (another node's), left alone, and the keys no
+    srms node declares are listed in one INFO line; under the node's own section, or given
+    with ``-p``, an undeclared key is a ValueError naming it, with the name it is close to
+    (it would be silently ignored otherwise)."""
+    from srms_core.model.parameter_files import (NODE_PARAMETERS, check_parameter_names, ignored_message,
+                                                 node_parameters, wildcard_names)
+    from srms_core.model.yaml_reader import load_yaml
     overrides = getattr(node, "_parameter_overrides", {})  # rclpy has no public accessor
-    declared = node.list_parameters([], 0).names
-    check_parameter_names(overrides, declared, " in the parameter overrides (--params-file / -p)",
-                          node.get_name())
+    declared = set(node.list_parameters([], 0).names)
+    kind = next(k for k, names in NODE_PARAMETERS.items() if set(names) <= declared)
+    ignored, shared = set(), set()
+    for path in params_files(args):
+        doc = load_yaml(path, "--params-file")
+        node_parameters(doc, f"--params-file {path}", kind, ignored)      # the own section's typos
+        shared |= wildcard_names(doc)
+    stray = [name for name in overrides if name not in declared and name not in shared]
+    check_parameter_names(stray, declared, " in the parameter overrides (--params-file / -p)", node.get_name())
+    if ignored:
+        node.get_logger().info(ignored_message(ignored, node.get_name()))
 
 
 def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
@@ -232,7 +246,7 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
         _RCLPY_HANDLES_SIGNALS = True
         try:
             node = factory()
-            check_overrides(node)
+            check_overrides(node, argv)
         except Exception as e:  # noqa: BLE001 -- a start-up failure is one line, not a traceback
             if not rclpy.ok():
                 clean = True

@@ -18,7 +18,7 @@ LOCAL = {"srms_core", "srms_modal_ros"} | {p.stem for p in (ROOT / "test").rglob
 ROSDEP = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "pytest": "python3-pytest",
           "hypothesis": "python3-hypothesis", "matplotlib": "python3-matplotlib",
           "setuptools": "python3-setuptools", "numba": "python3-numba", "distributed": "python3-distributed",
-          "dask": "python3-dask", "sympy": "python3-sympy"}
+          "dask": "python3-dask", "sympy": "python3-sympy", "pytest-timeout": "python3-pytest-timeout"}
 #: optional extras, imported lazily with a fallback or a clear error: matplotlib (report figures, 'plots';
 #: `srms report` warns when it is missing), numba (the compiled kernel, 'fast'; the numpy path gives the
 #: same results), distributed/dask (`sweep --scheduler`, 'scale'; its test is skipped without it)

@@ -13,7 +13,7 @@ from .schema import SPEC_BY_NAME, flatten
 from .yaml_reader import excerpt
 
 __all__ = ["NODE_PARAMETERS", "ROS_NODE_PARAMETERS", "unknown_parameter", "check_parameter_names",
-           "is_parameter_file", "section_nodes", "node_parameters", "ignored_message"]
+           "is_parameter_file", "section_nodes", "node_parameters", "ignored_message", "wildcard_names"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -32,7 +32,7 @@ _LOG = logging.getLogger(__name__)
 NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
     "srms_modal": ("query.model", "query.n_modes", "query.n_mode_shapes", "query.n_samples", "query.tolerance",
                    "markers.frame_id", "markers.amplitude"),
-    "srms_sim": ("joints", "command_interface", "publish_rate", "integration_step", "real_time_factor",
+    "srms_sim": ("joints", "command_interface", "publish_rate", "integration_step", "real_time_factor", "free_run.periods",
                  "damping_ratio", "basis", "max_frequency", "modes_per_link", "high_mode_damping", "foreshortening",
                  "integrator.method", "integrator.reference_solver", "integrator.step", "integrator.adaptive",
                  "integrator.max_step", "integrator.rho_inf", "integrator.rtol", "integrator.atol",
@@ -79,6 +79,15 @@ def section_nodes(key: str) -> tuple[bool, tuple[str, ...]]:
     if last in ("*", "**"):
         return True, tuple(NODE_PARAMETERS)
     return False, (last,) if last in NODE_PARAMETERS else ()
+
+
+def wildcard_names(doc: Mapping[str, Any]) -> set:
+    """The dotted names given under the wildcard sections (``/**``, ``/*``) of a parameter file."""
+    names: set = set()
+    for key, block in doc.items():
+        if section_nodes(key)[0] and isinstance(block, Mapping) and isinstance(block.get("ros__parameters"), Mapping):
+            names |= set(flatten(block["ros__parameters"]))
+    return names
 
 
 def ignored_message(names, source: str) -> str:

@@ -5,14 +5,15 @@ import signal
 import subprocess
 import time
 
-import numpy as np
 import pytest
+
+import srms_core
 import yaml
 from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from .ros_helpers import DEADLINE, call, console_script, trigger_json
+from .ros_helpers import DEADLINE, call, console_script, scaled, spin_until, trigger_json
 from srms_core.model.arm import NODE_PARAMETERS, ROS_NODE_PARAMETERS, SPEC_BY_NAME, load_params
 
 NODES = {"srms_modal": ("srms_modal_node", "srms_modal_ros.modal_node"),
@@ -23,6 +24,7 @@ BATCH = 10  # started at once: the cycles overlap, the test stays short
 
 def _wait_for_output(proc, text, timeout=60.0):
     """Poll the process log (a condition with a deadline)."""
+    timeout = scaled(timeout)
     end = time.monotonic() + timeout
     while text not in proc.output():
         if not proc.alive():
@@ -42,7 +44,7 @@ def test_signal_stops_cleanly_every_time_and_ready_line(spawn, node):
             _wait_for_output(p, " ready: ")
             p.popen.send_signal(signal.SIGINT if k % 2 else signal.SIGTERM)
         for k, p in enumerate(procs):
-            rc = p.popen.wait(DEADLINE)
+            rc = p.popen.wait(scaled(DEADLINE))
             out = p.output()
             codes.append(rc)
             assert rc == 0 and "Traceback" not in out and "Error" not in out and "never retrieved" not in out, \
@@ -64,21 +66,40 @@ def _write(path, doc):
 
 
 @pytest.mark.parametrize("node, doc, key, hint", [
-    ("srms_modal", {"/**": {"ros__parameters": {"link1": {"lenght": 9.0}}}}, "link1.lenght", "link1.length"),
+    ("srms_modal", {"srms_modal": {"ros__parameters": {"link1": {"lenght": 9.0}}}}, "link1.lenght", "link1.length"),
     ("srms_sim", {"srms_sim": {"ros__parameters": {"publish_rte": 50.0}}}, "publish_rte", "publish_rate"),
 ])
 def test_unknown_key_exits_2_naming_it_as_the_cli_does(spawn, tmp_path, node, doc, key, hint):
+    """A typo under the node's own section is refused, with the name it is close to."""
     f = _write(tmp_path / "typo.yaml", doc)
     p = spawn(*NODES[node], "--ros-args", "--params-file", str(f))
-    assert p.popen.wait(60) == 2
+    assert p.popen.wait(scaled(60)) == 2
     lines = p.output().strip().splitlines()
     assert len(lines) == 1 and f"unknown parameter '{key}'" in lines[0] and hint in lines[0], lines
     cli = subprocess.run(console_script("srms", "srms_core") + ["frequencies", "--params", str(f)],
-                         capture_output=True, text=True, timeout=60)
+                         capture_output=True, text=True, timeout=scaled(60))
     if node == "srms_modal":  # the CLI reads /** and srms_* sections; srms_sim's keys are srms_sim's
         assert cli.returncode == 2 and f"unknown parameter '{key}'" in cli.stderr and hint in cli.stderr
     else:
         assert cli.returncode == 2 and "publish_rte" in cli.stderr, cli.stderr
+
+
+def test_foreign_keys_under_the_wildcard_start_both_nodes_with_one_info_line(spawn, tmp_path):
+    """A shared bringup file: keys under /** that no srms node declares (another node's, or a
+    typo there) are ignored with one INFO line naming them, by both nodes and by the CLI, as
+    ROS 2 nodes ignore keys they do not declare."""
+    f = _write(tmp_path / "bringup.yaml", {"/**": {"ros__parameters": {
+        "publish_frequency": 20.0, "link1": {"lenght": 9.0}, "payload": {"mass": 20000.0}}}})
+    for node in NODES:
+        p = spawn(*NODES[node], "--ros-args", "--params-file", str(f))
+        _wait_for_output(p, " ready: ")
+        info = [line for line in p.output().splitlines() if "ignoring" in line]
+        assert len(info) == 1 and "publish_frequency" in info[0] and "link1.lenght (did you mean 'link1.length'?)" \
+            in info[0], p.output()
+        assert p.stop() == 0, p.output()
+    cli = subprocess.run(console_script("srms", "srms_core") + ["frequencies", "--params", str(f)],
+                         capture_output=True, text=True, timeout=scaled(60))
+    assert cli.returncode == 0 and cli.stderr.count("ignoring") == 1 and "publish_frequency" in cli.stderr, cli.stderr
 
 
 STACK = {
@@ -111,70 +132,62 @@ def test_stack_file_gives_the_cli_and_both_nodes_one_model(context, tmp_path):
         sim.destroy_node()
     out = subprocess.run(console_script("srms", "srms_core") + ["frequencies", "--json", "--modes", "1",
                                                                 "--params", str(f)],
-                         capture_output=True, text=True, timeout=120)
+                         capture_output=True, text=True, timeout=scaled(120))
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["inputs"]["params"] == cli_model.to_nested()
     # two node sections that would give the nodes different models: the CLI says so
     conflict = dict(STACK, srms_modal={"ros__parameters": {"link1": {"length": 6.0}}})
     with pytest.raises(ValueError, match="srms_modal and srms_sim would run different models.*link1.length"):
         load_params(_write(tmp_path / "conflict.yaml", conflict))
-    # a srms_modal key under /** would stop srms_sim: rejected with where to put it
-    bad = {"/**": {"ros__parameters": {"query": {"n_modes": 4}}}}
-    with pytest.raises(ValueError, match="unknown parameter 'query.n_modes' under '/\\*\\*'.*put it under srms_modal"):
-        load_params(_write(tmp_path / "bad.yaml", bad))
+    # a srms_modal key under /** is srms_modal's; srms_sim leaves it alone (as ROS 2 nodes do)
+    shared = {"/**": {"ros__parameters": {"query": {"n_modes": 4}}}}
+    assert load_params(_write(tmp_path / "shared.yaml", shared)).values == srms_core.default_model().values
 
 
-def test_parameters_answer_within_100_ms_during_a_long_query(spawn, executor, client_node):
-    p = spawn(*NODES["srms_modal"])
-    long_query = client_node.create_client(SetParametersAtomically, "/srms_modal/query_modes")
-    get = client_node.create_client(GetParameters, "/srms_modal/get_parameters")
-    freq = client_node.create_client(Trigger, "/srms_modal/get_frequencies")
-    reference = trigger_json(executor, freq)  # warm: discovery done, answer cached
-    idle = []
-    for _ in range(50):
-        t = time.monotonic()
-        call(executor, get, GetParameters.Request(names=["link1.length"]))
-        idle.append(time.monotonic() - t)
-    # 20 shapes, all joints free, with the paper model's frequencies beside them: 1-3 s of
-    # computing each here; the default 21 samples keep the answer small (100 kB: its transfer
-    # is not what is measured). One after the other, each new (the cache cannot answer), for
-    # at least 3 s, probed all the while.
-    heavy = [Parameter(n, value=v).to_parameter_msg() for n, v in (
-        ("query.n_mode_shapes", 20), ("query.model", "paper"), ("configuration.locked", [False, False, False]))]
-    queries = []
+def test_parameters_and_cached_reports_answer_while_a_query_computes(context, executor, client_node):
+    """A long query (20 shapes, all joints free, the paper model) never blocks the parameter
+    services or a cached report: the core's computation is held at a gate until 20 probes of
+    each have been answered, so the test depends on no wall time (it fails, at the probes'
+    deadline, if the query's callback shares their thread or group)."""
+    import threading
+    from rclpy.executors import MultiThreadedExecutor
+    from srms_modal_ros.modal_node import PARALLEL_QUERIES, ModalNode
+    node = ModalNode(context=context)
+    node_ex = MultiThreadedExecutor(num_threads=PARALLEL_QUERIES + 2, context=context)  # as node_main runs it
+    node_ex.add_node(node)
+    spinner = threading.Thread(target=node_ex.spin, daemon=True)
+    spinner.start()
+    entered, release = threading.Event(), threading.Event()
+    compute = node.cache._compute
 
-    def start_query():
-        mass = Parameter("payload.mass", value=20000.0 + len(queries)).to_parameter_msg()
-        queries.append([time.monotonic(), None])
-        return long_query.call_async(SetParametersAtomically.Request(parameters=heavy + [mass]))
-
-    t0 = time.monotonic()
-    fut = start_query()
-    lat_get, lat_freq = [], []
-    while True:
-        if fut.done():
-            queries[-1][1] = time.monotonic()
-            res = fut.result().result
-            assert res.successful, res.reason
-            assert len(json.loads(res.reason)["modes"]) == 20
-            if time.monotonic() - t0 > 3.0:
-                break
-            fut = start_query()
-        t = time.monotonic()
-        values = call(executor, get, GetParameters.Request(names=["link1.length", "query.n_samples"])).values
-        lat_get.append(time.monotonic() - t)
-        assert values[0].double_value == 6.37 and values[1].integer_value == 21  # the queries change nothing
-        t = time.monotonic()
-        assert trigger_json(executor, freq) == reference  # another report, from the cache
-        lat_freq.append(time.monotonic() - t)
-        assert time.monotonic() - t0 < 120, "long queries did not finish"
-    busy = [end - begin for begin, end in queries]
-    q = lambda v: np.round(1e3 * np.percentile(v, [50, 90, 100]), 1)  # noqa
-    print(f"queries {np.round(busy, 2)} s, {len(lat_get)} probes; ms p50/p90/max: idle {q(idle)}, "
-          f"get_parameters {q(lat_get)}, get_frequencies {q(lat_freq)}")
-    assert sum(busy) > 3.0 and min(busy) > 0.3 and len(lat_get) >= 10, (busy, len(lat_get))  # long (> 3x)
-    # within 100 ms (90 % of the probes: a loaded 2-core machine deschedules a process now
-    # and then), never near the query's duration (before: each probe waited for all of it)
-    for lat in (lat_get, lat_freq):
-        assert np.percentile(lat, 90) < 0.1 and max(lat) < 0.5, sorted(lat)[-5:]
-    assert p.stop() == 0, p.output()
+    def gated(kind, arm, query):
+        if query["query.n_mode_shapes"] == 20:
+            entered.set()
+            release.wait(scaled(DEADLINE))
+        return compute(kind, arm, query)
+    try:
+        long_query = client_node.create_client(SetParametersAtomically, "/srms_modal/query_modes")
+        get = client_node.create_client(GetParameters, "/srms_modal/get_parameters")
+        freq = client_node.create_client(Trigger, "/srms_modal/get_frequencies")
+        reference = trigger_json(executor, freq)  # warm: discovery done, answer cached
+        node.cache._compute = gated
+        heavy = [Parameter(n, value=v).to_parameter_msg() for n, v in (
+            ("query.n_mode_shapes", 20), ("query.model", "paper"), ("configuration.locked", [False, False, False]),
+            ("payload.mass", 20000.0))]
+        fut = long_query.call_async(SetParametersAtomically.Request(parameters=heavy))
+        spin_until(executor, entered.is_set, what="the long query to reach the core")
+        for _ in range(20):
+            values = call(executor, get, GetParameters.Request(names=["link1.length", "query.n_samples"])).values
+            assert values[0].double_value == 6.37 and values[1].integer_value == 21  # the query changes nothing
+            assert trigger_json(executor, freq) == reference  # another report, from the cache
+            assert not fut.done()  # answered while the query is held in the core
+        release.set()
+        spin_until(executor, fut.done, what="the long query's answer")
+        res = fut.result().result
+        assert res.successful, res.reason
+        assert len(json.loads(res.reason)["modes"]) == 20
+    finally:
+        release.set()
+        node_ex.shutdown(timeout_sec=scaled(DEADLINE))
+        spinner.join(scaled(DEADLINE))
+        node.destroy_node()
