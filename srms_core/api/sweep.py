@@ -25,7 +25,7 @@ from ..studies.study_sources import Study, grid_study, load_study, random_study
 from ..studies.sweep import DEFAULT_CHUNK, output_columns, solve_chunk
 from .sweep_output import CsvOutput, ResumeRecord, inputs_digest, lock_output, output_writer
 
-__all__ = ["run_sweep", "run_sweep_to_stream", "sweep_cli", "study_of_args", "report_errors", "EXIT_BAD_ROWS"]
+__all__ = ["run_sweep", "run_chunks", "run_sweep_to_stream", "sweep_cli", "study_of_args", "report_errors", "EXIT_BAD_ROWS"]
 
 #: Exit status of a sweep that wrote every row but some rows failed (their errors are in
 #: the output's error column and on stderr); 0 when every row was computed, 2 for bad input
@@ -130,10 +130,52 @@ def _run(study, base, n_modes, output, chunk_size, scheduler, workers, restart, 
         return summary
     values = dict(base.values)  # plain, picklable for the Dask workers
     jobs = [(values, study.slice(a, min(a + chunk_size, n)), n_modes, a) for a in range(start, n, chunk_size)]
+
+    def render(job, res):
+        return writer.rows(res, inputs, job[3]), len(job[1])
+
+    def after(job, res):
+        nonlocal done
+        bad = [e for e, ok in zip(res["error"], res["checked"]) if not ok]
+        summary["errors"] += len(bad)
+        first_errors.extend(bad[:max(0, 20 - len(first_errors))])
+        summary["fallback"] += sum(s == "scalar" for s in res["solver"])
+        summary["computed"] += len(job[1])
+        done += len(job[1])
+        if on_chunk is not None:
+            on_chunk(job[3], res)
+        if progress is not None:
+            progress(done / n)
+
+    def finish():
+        elapsed = time.perf_counter() - t0
+        summary.update(elapsed_s=elapsed, rows_per_s=summary["computed"] / elapsed if elapsed > 0 else None,
+                       first_errors=first_errors)
+        return writer.footer({k: v for k, v in summary.items() if k != "first_errors"})  # not recorded
+
+    done = start
+    run_chunks(solve_chunk, jobs, scheduler, workers, output, start, record, writer.header(), render, after,
+               finish, stream)
+    return summary
+
+
+def run_chunks(fn: Callable, jobs: list, scheduler: str | None, workers: int | None, output, start: int,
+               record, header: str, render: Callable, after: Callable, finish: Callable, stream=None) -> None:
+    """The loop of a resumable chunked study (a sweep, an ensemble): ``fn(*job)`` for every job, in
+    this process (``scheduler`` None) or on Dask (:func:`srms_core.studies.dask_chunks.chunk_map`),
+    each result written in job order as it arrives.
+
+    ``output`` (a path, opened for append when ``start`` > 0 rows were written before, else
+    written from ``header``) or, without it, ``stream``; ``record`` (a
+    :class:`~srms_core.api.sweep_output.ResumeRecord` or None) is updated after each chunk's text.
+    ``render(job, result)`` -> (text, rows) of a chunk; ``after(job, result)`` then runs (counts,
+    progress; it may raise KeyboardInterrupt); ``finish()`` -> the footer text (not recorded).
+    The Dask client (and a local cluster) is closed at the end, also on Ctrl-C.
+    """
     if scheduler is None:
-        results = _local_map(solve_chunk, jobs)
+        results = _local_map(fn, jobs)
     else:  # connects (or starts the local cluster) before any output is touched
-        results = chunk_map(solve_chunk, jobs, scheduler, workers)
+        results = chunk_map(fn, jobs, scheduler, workers)
     f = stream
     if output is not None:
         try:
@@ -150,33 +192,20 @@ def _run(study, base, n_modes, output, chunk_size, scheduler, workers, restart, 
             record.append(text, rows)
     try:
         if start == 0 and f is not None:
-            write(writer.header())
-        done = start
-        for (_, chunk, _, a), res in zip(jobs, results):
-            m = len(chunk)
+            write(header)
+        for job, res in zip(jobs, results):
+            text, m = render(job, res)
             if f is not None:
-                write(writer.rows(res, inputs, a), m)
-            bad = [e for e, ok in zip(res["error"], res["checked"]) if not ok]
-            summary["errors"] += len(bad)
-            first_errors += bad[:max(0, 20 - len(first_errors))]
-            summary["fallback"] += sum(s == "scalar" for s in res["solver"])
-            summary["computed"] += m
-            done += m
-            if on_chunk is not None:
-                on_chunk(a, res)
-            if progress is not None:
-                progress(done / n)
-        elapsed = time.perf_counter() - t0
-        summary.update(elapsed_s=elapsed, rows_per_s=summary["computed"] / elapsed if elapsed > 0 else None,
-                       first_errors=first_errors)
+                write(text, m)
+            after(job, res)
+        footer = finish()
         if f is not None:
-            f.write(writer.footer({k: v for k, v in summary.items() if k != "first_errors"}))  # not recorded
+            f.write(footer)
     finally:
         if hasattr(results, "close"):
             results.close()  # a Dask cluster is shut down also on Ctrl-C
         if output is not None:
             f.close()
-    return summary
 
 
 def _check_resume(old, study, base, inputs, output, chunk_size) -> int:
@@ -265,11 +294,11 @@ def _source(args) -> dict:
     return {"configuration": "params"}
 
 
-def report_errors(summary) -> int:
-    """The bad rows on stderr (up to 20 messages); the exit status: :data:`EXIT_BAD_ROWS`
-    when there are any, else 0."""
+def report_errors(summary, command: str = "sweep") -> int:
+    """The bad rows on stderr (up to 20 messages, after ``srms COMMAND:``); the exit status:
+    :data:`EXIT_BAD_ROWS` when there are any, else 0."""
     if summary["errors"]:
-        sys.stderr.write(f"srms sweep: {summary['errors']} of {summary['rows']} row(s) bad, not computed (their "
+        sys.stderr.write(f"srms {command}: {summary['errors']} of {summary['rows']} row(s) bad, not computed (their "
                          f"errors are in the output's error column; exit status {EXIT_BAD_ROWS}):\n")
         for e in summary.get("first_errors", []):
             sys.stderr.write(f"  {e}\n")
