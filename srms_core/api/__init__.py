@@ -12,6 +12,7 @@ serve what they return.  One module per subject:
 - ``simulation``: the simulation report and its files (``srms simulate``)
 - ``reproduction`` (with ``figures``): the reproduction report, ``srms report``
 - ``urdf``: the arm's URDF (``robot_description``)
+- ``ensemble``: one slew over sampled parameters and configurations (``srms ensemble``)
 - ``shaping``: the input-shaping report (``srms shape``) and ``simulate --shaper``
 
 Every subject's names load on first use (:mod:`srms_core.exports`), so that a report of one
@@ -33,6 +34,7 @@ PUBLIC = {
     "simulation": ("simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate"),
     "reproduction": ("reproduction_markdown", "write_report"),
     "urdf": ("arm_urdf",),
+    "ensemble": ("run_ensemble", "ensemble_text", "ensemble_figure", "ensemble_cli"),
     "shaping": ("shape_report", "shaped_profile", "shaped_command_csv", "sensitivity_figure"),
 }
 

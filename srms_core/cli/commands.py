@@ -12,7 +12,8 @@ from .. import api
 from ..model.arm import ArmModel, load_params, parse_joints
 
 __all__ = ["arm_from_args", "MAX_DURATION"] + [f"cmd_{c}" for c in (
-    "frequencies", "modes", "table1", "lagrange", "simulate", "calibrate", "sweep", "report", "urdf", "shape")]
+    "frequencies", "modes", "table1", "lagrange", "simulate", "calibrate", "sweep", "ensemble", "report", "urdf",
+    "shape")]
 
 #: Longest simulated time the CLI accepts [s] (samples every 0.5 s are kept in memory).
 MAX_DURATION = 1e5
@@ -187,6 +188,16 @@ def cmd_sweep(args):
         return (api.uncertainty_cli if propagate else api.sweep_cli)(args, _progress_bar())
     except KeyboardInterrupt:
         raise KeyboardInterrupt("run the same command again to continue after the last complete row") from None
+
+
+def cmd_ensemble(args):
+    """Ctrl-C exits with 130 and one line: the members written so far stay, and the same command
+    continues after them. Exit status 3 when some members failed."""
+    try:
+        return api.ensemble_cli(args, _progress_bar())
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt("run the same command again to continue after the last complete member"
+                                if args.output else "no --output: nothing kept") from None
 
 
 def cmd_report(args):

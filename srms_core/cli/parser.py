@@ -16,7 +16,8 @@ from ..model.arm import BASES
 from ..studies.sweep import DEFAULT_CHUNK
 from . import commands
 
-__all__ = ["build_parser", "add_sweep_arguments", "add_shape_arguments", "add_shaper_arguments", "MODELS", "PARAMS_HELP", "DESCRIPTION"]
+__all__ = ["build_parser", "add_sweep_arguments", "add_shape_arguments", "add_shaper_arguments", "add_slew_arguments",
+           "add_simulator_arguments", "add_case_arguments", "add_ensemble_arguments", "MODELS", "PARAMS_HELP", "DESCRIPTION"]
 
 #: First line of ``srms --help``
 DESCRIPTION = "Command line: ``python -m srms_core SUBCOMMAND ...`` (also the ``srms`` script)."
@@ -87,14 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="time simulation of the reduced flexible dynamics")
     _add_model_options(p, modes_default=None)
     p.add_argument("--duration", type=float, required=True, metavar="S", help="simulated time [s]")
-    p.add_argument("--bang-bang", metavar="JOINT:TORQUE_NM:T_HALF_S",
-                   help="JOINT (1-3) torque +T for T_HALF_S, then -T for T_HALF_S (joint brake released) "
-                        "(default: none)")
-    p.add_argument("--smooth-bang-bang", metavar="JOINT:TMAX_NM:T_HALF_S",
-                   help="JOINT (1-3) torque TMAX/2 (1 - cos(2 pi t/T_HALF_S)) for T_HALF_S, then its negative "
-                        "(brake released) (default: none)")
-    p.add_argument("--rate", metavar="JOINT:RAD_S:T_S[:T_BRAKE_S]",
-                   help="JOINT (1-3) rate command for T_S, then 0 (brake on again at T_BRAKE_S) (default: none)")
+    add_slew_arguments(p)
     p.add_argument("--command-file", metavar="FILE.csv",
                    help="time-varying commands: a t column and <joint>.<effort|velocity|position> columns, "
                         "linear between rows (msg_docs/json.md) (default: none)")
@@ -104,25 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start from the static deflection under this force at the payload centre "
                         "[N, Shuttle frame], all joints locked (default: undeformed)")
     p.add_argument("--sample-dt", type=float, metavar="S", help="output interval [s] (default: duration/1000, <= 0.5)")
-    p.add_argument("--basis", choices=("craig-bampton", "modes", "clamped-free"),
-                   help="link shapes (default: craig-bampton)")
-    p.add_argument("--modes-per-link", type=int,
-                   help="shapes per link of the modes/clamped-free bases (default: 1)")
-    p.add_argument("--max-frequency", type=float, metavar="RAD_S",
-                   help="cut-off: modes below are resolved, above quasi-static (default: 30)")
-    p.add_argument("--no-foreshortening", action="store_true",
-                   help="drop the links' axial shortening (default: kept)")
-    p.add_argument("--damping-ratio", type=float, help="modal damping ratio (default: 0)")
-    p.add_argument("--high-mode-damping", type=float,
-                   help="damping ratio of the modes above the cut-off (default: 0.01)")
-    p.add_argument("--method", help="generalized-alpha, reference, or a scipy solver "
-                                    "(DOP853, RK45, Radau, BDF, LSODA) for the reference method "
-                                    "(default: generalized-alpha)")
-    p.add_argument("--step", type=float, metavar="S", help="fixed generalised-alpha step [s] (default: adaptive)")
-    p.add_argument("--rho-inf", type=float, help="generalised-alpha spectral radius at infinity (default: 0.98)")
-    p.add_argument("--rtol", type=float, help="relative tolerance (default: 1e-6; reference 1e-9)")
-    p.add_argument("--atol", type=float, help="absolute tolerance (default: 1e-9 m of payload motion)")
-    p.add_argument("--max-step", type=float, metavar="S", help="largest adaptive step [s] (default: 0.1)")
+    add_simulator_arguments(p)
     p.add_argument("--output", metavar="FILE.json|FILE.csv|-",
                    help="write the time series: CSV for *.csv, else JSON; - = JSON on stdout (default: not written)")
     add_shaper_arguments(p)
@@ -147,6 +123,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "random), uncertainty propagation from a calibration")
     add_sweep_arguments(p)
     p.set_defaults(func=commands.cmd_sweep)
+    p = sub.add_parser("ensemble", help="one slew simulated over sampled parameters (a calibration's covariance, "
+                       "ranges) and configurations: distributions of peak deflection and residual vibration")
+    add_ensemble_arguments(p)
+    p.set_defaults(func=commands.cmd_ensemble)
     p = sub.add_parser("report", help="write the reproduction report (Markdown) into a folder")
     p.add_argument("--params", metavar="FILE", help=PARAMS_HELP)
     p.add_argument("--output", required=True, metavar="DIR",
@@ -164,6 +144,41 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 SHAPERS = ("zv", "zvd", "ei", "auto")
+
+
+def add_slew_arguments(p) -> None:
+    """``simulate``'s slew inputs (also ``ensemble``'s)."""
+    p.add_argument("--bang-bang", metavar="JOINT:TORQUE_NM:T_HALF_S",
+                   help="JOINT (1-3) torque +T for T_HALF_S, then -T for T_HALF_S (joint brake released) "
+                        "(default: none)")
+    p.add_argument("--smooth-bang-bang", metavar="JOINT:TMAX_NM:T_HALF_S",
+                   help="JOINT (1-3) torque TMAX/2 (1 - cos(2 pi t/T_HALF_S)) for T_HALF_S, then its negative "
+                        "(brake released) (default: none)")
+    p.add_argument("--rate", metavar="JOINT:RAD_S:T_S[:T_BRAKE_S]",
+                   help="JOINT (1-3) rate command for T_S, then 0 (brake on again at T_BRAKE_S) (default: none)")
+
+
+def add_simulator_arguments(p) -> None:
+    """``simulate``'s simulator options (also ``ensemble``'s)."""
+    p.add_argument("--basis", choices=("craig-bampton", "modes", "clamped-free"),
+                   help="link shapes (default: craig-bampton)")
+    p.add_argument("--modes-per-link", type=int,
+                   help="shapes per link of the modes/clamped-free bases (default: 1)")
+    p.add_argument("--max-frequency", type=float, metavar="RAD_S",
+                   help="cut-off: modes below are resolved, above quasi-static (default: 30)")
+    p.add_argument("--no-foreshortening", action="store_true",
+                   help="drop the links' axial shortening (default: kept)")
+    p.add_argument("--damping-ratio", type=float, help="modal damping ratio (default: 0)")
+    p.add_argument("--high-mode-damping", type=float,
+                   help="damping ratio of the modes above the cut-off (default: 0.01)")
+    p.add_argument("--method", help="generalized-alpha, reference, or a scipy solver "
+                                    "(DOP853, RK45, Radau, BDF, LSODA) for the reference method "
+                                    "(default: generalized-alpha)")
+    p.add_argument("--step", type=float, metavar="S", help="fixed generalised-alpha step [s] (default: adaptive)")
+    p.add_argument("--rho-inf", type=float, help="generalised-alpha spectral radius at infinity (default: 0.98)")
+    p.add_argument("--rtol", type=float, help="relative tolerance (default: 1e-6; reference 1e-9)")
+    p.add_argument("--atol", type=float, help="absolute tolerance (default: 1e-9 m of payload motion)")
+    p.add_argument("--max-step", type=float, metavar="S", help="largest adaptive step [s] (default: 0.1)")
 
 
 def add_shaper_arguments(p) -> None:
@@ -206,14 +221,19 @@ def add_shape_arguments(p) -> None:
                    help="the shaped base profile as a --command-file (default: not written)")
 
 
-def add_sweep_arguments(p) -> None:
-    """The ``sweep`` subcommand's options (argparse)."""
+def add_case_arguments(p) -> None:
+    """The configurations of ``sweep`` and ``ensemble``: --study, --grid or --random."""
     src = p.add_argument_group("cases (one of)")
     src.add_argument("--study", metavar="FILE.csv|FILE.yaml", help="one row per case (columns: msg_docs/json.md) (default: none)")
     src.add_argument("--grid", action="append", metavar="NAME=VALUES",
                      help="a grid axis: START:STOP:COUNT, a comma list, or 'all' for joints/base; repeat for "
                           "the product (the first varies slowest) (default: none)")
     src.add_argument("--random", type=int, metavar="N", help="N random configurations (brakes, base, angles) (default: none)")
+
+
+def add_sweep_arguments(p) -> None:
+    """The ``sweep`` subcommand's options (argparse)."""
+    add_case_arguments(p)
     p.add_argument("--seed", type=int, default=0, help="seed of --random and --samples (default: %(default)s)")
     p.add_argument("--params", metavar="FILE", help="parameter YAML for every column a case does not give (default: shipped data set)")
     p.add_argument("--modes", type=int, default=1, metavar="K", help="flexible frequencies per case (default: %(default)s)")
@@ -236,6 +256,45 @@ def add_sweep_arguments(p) -> None:
     u.add_argument("--figure", metavar="FILE.png", help="plot of the distributions (matplotlib) (default: none)")
     p.add_argument("--json", action="store_true", help="print JSON (the rows, or the summary with --output) (default: text/CSV)")
 
+
+
+def add_ensemble_arguments(p) -> None:
+    """The ``ensemble`` subcommand's options (argparse; msg_docs/ensemble.md)."""
+    d = p.add_argument_group("parameter draws (one or both)")
+    d.add_argument("--samples", type=int, required=True, metavar="N",
+                   help="draws per configuration (members = configurations x N) (required)")
+    d.add_argument("--from-calibration", metavar="FIT.json",
+                   help="draw the fitted parameters from the report of `calibrate --json` (default: none)")
+    d.add_argument("--scaled-sigma", action="store_true", help="draw with sigma_scaled (default: sigma)")
+    d.add_argument("--range", action="append", metavar="NAME=LOW:HIGH",
+                   help="draw parameter NAME uniformly in [LOW, HIGH); repeat for more (default: none)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws and of --random (default: %(default)s)")
+    p.add_argument("--params", metavar="FILE", help="the nominal parameters (not with --from-calibration) "
+                   "(default: shipped data set)")
+    add_case_arguments(p)
+    s = p.add_argument_group("the slew (one of; as simulate)")
+    add_slew_arguments(s)
+    add_shaper_arguments(s)
+    s.add_argument("--settle", type=float, default=60.0, metavar="S",
+                   help="residual-vibration window after the end of the (shaped) move [s]; each member runs "
+                        "for move + S (default: %(default)s)")
+    s.add_argument("--sample-dt", type=float, metavar="S", help="output interval [s] (default: run/1000, <= 0.5)")
+    add_simulator_arguments(p.add_argument_group("simulator (as simulate)"))
+    p.add_argument("--percentiles", type=float, nargs="+", default=[5.0, 50.0, 95.0], metavar="P",
+                   help="percentiles of each distribution (default: %(default)s)")
+    p.add_argument("--output", metavar="FILE.csv|FILE.json",
+                   help="every member's row, written chunk by chunk; an existing output of the same ensemble "
+                        "is continued (default: not written)")
+    p.add_argument("--restart", action="store_true", help="discard an existing --output instead of continuing it "
+                   "(default: continue)")
+    p.add_argument("--chunk-size", type=int, metavar="M",
+                   help="members per chunk (default: 4, srms_core.studies.ensemble.DEFAULT_CHUNK)")
+    p.add_argument("--scheduler", metavar="processes|ADDRESS",
+                   help="Dask: a local cluster of worker processes, or a running scheduler (tcp://host:8786) "
+                        "(default: this process)")
+    p.add_argument("--workers", type=int, metavar="W", help="workers of --scheduler processes (default: CPUs)")
+    p.add_argument("--figure", metavar="FILE.png", help="histograms of the members (matplotlib) (default: none)")
+    p.add_argument("--json", action="store_true", help="print the srms.ensemble/1 report (default: text)")
 
 
 def _version() -> str:

@@ -9,6 +9,7 @@ PUBLIC = {
     "calibration": ("calibrate", "CalibrationResult", "load_measurements"),
     "study_sources": ("Study", "load_study", "grid_study", "random_study"),
     "sweep": ("solve_chunk",),
+    "ensemble": ("simulate_chunk", "simulate_member"),
     "uncertainty": ("load_calibration", "FittedDistribution"),
 }
 
