@@ -249,8 +249,6 @@ def run_ensemble(configs: Study, samples: Mapping[str, np.ndarray], base: ArmMod
     shared = MemberInput(sample_dt, dict(sim_options or {}))
     Simulator(released(base, [j1 - 1]), **shared.sim_options)  # bad options answered before any member
     shaper_options = {"modes": shaper_modes, "vibration_tolerance": vibration_tolerance}
-    plans, docs, config_text = _plans(configs, base, (j1 - 1, drive, profile, t_move), shaper, shaper_options,
-                                      settle, shared)
     study = product_study(configs, drawn)
     inputs = study.echo_columns
     columns = inputs + list(RESULT_COLUMNS) + ["error"]
@@ -286,6 +284,8 @@ def run_ensemble(configs: Study, samples: Mapping[str, np.ndarray], base: ArmMod
                 summary["resumed"] = start
             if not start:
                 record.start()
+        plans, docs, config_text = _plans(configs, base, (j1 - 1, drive, profile, t_move), shaper, shaper_options,
+                                          settle, shared)  # after the resume check: a refusal costs no simulation
         _run(study, base, plans, shared, per, start, chunk_size, scheduler, workers, output, record, writer, inputs,
              columns, summary, (values, ok, errors), progress, on_chunk)
     finally:
@@ -430,7 +430,10 @@ def ensemble_cli(args, progress=None):
     if args.from_calibration is not None and args.params is not None:
         raise ValueError("--from-calibration carries the fitted parameter set: drop --params")
     ranges = parse_ranges(args.range)
-    dist = load_calibration(args.from_calibration, args.scaled_sigma) if args.from_calibration is not None else None
+    try:
+        dist = load_calibration(args.from_calibration, args.scaled_sigma) if args.from_calibration is not None else None
+    except ValueError as e:
+        raise ValueError(f"--from-calibration: {e}") from None
     if dist is None and not ranges:
         raise ValueError("no parameter draws: give --from-calibration FIT.json and/or --range NAME=LOW:HIGH")
     base = dist.arm if dist is not None else load_params(args.params)
