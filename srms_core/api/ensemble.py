@@ -33,6 +33,7 @@ from ..studies.uncertainty import FittedDistribution, load_calibration
 from .figures import available, pyplot
 from .shaping import base_profile
 from .simulation import parse_bang_bang, parse_rate
+from .uncertainty import configuration_label, number_or_text
 from .sweep import report_errors, run_chunks, study_of_args
 from .sweep_output import CsvOutput, JsonOutput, ResumeRecord, inputs_digest, lock_output
 
@@ -124,7 +125,7 @@ class _Json(JsonOutput):
         out = []
         for i in range(len(res["ok"])):
             row = {"row": offset + i + 1}
-            row.update((c, _number_or_text(res["text"][c][i])) for c in inputs)
+            row.update((c, number_or_text(res["text"][c][i])) for c in inputs)
             row.update((c, float(v) if math.isfinite(v) else None) for c, v in zip(RESULT_COLUMNS, res["values"][i]))
             row["error"] = res["error"][i] or None
             out.append(("," if offset + i else "") + json.dumps(row) + "\n")
@@ -135,13 +136,6 @@ class _Json(JsonOutput):
             lines = f.read().split("\n")[1:]
         rows = [json.loads(ln.lstrip(",")) for ln in lines if ln and not ln.startswith("]")]
         return [([math.nan if r[c] is None else r[c] for c in RESULT_COLUMNS], r["error"] or "") for r in rows]
-
-
-def _number_or_text(t):
-    try:
-        return float(t)
-    except ValueError:
-        return t
 
 
 def _writer(path, columns, doc):
@@ -339,7 +333,7 @@ def _run(study, base, plans, shared, per, start, chunk_size, scheduler, workers,
 def _configurations(configs, text, plans, docs, values, ok, per, pct) -> list:
     rows = []
     for i in range(len(configs)):
-        row = {c: text[c][i] if c in ("joints", "base") else _number_or_text(text[c][i]) for c in configs.echo_columns}
+        row = {c: text[c][i] if c in ("joints", "base") else number_or_text(text[c][i]) for c in configs.echo_columns}
         sel = slice(i * per, (i + 1) * per)
         v, good = values[sel], ok[sel]
         row["members"] = int(per)
@@ -356,12 +350,6 @@ def _configurations(configs, text, plans, docs, values, ok, per, pct) -> list:
     return rows
 
 
-def _label(row) -> str:
-    th = ", ".join(f"{row[f'theta{k}_deg']:g}" if isinstance(row[f"theta{k}_deg"], float) else str(row[f"theta{k}_deg"])
-                   for k in (1, 2, 3))
-    return f"{row['joints']} {row['base']} ({th})"
-
-
 def ensemble_text(report: Mapping) -> str:
     """Human-readable table of a :func:`run_ensemble` report."""
     i = report["inputs"]
@@ -373,13 +361,13 @@ def ensemble_text(report: Mapping) -> str:
              + "".join(f"{'p' + p:>11}" for p in pct)]
     for row in report["configurations"]:
         if row["error"]:
-            lines.append(f"{_label(row)[:27]:<28}{row['error']}")
+            lines.append(f"{configuration_label(row)[:27]:<28}{row['error']}")
             continue
         for k, c in enumerate(("peak_deflection_m", "residual_rms_m", "final_angle_deg")):
             d = row[c]
             nom = row.get("nominal", {}).get(c)
             un = row.get("unshaped_nominal", {}).get(c)
-            lines.append(f"{_label(row)[:27] if k == 0 else '':<28}{c:<22}{_g(nom)}{_g(un)}"
+            lines.append(f"{configuration_label(row)[:27] if k == 0 else '':<28}{c:<22}{_g(nom)}{_g(un)}"
                          + (f"{_g(d['mean'])}" + "".join(_g(d["percentiles"][p]) for p in pct) if d else "  no member"))
         if row.get("residual_rms_over_unshaped_nominal"):
             r = row["residual_rms_over_unshaped_nominal"]
@@ -402,12 +390,15 @@ def ensemble_figure(report: Mapping, values: np.ndarray, path) -> None:
         raise ValueError("--figure needs matplotlib: pip install 'srms_modal_ros[plots]'")
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    i = report["inputs"]
+    fig.suptitle(f"{i['draws']} draws per configuration; shaper {i['shaper'] or 'none'}; line: nominal "
+                 "(dotted: unshaped nominal)", fontsize=9)
     for ax, k, c in ((axes[0], 0, "peak_deflection_m"), (axes[1], 1, "residual_rms_m")):
         for i, row in enumerate(report["configurations"]):
             x = values[i, :, k]
             x = x[np.isfinite(x)]
             if len(x):
-                ax.hist(x, bins=min(40, max(5, len(x) // 5)), alpha=0.6, label=_label(row), color=f"C{i % 10}")
+                ax.hist(x, bins=min(40, max(5, len(x) // 5)), alpha=0.6, label=configuration_label(row), color=f"C{i % 10}")
             for key, style in (("nominal", "-"), ("unshaped_nominal", ":")):
                 if row.get(key):
                     ax.axvline(row[key][c], color=f"C{i % 10}", ls=style, lw=1)
@@ -416,9 +407,6 @@ def ensemble_figure(report: Mapping, values: np.ndarray, path) -> None:
         ax.grid(alpha=0.3)
     if len(report["configurations"]) <= 8:
         axes[0].legend(fontsize=7)
-    i = report["inputs"]
-    fig.suptitle(f"{i['draws']} draws per configuration; shaper {i['shaper'] or 'none'}; line: nominal "
-                 "(dotted: unshaped nominal)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

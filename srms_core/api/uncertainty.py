@@ -17,7 +17,8 @@ from ..studies.uncertainty import FittedDistribution, load_calibration, summariz
 from .figures import available, pyplot
 from .sweep import report_errors, run_sweep, study_of_args
 
-__all__ = ["run_uncertainty", "uncertainty_text", "uncertainty_figure", "uncertainty_cli"]
+__all__ = ["run_uncertainty", "uncertainty_text", "uncertainty_figure", "uncertainty_cli", "configuration_label",
+           "number_or_text"]
 
 SCHEMA = "srms.uncertainty/1"
 
@@ -75,7 +76,7 @@ def run_uncertainty(configs: Study, dist: FittedDistribution, n_samples: int, n_
         nominal[good] = batch_frequencies(cases, n_modes).omega
     rows = []
     for i in range(C):
-        row = {c: text[c][i] if c in ("joints", "base") else _maybe_float(text[c][i]) for c in configs.echo_columns}
+        row = {c: text[c][i] if c in ("joints", "base") else number_or_text(text[c][i]) for c in configs.echo_columns}
         row["nominal_rad_s"] = None if i in errors else [float(v) for v in nominal[i]]
         row.update(stats[i])
         row["error"] = errors.get(i)
@@ -103,14 +104,16 @@ def run_uncertainty(configs: Study, dist: FittedDistribution, n_samples: int, n_
     return report
 
 
-def _maybe_float(t):
+def number_or_text(t):
+    """A study cell's text as a float, or the text when it is not a number."""
     try:
         return float(t)
     except ValueError:
         return t
 
 
-def _label(row) -> str:
+def configuration_label(row) -> str:
+    """``1-0-1 fixed (90, 0, 0)`` of a report's configuration row."""
     th = ", ".join(f"{row[f'theta{k}_deg']:g}" if isinstance(row[f"theta{k}_deg"], float) else str(row[f"theta{k}_deg"])
                    for k in (1, 2, 3))
     return f"{row['joints']} {row['base']} ({th})"
@@ -126,11 +129,11 @@ def uncertainty_text(report: Mapping) -> str:
              + "".join(f"{'p' + p:>12}" for p in pct)]
     for row in report["configurations"]:
         if row["error"]:
-            lines.append(f"{_label(row)[:33]:<34}  {row['error']}")
+            lines.append(f"{configuration_label(row)[:33]:<34}  {row['error']}")
             continue
         for k in range(i["n_modes"]):
             std = row["std_rad_s"][k] if row["std_rad_s"] else float("nan")
-            lines.append(f"{_label(row)[:33] if k == 0 else '':<34}{k + 1:>5}{row['nominal_rad_s'][k]:12.6g}"
+            lines.append(f"{configuration_label(row)[:33] if k == 0 else '':<34}{k + 1:>5}{row['nominal_rad_s'][k]:12.6g}"
                          f"{row['mean_rad_s'][k]:12.6g}{std:11.3g}"
                          + "".join(f"{row['percentiles_rad_s'][p][k]:12.6g}" for p in pct))
     s = report["summary"]
@@ -167,7 +170,7 @@ def uncertainty_figure(report: Mapping, omega: np.ndarray, checked: np.ndarray, 
         ax.set_ylabel(f"omega_{k + 1} / nominal - 1 [%]")
         ax.grid(alpha=0.3)
         ax.set_xticks(range(len(rows)))
-        ax.set_xticklabels([_label(r) for r in rows] if k == K - 1 else [], rotation=60, ha="right", fontsize=7)
+        ax.set_xticklabels([configuration_label(r) for r in rows] if k == K - 1 else [], rotation=60, ha="right", fontsize=7)
         if k == 0 and pos:
             ax.legend(fontsize=8)
     i = report["inputs"]
