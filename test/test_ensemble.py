@@ -3,6 +3,7 @@ every member checked against an independent ``simulate`` of its arm; Dask equal 
 an interrupted ensemble resumed to the same file; other inputs refused; bad input one line, exit 2.
 Short slews (5 s + 10 s settling) keep each member at about 0.3 s."""
 import csv
+import importlib.util
 import json
 import os
 import subprocess
@@ -119,9 +120,11 @@ def test_json_output_and_cli_report(tmp_path, arm):
     """The CLI: members to a JSON file, the srms.ensemble/1 report, a refused resume as one line."""
     args = ["ensemble", "--samples", "2", "--range", RANGES[0], "--rate", RATE, "--settle", str(SETTLE),
             "--output", "m.json", "--json"]
-    rc, out, err = run(*args, cwd=tmp_path)
+    figure = importlib.util.find_spec("matplotlib") is not None
+    rc, out, err = run(*args, *(["--figure", "h.png"] if figure else []), cwd=tmp_path)
     assert rc == 0, err
     rep = json.loads(out)
+    assert not figure or (rep["figure"] == "h.png" and (tmp_path / "h.png").stat().st_size > 1000)
     members = json.loads((tmp_path / "m.json").read_text())
     assert rep["schema"] == "srms.ensemble/1" and members["schema"] == "srms.ensemble_members/1"
     x = [r["residual_rms_m"] for r in members["rows"]]

@@ -45,6 +45,9 @@ SCHEMA = "srms.ensemble/1"
 MEMBERS_SCHEMA = "srms.ensemble_members/1"
 #: Most members of an ensemble (configurations x draws): a member takes about a second
 MAX_MEMBERS = 100_000
+#: Span (max / min) above which a histogram's axis is logarithmic (a shaper's residuals
+#: beside the unshaped nominal one span 4 decades)
+LOG_SPAN = 100.0
 #: The simulator options of ``simulate`` an ensemble takes (argparse dest names)
 SIM_OPTIONS = ("basis", "max_frequency", "modes_per_link", "damping_ratio", "high_mode_damping", "method", "step",
                "rho_inf", "rtol", "atol", "max_step")
@@ -394,11 +397,18 @@ def ensemble_figure(report: Mapping, values: np.ndarray, path) -> None:
     fig.suptitle(f"{i['draws']} draws per configuration; shaper {i['shaper'] or 'none'}; line: nominal "
                  "(dotted: unshaped nominal)", fontsize=9)
     for ax, k, c in ((axes[0], 0, "peak_deflection_m"), (axes[1], 1, "residual_rms_m")):
+        marks = [r[key][c] for r in report["configurations"] for key in ("nominal", "unshaped_nominal") if r.get(key)]
+        every = np.concatenate([values[:, :, k][np.isfinite(values[:, :, k])], marks])
+        log = len(every) > 1 and every.min() > 0 and every.max() > LOG_SPAN * every.min()  # a shaper's residuals
+        if log:
+            ax.set_xscale("log")
         for i, row in enumerate(report["configurations"]):
             x = values[i, :, k]
             x = x[np.isfinite(x)]
             if len(x):
-                ax.hist(x, bins=min(40, max(5, len(x) // 5)), alpha=0.6, label=configuration_label(row), color=f"C{i % 10}")
+                nb = min(40, max(5, len(x) // 5))
+                ax.hist(x, bins=np.geomspace(x.min(), x.max() * 1.0001, nb + 1) if log and x.max() > x.min() else nb,
+                        alpha=0.6, label=configuration_label(row), color=f"C{i % 10}")
             for key, style in (("nominal", "-"), ("unshaped_nominal", ":")):
                 if row.get(key):
                     ax.axvline(row[key][c], color=f"C{i % 10}", ls=style, lw=1)
