@@ -17,6 +17,7 @@ from ..model.validation import number
 from ..reduced.profiles import SmoothBangBang, StepBangBang, Table, read_command_file
 from ..shaping.design import simulation_shaper
 from ..sim.scenarios import JOINT_NAMES, MAX_DURATION, Series, released, residual_vibration, run
+from ..sim.settings import SimulatorSettings
 from ..sim.simulator import Simulator
 
 __all__ = ["simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate", "MAX_STEPS", "MAX_SAMPLES"]
@@ -93,7 +94,8 @@ def parse_rate(text) -> tuple[int, float, float, float | None]:
 def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, initial_modal=None,
                     progress=None, *, smooth_bang_bang=None, command_file=None, initial_static_load=None,
                     sample_dt: float | None = None, keep_partial: bool = False, shaper: str | None = None,
-                    shaper_modes: int = 3, vibration_tolerance: float = 0.05, **sim_kw) -> dict:
+                    shaper_modes: int = 3, vibration_tolerance: float = 0.05,
+                    settings: SimulatorSettings | None = None, **sim_kw) -> dict:
     """JSON-ready time series of a simulation (schema ``srms.simulate/1``).
 
     Parameters
@@ -122,8 +124,10 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
         Convolve the one slew input (rate, bang_bang or smooth_bang_bang) with the input shaper
         designed for its joint over its planned path (:func:`srms_core.shaping.design.simulation_shaper`;
         ``shaper_modes`` modes at most, EI tolerance ``vibration_tolerance``); ``summary.shaper``.
-    **sim_kw : options of :class:`Simulator` (basis, max_frequency, modes_per_link,
-        foreshortening, damping_ratio, method, step, rtol, atol, rho_inf, ...).
+    settings : SimulatorSettings, optional
+        The simulator's settings; ``**sim_kw``: its fields (basis, max_frequency,
+        modes_per_link, foreshortening, damping_ratio, method, step, rtol, atol, rho_inf, ...),
+        which build the settings (with ``settings``: replace its fields).
 
     Returns
     -------
@@ -149,7 +153,8 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
                          "one input per joint")
     if initial_static_load is not None and (used or initial_modal is not None):
         raise ValueError("initial_static_load starts a free vibration: it takes no slew input and no initial_modal")
-    sim = Simulator(released(arm, used), **sim_kw)
+    settings = SimulatorSettings(**sim_kw) if settings is None else settings.replace(**sim_kw)
+    sim = Simulator(released(arm, used), settings=settings)
     _check_work(sim, duration, cf)
     events = []
     if bb:
