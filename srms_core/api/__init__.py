@@ -34,7 +34,8 @@ PUBLIC = {
     "simulation": ("simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate"),
     "reproduction": ("reproduction_markdown", "write_report"),
     "urdf": ("arm_urdf",),
-    "ensemble": ("run_ensemble", "ensemble_text", "ensemble_figure", "ensemble_cli"),
+    "ensemble": ("run_ensemble", "ensemble_cli"),
+    "ensemble_output": ("ensemble_text", "ensemble_figure", "members_writer"),
     "shaping": ("shape_report", "shaped_profile", "shaped_command_csv", "sensitivity_figure"),
 }
 

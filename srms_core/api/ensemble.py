@@ -11,9 +11,6 @@ finish, resumable with the sweep's lock and resume record (:mod:`srms_core.api.s
 """
 from __future__ import annotations
 
-import csv
-import io
-import json
 import math
 import os
 import time
@@ -26,28 +23,29 @@ from ..model.validation import integer, number
 from ..shaping.design import simulation_shaper
 from ..sim.scenarios import released
 from ..sim.simulator import Simulator
-from ..studies.ensemble import DEFAULT_CHUNK, RESULT_COLUMNS, MemberInput, SlewPlan, distribution, simulate_chunk
-from ..studies.ensemble import simulate_member
+from ..studies.ensemble import (
+    DEFAULT_CHUNK,
+    RESULT_COLUMNS,
+    MemberInput,
+    SlewPlan,
+    distribution,
+    simulate_chunk,
+    simulate_member,
+)
 from ..studies.study_sources import Study, column_spec, grid_study, product_study
 from ..studies.uncertainty import FittedDistribution, load_calibration
-from .figures import available, pyplot
+from .ensemble_output import MEMBERS_SCHEMA, MembersCsv, ensemble_figure, ensemble_text, members_writer
 from .shaping import base_profile
 from .simulation import parse_bang_bang, parse_rate
-from .uncertainty import configuration_label, number_or_text
 from .sweep import report_errors, run_chunks, study_of_args
-from .sweep_output import CsvOutput, JsonOutput, ResumeRecord, inputs_digest, lock_output
+from .sweep_output import ResumeRecord, inputs_digest, lock_output
+from .uncertainty import number_or_text
 
-__all__ = ["run_ensemble", "ensemble_text", "ensemble_figure", "ensemble_cli", "parse_ranges", "draw_parameters",
-           "SCHEMA", "MEMBERS_SCHEMA", "MAX_MEMBERS", "SIM_OPTIONS"]
+__all__ = ["run_ensemble", "ensemble_cli", "parse_ranges", "draw_parameters", "SCHEMA", "MAX_MEMBERS", "SIM_OPTIONS"]
 
 SCHEMA = "srms.ensemble/1"
-#: Schema of the ``--output FILE.json`` members file
-MEMBERS_SCHEMA = "srms.ensemble_members/1"
 #: Most members of an ensemble (configurations x draws): a member takes about a second
 MAX_MEMBERS = 100_000
-#: Span (max / min) above which a histogram's axis is logarithmic (a shaper's residuals
-#: beside the unshaped nominal one span 4 decades)
-LOG_SPAN = 100.0
 #: The simulator options of ``simulate`` an ensemble takes (argparse dest names)
 SIM_OPTIONS = ("basis", "max_frequency", "modes_per_link", "damping_ratio", "high_mode_damping", "method", "step",
                "rho_inf", "rtol", "atol", "max_step")
@@ -97,57 +95,6 @@ def draw_parameters(n: int, seed: int, dist: FittedDistribution | None, ranges) 
             raise ValueError(f"--range {name}: a parameter of the calibration: it is drawn from its covariance")
         cols[name] = rng.uniform(lo, hi, n)
     return cols, redrawn
-
-
-class _Csv(CsvOutput):
-    def rows(self, res, inputs, offset) -> str:
-        lines = []
-        for i in range(len(res["ok"])):
-            vals = ["" if not math.isfinite(x) else repr(float(x)) for x in res["values"][i]]
-            lines.append([res["text"][c][i] for c in inputs] + vals + [res["error"][i]])
-        return _csv_text(lines)
-
-    def read_results(self, n_inputs):
-        with open(self.path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))[1:]
-        return [([float(x) if x else math.nan for x in r[n_inputs:n_inputs + len(RESULT_COLUMNS)]], r[-1])
-                for r in rows]
-
-
-def _csv_text(rows) -> str:
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerows(rows)
-    return buf.getvalue()
-
-
-class _Json(JsonOutput):
-    def _head(self):
-        return {"schema": MEMBERS_SCHEMA, "inputs": self.inputs_doc, "columns": self.columns}
-
-    def rows(self, res, inputs, offset) -> str:
-        out = []
-        for i in range(len(res["ok"])):
-            row = {"row": offset + i + 1}
-            row.update((c, number_or_text(res["text"][c][i])) for c in inputs)
-            row.update((c, float(v) if math.isfinite(v) else None) for c, v in zip(RESULT_COLUMNS, res["values"][i]))
-            row["error"] = res["error"][i] or None
-            out.append(("," if offset + i else "") + json.dumps(row) + "\n")
-        return "".join(out)
-
-    def read_results(self, n_inputs):
-        with open(self.path, encoding="utf-8") as f:
-            lines = f.read().split("\n")[1:]
-        rows = [json.loads(ln.lstrip(",")) for ln in lines if ln and not ln.startswith("]")]
-        return [([math.nan if r[c] is None else r[c] for c in RESULT_COLUMNS], r["error"] or "") for r in rows]
-
-
-def _writer(path, columns, doc):
-    path = str(path)
-    if path.endswith(".csv"):
-        return _Csv(path, columns)
-    if path.endswith(".json"):
-        return _Json(path, columns, doc)
-    raise ValueError(f"--output must end in .csv or .json, got {path!r}")
 
 
 def _plans(configs: Study, base: ArmModel, slew, shaper, shaper_options: dict, settle: float, shared: MemberInput):
@@ -264,11 +211,11 @@ def run_ensemble(configs: Study, samples: Mapping[str, np.ndarray], base: ArmMod
     writer = None
     if output is not None:
         output = str(output)
-        writer = _writer(output, columns, doc)
+        writer = members_writer(output, columns, doc)
         lock = lock_output(output)  # held until the end: a second run on this output is refused
     try:
         if output is not None:
-            fmt = "csv" if isinstance(writer, _Csv) else "json"
+            fmt = "csv" if isinstance(writer, MembersCsv) else "json"
             record = ResumeRecord(output, inputs_digest(fmt, columns, 0, {"params": base.to_nested(), **slew}, study))
             if os.path.exists(output) and os.path.getsize(output) and not restart:
                 start = record.resume()  # refuses other inputs or a changed file; cuts back to the record
@@ -311,7 +258,7 @@ def _run(study, base, plans, shared, per, start, chunk_size, scheduler, workers,
         b = min(a + chunk_size, n)
         jobs.append((bv, study.slice(a, b), {c: plans[c] for c in range(a // per, (b - 1) // per + 1)}, shared, per, a))
     t0 = time.perf_counter()
-    out = writer if writer is not None else _Csv(None, columns)
+    out = writer if writer is not None else MembersCsv(None, columns)
 
     def render(job, res):
         return out.rows(res, inputs, job[5]), len(job[1])
@@ -353,75 +300,6 @@ def _configurations(configs, text, plans, docs, values, ok, per, pct) -> list:
     return rows
 
 
-def ensemble_text(report: Mapping) -> str:
-    """Human-readable table of a :func:`run_ensemble` report."""
-    i = report["inputs"]
-    slew = next(f"--{k.replace('_', '-')} {i[k]}" for k in ("rate", "bang_bang", "smooth_bang_bang") if i[k])
-    pct = [f"{p:g}" for p in i["percentiles"]]
-    lines = [f"{i['draws']} draws x {i['configurations']} configuration(s), {slew}"
-             + (f", shaper {i['shaper']}" if i["shaper"] else "") + f", residual over {i['settle_s']:g} s after the move",
-             f"{'configuration':<28}{'quantity':<22}{'nominal':>11}{'unshaped':>11}{'mean':>11}"
-             + "".join(f"{'p' + p:>11}" for p in pct)]
-    for row in report["configurations"]:
-        if row["error"]:
-            lines.append(f"{configuration_label(row)[:27]:<28}{row['error']}")
-            continue
-        for k, c in enumerate(("peak_deflection_m", "residual_rms_m", "final_angle_deg")):
-            d = row[c]
-            nom = row.get("nominal", {}).get(c)
-            un = row.get("unshaped_nominal", {}).get(c)
-            lines.append(f"{configuration_label(row)[:27] if k == 0 else '':<28}{c:<22}{_g(nom)}{_g(un)}"
-                         + (f"{_g(d['mean'])}" + "".join(_g(d["percentiles"][p]) for p in pct) if d else "  no member"))
-        if row.get("residual_rms_over_unshaped_nominal"):
-            r = row["residual_rms_over_unshaped_nominal"]
-            lines.append(f"{'':<28}residual / unshaped nominal: " + ", ".join(f"p{p} {100 * r[p]:.3g} %" for p in pct))
-    s = report["summary"]
-    rate = f", {s['members_per_s']:.3g} members/s" if s.get("members_per_s") else ""
-    lines.append(f"{s['members']} members ({s['resumed']} from an earlier run, {s['computed']} computed in "
-                 f"{s.get('elapsed_s', 0.0):.1f} s{rate}), {s['errors']} bad")
-    return "\n".join(lines)
-
-
-def _g(x) -> str:
-    return f"{'':>11}" if x is None else f"{x:11.4g}"
-
-
-def ensemble_figure(report: Mapping, values: np.ndarray, path) -> None:
-    """Histograms of the peak deflection and the residual RMS over the members of each
-    configuration (``values`` (C, S, 5) of RESULT_COLUMNS), nominal values marked."""
-    if not available():
-        raise ValueError("--figure needs matplotlib: pip install 'srms_modal_ros[plots]'")
-    plt = pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    i = report["inputs"]
-    fig.suptitle(f"{i['draws']} draws per configuration; shaper {i['shaper'] or 'none'}; line: nominal "
-                 "(dotted: unshaped nominal)", fontsize=9)
-    for ax, k, c in ((axes[0], 0, "peak_deflection_m"), (axes[1], 1, "residual_rms_m")):
-        marks = [r[key][c] for r in report["configurations"] for key in ("nominal", "unshaped_nominal") if r.get(key)]
-        every = np.concatenate([values[:, :, k][np.isfinite(values[:, :, k])], marks])
-        log = len(every) > 1 and every.min() > 0 and every.max() > LOG_SPAN * every.min()  # a shaper's residuals
-        if log:
-            ax.set_xscale("log")
-        for i, row in enumerate(report["configurations"]):
-            x = values[i, :, k]
-            x = x[np.isfinite(x)]
-            if len(x):
-                nb = min(40, max(5, len(x) // 5))
-                ax.hist(x, bins=np.geomspace(x.min(), x.max() * 1.0001, nb + 1) if log and x.max() > x.min() else nb,
-                        alpha=0.6, label=configuration_label(row), color=f"C{i % 10}")
-            for key, style in (("nominal", "-"), ("unshaped_nominal", ":")):
-                if row.get(key):
-                    ax.axvline(row[key][c], color=f"C{i % 10}", ls=style, lw=1)
-        ax.set_xlabel(c.replace("_m", " [m]"))
-        ax.set_ylabel("members")
-        ax.grid(alpha=0.3)
-    if len(report["configurations"]) <= 8:
-        axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-
-
 def ensemble_cli(args, progress=None):
     """``python -m srms_core ensemble``: the dict (``--json``) or text to print."""
     n = integer("--samples", args.samples, 1, MAX_MEMBERS)
@@ -451,7 +329,8 @@ def ensemble_cli(args, progress=None):
                        smooth_bang_bang=args.smooth_bang_bang, shaper=args.shaper, shaper_modes=args.shaper_modes,
                        vibration_tolerance=args.vibration_tolerance, settle=args.settle, sample_dt=args.sample_dt,
                        sim_options=sim_options, percentiles=args.percentiles, output=args.output,
-                       chunk_size=DEFAULT_CHUNK if args.chunk_size is None else args.chunk_size, scheduler=args.scheduler, workers=args.workers,
+                       chunk_size=DEFAULT_CHUNK if args.chunk_size is None else args.chunk_size,
+                       scheduler=args.scheduler, workers=args.workers,
                        restart=args.restart, progress=progress, figure=args.figure, inputs_doc=doc)
     args.exit_status = report_errors({**rep["summary"], "rows": rep["summary"]["members"]}, "ensemble")
     return rep if args.json else ensemble_text(rep)

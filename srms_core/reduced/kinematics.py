@@ -39,7 +39,7 @@ import numpy as np
 from ..model.geometry import rigid_arm, shoulder_position, unit_vectors
 from ..model.validation import choice
 
-__all__ = ["ChainKinematics"]
+__all__ = ["ChainKinematics", "charge_rows"]
 
 
 class ChainKinematics:
@@ -245,3 +245,10 @@ class ChainKinematics:
 
 def _cross(a, b):
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def charge_rows(A, q) -> np.ndarray:
+    """Rows (3, n) [P_x, P_y, H] of the Noether charges from the rows of A (nq, n) that
+    give the momenta p = A x (A = M(q): C(q); A = d(M q')/dq: its derivative's part):
+    P = rows X, Y; H = row phi + X row Y - Y row X, at the Shuttle position q[:2]."""
+    return np.vstack([A[0], A[1], A[2] + q[0] * A[1] - q[1] * A[0]])

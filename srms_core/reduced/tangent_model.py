@@ -64,10 +64,10 @@ from ..model.arm import ArmModel
 from ..modes.ritz_basis import ModeBasis
 from . import kernels
 from .inertia_expansion import InertiaExpansion
-from .kinematics import ChainKinematics
+from .kinematics import ChainKinematics, charge_rows
 from .shape_integrals import LinkIntegrals
 
-__all__ = ["charge_rows", "ReducedModel", "CoordinateLayout"]
+__all__ = ["ReducedModel", "CoordinateLayout"]
 
 
 @dataclass(frozen=True)
@@ -394,10 +394,3 @@ class ReducedModel(ChainKinematics):
         w = np.sqrt(np.clip(lam, 0.0, None))
         k = self.n_near_zero()
         return w[k:], w[:k], vec
-
-
-def charge_rows(A, q) -> np.ndarray:
-    """Rows (3, n) [P_x, P_y, H] of the Noether charges from the rows of A (nq, n) that
-    give the momenta p = A x (A = M(q): C(q); A = d(M q')/dq: its derivative's part):
-    P = rows X, Y; H = row phi + X row Y - Y row X, at the Shuttle position q[:2]."""
-    return np.vstack([A[0], A[1], A[2] + q[0] * A[1] - q[1] * A[0]])

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from ..reduced.tangent_model import charge_rows
+from ..reduced.kinematics import charge_rows
 from .backend import backend_for
 
 __all__ = ["Equations", "AtTime", "FREE_BASE_NEWTON_TOL"]
