@@ -54,7 +54,8 @@ def pencil_modes(K, M):
     return np.sqrt(np.clip(lam, 0.0, None)), Phi, Phi.T @ M
 
 
-def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float, high_mode_damping: float):
+def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float, high_mode_damping: float,
+                     resolve=None):
     """The modes of the step control at the joint angles ``theta``.
 
     Parameters
@@ -73,6 +74,10 @@ def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float
         The cut-off.
     high_mode_damping : float [1]
         Damping ratio given to the modes above the cut-off (0: none).
+    resolve : callable(omega (n,), Phi (nq, n), record=True) -> bool (n,), optional
+        Modes above the cut-off to keep all the same (resolved, undamped): those the
+        run's inputs excite (:mod:`srms_core.sim.participation`); called for the pencil
+        of the error norm and, with a servo, for that of the equations.
 
     Returns
     -------
@@ -100,14 +105,18 @@ def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float
             K[th[j], th[j]] += locked_stiffness[j] - m.lam[j]
     w, Phi, B = pencil_modes(K, M)
     keep = w < max_frequency
+    if resolve is not None:
+        keep |= resolve(w, Phi)
     flex = keep & (w > RIGID_FREQUENCY)
     high = ~keep
     # modes above the cut-off: damped at the ratio high_mode_damping (their quasi-static
     # deflection is kept; their vibration, which the basis does not represent, is not)
     # (of the equations themselves: a servo-driven joint is free there, so that its
     # slewing, a mechanism mode, is not damped)
-    wd, _, Bd = (w, Phi, B) if not any(servo) else pencil_modes(K0, M)
+    wd, Phid, Bd = (w, Phi, B) if not any(servo) else pencil_modes(K0, M)
     hd = wd >= max_frequency
+    if resolve is not None:
+        hd &= ~(keep if wd is w else resolve(wd, Phid, False))
     C_high = None
     if high_mode_damping > 0.0 and np.any(hd):
         C_high = (Bd[hd].T * (2.0 * high_mode_damping * wd[hd])) @ Bd[hd]

@@ -197,4 +197,5 @@ class InputsMixin:
                              f"lock them first (no static equilibrium)")
         m, eq = self._model, self._eq
         q = static_deflection(m, self._q, eq.q_held, self.drives, self.time, eq.unlocked, f)
+        self._static_load = tuple(float(v) for v in f)     # an input of the mode resolution
         self._install(self._key, q, np.zeros(m.nq))

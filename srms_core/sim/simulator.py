@@ -83,6 +83,7 @@ from .error_modes import (
 )
 from .inputs import InputsMixin
 from .integrators import GeneralizedAlpha
+from .participation import basis_limit, input_forces, resolver
 from .readout import ReadoutMixin, hermite  # noqa: F401
 from .reference_method import REFERENCE_SOLVERS, ReferenceMethodMixin
 from .state import IntegrationError, SimState
@@ -112,9 +113,14 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
         Parameters, initial brakes, base and initial joint angles.
     basis : {'craig-bampton', 'modes', 'clamped-free'}
         Link shapes (see the module docstring).
-    max_frequency : float > 0 [rad/s]
+    max_frequency : float > 0 [rad/s], optional
         Cut-off: fixed-interface link modes below it enter the Craig-Bampton basis,
         and the adaptive step resolves the modes below it (those above are quasi-static).
+        None (default): the cut-off ``DEFAULT_MAX_FREQUENCY`` plus every mode above it that
+        the run's inputs excite (:mod:`srms_core.sim.participation`: drives, brake
+        applications, a static load; up to the basis's limit); a number is a cap: the
+        excited modes above it stay unresolved and are listed in
+        :attr:`unresolved_excited_modes`.
     modes_per_link : int, 1..40
         Shapes per link of the 'modes' and 'clamped-free' bases.
     foreshortening : bool
@@ -151,7 +157,7 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
     """
 
     def __init__(self, arm: ArmModel, *, basis: str = "craig-bampton",
-                 max_frequency: float = DEFAULT_MAX_FREQUENCY, modes_per_link: int = 1,
+                 max_frequency: float | None = None, modes_per_link: int = 1,
                  foreshortening: bool = True, damping_ratio: float = 0.0, method: str = "generalized-alpha",
                  step: float | None = None, rho_inf: float = 0.98, rtol: float | None = None,
                  atol: float | None = None, max_step: float = 0.1, reference_solver: str = "DOP853",
@@ -171,7 +177,12 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
             raise ValueError(f"foreshortening must be a boolean, got {foreshortening!r}")
         self.arm = arm
         self.basis_kind = basis
-        self.max_frequency = number("max_frequency", max_frequency, 0.0, 1e9, low_open=True, unit="rad/s")
+        # None: the resolved modes follow the run's inputs (sim/participation.py) above the
+        # default cut-off; a number: a cap (excited modes above it: unresolved_excited_modes)
+        self.mode_resolution = "auto" if max_frequency is None else "cap"
+        self.max_frequency = number("max_frequency", DEFAULT_MAX_FREQUENCY if max_frequency is None else max_frequency,
+                                    0.0, 1e9, low_open=True, unit="rad/s")
+        self._unresolved: dict = {}
         self.modes_per_link = int(modes_per_link)
         self.foreshortening = bool(foreshortening)
         self.damping_ratio = check_damping_ratio(damping_ratio)
@@ -239,11 +250,16 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
             theta = self._q[self._model.layout.theta]
         theta = np.round(np.asarray(theta, dtype=float) / ERROR_MODES_MOVE) * ERROR_MODES_MOVE
         servo = tuple(not self._locked[j] and self.drives.mode[j] in ("velocity", "position") for j in range(3))
-        key = ("error", self._key, servo, tuple(theta))
+        inputs = tuple(j for j in range(3) if (not self._locked[j] and self.drives.mode[j] != "none")
+                       or (self._locked[j] and j in self._braked))
+        key = ("error", self._key, servo, tuple(theta), inputs, self._static_load)
         if key not in self._cache:
             lk = np.asarray(self.arm.values["joints.locked_stiffness"], float)
+            limit = basis_limit(self.arm) if self.mode_resolution == "auto" else self.max_frequency
+            resolve = resolver(self._model, theta, input_forces(self._model, theta, inputs, self._static_load),
+                               self.max_frequency, max(limit, self.max_frequency), self._unresolved)
             w, B, counts, C_high, P_kept = linearised_modes(self._model, theta, servo, lk, self.max_frequency,
-                                                            self.high_mode_damping)
+                                                            self.high_mode_damping, resolve)
             if len(self._cache) > 4096:                        # bounded: long slews revisit few angles
                 self._cache = {k: v for k, v in self._cache.items() if k[0] != "error"}
             self._cache[key] = (w, B, counts, theta, C_high, P_kept)
@@ -281,6 +297,7 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
             self._eq = Equations(self._model, self._held, self.drives, self._C, self._locked, self._eq.p0)
             self._restart()
             return
+        self._braked |= {j for j in range(3) if locked[j] and not self._locked[j]}
         old = self._model
         q, qd = self._q, self._v
         new = self._config(key)[0]
@@ -308,9 +325,18 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
         """Names of the elastic coordinates, link 1 first."""
         return list(self._model.basis.labels)
 
+    @property
+    def unresolved_excited_modes(self) -> list:
+        """Modes the run's inputs excited (participation above
+        :data:`srms_core.sim.participation.PARTICIPATION_TOL`) that the step control left
+        unresolved, above the user's ``max_frequency`` cap (or, with the automatic choice,
+        above the basis's limit): [{'frequency_rad_s', 'share'}], empty if none."""
+        return [{"frequency_rad_s": w, "share": s} for w, s in sorted(self._unresolved.items())]
+
     def settings(self) -> dict:
         """The model and integration settings (JSON-ready, for reports)."""
         return {"basis": self.basis_kind, "max_frequency_rad_s": self.max_frequency,
+                "mode_resolution": self.mode_resolution,
                 "modes_per_link": self.modes_per_link if self.basis_kind != "craig-bampton" else None,
                 "modal_labels": self.modal_labels, "foreshortening": self.foreshortening,
                 "damping_ratio": self.damping_ratio, "high_mode_damping": self.high_mode_damping,
@@ -325,7 +351,8 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
         did not converge: across a servo's saturation knee, after a torque step)."""
         return {"steps": int(self.n_steps), "rejected_steps": int(self.n_rejected),
                 "rhs_evaluations": int(self.n_rhs), "jacobians": int(self.integrator.n_jacobians),
-                "damped_newton_steps": int(self.n_damped)}
+                "damped_newton_steps": int(self.n_damped),
+                "unresolved_excited_modes": len(self._unresolved)}
 
     def reset(self) -> None:
         """Back to t = 0: the arm's brakes and joint angles, at rest, undeformed,
@@ -333,6 +360,9 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
         for j in range(3):
             self.drives.set_command(j, "none")
         self.time = 0.0
+        self._braked, self._static_load = set(), None
+        self._unresolved.clear()                               # recorded when error modes are computed:
+        self._cache = {k: v for k, v in self._cache.items() if k[0] != "error"}
         locked = tuple(bool(b) for b in self.arm.locked)
         key = (locked, self._mode_set_locked(locked))
         model = self._config(key)[0]
