@@ -40,11 +40,13 @@ __all__ = ["PARTICIPATION_TOL", "input_forces", "deflection_rows", "participatio
 #: response, per input) left to the unresolved, quasi-static modes.  The share is the
 #: dropped mode's vibration relative to the response (module docstring); the campaign
 #: against the flexible-multibody reference (test/test_mode_campaign.py) accepts step
-#: cases at 3 % of the peak (peak and RMS), so the unresolved modes may carry at most a
-#: third of that, 1 %: the straight shoulder slew then leaves its 93 rad/s joint-spring
-#: mode (0.9 %) quasi-static as before, the bent elbow slews resolve their 34 rad/s rotor
-#: mode (28-54 %).
-PARTICIPATION_TOL = 0.01
+#: cases at 3 % of the peak (peak and RMS), so the unresolved modes may carry 2 % (a 1 %
+#: margin for the resolved modes' error): the straight shoulder slew then leaves its
+#: 93 rad/s joint-spring mode and those above (1.1 % together) quasi-static as before (its
+#: reference figures unchanged), the bent elbow and shoulder slews resolve their 34-42 rad/s
+#: rotor mode (28-54 %).  (1 % resolved the straight arm's 93 rad/s mode as well: the same
+#: figures to 1e-5, at more steps.)
+PARTICIPATION_TOL = 0.02
 
 
 def input_forces(model, theta, joints, load=None) -> np.ndarray:

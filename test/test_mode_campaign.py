@@ -1,0 +1,102 @@
+"""The simulator at its defaults against a seeded randomised campaign of converged
+references (issue 19 item 1: the mode resolution must follow the run, not a fixed
+cut-off).
+
+Cases and reference: test/make_campaign.py (seed, random configurations over both bases
+and theta1..3 in [-150, 150] deg, one or two joints driven by step or 1-cos torque
+bang-bangs or a rate servo; the independent rigid-finite-element chain of
+test/multibody_reference.py on two meshes and two steps, Richardson-extrapolated; stored in
+test/data/campaign.npz).  Acceptance (payload-centre deflection): step and rate-servo
+cases peak within 3 % and RMS history error <= 3 % of the peak; smooth cases 0.5 %; a case
+that misses its acceptance must carry a warning (``Simulator.unresolved_excited_modes``).
+"""
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import srms_core
+from srms_core.reduced.profiles import SmoothBangBang, StepBangBang, Table
+from srms_core.sim.simulator import Simulator
+
+sys.path.insert(0, str(Path(__file__).parent))
+import make_campaign as mc  # noqa: E402
+
+DATA = np.load(Path(__file__).parent / "data" / "campaign.npz") if mc.OUT.exists() else None
+META = json.loads(str(DATA["meta"])) if DATA is not None else {"cases": []}
+CASES = {c["case"]: c for c in META["cases"]}
+#: acceptance (peak error, RMS error / peak) by input class
+ACCEPT = {"step": 0.03, "smooth": 0.005}
+
+
+def _klass(case):
+    return "smooth" if all(d[1] == "smooth" for d in case["drives"]) else "step"
+
+
+def simulate_case(case, **kw):
+    """(reference (n, 2), simulated (n, 2), simulator) of a campaign case."""
+    k = f"c{case['case']:02d}"
+    t, ref = DATA[f"{k}_t"], DATA[f"{k}_deflection"]
+    arm = mc.arm_of(case)
+    sim = Simulator(arm, **kw)
+    profiles = []
+    for d in case["drives"]:
+        if d[1] == "rate":
+            profiles.append((d[0], "velocity", Table(*mc.rate_table(*d[2:5]))))
+        else:
+            profiles.append((d[0], "effort", (StepBangBang if d[1] == "step" else SmoothBangBang)(d[2], d[3])))
+    sim.set_profiles(profiles)
+    first = sim.state().tip_deflection[:2]
+    out = sim.advance(float(t[-1]), t[1:])
+    got = np.vstack([first, [s.tip_deflection[:2] for s in out]])
+    return ref, got, sim
+
+
+def errors(ref, got):
+    peak_ref = np.linalg.norm(ref, axis=1).max()
+    return (np.linalg.norm(got, axis=1).max() / peak_ref - 1.0,
+            math.sqrt(np.mean(np.sum((got - ref) ** 2, axis=1))) / peak_ref)
+
+
+def test_campaign_is_the_seeded_draw_and_converged():
+    """The stored cases are the generator's seeded draw, and each reference is converged:
+    its Richardson corrections (mesh 16 -> 32, step 2h -> h) against the peak."""
+    assert DATA is not None and len(CASES) >= 12, "run python test/make_campaign.py"
+    drawn = {c["case"]: c for c in mc.cases()}
+    for i, c in CASES.items():
+        assert {k: c[k] for k in drawn[i]} == drawn[i]
+        k = f"c{i:02d}"
+        n1, n2, n1h = DATA[f"{k}_n1"], DATA[f"{k}_n2"], DATA[f"{k}_n1_2h"]
+        assert np.max(np.abs(n2 - n1)) / 3.0 == pytest.approx(c["mesh_correction_max_m"], rel=1e-9)
+        assert c["mesh_correction_max_m"] <= 0.06 * c["peak_m"] and c["step_correction_max_m"] <= 0.06 * c["peak_m"]
+
+
+@pytest.mark.parametrize("i", sorted(CASES))
+def test_campaign_case_at_the_defaults(i):
+    case = CASES[i]
+    ref, got, sim = simulate_case(case)
+    peak, rms = errors(ref, got)
+    tol = ACCEPT[_klass(case)]
+    ok = abs(peak) <= tol and rms <= tol
+    assert ok or sim.unresolved_excited_modes, (peak, rms, case)
+    assert ok, (peak, rms, sim.unresolved_excited_modes)
+
+
+#: cases of the planted check: bent arms whose released joint's rotor mode lies above 30 rad/s
+PLANTED = [i for i, c in CASES.items() if _klass(c) == "step"][:8]
+
+
+def test_a_fixed_30_rad_s_cut_off_fails_the_campaign_and_says_so():
+    """Planted check: the old fixed cut-off (30 rad/s, now a user cap) misses the
+    acceptance on bent-arm step cases, and every case it misses carries the warning."""
+    failed = 0
+    for i in PLANTED:
+        ref, got, sim = simulate_case(CASES[i], max_frequency=30.0)
+        peak, rms = errors(ref, got)
+        bad = abs(peak) > ACCEPT["step"] or rms > ACCEPT["step"]
+        failed += bad
+        assert not bad or sim.unresolved_excited_modes, (i, peak, rms)
+    assert failed >= 1
