@@ -14,7 +14,8 @@ on the meshes MESHES at STEP and on the coarse mesh at 2 STEP; the stored histor
 Richardson extrapolation in both (as test/make_reference.py), and the three runs are kept so
 the test shows each case's own convergence.
 
-Run: ``python test/make_campaign.py`` (about 15 min on one core).
+Run: ``python test/make_campaign.py [CASE ...]`` (25-40 s a case on one core; the stored
+file holds cases 0-17 of the 30-case draw: the generation was cut short by the session limit).
 """
 from __future__ import annotations
 

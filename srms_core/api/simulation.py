@@ -164,7 +164,23 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     out["warnings"] = list(domain_warnings(arm))     # parameters outside the certified domain
     if not used and not events:
         out["warnings"] += _energy_growth_warnings(E, sim.max_frequency)
+    out["warnings"] += _unresolved_mode_warnings(sim)
     return out
+
+
+def _unresolved_mode_warnings(sim) -> list[str]:
+    """A warning if the run's inputs excited modes the step control left unresolved
+    (``Simulator.unresolved_excited_modes``: above a user's max_frequency cap, or above the
+    basis's limit): their vibration is damped, the deflection history errs by about their share."""
+    modes = sim.unresolved_excited_modes
+    if not modes:
+        return []
+    listed = ", ".join(f"{m['frequency_rad_s']:g} rad/s ({m['share']:.1%})" for m in modes[:6])
+    where = (f"above max_frequency = {sim.max_frequency:g} rad/s" if sim.mode_resolution == "cap"
+             else "above the limit of the Craig-Bampton basis")
+    return [f"the inputs excite {len(modes)} mode(s) {where} that are left unresolved (quasi-static, "
+            f"damped): {listed} (participation in the step response); the deflection history may err "
+            f"by about these shares; omit max_frequency (automatic mode resolution) or raise it"]
 
 
 #: Relative energy growth above which a run without inputs is flagged

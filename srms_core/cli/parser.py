@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--modes-per-link", type=int,
                    help="shapes per link of the modes/clamped-free bases (default: 1)")
     p.add_argument("--max-frequency", type=float, metavar="RAD_S",
-                   help="cut-off: modes below are resolved, above quasi-static (default: 30)")
+                   help="cap on the resolved modes: those below are resolved, above quasi-static (default: automatic, the modes the inputs excite above 30)")
     p.add_argument("--no-foreshortening", action="store_true",
                    help="drop the links' axial shortening (default: kept)")
     p.add_argument("--damping-ratio", type=float, help="modal damping ratio (default: 0)")
