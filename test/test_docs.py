@@ -82,3 +82,40 @@ def test_json_doc_modes_keys_are_the_output_keys_and_fixed_base_shuttle_motion()
     free = api.modes_report(arm.with_configuration(base="free"), 1, n_samples=3)
     assert any(abs(v) > 1e-6 for v in free["modes"][0]["shuttle_motion"])
 
+
+
+#: options of README's commands that read a file
+_INPUT_OPTIONS = ("--params", "--measured", "--params-file", "--study", "--command-file", "--from-calibration")
+
+
+def test_readme_commands_read_only_files_that_exist():
+    """Every input file a README command names is shipped, or written by a README command
+    before it (``--output F``, ``> F``); the no-ROS install gets the extras make installs."""
+    text = (ROOT / "README.md").read_text()
+    commands = [line for block in re.findall(r"```sh\n(.*?)```", text, re.S) for line in block.splitlines()]
+    assert len(commands) >= 20
+    written, missing = set(), []
+    for line in commands:
+        words = line.split("#", 1)[0].replace("\\", " ").split()
+        for opt, value in zip(words, words[1:]):
+            if opt in _INPUT_OPTIONS and value not in written and not (ROOT / value).is_file() \
+                    and not value.startswith("src/srms/"):             # the colcon workspace's clone
+                missing.append(f"{opt} {value}")
+            if opt in ("--output", ">"):
+                written.add(value)
+    assert not missing, missing
+    extras = re.search(r'pip install -q -e "\.\[([^]]+)\]"', (ROOT / "Makefile").read_text()).group(1)
+    assert f'pip install -e ".[{extras}]"' in text
+
+
+def test_ros_doc_lists_every_interface_package_the_nodes_use():
+    """msg_docs/ros.md's interface list equals the message and service packages that
+    srms_modal_ros imports, and package.xml declares each of them."""
+    used = set()
+    for path in (ROOT / "srms_modal_ros").glob("*.py"):
+        used |= set(re.findall(r"^\s*from (\w+)\.(?:msg|srv) import", path.read_text(), re.M))
+    doc = (ROOT / "msg_docs" / "ros.md").read_text()
+    listed = re.search(r"Only interfaces from common_interfaces and rclpy are used \(([^)]*)\)", doc).group(1)
+    assert {w.strip() for w in listed.replace("\n", " ").split(",")} == used
+    depends = {e.text for e in ET.parse(ROOT / "package.xml").getroot() if e.tag.endswith("depend")}
+    assert used <= depends, used - depends

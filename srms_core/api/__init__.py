@@ -12,6 +12,7 @@ serve what they return.  One module per subject:
 - ``simulation``: the simulation report and its files (``srms simulate``)
 - ``reproduction`` (with ``figures``): the reproduction report, ``srms report``
 - ``urdf``: the arm's URDF (``robot_description``)
+- ``shaping``: the input-shaping report (``srms shape``) and ``simulate --shaper``
 
 Every subject's names load on first use (:mod:`srms_core.exports`), so that a report of one
 subject does not import the others' dependencies (the reduced model's and the simulator's
@@ -21,8 +22,9 @@ from ..exports import lazy_exports
 
 #: subject module -> the public names it provides (each module's ``__all__``)
 PUBLIC = {
-    "modal": ("frequencies", "frequencies_report", "modes_report", "table1_report", "inputs_of", "json_safe",
-              "fundamentals", "MODELS"),
+    "modal": ("frequencies", "frequencies_report", "modes_report", "table1_report", "inputs_of", "fundamentals",
+              "MODELS"),
+    "jsonable": ("json_safe",),
     "lagrange": ("omega_lag", "lagrange_report"),
     "calibration": ("calibration_report", "calibration_text", "write_params", "run_calibration"),
     "sweep": ("run_sweep", "run_sweep_to_stream", "sweep_cli"),
@@ -31,6 +33,7 @@ PUBLIC = {
     "simulation": ("simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate"),
     "reproduction": ("reproduction_markdown", "write_report"),
     "urdf": ("arm_urdf",),
+    "shaping": ("shape_report", "shaped_profile", "shaped_command_csv", "sensitivity_figure"),
 }
 
 __getattr__, __dir__, __all__ = lazy_exports(__name__, PUBLIC)
