@@ -15,7 +15,7 @@ Richardson extrapolation in both (as test/make_reference.py), and the three runs
 the test shows each case's own convergence.
 
 Run: ``python test/make_campaign.py [CASE ...]`` (25-40 s a case on one core; the stored
-file holds cases 0-17 of the 30-case draw: the generation was cut short by the session limit).
+file holds the 30-case draw; cases given on the command line are regenerated, the others kept).
 """
 from __future__ import annotations
 
@@ -188,6 +188,11 @@ def main(indices=None):
     DATA.mkdir(exist_ok=True)
     specs = cases()
     arrays, metas = {}, []
+    if OUT.exists():                    # keep the stored cases not regenerated now
+        with np.load(OUT) as old:
+            metas = [c for c in json.loads(str(old["meta"]))["cases"] if not indices or c["case"] not in indices]
+            keep = {f"c{c['case']:02d}" for c in metas}
+            arrays = {k: old[k] for k in old.files if k[:3] in keep}
     for c in specs:
         if indices and c["case"] not in indices:
             continue
@@ -196,9 +201,11 @@ def main(indices=None):
         arrays[f"{k}_t"] = t
         arrays[f"{k}_deflection"] = best
         arrays[f"{k}_n1"], arrays[f"{k}_n2"], arrays[f"{k}_n1_2h"] = d1, d2, d1h
-        metas.append(meta)
-        np.savez_compressed(OUT, meta=json.dumps({"seed": SEED, "meshes": MESHES, "step_s": STEP, "alpha": ALPHA,
+        metas = sorted(metas + [meta], key=lambda c: c["case"])
+        tmp = OUT.with_name(OUT.stem + ".tmp.npz")     # written whole, then renamed (readers see one file)
+        np.savez_compressed(tmp, meta=json.dumps({"seed": SEED, "meshes": MESHES, "step_s": STEP, "alpha": ALPHA,
                                                   "sample_dt_s": SAMPLE_DT, "cases": metas}), **arrays)
+        tmp.replace(OUT)
 
 
 if __name__ == "__main__":
