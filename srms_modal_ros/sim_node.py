@@ -56,7 +56,7 @@ def integrator_steps(values):
 def _default_factory(arm, values):
     from srms_core.sim.simulator import Simulator
     step, max_step = integrator_steps(values)
-    return Simulator(arm, basis=values["basis"], max_frequency=values["max_frequency"],
+    return Simulator(arm, basis=values["basis"], max_frequency=values["max_frequency"] or None,   # 0: automatic
                      modes_per_link=values["modes_per_link"], foreshortening=values["foreshortening"],
                      damping_ratio=values["damping_ratio"], high_mode_damping=values["high_mode_damping"],
                      method=values["integrator.method"],

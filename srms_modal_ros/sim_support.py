@@ -33,9 +33,11 @@ SIM_PARAMS = (
               "fixed-interface modes below max_frequency and their static correction), modes (the exact modes "
               "of the servo-held configuration, modes_per_link per link), clamped-free (applied at ~/reset)",
               choices=("craig-bampton", "modes", "clamped-free")),
-    NodeParam("max_frequency", 30.0, "cut-off: modes below it are resolved (adaptive step), above it "
-              "quasi-static unless one holds half of the largest amplitude; fixed-interface link modes below it join the basis (applied at ~/reset)",
-              unit="rad/s", low=0.1, high=1e5),
+    NodeParam("max_frequency", 0.0, "0 = automatic: the modes below 30 rad/s and those above that the "
+              "commands excite are resolved (adaptive step), the others quasi-static; a number > 0 caps the "
+              "resolved modes (excited modes above it: integrator_unresolved_excited_modes in /diagnostics); "
+              "fixed-interface link modes below it (0: 30) join the basis (applied at ~/reset)",
+              unit="rad/s", low=0.0, high=1e5),
     NodeParam("modes_per_link", 1, "shapes per link of the modes and clamped-free bases (applied at ~/reset)",
               low=1, high=4),
     NodeParam("high_mode_damping", 0.01, "damping ratio of the modes above max_frequency: their "

@@ -56,6 +56,7 @@ class InputsMixin:
         checked before any is applied); see :meth:`set_command`."""
         checked = [self.drives.check(j, mode, value) for j, mode, value in commands]
         ramp = number("ramp", ramp, 0.0, unit="s")
+        self._before = self._input_snapshot()
         changed = mode_changed = jump = False
         for j, mode, value in checked:
             same = self.drives.mode[j] == mode
@@ -89,6 +90,7 @@ class InputsMixin:
             self.drives.check(j, mode, profile.extreme())
             checked.append((j, mode, profile))
         mode_changed = False
+        self._before = self._input_snapshot()
         for j, mode, profile in checked:
             mode_changed |= self.drives.mode[j] != mode
             self.drives.mode[j], self.drives.profile[j] = mode, profile
@@ -127,6 +129,7 @@ class InputsMixin:
     def set_profile(self, j, mode: str, profile: Profile) -> None:
         """A time-varying setpoint (:mod:`srms_core.reduced.profiles`) for joint ``j``."""
         old = self.drives.mode[check_joint(j)]
+        self._before = self._input_snapshot()
         self.drives.set_profile(j, mode, profile)
         self._inputs_changed(old != mode)
 
@@ -134,12 +137,13 @@ class InputsMixin:
         """After new commands: a drive mode change may change the mode set ('modes'
         basis) and always the Jacobian; a jump of a setpoint restarts the
         acceleration history; a ramp (continuous) needs neither."""
+        spectra = self._note_inputs()                    # the inputs' time content: the mode set anew
         if mode_changed and self.basis_kind == "modes":
             self._switch(self._locked)
             return
         self._eq.drives = self.drives
         self._solver = None
-        if mode_changed:
+        if mode_changed or spectra:
             self._restart()
         elif jump:
             self._qdd = self._eq.acceleration(self.time, self._q, self._v)

@@ -83,7 +83,7 @@ from .error_modes import (
 )
 from .inputs import InputsMixin
 from .integrators import GeneralizedAlpha
-from .participation import basis_limit, input_forces, resolver
+from .participation import SPECTRUM_GRID, basis_limit, input_forces, input_spectrum, resolver
 from .readout import ReadoutMixin, hermite  # noqa: F401
 from .reference_method import REFERENCE_SOLVERS, ReferenceMethodMixin
 from .state import IntegrationError, SimState
@@ -250,20 +250,60 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
             theta = self._q[self._model.layout.theta]
         theta = np.round(np.asarray(theta, dtype=float) / ERROR_MODES_MOVE) * ERROR_MODES_MOVE
         servo = tuple(not self._locked[j] and self.drives.mode[j] in ("velocity", "position") for j in range(3))
-        inputs = tuple(j for j in range(3) if (not self._locked[j] and self.drives.mode[j] != "none")
-                       or (self._locked[j] and j in self._braked))
-        key = ("error", self._key, servo, tuple(theta), inputs, self._static_load)
+        # the drives acting (a brake application is not an input: the brake absorbs the arrested
+        # rotor's energy, and the modes of the braked joint's spring above the cut-off stay
+        # quasi-static and damped, high_mode_damping; resolved, their undamped vibration costs
+        # 40 x the steps and integrates to a spurious energy rise, test_simulate's brake slew)
+        inputs = tuple(j for j in range(3) if not self._locked[j] and self.drives.mode[j] != "none")
+        key = ("error", self._key, servo, tuple(theta), inputs, self._static_load, self._spectra_version)
         if key not in self._cache:
             lk = np.asarray(self.arm.values["joints.locked_stiffness"], float)
             limit = basis_limit(self.arm) if self.mode_resolution == "auto" else self.max_frequency
+            weights = [self._spectra.get(j) for j in inputs] + [None]      # None: 1 (a step; the static load)
             resolve = resolver(self._model, theta, input_forces(self._model, theta, inputs, self._static_load),
-                               self.max_frequency, max(limit, self.max_frequency), self._unresolved)
+                               self.max_frequency, max(limit, self.max_frequency), self._unresolved, weights)
             w, B, counts, C_high, P_kept = linearised_modes(self._model, theta, servo, lk, self.max_frequency,
                                                             self.high_mode_damping, resolve)
             if len(self._cache) > 4096:                        # bounded: long slews revisit few angles
                 self._cache = {k: v for k, v in self._cache.items() if k[0] != "error"}
             self._cache[key] = (w, B, counts, theta, C_high, P_kept)
         return self._cache[key]
+
+    def _input_snapshot(self):
+        """The drives before a change of commands (:meth:`_note_inputs`)."""
+        return list(self.drives.mode), list(self.drives.profile), self.drive_torques()
+
+    def _note_inputs(self) -> bool:
+        """After new commands or profiles (their snapshot before in ``self._before``): each
+        changed drive's vibration spectrum (:func:`srms_core.sim.participation.input_spectrum`,
+        the profile from now on, the servo about the joint's inertia at the present state)
+        raises that joint's running weight (the largest over the run: a mode a past input
+        excited keeps vibrating).  True if a weight rose (the mode set is chosen anew)."""
+        if self._before is None:
+            return False
+        modes0, profiles0, tau0 = self._before
+        self._before = None
+        m = self._model
+        M = None
+        rose = False
+        for j in range(3):
+            mode, prof = self.drives.mode[j], self.drives.profile[j]
+            if mode == "none" or (mode == modes0[j] and prof is profiles0[j]):
+                continue
+            tj = m.layout.theta[j]
+            if M is None:
+                M = m.mass_matrix(self._q)
+            rigid = list(range(m.layout.nb)) + [tj]             # the joint's inertia with the arm rigid
+            J = 1.0 / np.linalg.inv(M[np.ix_(rigid, rigid)])[-1, -1]
+            W = input_spectrum(prof, mode, self.time, float(tau0[j]), J, self.drives.params, j,
+                               float(self._q[tj]), float(self._v[tj]))
+            old = self._spectra.get(j)
+            if old is None or np.any(W > old):
+                self._spectra[j] = W if old is None else np.maximum(old, W)
+                rose = True
+        if rose:
+            self._spectra_version += 1
+        return rose
 
     def _install(self, key, q, qd):
         """Make configuration ``key`` current with the state (q, q')."""
@@ -297,7 +337,6 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
             self._eq = Equations(self._model, self._held, self.drives, self._C, self._locked, self._eq.p0)
             self._restart()
             return
-        self._braked |= {j for j in range(3) if locked[j] and not self._locked[j]}
         old = self._model
         q, qd = self._q, self._v
         new = self._config(key)[0]
@@ -360,7 +399,8 @@ class Simulator(InputsMixin, SteppingMixin, ReferenceMethodMixin, ReadoutMixin):
         for j in range(3):
             self.drives.set_command(j, "none")
         self.time = 0.0
-        self._braked, self._static_load = set(), None
+        self._static_load, self._spectra, self._before = None, {}, None
+        self._spectra_version = 0
         self._unresolved.clear()                               # recorded when error modes are computed:
         self._cache = {k: v for k, v in self._cache.items() if k[0] != "error"}
         locked = tuple(bool(b) for b in self.arm.locked)
