@@ -1,10 +1,13 @@
 """The modes of the linearised reduced model (Eq. 28) that the simulator's step
 control and high-mode damping use, and the error norm in those modes.
 
-* :func:`linearised_modes`: at given joint angles, the modes below the cut-off
-  (their local error limits the step) and the damping matrix of the modes above
-  it (``high_mode_damping``: their vibration, which the basis does not represent,
-  dies out; their quasi-static deflection is kept);
+* :func:`linearised_modes`: at given joint angles, the resolved modes (their local
+  error limits the step): those below the cut-off and, above it, those the run's
+  inputs excite (``resolve``, chosen by :mod:`srms_core.sim.participation` from the
+  inputs and their spectra, up to the basis's limit or a user's max_frequency cap);
+  and the damping matrix of the others (``high_mode_damping``: their vibration, which
+  the basis does not represent or the run does not excite, dies out; their
+  quasi-static deflection is kept);
 * :func:`error_ratio`: a step's local error against the tolerance in the modal
   energy norm (numpy form of the compiled :func:`srms_core.sim.fast_step.error_ratio`).
 """
@@ -71,7 +74,8 @@ def linearised_modes(model, theta, servo, locked_stiffness, max_frequency: float
     locked_stiffness : ndarray (3,) [N m/rad]
         ``joints.locked_stiffness`` of the arm.
     max_frequency : float [rad/s]
-        The cut-off.
+        The base cut-off (30 rad/s unless the user caps it): modes below it are always
+        resolved; above it only those ``resolve`` selects.
     high_mode_damping : float [1]
         Damping ratio given to the modes above the cut-off (0: none).
     resolve : callable(omega (n,), Phi (nq, n), record=True) -> bool (n,), optional
