@@ -71,14 +71,23 @@ class ModeParticipation:
                 "static_payload_deflection_m_per_Nm": self.payload_deflection}
 
 
-def reduced_model(arm: ArmModel, max_frequency: float = DEFAULT_MAX_FREQUENCY) -> ReducedModel:
-    """The simulator's reduced model of ``arm`` (Craig-Bampton basis below ``max_frequency``)."""
-    return ReducedModel(arm, craig_bampton_basis(arm, max_frequency))
+def cut_off(max_frequency) -> float:
+    """The simulator's cut-off [rad/s] of a ``max_frequency`` setting (None: automatic mode
+    resolution, whose basis is that of DEFAULT_MAX_FREQUENCY), validated."""
+    if max_frequency is None:
+        return DEFAULT_MAX_FREQUENCY
+    return number("max_frequency", max_frequency, 0.0, 1e9, low_open=True, unit="rad/s")
+
+
+def reduced_model(arm: ArmModel, max_frequency: float | None = DEFAULT_MAX_FREQUENCY) -> ReducedModel:
+    """The simulator's reduced model of ``arm`` (Craig-Bampton basis below ``max_frequency``;
+    None: the simulator's automatic setting, DEFAULT_MAX_FREQUENCY)."""
+    return ReducedModel(arm, craig_bampton_basis(arm, cut_off(max_frequency)))
 
 
 def mode_participation(arm: ArmModel, joint: int, drive: str = "velocity", theta_deg=None, *,
                   damping_ratio: float = 0.0, drive_params: DriveParams | None = None,
-                  max_frequency: float = DEFAULT_MAX_FREQUENCY, model: ReducedModel | None = None) -> list:
+                  max_frequency: float | None = DEFAULT_MAX_FREQUENCY, model: ReducedModel | None = None) -> list:
     """The vibration modes of ``arm`` with joint ``joint`` (0..2, released in ``arm``) under
     ``drive``, ascending in omega, at ``theta_deg`` (default the arm's angles); see the module
     docstring.  ValueError if the joint is locked."""
@@ -88,7 +97,7 @@ def mode_participation(arm: ArmModel, joint: int, drive: str = "velocity", theta
         raise ValueError(f"joint {j + 1} is locked in {arm.joints_label}: a shaper drives a released joint "
                          f"(release it in --joints, e.g. {'-'.join('0' if k == j else '1' for k in range(3))})")
     zeta = check_damping_ratio(damping_ratio)
-    number("max_frequency", max_frequency, 0.0, 1e9, low_open=True, unit="rad/s")
+    max_frequency = cut_off(max_frequency)
     dp = drive_params or DriveParams()
     m = model if model is not None else reduced_model(arm, max_frequency)
     theta = np.radians(arm.theta_deg if theta_deg is None else theta_deg)
