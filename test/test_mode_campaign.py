@@ -152,3 +152,10 @@ def test_input_spectrum_weights_a_step_by_one_and_smooth_inputs_by_their_time_co
     trap = W(Table(*mc.rate_table(1e-3, 3.0, 1.0)), "velocity")
     assert 0.02 < trap[0] < 0.1 and trap[2] < 0.01
     assert np.all(W(Table([0.0, 200.0, 200.0], [1e-3, 1e-3, 0.0]), "velocity") > 1.0)
+    # normalised to a step's for the rule (participation.spectrum_weights): a step bang-bang
+    # counts as a step, a smooth input below it
+    from srms_core.sim.participation import STEP_WEIGHT, spectrum_weights
+    full = lambda prof: input_spectrum(prof, "effort", 0.0, 0.0, 4.1e6, P, 1)  # noqa: E731
+    w = np.array([35.0, 100.0, 400.0])
+    assert np.allclose(spectrum_weights([full(StepBangBang(100.0, 2.0))], w), STEP_WEIGHT)
+    assert np.all(spectrum_weights([full(SmoothBangBang(100.0, 2.0))], w) < 0.03)

@@ -27,9 +27,12 @@ so a fixed cut-off damps it (``high_mode_damping``) and leaves it unresolved.  I
   the joint's rigid inertia, a high-pass: gain x command above the loop's bandwidth); the
   largest weight over the run's profiles per joint (a mode an earlier input excited keeps
   vibrating);
-* **rule** (:func:`excited_modes`): for each input, the modes above the base cut-off are
-  resolved, largest weighted share first, until the weighted shares left unresolved sum to
-  at most :data:`PARTICIPATION_TOL`.
+* **rule** (:func:`excited_modes`): each weight is normalised to a step's (at most
+  :data:`STEP_WEIGHT`: a train of steps rings the whole response as much); for each input,
+  the modes above the base cut-off are resolved, largest weighted share first, until the
+  weighted shares left unresolved sum to at most :data:`STEP_PARTICIPATION_TOL` (2 %) if
+  the input's weight reaches a step's at some mode above the cut-off, else
+  :data:`SMOOTH_PARTICIPATION_TOL` (0.5 %).
 
 A brake application is not an input: the brake absorbs the arrested rotor's energy, and the
 modes of the braked joint's spring above the cut-off stay quasi-static and damped as with the
@@ -48,20 +51,39 @@ import scipy.linalg
 from ..modes.craig_bampton import fixed_interface_beta
 from .error_modes import RIGID_FREQUENCY
 
-__all__ = ["PARTICIPATION_TOL", "input_forces", "deflection_rows", "participation", "excited_modes",
+__all__ = ["PARTICIPATION_TOL", "STEP_PARTICIPATION_TOL", "SMOOTH_PARTICIPATION_TOL", "STEP_WEIGHT", "input_forces", "deflection_rows", "participation", "excited_modes",
            "basis_limit", "resolver"]
 
-#: Largest summed participation share (payload deflection or strain energy of the step
-#: response, per input, each mode's share weighted by the input's spectrum at its frequency,
-#: :func:`input_spectrum`) left to the unresolved, quasi-static modes.  The weighted share is
-#: the dropped mode's vibration relative to the response (module docstring).  Measured on the
-#: campaign (test/test_mode_campaign.py, 30 cases): 0.5 % meets the smooth cases' 0.5 %
-#: acceptance (the bent elbow's 33.9 rad/s rotor mode under a 1-cos of 1.73 s: weighted
-#: share 1.2 %, peak -0.77 % when left quasi-static, +0.03 % resolved); the step cases resolve
-#: their 34-42 rad/s rotor mode and the 216-232 rad/s joint-spring mode (weights 1-4: the
-#: residual of a step bang-bang reaches 4 x the static response); rate servos on trapezoids
-#: (weights 0.02-0.07 at 30-40 rad/s) resolve at most one mode above 30 rad/s.
-PARTICIPATION_TOL = 0.005
+#: The weight of a step: a mode's weight (its vibration relative to its static share,
+#: :func:`input_spectrum`) is normalised to a step's, ``min(W, STEP_WEIGHT)``.  A train of
+#: steps (a step bang-bang: W up to 4) makes the whole response ring by as much, the response
+#: the dropped mode's error is measured against as well, so no mode counts above a step.
+STEP_WEIGHT = 1.0
+#: Largest summed share (payload deflection or strain energy of the step response, each
+#: mode's share times its weight) left to the unresolved, quasi-static modes, per input, for
+#: an input that excites some mode above the cut-off as a step does (weight STEP_WEIGHT: a
+#: torque jump, a rate step, a static load's release).  2 %: step inputs are accepted at 3 %
+#: of the peak (the reference scenarios and the campaign; 1 % margin for the resolved modes),
+#: and a step's vibration in a long ringing mode is not worth resolving below that: at 0.5 %
+#: the straight-arm 2000 N m shoulder step slew (test_dynamics_reference's large_fixed)
+#: resolves its 91.5/93.3 rad/s joint-spring modes and errs by RMS 3.04 % of the peak
+#: (587 657 steps; 3.16 %, 1 187 580 steps with the unclipped weights) against 0.84 %
+#: (166 872 steps) with them quasi-static.  Not integration error (rtol 1e-7: RMS 3.57 %) nor
+#: the reference's damping (HHT alpha = -0.3 at h = 0.5 ms: algorithmic damping ratio 1.9e-6 at
+#: 93 rad/s): the reduced model's vibration of those modes, resolved undamped, rings for the
+#: 100 s after the slew against the reference's (frequency 93.27 against the chain's 93.28
+#: rad/s: a radian of phase in 100 s) (docs/simulator-notes.md).
+STEP_PARTICIPATION_TOL = 0.02
+#: The same for an input whose weight stays below a step's at every mode above the cut-off
+#: (a 1-cos torque bang-bang, a rate or position servo's trapezoid through its loop).
+#: 0.5 %: the campaign's smooth cases are accepted at 0.5 % of the peak (the bent elbow's
+#: 33.9 rad/s rotor mode under a 1-cos of 1.73 s: weighted share 1.2 %, peak -0.77 % left
+#: quasi-static, +0.03 % resolved); rate servos on trapezoids (weights 0.02-0.07 at
+#: 30-40 rad/s) resolve at most one mode above 30 rad/s.
+SMOOTH_PARTICIPATION_TOL = 0.005
+#: The smaller of the two tolerances (the finest share the rule resolves; the excited modes
+#: it cannot resolve are those of ``Simulator.unresolved_excited_modes``).
+PARTICIPATION_TOL = SMOOTH_PARTICIPATION_TOL
 
 
 def input_forces(model, theta, joints, load=None) -> np.ndarray:
@@ -110,23 +132,30 @@ def participation(w, Phi, F, C) -> np.ndarray:
     return out
 
 
-def excited_modes(w, Phi, F, C, cutoff: float, tol: float = PARTICIPATION_TOL, weights=None):
+def excited_modes(w, Phi, F, C, cutoff: float, tol=None, weights=None):
     """(excited (n,) bool, shares (n,)): the modes above ``cutoff`` [rad/s] to resolve so
-    that, for every input, the shares left unresolved above the cut-off sum to at most
-    ``tol`` (largest share first); ``shares``: each mode's largest share over the inputs.
-    ``weights``: per input, None (1: a step) or its spectrum on SPECTRUM_GRID
-    (:func:`input_spectrum`), which multiplies the shares at the modes' frequencies."""
+    that, for every input, the weighted shares left unresolved above the cut-off sum to at
+    most its tolerance (largest share first); ``shares``: each mode's largest weighted share
+    over the inputs.  ``weights``: per input, None (1: a step) or its spectrum on
+    SPECTRUM_GRID (:func:`input_spectrum`), which multiplies the shares at the modes'
+    frequencies, normalised to a step's (at most STEP_WEIGHT).  ``tol``: one tolerance for
+    every input, or None: STEP_PARTICIPATION_TOL for an input whose weight reaches a step's
+    at a mode above the cut-off, SMOOTH_PARTICIPATION_TOL for the others."""
     S = participation(w, Phi, F, C)
+    G = np.ones_like(S)
     if weights is not None:
-        S = S * spectrum_weights(weights[:S.shape[0]], w)
+        G = spectrum_weights(weights[:S.shape[0]], w)
+    S = S * G
     excited = np.zeros(len(w), dtype=bool)
     above = np.asarray(w) >= cutoff
-    for s in S:
+    for s, g in zip(S, G):
         s = np.where(above, s, 0.0)
+        step = bool(np.any(g[above] >= STEP_WEIGHT))
+        limit = tol if tol is not None else (STEP_PARTICIPATION_TOL if step else SMOOTH_PARTICIPATION_TOL)
         order = np.argsort(-s, kind="stable")
         left = float(s.sum())
         for k in order:
-            if left <= tol:
+            if left <= limit:
                 break
             excited[k] = True
             left -= s[k]
@@ -146,14 +175,15 @@ def basis_limit(arm) -> float:
 
 def spectrum_weights(weights, w) -> np.ndarray:
     """(ni, n): each input's weight at the frequencies ``w`` (interpolated in log omega on
-    SPECTRUM_GRID, continued flat below and as 1/omega above it; None: 1)."""
+    SPECTRUM_GRID, continued flat below and as 1/omega above it; None: 1), normalised to a
+    step's: at most STEP_WEIGHT."""
     w = np.asarray(w, float)
     out = np.ones((len(weights), len(w)))
     lw = np.log(np.clip(w, SPECTRUM_GRID[0], SPECTRUM_GRID[-1]))
     for i, W in enumerate(weights):
         if W is not None:
             out[i] = np.interp(lw, np.log(SPECTRUM_GRID), W) * np.minimum(1.0, SPECTRUM_GRID[-1] / np.maximum(w, 1e-300))
-    return out
+    return np.minimum(out, STEP_WEIGHT)
 
 
 def resolver(model, theta, forces, cutoff: float, limit: float, unresolved: dict, weights=None):

@@ -225,9 +225,9 @@ class Simulator:
 
     @property
     def unresolved_excited_modes(self) -> list:
-        """Modes the run's inputs excited (participation above
-        :data:`srms_core.sim.participation.PARTICIPATION_TOL`) that the step control left
-        unresolved, above the user's ``max_frequency`` cap (or, with the automatic choice,
+        """Modes the run's inputs excited (those the rule of :mod:`srms_core.sim.participation`
+        resolves: weighted shares beyond STEP_PARTICIPATION_TOL for a step-like input,
+        SMOOTH_PARTICIPATION_TOL for a smooth one) that the step control left unresolved, above the user's ``max_frequency`` cap (or, with the automatic choice,
         above the basis's limit): [{'frequency_rad_s', 'share'}], empty if none."""
         return [{"frequency_rad_s": w, "share": s} for w, s in sorted(self.current.unresolved.items())]
 
