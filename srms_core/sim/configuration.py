@@ -13,6 +13,7 @@ from ..reduced.joints import carry_over, gear_coupling, modal_damping_matrix
 from ..reduced.tangent_model import ReducedModel
 from .equations import Equations
 from .error_modes import ERROR_MODES_MOVE, linearised_modes
+from .participation import basis_limit, input_forces, resolver
 
 __all__ = ["Configurations"]
 
@@ -50,7 +51,7 @@ class Configurations:
         if ms_locked not in self.bases:
             s = self.settings
             if s.basis == "craig-bampton":
-                b = craig_bampton_basis(self.arm, s.max_frequency)
+                b = craig_bampton_basis(self.arm, s.cutoff)
             else:
                 src = "clamped-free" if s.basis == "clamped-free" else s.source
                 ms_arm = self.arm.with_configuration(locked=ms_locked or self.arm.locked,
@@ -77,16 +78,30 @@ class Configurations:
         position servo held by their brake stiffness.  Cached per configuration,
         servo state and angles rounded to ERROR_MODES_MOVE; recomputed when the
         joints have moved by ERROR_MODES_MOVE since (a mode set of other angles would
-        let the modes above the cut-off leak into the error of those below)."""
+        let the modes above the cut-off leak into the error of those below), and per the
+        run's inputs: above the cut-off, the modes the active drives (their spectra, ``st.spectra``)
+        and a static load excite are resolved too (:mod:`srms_core.sim.participation`; up to
+        the basis's limit, or none above a user's max_frequency cap: those are entered in
+        ``st.unresolved``)."""
         if theta is None:
             theta = st.q[st.model.layout.theta]
         theta = np.round(np.asarray(theta, dtype=float) / ERROR_MODES_MOVE) * ERROR_MODES_MOVE
         servo = tuple(not st.locked[j] and self.drives.mode[j] in ("velocity", "position") for j in range(3))
-        key = ("error", st.key, servo, tuple(theta))
+        # the drives acting (a brake application is not an input: the brake absorbs the arrested
+        # rotor's energy, and the modes of the braked joint's spring above the cut-off stay
+        # quasi-static and damped, high_mode_damping; resolved, their undamped vibration costs
+        # 40 x the steps and integrates to a spurious energy rise, test_simulate's brake slew)
+        inputs = tuple(j for j in range(3) if not st.locked[j] and self.drives.mode[j] != "none")
+        key = ("error", st.key, servo, tuple(theta), inputs, st.static_load, st.spectra_version)
         if key not in self.cache:
+            s = self.settings
             lk = np.asarray(self.arm.values["joints.locked_stiffness"], float)
-            w, B, counts, C_high, P_kept = linearised_modes(st.model, theta, servo, lk, self.settings.max_frequency,
-                                                            self.settings.high_mode_damping)
+            limit = basis_limit(self.arm) if s.mode_resolution == "auto" else s.cutoff
+            weights = [st.spectra.get(j) for j in inputs] + [None]      # None: 1 (a step; the static load)
+            resolve = resolver(st.model, theta, input_forces(st.model, theta, inputs, st.static_load),
+                               s.cutoff, max(limit, s.cutoff), st.unresolved, weights)
+            w, B, counts, C_high, P_kept = linearised_modes(st.model, theta, servo, lk, s.cutoff,
+                                                            s.high_mode_damping, resolve)
             if len(self.cache) > ERROR_MODE_CACHE:
                 self.cache = {k: v for k, v in self.cache.items() if k[0] != "error"}
             self.cache[key] = (w, B, counts, theta, C_high, P_kept)
@@ -141,6 +156,10 @@ class Configurations:
         for j in range(3):
             self.drives.set_command(j, "none")
         st.time = 0.0
+        st.static_load, st.spectra, st.before = None, {}, None
+        st.spectra_version = 0
+        st.unresolved.clear()                                  # recorded when error modes are computed:
+        self.cache = {k: v for k, v in self.cache.items() if k[0] != "error"}
         locked = tuple(bool(b) for b in self.arm.locked)
         key = (locked, self.mode_set_locked(locked))
         model = self.config(key)[0]

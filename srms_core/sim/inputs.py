@@ -18,6 +18,7 @@ from ..model.validation import floats, integer, number
 from ..model.yaml_reader import excerpt
 from ..reduced.joints import check_joint
 from ..reduced.profiles import Constant, Profile, Ramp
+from .participation import input_spectrum
 from .statics import static_deflection
 
 __all__ = ["Inputs"]
@@ -68,6 +69,7 @@ class Inputs:
         checked before any is applied); see :meth:`set_command`."""
         checked = [self.drives.check(j, mode, value) for j, mode, value in commands]
         ramp = number("ramp", ramp, 0.0, unit="s")
+        self.st.before = self.input_snapshot()
         changed = mode_changed = jump = False
         for j, mode, value in checked:
             same = self.drives.mode[j] == mode
@@ -101,6 +103,7 @@ class Inputs:
             self.drives.check(j, mode, profile.extreme())
             checked.append((j, mode, profile))
         mode_changed = False
+        self.st.before = self.input_snapshot()
         for j, mode, profile in checked:
             mode_changed |= self.drives.mode[j] != mode
             self.drives.mode[j], self.drives.profile[j] = mode, profile
@@ -123,23 +126,64 @@ class Inputs:
     def set_profile(self, j, mode: str, profile: Profile) -> None:
         """A time-varying setpoint (:mod:`srms_core.reduced.profiles`) for joint ``j``."""
         old = self.drives.mode[check_joint(j)]
+        self.st.before = self.input_snapshot()
         self.drives.set_profile(j, mode, profile)
         self.inputs_changed(old != mode)
 
     def inputs_changed(self, mode_changed: bool, jump: bool = True) -> None:
         """After new commands: a drive mode change may change the mode set ('modes'
         basis) and always the Jacobian; a jump of a setpoint restarts the
-        acceleration history; a ramp (continuous) needs neither."""
+        acceleration history; a ramp (continuous) needs neither; a drive's new time content
+        (:meth:`note_inputs`) may change the resolved modes (a restart)."""
+        spectra = self.note_inputs()
         if mode_changed and self.configs.settings.basis == "modes":
             self.configs.switch(self.st, self.st.locked)
             return
         self.st.eq.drives = self.drives
         self.st.solver = None
-        if mode_changed:
+        if mode_changed or spectra:
             self.configs.restart(self.st)
         elif jump:
             self.st.qdd = self.st.eq.acceleration(self.st.time, self.st.q, self.st.v)
             self.st.a = self.st.qdd.copy()
+
+    def input_snapshot(self):
+        """The drives before a change of commands (:meth:`note_inputs`)."""
+        return list(self.drives.mode), list(self.drives.profile), self.drive_torques()
+
+    def note_inputs(self) -> bool:
+        """After new commands or profiles (their snapshot before in ``st.before``): each
+        changed drive's vibration spectrum (:func:`srms_core.sim.participation.input_spectrum`,
+        the profile from now on, the servo about the joint's inertia at the present state)
+        raises that joint's running weight in ``st.spectra`` (the largest over the run: a mode
+        a past input excited keeps vibrating).  True if a weight rose (the mode set is chosen
+        anew)."""
+        st = self.st
+        if st.before is None:
+            return False
+        modes0, profiles0, tau0 = st.before
+        st.before = None
+        m = st.model
+        M = None
+        rose = False
+        for j in range(3):
+            mode, prof = self.drives.mode[j], self.drives.profile[j]
+            if mode == "none" or (mode == modes0[j] and prof is profiles0[j]):
+                continue
+            tj = m.layout.theta[j]
+            if M is None:
+                M = m.mass_matrix(st.q)
+            rigid = list(range(m.layout.nb)) + [tj]             # the joint's inertia with the arm rigid
+            J = 1.0 / np.linalg.inv(M[np.ix_(rigid, rigid)])[-1, -1]
+            W = input_spectrum(prof, mode, st.time, float(tau0[j]), J, self.drives.params, j,
+                               float(st.q[tj]), float(st.v[tj]))
+            old = st.spectra.get(j)
+            if old is None or np.any(W > old):
+                st.spectra[j] = W if old is None else np.maximum(old, W)
+                rose = True
+        if rose:
+            st.spectra_version += 1
+        return rose
 
     def set_modal(self, values, rates=None) -> None:
         """Set the elastic coordinates (k,) (and rates (k,), default unchanged), link 1 first."""
@@ -193,4 +237,5 @@ class Inputs:
                              f"lock them first (no static equilibrium)")
         m, eq = self.st.model, self.st.eq
         q = static_deflection(m, self.st.q, eq.q_held, self.drives, self.st.time, eq.unlocked, f)
+        self.st.static_load = tuple(float(v) for v in f)     # an input of the mode resolution
         self.configs.install(self.st, self.st.key, q, np.zeros(m.nq))

@@ -45,9 +45,14 @@ class SimulatorSettings:
     ----------
     basis : {'craig-bampton', 'modes', 'clamped-free'}
         Link shapes (see :mod:`srms_core.sim.simulator`).
-    max_frequency : float > 0 [rad/s]
-        Cut-off: fixed-interface link modes below it enter the Craig-Bampton basis,
-        and the adaptive step resolves the modes below it (those above are quasi-static).
+    max_frequency : float > 0 [rad/s] or None
+        None (default, ``mode_resolution`` 'auto'): the cut-off :data:`DEFAULT_MAX_FREQUENCY`
+        (fixed-interface link modes below it enter the Craig-Bampton basis, the adaptive step
+        resolves the modes below it) plus every mode above it that the run's inputs excite
+        (:mod:`srms_core.sim.participation`, up to the basis's limit).  A number
+        (``mode_resolution`` 'cap'): the cut-off and a cap; the excited modes above it stay
+        unresolved (quasi-static) and are listed in ``Simulator.unresolved_excited_modes``.
+        ``cutoff`` is the cut-off in force either way.
     modes_per_link : int, 1..40
         Shapes per link of the 'modes' and 'clamped-free' bases.
     foreshortening : bool
@@ -84,7 +89,7 @@ class SimulatorSettings:
     """
 
     basis: str = "craig-bampton"
-    max_frequency: float = DEFAULT_MAX_FREQUENCY
+    max_frequency: float | None = None
     modes_per_link: int = 1
     foreshortening: bool = True
     damping_ratio: float = 0.0
@@ -119,7 +124,8 @@ class SimulatorSettings:
         choice("mode_set", self.mode_set, MODE_SETS)
         if not isinstance(self.foreshortening, (bool, np.bool_)):
             raise ValueError(f"foreshortening must be a boolean, got {self.foreshortening!r}")
-        put("max_frequency", number("max_frequency", self.max_frequency, 0.0, 1e9, low_open=True, unit="rad/s"))
+        if self.max_frequency is not None:
+            put("max_frequency", number("max_frequency", self.max_frequency, 0.0, 1e9, low_open=True, unit="rad/s"))
         put("foreshortening", bool(self.foreshortening))
         put("damping_ratio", check_damping_ratio(self.damping_ratio))
         put("high_mode_damping", number("high_mode_damping", self.high_mode_damping, 0.0, 10.0, unit="1"))
@@ -134,6 +140,17 @@ class SimulatorSettings:
             put("modes_at_deg", angles_deg("modes_at_deg", self.modes_at_deg))
         if self.drive_params is not None:
             instance("drive_params", self.drive_params, DriveParams)
+
+    @property
+    def mode_resolution(self) -> str:
+        """'auto' (``max_frequency`` None: the resolved modes follow the run's inputs) or
+        'cap' (a user's ``max_frequency``)."""
+        return "auto" if self.max_frequency is None else "cap"
+
+    @property
+    def cutoff(self) -> float:
+        """The cut-off in force [rad/s]: ``max_frequency``, or DEFAULT_MAX_FREQUENCY if None."""
+        return DEFAULT_MAX_FREQUENCY if self.max_frequency is None else self.max_frequency
 
     def replace(self, **changes) -> SimulatorSettings:
         """A validated copy with ``changes`` (field names as keywords)."""

@@ -213,9 +213,29 @@ class Simulator:
         """Names of the elastic coordinates, link 1 first."""
         return list(self.current.model.basis.labels)
 
+    @property
+    def mode_resolution(self) -> str:
+        """'auto' (max_frequency None: the resolved modes follow the run's inputs) or 'cap'."""
+        return self.simulator_settings.mode_resolution
+
+    @property
+    def cutoff_frequency(self) -> float:
+        """The cut-off in force [rad/s] (``max_frequency``, or the default 30 rad/s if None)."""
+        return self.simulator_settings.cutoff
+
+    @property
+    def unresolved_excited_modes(self) -> list:
+        """Modes the run's inputs excited (those the rule of :mod:`srms_core.sim.participation`
+        resolves: weighted shares beyond STEP_PARTICIPATION_TOL for a step-like input,
+        SMOOTH_PARTICIPATION_TOL for a smooth one) that the step control left unresolved, above the user's ``max_frequency`` cap (or, with the automatic choice,
+        above the basis's limit): [{'frequency_rad_s', 'share'}], empty if none."""
+        return [{"frequency_rad_s": w, "share": s} for w, s in sorted(self.current.unresolved.items())]
+
     def settings(self) -> dict:
-        """The model and integration settings (JSON-ready, for reports)."""
-        return {"basis": self.basis_kind, "max_frequency_rad_s": self.max_frequency,
+        """The model and integration settings (JSON-ready, for reports; ``max_frequency_rad_s``
+        is the cut-off in force, ``mode_resolution`` says whether it is a cap)."""
+        return {"basis": self.basis_kind, "max_frequency_rad_s": self.cutoff_frequency,
+                "mode_resolution": self.mode_resolution,
                 "modes_per_link": self.modes_per_link if self.basis_kind != "craig-bampton" else None,
                 "modal_labels": self.modal_labels, "foreshortening": self.foreshortening,
                 "damping_ratio": self.damping_ratio, "high_mode_damping": self.high_mode_damping,
@@ -230,7 +250,8 @@ class Simulator:
         did not converge: across a servo's saturation knee, after a torque step)."""
         return {"steps": int(self.n_steps), "rejected_steps": int(self.n_rejected),
                 "rhs_evaluations": int(self.n_rhs), "jacobians": int(self.integrator.n_jacobians),
-                "damped_newton_steps": int(self.n_damped)}
+                "damped_newton_steps": int(self.n_damped),
+                "unresolved_excited_modes": len(self.current.unresolved)}
 
     def reset(self) -> None:
         """Back to t = 0: the arm's brakes and joint angles, at rest, undeformed,

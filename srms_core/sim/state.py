@@ -60,6 +60,18 @@ class SimulatorState:
         The reference method's highest model frequency [rad/s] by (configuration, angles).
     n_steps, n_rejected, n_rhs, n_damped : int
         Statistics: steps, rejected steps, residual evaluations, damped Newton steps.
+    static_load : tuple of 2 floats [N] or None
+        The static load a free vibration started from (an input of the mode resolution).
+    spectra : dict
+        Per joint, the largest vibration spectrum of its drive's profiles over the run
+        (:func:`srms_core.sim.participation.input_spectrum`), which weights the modes' shares.
+    spectra_version : int
+        Raised whenever a spectrum rises (the error modes are chosen anew).
+    before : tuple or None
+        The drives (modes, profiles, torques) before a change of commands, until the change
+        is noted (:meth:`srms_core.sim.inputs.Inputs.note_inputs`).
+    unresolved : dict
+        Excited modes left unresolved: frequency [rad/s, rounded to 0.1] -> largest share.
     """
 
     step: float | None = None
@@ -84,6 +96,11 @@ class SimulatorState:
     n_rejected: int = 0
     n_rhs: int = 0
     n_damped: int = 0
+    static_load: tuple | None = None
+    spectra: dict = field(default_factory=dict)
+    spectra_version: int = 0
+    before: tuple | None = None
+    unresolved: dict = field(default_factory=dict)
     q_ref_key: tuple = None
     q_ref_value: np.ndarray = None
 

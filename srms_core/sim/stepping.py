@@ -105,7 +105,7 @@ class Stepper:
             st.eq.set_high_damping(st.modal[4])
         w, B, (nf, nr) = st.modal[:3]
         return st.eq.backend.error_ratio(w, B, nf, nr, q, st.q_ref(), qd, e, cfg.atol, cfg.rtol, AMPLITUDE_FLOOR,
-                                         RESOLVE_FRACTION, RESOLVE_MAX_FACTOR * cfg.max_frequency)
+                                         RESOLVE_FRACTION, RESOLVE_MAX_FACTOR * cfg.cutoff)
 
     def servo_mask(self):
         """Coordinates under a rate or position servo (boolean, (nq,))."""
