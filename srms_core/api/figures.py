@@ -15,7 +15,8 @@ from ..modes.shapes import compute_modes
 from ..sim.outline import deflected_outline
 from . import fundamentals
 
-__all__ = ["available", "pyplot", "mode_shapes", "frequency_sweeps", "arm_outline", "dynamics_comparison"]
+__all__ = ["available", "pyplot", "mode_shapes", "frequency_sweeps", "arm_outline", "slew_response",
+           "simulation_history", "dynamics_comparison", "line_data"]
 
 #: Configurations of the paper's Figs. 2-9 (first mode, free and fixed base)
 FIGURE_CONFIGS = ("0-1-1", "1-0-1", "1-1-0", "1-1-1")
@@ -76,10 +77,7 @@ def mode_shapes(arm: ArmModel, path: pathlib.Path) -> pathlib.Path:
             ax.legend(loc="lower left", fontsize=8)
     fig.suptitle("First mode shape, theta = (90, 0, 0) deg (paper's Figs. 2-9); "
                  "deflection scaled for visibility")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path)
 
 
 def frequency_sweeps(arm: ArmModel, path: pathlib.Path, lagrange=None) -> pathlib.Path:
@@ -105,15 +103,51 @@ def frequency_sweeps(arm: ArmModel, path: pathlib.Path, lagrange=None) -> pathli
         pts = sorted(table)
         ax.plot(pts, [table[p][0] for p in pts], "ko", label="paper omega_det")
         ax.plot(pts, [table[p][1] for p in pts], "k^", mfc="none", label="paper omega_Lag")
-        ax.set_xlabel(f"theta{which + 1} [deg]")
-        ax.set_ylabel("fundamental frequency [rad/s]")
         ax.set_title(f"joints {joints}, fixed base (Table {which + 1})")
-        ax.grid(alpha=0.3)
-        ax.legend()
+        _panel(ax, "fundamental frequency [rad/s]", f"theta{which + 1} [deg]")
+    return _save(plt, fig, path)
+
+
+def _panel(ax, ylabel: str, xlabel: str | None = None, legend: bool = True, **legend_kw) -> None:
+    """The report's axes style: label(s), light grid, legend."""
+    ax.set_ylabel(ylabel)
+    if xlabel:
+        ax.set_xlabel(xlabel)
+    if legend:
+        ax.legend(**legend_kw)
+    ax.grid(alpha=0.3)
+
+
+def _save(plt, fig, path, dpi: int = 90) -> pathlib.Path:
+    """Lay out, write the PNG, close (no figure kept open)."""
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path
+
+
+def _run_title(report: dict) -> str:
+    """One line naming a simulated run (``simulate_report`` output): its slew, joints, base, damping."""
+    inputs = report.get("inputs", {})
+    bb, rate = inputs.get("bang_bang"), inputs.get("rate")
+    what = (f"bang-bang joint {bb[0]}: +-{bb[1]:g} N m, {bb[2]:g} s each" if bb else
+            f"rate command joint {rate[0]}: {rate[1]:g} rad/s for {rate[2]:g} s" if rate else "free vibration")
+    return (f"{what}; joints {inputs.get('joints_during_run', inputs.get('joints', ''))} during the run, "
+            f"{inputs.get('base', '')} base, damping {inputs.get('damping_ratio', 0):g}")
+
+
+def _deflection(ax, t, tip) -> None:
+    """Payload-centre deflection [mm] (x, y and magnitude) on ``ax``; ``tip`` (N, >= 2) [mm]."""
+    ax.plot(t, tip[:, 0], label="x (Shuttle axis)")
+    ax.plot(t, tip[:, 1], label="y")
+    ax.plot(t, np.hypot(tip[:, 0], tip[:, 1]), "k", lw=0.8, label="magnitude")
+    _panel(ax, "payload-centre deflection [mm]")
+
+
+def line_data(fig) -> dict:
+    """{axes y label: {line label: (x, y)}} of the lines drawn on ``fig`` (what the PNG shows)."""
+    return {ax.get_ylabel(): {ln.get_label(): (np.asarray(ln.get_xdata()), np.asarray(ln.get_ydata()))
+                              for ln in ax.get_lines()} for ax in fig.axes}
 
 
 def slew_response(report: dict, path: pathlib.Path) -> pathlib.Path:
@@ -121,30 +155,37 @@ def slew_response(report: dict, path: pathlib.Path) -> pathlib.Path:
     plt = pyplot()
     t = np.asarray(report["t"])
     theta = np.degrees(np.asarray(report["theta"]))
-    tip = 1e3 * np.asarray(report["tip_deflection"])
     fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     for j in range(3):
         axes[0].plot(t, theta[:, j] - theta[0, j], label=f"joint {j + 1}")
-    axes[0].set_ylabel("joint angle change [deg]")
-    axes[0].legend()
-    axes[0].grid(alpha=0.3)
-    axes[1].plot(t, tip[:, 0], label="x (Shuttle axis)")
-    axes[1].plot(t, tip[:, 1], label="y")
-    axes[1].plot(t, np.hypot(tip[:, 0], tip[:, 1]), "k", lw=0.8, label="magnitude")
-    axes[1].set_ylabel("payload-centre deflection [mm]")
+    _panel(axes[0], "joint angle change [deg]")
+    _deflection(axes[1], t, 1e3 * np.asarray(report["tip_deflection"]))
     axes[1].set_xlabel("time [s]")
-    axes[1].legend()
-    axes[1].grid(alpha=0.3)
-    inputs = report.get("inputs", {})
-    bb, rate = inputs.get("bang_bang"), inputs.get("rate")
-    what = (f"bang-bang joint {bb[0]}: +-{bb[1]:g} N m, {bb[2]:g} s each" if bb else
-            f"rate command joint {rate[0]}: {rate[1]:g} rad/s for {rate[2]:g} s" if rate else "free vibration")
-    fig.suptitle(f"{what}; joints {inputs.get('joints_during_run', inputs.get('joints', ''))} during the run, "
-                 f"{inputs.get('base', '')} base, damping {inputs.get('damping_ratio', 0):g}")
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    fig.suptitle(_run_title(report))
+    return _save(plt, fig, path)
+
+
+def simulation_history(report: dict, path) -> dict:
+    """PNG of a ``simulate_report``: payload-centre deflection (components and magnitude),
+    joint angles and rates [deg, deg/s], energy, against time.  Returns :func:`line_data`
+    of the figure written (each panel's curves, as plotted)."""
+    if not available():
+        raise ValueError("--figure needs matplotlib: pip install 'srms_modal_ros[plots]'")
+    plt = pyplot()
+    t = np.asarray(report["t"])
+    fig, axes = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
+    _deflection(axes[0], t, 1e3 * np.asarray(report["tip_deflection"]))
+    for ax, key, unit in ((axes[1], "theta", "joint angle [deg]"), (axes[2], "theta_dot", "joint rate [deg/s]")):
+        values = np.degrees(np.asarray(report[key]))
+        for j in range(values.shape[1]):
+            ax.plot(t, values[:, j], label=f"joint {j + 1}")
+        _panel(ax, unit)
+    axes[3].plot(t, np.asarray(report["energy"]), "k", label="total energy")
+    _panel(axes[3], "energy [J]", "time [s]", legend=False)
+    fig.suptitle(_run_title(report) + (" (partial: interrupted)" if report.get("partial") else ""))
+    data = line_data(fig)
+    _save(plt, fig, path)
+    return data
 
 
 def dynamics_comparison(cases: dict, path: pathlib.Path) -> pathlib.Path:
@@ -167,7 +208,4 @@ def dynamics_comparison(cases: dict, path: pathlib.Path) -> pathlib.Path:
         for ax in row:
             ax.grid(alpha=0.3)
             ax.set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, path, dpi=80)
