@@ -284,7 +284,7 @@ def test_report_warns_when_figures_are_skipped(tmp_path, monkeypatch, capsys):
     from srms_core import __main__ as cli
     from srms_core.api import figures, reproduction
     monkeypatch.setattr(figures, "available", lambda: False)
-    monkeypatch.setattr(reproduction, "write_report", lambda out, arm: tmp_path / "reproduction.md")
+    monkeypatch.setattr(reproduction, "write_report", lambda out, arm, **kw: tmp_path / "reproduction.md")
     assert cli.main(["report", "--output", str(tmp_path)]) == 0
     err = capsys.readouterr().err
     assert "warning" in err and "figures skipped" in err and "matplotlib" in err

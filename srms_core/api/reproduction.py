@@ -260,30 +260,44 @@ def dynamics_summary(cases: dict) -> dict:
     return {k: {f: c[f] for f in ("peak_reference_m", "peak_error", "rms_error")} for k, c in cases.items()}
 
 
-def write_report(output: str | pathlib.Path, arm: ArmModel | None = None, with_figures: bool = True) -> pathlib.Path:
+def write_report(output: str | pathlib.Path, arm: ArmModel | None = None, with_figures: bool = True,
+                 progress=None) -> pathlib.Path:
     """Write ``reproduction.md`` (and, with matplotlib, ``figures/*.png``) into the
     folder ``output``; returns the Markdown file's path.  In a source checkout the
     comparison with the stored multibody reference is included (its figures also in
-    ``figures/dynamics_reference.json``)."""
+    ``figures/dynamics_reference.json``).  ``progress(fraction)`` is called after each
+    part (reference comparison, each figure, the Markdown)."""
     arm = arm or default_model()
     out = pathlib.Path(output)
     out.mkdir(parents=True, exist_ok=True)
     made = {}
     same = json.dumps(arm.to_nested(), sort_keys=True) == json.dumps(default_model().to_nested(), sort_keys=True)
+    figures = with_figures and fig.available()
+    parts, done = 2 + (4 if figures else 0), [0]
+
+    def step():
+        done[0] += 1
+        if progress is not None:
+            progress(done[0] / parts)
     dyn = dynamics_reference() if same else None                 # the stored scenarios are the data set's
     summary = dynamics_summary(dyn) if dyn else None
-    if with_figures and fig.available():
+    step()
+    if figures:
         (out / "figures").mkdir(exist_ok=True)
         fig.mode_shapes(arm, out / FIGURES["mode_shapes"])
+        step()
         fig.frequency_sweeps(arm, out / FIGURES["sweeps"], lagrange=lagrange_fundamental)
+        step()
         fig.slew_response(simulate_report(arm, SLEW["duration"], bang_bang=SLEW["bang_bang"]), out / FIGURES["slew"])
+        step()
         made = {k: v for k, v in FIGURES.items() if k != "dynamics" or dyn}
         if dyn:
             fig.dynamics_comparison(dyn, out / FIGURES["dynamics"])
+        step()
     if summary:
         (out / "figures").mkdir(exist_ok=True)
         (out / DYNAMICS_JSON).write_text(json.dumps(summary, indent=1) + "\n")
     path = out / "reproduction.md"
     path.write_text(reproduction_markdown(arm, made, summary))
+    step()
     return path
-

@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 
 from .. import api
 from ..model.arm import ArmModel, load_params, parse_joints
 
-__all__ = ["arm_from_args", "MAX_DURATION"] + [f"cmd_{c}" for c in (
+__all__ = ["arm_from_args", "MAX_DURATION", "progress_line"] + [f"cmd_{c}" for c in (
     "frequencies", "modes", "table1", "lagrange", "simulate", "calibrate", "sweep", "ensemble", "report", "urdf",
     "shape")]
 
@@ -97,19 +98,51 @@ def cmd_lagrange(args):
                      + [f"warning: {w}" for w in rep["warnings"]])
 
 
-def _progress_bar():
+def progress_line(total: float | None = None, unit: str = "", stream=None, clock=time.monotonic,
+                  min_interval: float = 0.2):
+    """A ``progress(fraction)`` callback drawing one line on ``stream`` (default stderr):
+    bar, percent, rate (``unit``/s of ``total``, else %/s) and estimated time left,
+    redrawn at most every ``min_interval`` s of ``clock`` (and at 100 %). None when the
+    stream is not a terminal (no progress in logs, pipes, CI)."""
+    stream = sys.stderr if stream is None else stream
+    if not stream.isatty():
+        return None
+    start, last = clock(), [None]
+
     def show(fraction):
+        fraction = min(max(float(fraction), 0.0), 1.0)
+        now = clock()
+        done = fraction >= 1.0
+        if not done and last[0] is not None and now - last[0] < min_interval:
+            return
+        last[0] = now
+        elapsed = now - start
         n = int(40 * fraction)
-        sys.stderr.write(f"\r[{'#' * n}{'.' * (40 - n)}] {100 * fraction:5.1f} %")
-        if fraction >= 1.0:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-    return show if sys.stderr.isatty() else None
+        line = f"\r[{'#' * n}{'.' * (40 - n)}] {100 * fraction:5.1f} %"
+        if elapsed > 0 and fraction > 0:
+            line += (f"  {total * fraction / elapsed:.3g} {unit}/s" if total else f"  {100 * fraction / elapsed:.3g} %/s")
+            line += f"  {'done in' if done else 'ETA'} {_clock_time(elapsed if done else elapsed * (1 - fraction) / fraction)}"
+        stream.write(f"{line:<79}" + ("\n" if done else ""))
+        stream.flush()
+    return show
+
+
+def _clock_time(seconds: float) -> str:
+    m, s = divmod(int(round(seconds)), 60)
+    h, m = divmod(m, 60)
+    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+
+
+def _progress_bar(args=None, total=None, unit=""):
+    """The command's progress line on stderr; off with ``--quiet``."""
+    return None if getattr(args, "quiet", False) else progress_line(total, unit)
 
 
 def cmd_simulate(args):
     if not 0.0 < args.duration <= MAX_DURATION:  # also NaN
         raise ValueError(f"--duration must be a finite number in (0, {MAX_DURATION:g}] [s], got {args.duration:g}")
+    if args.figure and not api.figures.available():  # before the run, not after it
+        raise ValueError("--figure needs matplotlib: pip install 'srms_modal_ros[plots]'")
     arm = arm_from_args(args)  # bad input answered before the simulator (numba, scipy) is imported
     kw = {}
     for name in ("basis", "max_frequency", "modes_per_link", "damping_ratio", "high_mode_damping", "method",
@@ -122,10 +155,12 @@ def cmd_simulate(args):
     rep = api.simulate_report(arm, args.duration, bang_bang=args.bang_bang, rate=args.rate,
                           smooth_bang_bang=args.smooth_bang_bang, command_file=args.command_file,
                           initial_modal=args.initial_modal, initial_static_load=args.initial_static_load,
-                          sample_dt=args.sample_dt, progress=_progress_bar(), keep_partial=True, shaper=args.shaper,
+                          sample_dt=args.sample_dt, progress=_progress_bar(args, args.duration, "sim s"), keep_partial=True, shaper=args.shaper,
                           shaper_modes=args.shaper_modes, vibration_tolerance=args.vibration_tolerance, **kw)
     if args.output:
         _write_output(args.output, api.series_to_csv(rep) if args.output.endswith(".csv") else json.dumps(rep))
+    if args.figure:
+        api.figures.simulation_history(rep, args.figure)
     if rep["partial"]:  # interrupted: the series so far is written; exit 130 (srms_core.__main__)
         where = "stdout" if args.output == "-" else args.output
         raise KeyboardInterrupt(f"the series up to t = {rep['t'][-1]:g} s of {args.duration:g} s "
@@ -134,7 +169,8 @@ def cmd_simulate(args):
         return rep
     summary = rep.get("summary", {})
     where = "stdout" if args.output == "-" else args.output
-    lines = [f"simulated {args.duration:g} s" + (f", written to {where}" if args.output else "")]
+    lines = [f"simulated {args.duration:g} s" + (f", written to {where}" if args.output else "")
+             + (f", figure {args.figure}" if args.figure else "")]
     lines += [f"  {k}: {v}" for k, v in summary.items()]
     return "\n".join(lines + [f"warning: {w}" for w in rep["warnings"]])
 
@@ -185,7 +221,7 @@ def cmd_sweep(args):
         args.output = None
     propagate = args.samples is not None or args.from_calibration is not None
     try:
-        return (api.uncertainty_cli if propagate else api.sweep_cli)(args, _progress_bar())
+        return (api.uncertainty_cli if propagate else api.sweep_cli)(args, _progress_bar(args))
     except KeyboardInterrupt:
         raise KeyboardInterrupt("run the same command again to continue after the last complete row") from None
 
@@ -194,7 +230,7 @@ def cmd_ensemble(args):
     """Ctrl-C exits with 130 and one line: the members written so far stay, and the same command
     continues after them. Exit status 3 when some members failed."""
     try:
-        return api.ensemble_cli(args, _progress_bar())
+        return api.ensemble_cli(args, _progress_bar(args))
     except KeyboardInterrupt:
         raise KeyboardInterrupt("run the same command again to continue after the last complete member"
                                 if args.output else "no --output: nothing kept") from None
@@ -203,7 +239,7 @@ def cmd_ensemble(args):
 def cmd_report(args):
     if args.output == "-":
         raise ValueError("report --output must be a folder (it writes reproduction.md and figures/), got '-'")
-    path = api.write_report(args.output, load_params(args.params))
+    path = api.write_report(args.output, load_params(args.params), progress=_progress_bar(args))
     if not api.figures.available():
         print("srms report: warning: matplotlib is not installed: figures skipped, reproduction.md written "
               "without them (install the 'plots' extra: pip install matplotlib)", file=sys.stderr)

@@ -103,6 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_simulator_arguments(p)
     p.add_argument("--output", metavar="FILE.json|FILE.csv|-",
                    help="write the time series: CSV for *.csv, else JSON; - = JSON on stdout (default: not written)")
+    p.add_argument("--figure", metavar="FILE.png", help="plot of the payload deflection, joint angles and rates, "
+                   "and energy against time (matplotlib) (default: none)")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr (default: shown on a terminal)")
     add_shaper_arguments(p)
     p.set_defaults(func=commands.cmd_simulate)
     p = sub.add_parser("shape", help="input shaper of a released joint's drive: impulses, modes shaped, added "
@@ -133,6 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", metavar="FILE", help=PARAMS_HELP)
     p.add_argument("--output", required=True, metavar="DIR",
                    help="folder for reproduction.md and figures/ (required; no default)")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr (default: shown on a terminal)")
     p.set_defaults(func=commands.cmd_report)
     p = sub.add_parser("urdf", help="URDF of the arm (robot_description) from the parameters")
     p.add_argument("--params", metavar="FILE", help="ROS-style parameter YAML (default: shipped data set)")
@@ -263,6 +267,7 @@ def add_sweep_arguments(p) -> None:
                    help="percentiles of each distribution (default: %(default)s)")
     u.add_argument("--figure", metavar="FILE.png", help="plot of the distributions (matplotlib) (default: none)")
     p.add_argument("--json", action="store_true", help="print JSON (the rows, or the summary with --output) (default: text/CSV)")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr (default: shown on a terminal)")
 
 
 
@@ -303,6 +308,7 @@ def add_ensemble_arguments(p) -> None:
     p.add_argument("--workers", type=int, metavar="W", help="workers of --scheduler processes (default: CPUs)")
     p.add_argument("--figure", metavar="FILE.png", help="histograms of the members (matplotlib) (default: none)")
     p.add_argument("--json", action="store_true", help="print the srms.ensemble/1 report (default: text)")
+    p.add_argument("--quiet", action="store_true", help="no progress line on stderr (default: shown on a terminal)")
 
 
 def _version() -> str:
