@@ -48,6 +48,7 @@ class NodeParam:
     read_only: bool = False
     length: int | None = None  # lists only: required number of entries
     high_inclusive: bool = True
+    low_inclusive: bool = True
 
     def range_text(self) -> str:
         if self.choices:
@@ -61,7 +62,7 @@ class NodeParam:
         lo = "-inf" if self.low is None else f"{self.low:g}"
         hi = "inf" if self.high is None else f"{self.high:g}"
         what = "an integer" if isinstance(self.default, int) else "a finite number"
-        return f"{what} in [{lo}, {hi}{']' if self.high_inclusive and self.high is not None else ')'}"
+        return f"{what} in {'[' if self.low_inclusive or self.low is None else '('}{lo}, {hi}{']' if self.high_inclusive and self.high is not None else ')'}"
 
     def validate(self, value: Any) -> Any:
         bad = ValueError(f"{self.name} must be {self.range_text()}"
@@ -88,7 +89,7 @@ class NodeParam:
         if isinstance(d, int) and not isinstance(value, int):
             raise bad
         v = int(value) if isinstance(d, int) else float(value)
-        if not math.isfinite(v) or (self.low is not None and v < self.low) or \
+        if not math.isfinite(v) or (self.low is not None and (v < self.low or (v == self.low and not self.low_inclusive))) or \
                 (self.high is not None and (v > self.high or (v == self.high and not self.high_inclusive))):
             raise bad
         return v

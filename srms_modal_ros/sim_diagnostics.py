@@ -9,7 +9,7 @@ OK, WARN, ERROR = 0, 1, 2
 #: relative energy drift flagged without commands or damping
 DRIFT_LIMIT = 1e-3
 COUNTERS = ("commands_received", "commands_rejected", "trajectories_received", "trajectories_rejected",
-            "trajectories_braked")
+            "trajectories_braked", "shaping_unshaped")
 
 
 class SimDiagnostics:
@@ -48,10 +48,12 @@ class SimDiagnostics:
 
     def report(self, wall: float, t_ns: int, energy: float, *, fault=None, rebuilding=False, rebuild_error=None,
                paused=False, rtf=1.0, damping_ratio=0.0, step=0.0, substeps=1, overruns=0, integrator=None,
-               pending_reset=False) -> tuple[int, str, dict]:
+               pending_reset=False, shaping=None) -> tuple[int, str, dict]:
         """(level, message, values) of the message at wall time ``wall`` [s] and sim time
         ``t_ns``; starts the next window (achieved factor, mean step time). ``integrator``:
-        the core's statistics, reported as ``integrator_<key>``."""
+        the core's statistics, reported as ``integrator_<key>``; ``shaping``: the input shaper in force
+        (command_shaping.CommandShaping.report: shaping_enabled, shaping_shaper, per shaped joint
+        shaping_<joint>_kind / _modes_rad_s / _added_delay_s)."""
         w0, s0 = self.window if self.window is not None else (wall, t_ns)
         self.window = (wall, t_ns)
         ref = self.energy_ref if self.energy_ref is not None else energy
@@ -77,6 +79,6 @@ class SimDiagnostics:
                   "real_time_factor_requested": rtf, "real_time_factor_achieved": achieved, "overruns": overruns,
                   "energy_J": energy, "energy_drift_relative": drift, "passive_since_reference": self.passive,
                   **{k: s[k] for k in COUNTERS}, **{f"integrator_{k}": v for k, v in (integrator or {}).items()},
-                  "pending_reset": pending_reset}
+                  "pending_reset": pending_reset, **(shaping or {})}
         s["steps"], s["step_wall_s"] = 0, 0.0
         return level, message, values

@@ -1,8 +1,8 @@
 """srms_sim: the core's reduced flexible dynamics as a ROS node (msg_docs/ros.md): commands in on
 joint_commands / ~/commands / ~/joint_trajectory; joint_states, tip_deflection, ~/modal_state,
-~/arm_shape, robot_description, /clock and /diagnostics out; ~/reset, ~/pause, ~/step. The node
-translates messages and calls; time and pacing (pacing.py), stepping and free-run batches
-(batching.py), rebuilds (rebuild.py), /diagnostics (sim_diagnostics.py) are plain classes."""
+~/arm_shape, robot_description, /clock and /diagnostics out; ~/reset, ~/pause, ~/step. The node translates
+messages and calls; time and pacing (pacing.py), stepping and free-run batches (batching.py), rebuilds
+(rebuild.py), /diagnostics (sim_diagnostics.py), input shaping (command_shaping.py) are plain classes."""
 import json
 import time
 
@@ -16,6 +16,7 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from .batching import FreeRunBatches, Stepper
+from .command_shaping import CommandShaping
 from .description import RobotDescription
 from .markers import simulator_shape_markers
 from .node_main import spin_node
@@ -24,8 +25,7 @@ from .rebuild import Rebuilder, build_key as _build_key, default_factory as _def
 from . import sim_messages as msgs
 from .ros_params import ParameterGuard, declare_arm, declare_node_params
 from .sim_diagnostics import SimDiagnostics
-from .sim_support import SIM_PARAMS, CommandError, array_command, braked_joints, joint_state_command, set_commands, \
-    set_trajectory
+from .sim_support import SIM_PARAMS, CommandError, array_command, braked_joints, joint_state_command, set_trajectory
 
 COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # setpoints: the newest win
 WALL = RclpyClock(clock_type=ClockType.STEADY_TIME)  # pacing timers: wall time even with use_sim_time
@@ -49,27 +49,22 @@ class SimNode(Node):
         self.guard = ParameterGuard(self, arm, values, SIM_PARAMS, self._on_change, _check)
         self.clock, self.paused = SimClock(values["integration_step"], values["publish_rate"]), values["start_paused"]
         self.fault = self.rebuild_error = None  # why integration failed (until ~/reset), why the last rebuild did
-        self.diag, self._shapes = SimDiagnostics(time.monotonic()), ShapeSchedule()
+        self.diag, self._shapes, self.shaping = SimDiagnostics(time.monotonic()), ShapeSchedule(), CommandShaping()
         self._pubs = msgs.StatePublishers(self)
         self._stepper = Stepper(self.clock, self.diag, self._publish, self._on_fault)
         self.create_subscription(JointState, "joint_commands", self._on_joint_commands, COMMANDS)
         self.create_subscription(Float64MultiArray, "~/commands", self._on_array_commands, COMMANDS)
         self.create_subscription(JointTrajectory, "~/joint_trajectory", self._on_trajectory, COMMANDS)
-        for kind, name, handler in ((Trigger, "reset", self._reset), (SetBool, "pause", self._pause),
-                                    (Trigger, "step", self._step)):
+        for kind, name, handler in ((Trigger, "reset", self._reset), (SetBool, "pause", self._pause), (Trigger, "step", self._step)):
             self.create_service(kind, f"~/{name}", self._service(handler))
-        self._tick_timer, self._rebuild_timer = None, None
+        self._tick_timer = self._rebuild_timer = None
         self._diag_timer = self._timer(None, values["diagnostics_period"], self._publish_diagnostics)
         self._configure_timing(values)
         self._publish()
         self._description = RobotDescription(self)  # robot_description (latched): of the model in force
         self._description.update(arm, values)
 
-    @property
-    def t_ns(self) -> int:
-        return self.clock.t_ns
-
-    # -- parameters ---------------------------------------------------------------------------
+    t_ns = property(lambda self: self.clock.t_ns)  # the node's (simulated) time [ns]
 
     def _on_change(self, arm, values, changed):
         self._description.update(self._model_arm, values)  # joints, frame_id: at once; the model at ~/reset
@@ -77,6 +72,7 @@ class SimNode(Node):
             for j, locked in enumerate(arm.locked):
                 self.sim.set_locked(j, locked)
             self.diag.new_reference()
+            self.shaping.reset()
         if changed & {"publish_rate", "integration_step", "real_time_factor", "free_run.periods"}:
             self._configure_timing(values)
             if changed & {"publish_rate", "integration_step"}:
@@ -105,7 +101,6 @@ class SimNode(Node):
         if self._pacer is not None:
             self._pacer.restart(time.monotonic())
 
-    # -- stepping -----------------------------------------------------------------------------
     def _on_fault(self, reason):
         self.fault = reason
         self.get_logger().error(reason + " (paused; ~/reset to recover)")
@@ -132,13 +127,15 @@ class SimNode(Node):
             self._pubs.shape.publish(simulator_shape_markers(self.sim, v["arm_shape.scale"], v["frame_id"],
                                                              msgs.stamp(self.t_ns)))
 
-    # -- commands -----------------------------------------------------------------------------
     def _command(self, kind, convert):
         """``convert()`` (-> the core, all or nothing), counted; else the rejection counted, logged."""
         try:
             if self._rebuild.pending:
                 raise CommandError("reset in progress")
             convert()
+            for j, why in self.shaping.unshaped:  # shaping on, no shaper for the joint: passed unshaped, counted
+                self.diag.count("shaping_unshaped") or self.get_logger().warning(
+                    f"{self.guard.values['joints'][j]}: command unshaped ({why})", throttle_duration_sec=5.0)
         except (CommandError, ValueError) as e:
             self.diag.count(f"{kind}_rejected")
             what = {"commands": "command", "trajectories": "trajectory"}[kind]
@@ -150,24 +147,25 @@ class SimNode(Node):
     def _on_joint_commands(self, msg):
         v = self.guard.values
         fields = {"effort": msg.effort, "velocity": msg.velocity, "position": msg.position}
-        self._command("commands", lambda: set_commands(self.sim, v["command_interface"], joint_state_command(
+        self._command("commands", lambda: self.shaping.commands(self.sim, v, v["command_interface"], joint_state_command(
             v["joints"], v["command_interface"], msg.name, fields), self.clock.step))
 
     def _on_array_commands(self, msg):
         v = self.guard.values
-        self._command("commands", lambda: set_commands(self.sim, v["command_interface"], array_command(
+        self._command("commands", lambda: self.shaping.commands(self.sim, v, v["command_interface"], array_command(
             v["joints"], msg.data), self.clock.step))
 
     def _on_trajectory(self, msg):
         """Positions, as joint_trajectory_controller takes them (sim_support.set_trajectory)."""
-        joints, (stamp_ns, names, points) = self.guard.values["joints"], msgs.trajectory(msg)
-        if self._command("trajectories", lambda: set_trajectory(self.sim, joints, stamp_ns, names, points, self.t_ns)) \
+        v, (stamp_ns, names, points) = self.guard.values, msgs.trajectory(msg)
+        joints, apply = v["joints"], lambda tables: self.shaping.trajectory(self.sim, v, tables)
+        if self._command("trajectories", lambda: set_trajectory(self.sim, joints, stamp_ns, names, points, self.t_ns,
+                                                                apply)) \
                 and (braked := braked_joints(joints, self.guard.arm.locked, names)):
             self.diag.count("trajectories_braked")
             self.get_logger().warning(f"trajectory for braked joint(s) {braked}: kept, no motion until the brake is "
                                       "released (configuration.locked)", throttle_duration_sec=1.0)
 
-    # -- services -----------------------------------------------------------------------------
     def _service(self, handler):
         """Callback of ``handler(request)`` -> (success, message); fails while a rebuild runs."""
         def callback(request, response):
@@ -194,6 +192,7 @@ class SimNode(Node):
         self.clock.restart()
         self.diag.restart()
         self.fault = None
+        self.shaping.reset()
         for j, locked in enumerate(self.guard.arm.locked):
             self.sim.set_locked(j, locked)
         if self._pacer is not None:
@@ -226,7 +225,6 @@ class SimNode(Node):
             return False, self.fault
         return True, json.dumps({"sim_time_s": self.t_ns * 1e-9, "sim_time_ns": self.t_ns})
 
-    # -- diagnostics --------------------------------------------------------------------------
     def _publish_diagnostics(self):
         v = self.guard.values
         level, message, values = self.diag.report(
@@ -234,7 +232,8 @@ class SimNode(Node):
             rebuilding=self._rebuild.pending, rebuild_error=self.rebuild_error, paused=self.paused,
             rtf=v["real_time_factor"], damping_ratio=v["damping_ratio"], step=self.clock.step,
             substeps=self.clock.substeps, overruns=self._pacer.overruns if self._pacer else 0,
-            integrator=self.sim.statistics(), pending_reset=_build_key(self.guard.arm, v) != self._built)
+            integrator=self.sim.statistics(), pending_reset=_build_key(self.guard.arm, v) != self._built,
+            shaping=self.shaping.report(v, v["joints"]))
         self._pubs.diagnostics.publish(msgs.diagnostics(self.t_ns, bytes([level]), message, values))
 
     def destroy_node(self):

@@ -81,6 +81,16 @@ SIM_PARAMS = (
               "arm_shape.rate per wall second); 0 = not published", unit="Hz", low=0.0, high=1000.0),
     NodeParam("arm_shape.scale", 1.0, "magnification of the elastic deflection drawn on ~/arm_shape, about "
               "the rigid arm at the same joint angles (1 = as simulated)", low=0.0, high=1.0e4),
+    NodeParam("shaping.enabled", False, "input shaping: joint commands and ~/joint_trajectory reach the simulator "
+              "convolved with the impulse train of the shaper of each joint's drive, designed at the present "
+              "configuration and brake state (redesigned when either changes); a joint whose shaper cannot be "
+              "designed (locked, no excited mode) is commanded unshaped, warned and counted (shaping_unshaped)"),
+    NodeParam("shaping.shaper", "zvd", "shaper kind: zv, zvd, ei or auto (the shortest of them that meets "
+              "shaping.vibration_tolerance)", choices=("zv", "zvd", "ei", "auto")),
+    NodeParam("shaping.modes", 3, "most vibration modes shaped per joint (the first ones the drive excites)",
+              low=1, high=10),
+    NodeParam("shaping.vibration_tolerance", 0.05, "EI's residual vibration V_tol at the design frequency (and "
+              "the auto kind's target)", low=0.0, high=1.0, low_inclusive=False, high_inclusive=False),
 )
 
 
@@ -181,13 +191,16 @@ def set_commands(sim, mode: str, commands: Sequence[tuple[int, float]], ramp: fl
 
 
 def set_trajectory(sim, joints: Sequence[str], stamp_ns: int, names: Sequence[str], points: Sequence[tuple],
-                   t_ns: int) -> None:
+                   t_ns: int, apply=None) -> None:
     """A trajectory (header stamp [ns], joint names, points as :func:`trajectory_tables`
     takes them) as position tables of the core simulator ``sim`` at node time ``t_ns``:
-    from the stamp (0: now), starting from the joints' present angles; all or nothing."""
+    from the stamp (0: now), starting from the joints' present angles; all or nothing; ``apply(tables)``
+    instead of plain position tables if given."""
     from srms_core.reduced.profiles import Table
     t0 = sim.time + ((stamp_ns - t_ns) * 1e-9 if stamp_ns else 0.0)
     tables = trajectory_tables(joints, names, points, t0, sim.state().theta)
+    if apply is not None:  # e.g. the node's input shaping (command_shaping.CommandShaping.trajectory)
+        return apply(tables)
     sim.set_profiles([(j, "position", Table(ts, vs)) for j, ts, vs in tables])
 
 

@@ -37,7 +37,8 @@ NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
                  "integrator.method", "integrator.reference_solver", "integrator.step", "integrator.adaptive",
                  "integrator.max_step", "integrator.rho_inf", "integrator.rtol", "integrator.atol",
                  "start_paused", "publish_clock", "frame_id", "diagnostics_period", "arm_shape.rate",
-                 "arm_shape.scale"),
+                 "arm_shape.scale", "shaping.enabled", "shaping.shaper", "shaping.modes",
+                 "shaping.vibration_tolerance"),
 }
 #: Declared by rclpy on every node (a stack file may set them under `/**`).
 ROS_NODE_PARAMETERS = ("use_sim_time", "start_type_description_service")
