@@ -26,6 +26,15 @@ QUERY_PARAMS = (
     NodeParam("query.n_samples", 21, "sample points per link for each mode shape", low=2, high=501),
     NodeParam("query.tolerance", 1e-3, "tolerance passed to the core's modes report "
               "(srms_core.api.modes_report)", low=1e-12, high=1.0),
+    NodeParam("query.shaper_joint", 0, "joint (1-3) whose input shaper get_shaper / query_shaper report "
+              "(srms.shape/1); 0 = the first released joint", low=0, high=3),
+    NodeParam("query.shaper", "zvd", "shaper kind of get_shaper: zv, zvd, ei or auto",
+              choices=("zv", "zvd", "ei", "auto")),
+    NodeParam("query.shaper_modes", 3, "most vibration modes get_shaper shapes", low=1, high=10),
+    NodeParam("query.shaper_drive", "velocity", "drive of the shaped joint: velocity (rate servo), effort "
+              "or position", choices=("velocity", "effort", "position")),
+    NodeParam("query.vibration_tolerance", 0.05, "EI's residual vibration V_tol of get_shaper (and the auto "
+              "kind's target)", low=0.0, high=1.0, low_inclusive=False, high_inclusive=False),
 )
 
 #: Presentation of ~/mode_shapes (not part of the cache key of the reports).
@@ -36,7 +45,7 @@ MARKER_PARAMS = (
               low=1e-6, high=100.0),
 )
 
-KINDS = ("frequencies", "modes", "table1")
+KINDS = ("frequencies", "modes", "table1", "shaper")
 
 #: Each report: the srms_core.api function, the keyword it takes the arm as (None: the first
 #: positional argument), and {keyword: query parameter} of what it reads. The call and the
@@ -46,7 +55,23 @@ _REPORTS = {
     "modes": ("modes_report", None, {"n_modes": "query.n_mode_shapes", "model": "query.model",
                                      "n_samples": "query.n_samples", "tolerance": "query.tolerance"}),
     "table1": ("table1_report", "params", {"model": "query.model"}),
+    "shaper": ("shaper_report", None, {"joint": "query.shaper_joint", "shaper": "query.shaper",
+                                       "modes": "query.shaper_modes", "drive": "query.shaper_drive",
+                                       "vibration_tolerance": "query.vibration_tolerance"}),
 }
+
+
+def shaper_report(arm: ArmModel, joint: int = 0, **kwargs) -> dict:
+    """srms_core.api.shaping.shape_report (``srms.shape/1``) of joint ``joint`` (1-3; 0: the first
+    released one; ValueError if every joint is locked)."""
+    from srms_core.api.shaping import shape_report
+    if joint == 0:
+        released = [j for j in range(3) if not arm.locked[j]]
+        if not released:
+            raise ValueError(f"every joint is locked in {arm.joints_label}: no released joint to shape "
+                             "(set configuration.locked or query.shaper_joint)")
+        joint = released[0] + 1
+    return shape_report(arm, joint, **kwargs)
 
 
 def reads(kind: str) -> tuple[str, ...]:
@@ -65,6 +90,8 @@ def _call_core(kind: str, arm: ArmModel, q: Mapping[str, Any]) -> dict:
         raise ValueError(f"unknown report {kind!r}; known: {', '.join(KINDS)}")
     function, arm_keyword, args = _REPORTS[kind]
     kwargs = {keyword: q[name] for keyword, name in args.items()}
+    if kind == "shaper":
+        return shaper_report(arm, **kwargs)
     if arm_keyword is None:
         return getattr(api, function)(arm, **kwargs)
     return getattr(api, function)(**kwargs, **{arm_keyword: arm})

@@ -31,7 +31,8 @@ _LOG = logging.getLogger(__name__)
 #: against the parameters the nodes declare.
 NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
     "srms_modal": ("query.model", "query.n_modes", "query.n_mode_shapes", "query.n_samples", "query.tolerance",
-                   "markers.frame_id", "markers.amplitude"),
+                   "query.shaper_joint", "query.shaper", "query.shaper_modes", "query.shaper_drive",
+                   "query.vibration_tolerance", "markers.frame_id", "markers.amplitude"),
     "srms_sim": ("joints", "command_interface", "publish_rate", "integration_step", "real_time_factor", "free_run.periods",
                  "damping_ratio", "basis", "max_frequency", "modes_per_link", "high_mode_damping", "foreshortening",
                  "integrator.method", "integrator.reference_solver", "integrator.step", "integrator.adaptive",
