@@ -232,3 +232,19 @@ def test_reports_follow_every_query_parameter_changed_at_run_time(modal, executo
     assert changed                                                  # the parameter is read by some report
     # the reports that do not read it were not computed again (the latched topics ask too)
     assert set(computed) == changed, (name, computed)
+
+
+def test_get_shaper_and_query_shaper_serve_the_core_shape_report(modal, executor, client_node):
+    from srms_core.api.shaping import shape_report
+    res = trigger(executor, client_node.create_client(Trigger, "/srms_modal/get_shaper"))
+    assert not res.success and "locked" in res.message  # default configuration: every brake on
+    q = client_node.create_client(SetParametersAtomically, "/srms_modal/query_shaper")
+    req = SetParametersAtomically.Request(parameters=[_msg("configuration.locked", [True, False, True])])
+    res = call(executor, q, req).result
+    assert res.successful, res.reason
+    got = json.loads(res.reason)
+    arm = default_model().with_configuration(locked=(True, False, True))
+    want = json.loads(json.dumps(shape_report(arm, 2, "zvd", 3, drive="velocity", vibration_tolerance=0.05)))
+    assert got["schema"] == "srms.shape/1" and got["inputs"]["joint"] == 2
+    assert got["impulses"] == want["impulses"] and got["added_time_s"] == want["added_time_s"]
+    assert modal.get_parameter("configuration.locked").value == [True, True, True]  # per call
