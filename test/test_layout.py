@@ -1,5 +1,6 @@
 """Architecture: the core never imports ROS (checked in a fresh interpreter)."""
 import os
+import pathlib
 import pkgutil
 import subprocess
 import sys
@@ -18,3 +19,14 @@ def test_core_imports_no_ros():
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == ""
     assert len(mods) >= 60
+
+
+#: the simulator node translates, its logic lives in plain classes (pacing, batching, rebuild,
+#: diagnostics, command shaping): as the rclpy examples keep their nodes
+MAX_NODE_LINES = 250
+
+
+def test_the_nodes_are_thin():
+    root = pathlib.Path(__file__).parents[1] / "srms_modal_ros"
+    lines = {p.name: len(p.read_text().splitlines()) for p in (root / "sim_node.py", root / "modal_node.py")}
+    assert all(n <= MAX_NODE_LINES for n in lines.values()), lines
