@@ -196,7 +196,14 @@ def test_params_file_with_integers_and_invalid_file(context, executor, tmp_path)
 
 
 CHANGED = {"query.model": "paper", "query.n_modes": 3, "query.n_mode_shapes": 2, "query.n_samples": 5,
-           "query.tolerance": 1e-6}
+           "query.tolerance": 1e-6, "query.shaper_joint": 2, "query.shaper": "zv", "query.shaper_modes": 1,
+           "query.shaper_drive": "effort", "query.vibration_tolerance": 0.1}
+#: set first, so that the report reading the parameter depends on it: the shaper needs a
+#: released joint (shoulder and elbow: joint 0 means the shoulder, 2 the elbow), and only EI
+#: reads the vibration tolerance
+RELEASED = {"configuration.locked": [False, False, True]}
+PRE = {"query.shaper_joint": RELEASED, "query.shaper": RELEASED, "query.shaper_modes": RELEASED,
+       "query.shaper_drive": RELEASED, "query.vibration_tolerance": RELEASED | {"query.shaper": "ei"}}
 
 
 @pytest.mark.parametrize("name", list(CHANGED))
@@ -206,32 +213,48 @@ def test_reports_follow_every_query_parameter_changed_at_run_time(modal, executo
     not read the parameter is not computed again."""
     from srms_modal_ros.reports import KINDS, QUERY_PARAMS
 
+    from srms_core.api.shaping import shape_report
+
     def compute_json(kind, arm, q):
+        if kind == "shaper" and all(arm.locked):
+            return None, None                                       # no released joint: a failed answer
         report = {"frequencies": lambda: api.frequencies_report(arm, n_modes=q["query.n_modes"],
                                                                 model=q["query.model"]),
                   "modes": lambda: api.modes_report(arm, n_modes=q["query.n_mode_shapes"], model=q["query.model"],
                                                     n_samples=q["query.n_samples"], tolerance=q["query.tolerance"]),
-                  "table1": lambda: api.table1_report(model=q["query.model"], params=arm)}[kind]()
+                  "table1": lambda: api.table1_report(model=q["query.model"], params=arm),
+                  "shaper": lambda: shape_report(arm, q["query.shaper_joint"] or arm.locked.index(False) + 1,
+                                                 q["query.shaper"],
+                                                 q["query.shaper_modes"], drive=q["query.shaper_drive"],
+                                                 vibration_tolerance=q["query.vibration_tolerance"])}[kind]()
         return json.dumps(report, separators=(",", ":"), allow_nan=True), report
     assert set(CHANGED) == {p.name for p in QUERY_PARAMS}          # every query parameter
+    pre = PRE.get(name, {})
+    if pre:
+        assert _set_atomically(executor, client_node, list(pre.items())).successful
+    arm = default_model().with_configuration(locked=tuple(pre.get("configuration.locked", (True, True, True))))
     clients = {k: client_node.create_client(Trigger, f"/srms_modal/get_{k}") for k in KINDS}
     before = {k: trigger(executor, c).message for k, c in clients.items()}
-    old = {p.name: p.default for p in QUERY_PARAMS}
-    assert all(before[k] == compute_json(k, default_model(), old)[0] for k in KINDS)
+    old = {p.name: p.default for p in QUERY_PARAMS} | {k: v for k, v in pre.items() if k.startswith("query.")}
+    assert all(before[k] == compute_json(k, arm, old)[0] for k in KINDS if compute_json(k, arm, old)[0])
     computed, compute = [], modal.cache._compute
     modal.cache._compute = lambda kind, arm, query: (computed.append(kind), compute(kind, arm, query))[1]
     assert _set_atomically(executor, client_node, [(name, CHANGED[name])]).successful
     new = old | {name: CHANGED[name]}
     answers = {kind: trigger(executor, cli) for kind, cli in clients.items()}
-    changed = set()
+    changed, failed = set(), set()
     for kind, res in answers.items():
-        expected = compute_json(kind, default_model(), new)[0]
+        expected = compute_json(kind, arm, new)[0]
+        if expected is None:                                        # a failure is not cached
+            assert not res.success and "locked" in res.message
+            failed.add(kind)
+            continue
         assert res.success and res.message == expected, (kind, name)
         if expected != before[kind]:
             changed.add(kind)
     assert changed                                                  # the parameter is read by some report
     # the reports that do not read it were not computed again (the latched topics ask too)
-    assert set(computed) == changed, (name, computed)
+    assert set(computed) - failed == changed, (name, computed)
 
 
 def test_get_shaper_and_query_shaper_serve_the_core_shape_report(modal, executor, client_node):
