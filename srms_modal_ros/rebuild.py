@@ -9,7 +9,15 @@ __all__ = ["REBUILD", "integrator_steps", "default_factory", "build_key", "Rebui
 #: besides the arm parameters (but brakes act at once), these take effect at ~/reset
 REBUILD = ("damping_ratio", "high_mode_damping", "basis", "max_frequency", "modes_per_link", "foreshortening",
            "integrator.method", "integrator.reference_solver", "integrator.step", "integrator.adaptive",
-           "integrator.max_step", "integrator.rho_inf", "integrator.rtol", "integrator.atol")
+           "integrator.max_step", "integrator.rho_inf", "integrator.rtol", "integrator.atol",
+           "servo.position_kp", "servo.position_kd", "servo.rate_gain")
+SERVO = ("position_kp", "position_kd", "rate_gain")  # DriveParams fields set by servo.<field>
+
+
+def drive_params(values):
+    """srms_core DriveParams: the core's defaults (limits) with the node's servo.* gains."""
+    from srms_core.reduced.joints import DriveParams
+    return DriveParams(**{f: list(values[f"servo.{f}"]) for f in SERVO if f"servo.{f}" in values})
 
 
 def integrator_steps(values):
@@ -30,14 +38,14 @@ def default_factory(arm, values):
                      method=values["integrator.method"],
                      reference_solver=values["integrator.reference_solver"], step=step, max_step=max_step,
                      rho_inf=values["integrator.rho_inf"], rtol=values["integrator.rtol"],
-                     atol=values["integrator.atol"])
+                     atol=values["integrator.atol"], drive_params=drive_params(values))
 
 
 def build_key(arm, values) -> tuple:
     """What the built model depends on: every arm value but the brakes (they act at once)
     and the :data:`REBUILD` parameters."""
     return (tuple(v for k, v in arm.values.items() if k != "configuration.locked"),
-            tuple(values[k] for k in REBUILD))
+            tuple(tuple(values[k]) if isinstance(values[k], list) else values[k] for k in REBUILD))
 
 
 class Rebuilder:

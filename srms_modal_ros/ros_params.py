@@ -55,6 +55,10 @@ class NodeParam:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if isinstance(self.default, bool):
             return "a boolean"
+        if self._numbers():
+            lo, hi = ("-inf" if self.low is None else f"{self.low:g}"), ("inf" if self.high is None else f"{self.high:g}")
+            return (f"{self.length or 'a list of'} finite numbers, each in {'[' if self.low_inclusive or self.low is None else '('}"
+                    f"{lo}, {hi}{']' if self.high_inclusive and self.high is not None else ')'}")
         if isinstance(self.default, list):
             return f"{self.length or 'a list of'} distinct non-empty strings"
         if isinstance(self.default, str):
@@ -63,6 +67,10 @@ class NodeParam:
         hi = "inf" if self.high is None else f"{self.high:g}"
         what = "an integer" if isinstance(self.default, int) else "a finite number"
         return f"{what} in {'[' if self.low_inclusive or self.low is None else '('}{lo}, {hi}{']' if self.high_inclusive and self.high is not None else ')'}"
+
+    def _numbers(self) -> bool:
+        """A list of floats (a DOUBLE_ARRAY parameter, ``low``/``high`` bound each entry)."""
+        return isinstance(self.default, list) and bool(self.default) and isinstance(self.default[0], float)
 
     def validate(self, value: Any) -> Any:
         bad = ValueError(f"{self.name} must be {self.range_text()}"
@@ -76,6 +84,16 @@ class NodeParam:
             if not isinstance(value, str) or not value or (self.choices and value not in self.choices):
                 raise bad
             return value
+        if self._numbers():
+            if isinstance(value, str) or not hasattr(value, "__len__") or \
+                    (self.length is not None and len(value) != self.length):
+                raise bad
+            scalar = NodeParam(self.name, 0.0, "", low=self.low, high=self.high, low_inclusive=self.low_inclusive,
+                               high_inclusive=self.high_inclusive)
+            try:
+                return [scalar.validate(v) for v in value]
+            except ValueError:
+                raise bad from None
         if isinstance(d, list):
             if isinstance(value, str) or not hasattr(value, "__len__"):
                 raise bad

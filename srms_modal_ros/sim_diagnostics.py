@@ -3,7 +3,7 @@ the conservation check, the achieved real-time factor, and the status level and 
 Levels are diagnostic_msgs/DiagnosticStatus's: 0 OK, 1 WARN, 2 ERROR."""
 from __future__ import annotations
 
-__all__ = ["OK", "WARN", "ERROR", "SimDiagnostics", "DRIFT_LIMIT"]
+__all__ = ["OK", "WARN", "ERROR", "SimDiagnostics", "DRIFT_LIMIT", "node_report"]
 
 OK, WARN, ERROR = 0, 1, 2
 #: relative energy drift flagged without commands or damping
@@ -82,3 +82,21 @@ class SimDiagnostics:
                   "pending_reset": pending_reset, **(shaping or {})}
         s["steps"], s["step_wall_s"] = 0, 0.0
         return level, message, values
+
+
+def node_report(node, wall: float) -> tuple:
+    """(level byte, message, values) of /diagnostics for the simulator node ``node`` (its
+    simulator, clock, pacer, rebuild, shaping and trajectory state) at wall time ``wall``."""
+    from .rebuild import build_key
+    from .sim_messages import get
+    v, traj = node.guard.values, node.traj
+    level, message, values = node.diag.report(
+        wall, node.t_ns, float(get(node.sim.state(), "energy")), fault=node.fault,
+        rebuilding=node._rebuild.pending, rebuild_error=node.rebuild_error, paused=node.paused,
+        rtf=v["real_time_factor"], damping_ratio=v["damping_ratio"], step=node.clock.step,
+        substeps=node.clock.substeps, overruns=node._pacer.overruns if node._pacer else 0,
+        integrator=node.sim.statistics(), pending_reset=build_key(node.guard.arm, v) != node._built,
+        shaping=node.shaping.report(v, v["joints"]))
+    values["trajectory_active"] = bool(traj.active)
+    values["trajectory_last_result"] = traj.last_result["result"] if traj.last_result else "none"
+    return bytes([level]), message, values

@@ -1,8 +1,8 @@
 """srms_sim: the core's reduced flexible dynamics as a ROS node (msg_docs/ros.md): commands in on
 joint_commands / ~/commands / ~/joint_trajectory; joint_states, tip_deflection, ~/modal_state,
 ~/arm_shape, robot_description, /clock and /diagnostics out; ~/reset, ~/pause, ~/step. The node translates
-messages and calls; time and pacing (pacing.py), stepping and free-run batches (batching.py), rebuilds
-(rebuild.py), /diagnostics (sim_diagnostics.py), input shaping (command_shaping.py) are plain classes."""
+messages and calls; pacing.py, batching.py, rebuild.py, sim_diagnostics.py, command_shaping.py and
+trajectory_feedback.py (~/trajectory_state/*, ~/trajectory_result) are its plain classes."""
 import json
 import time
 
@@ -24,7 +24,8 @@ from .pacing import Pacer, ShapeSchedule, SimClock, tick_period
 from .rebuild import Rebuilder, build_key as _build_key, default_factory as _default_factory, integrator_steps
 from . import sim_messages as msgs
 from .ros_params import ParameterGuard, declare_arm, declare_node_params
-from .sim_diagnostics import SimDiagnostics
+from .sim_diagnostics import SimDiagnostics, node_report
+from .trajectory_feedback import TrajectoryFeedback
 from .sim_support import SIM_PARAMS, CommandError, array_command, braked_joints, joint_state_command, set_trajectory
 
 COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)  # setpoints: the newest win
@@ -50,7 +51,7 @@ class SimNode(Node):
         self.clock, self.paused = SimClock(values["integration_step"], values["publish_rate"]), values["start_paused"]
         self.fault = self.rebuild_error = None  # why integration failed (until ~/reset), why the last rebuild did
         self.diag, self._shapes, self.shaping = SimDiagnostics(time.monotonic()), ShapeSchedule(), CommandShaping()
-        self._pubs = msgs.StatePublishers(self)
+        self._pubs, self.traj = msgs.StatePublishers(self), TrajectoryFeedback(self.create_publisher)
         self._stepper = Stepper(self.clock, self.diag, self._publish, self._on_fault)
         self.create_subscription(JointState, "joint_commands", self._on_joint_commands, COMMANDS)
         self.create_subscription(Float64MultiArray, "~/commands", self._on_array_commands, COMMANDS)
@@ -71,6 +72,7 @@ class SimNode(Node):
         if "configuration.locked" in changed:  # brakes act at once; other model changes at ~/reset
             for j, locked in enumerate(arm.locked):
                 self.sim.set_locked(j, locked)
+            self.traj.brakes(arm.locked, self.t_ns)
             self.diag.new_reference()
             self.shaping.reset()
         if changed & {"publish_rate", "integration_step", "real_time_factor", "free_run.periods"}:
@@ -117,6 +119,7 @@ class SimNode(Node):
         self.diag.published(msgs.get(st, "energy"))
         self._pubs.state(st, v["joints"], v["frame_id"], self.t_ns,
                          v["publish_clock"] and not self.get_parameter("use_sim_time").value)
+        self.traj.update(st, getattr(st, "t", self.sim.time), self.t_ns, v)
         if shape:
             self._publish_shape()
 
@@ -147,20 +150,23 @@ class SimNode(Node):
     def _on_joint_commands(self, msg):
         v = self.guard.values
         fields = {"effort": msg.effort, "velocity": msg.velocity, "position": msg.position}
-        self._command("commands", lambda: self.shaping.commands(self.sim, v, v["command_interface"], joint_state_command(
-            v["joints"], v["command_interface"], msg.name, fields), self.clock.step))
+        self._command("commands", lambda: self._drive(v, joint_state_command(v["joints"], v["command_interface"],
+                                                                             msg.name, fields)))
 
     def _on_array_commands(self, msg):
-        v = self.guard.values
-        self._command("commands", lambda: self.shaping.commands(self.sim, v, v["command_interface"], array_command(
-            v["joints"], msg.data), self.clock.step))
+        self._command("commands", lambda: self._drive(self.guard.values, array_command(self.guard.values["joints"],
+                                                                                       msg.data)))
+
+    def _drive(self, v, commands):  # setpoints [(joint, value)]; a trajectory of any of them: preempted
+        self.shaping.commands(self.sim, v, v["command_interface"], commands, self.clock.step)
+        self.traj.commanded([j for j, _ in commands], self.t_ns)
 
     def _on_trajectory(self, msg):
         """Positions, as joint_trajectory_controller takes them (sim_support.set_trajectory)."""
         v, (stamp_ns, names, points) = self.guard.values, msgs.trajectory(msg)
         joints, apply = v["joints"], lambda tables: self.shaping.trajectory(self.sim, v, tables)
-        if self._command("trajectories", lambda: set_trajectory(self.sim, joints, stamp_ns, names, points, self.t_ns,
-                                                                apply)) \
+        if self._command("trajectories", lambda: self.traj.start(set_trajectory(
+                self.sim, joints, stamp_ns, names, points, self.t_ns, apply), names, self.sim.locked, self.t_ns)) \
                 and (braked := braked_joints(joints, self.guard.arm.locked, names)):
             self.diag.count("trajectories_braked")
             self.get_logger().warning(f"trajectory for braked joint(s) {braked}: kept, no motion until the brake is "
@@ -189,6 +195,7 @@ class SimNode(Node):
         self._restart_time()
 
     def _restart_time(self):
+        self.traj.end("aborted", "~/reset (the simulator restarted)", self.t_ns)
         self.clock.restart()
         self.diag.restart()
         self.fault = None
@@ -226,15 +233,7 @@ class SimNode(Node):
         return True, json.dumps({"sim_time_s": self.t_ns * 1e-9, "sim_time_ns": self.t_ns})
 
     def _publish_diagnostics(self):
-        v = self.guard.values
-        level, message, values = self.diag.report(
-            time.monotonic(), self.t_ns, float(msgs.get(self.sim.state(), "energy")), fault=self.fault,
-            rebuilding=self._rebuild.pending, rebuild_error=self.rebuild_error, paused=self.paused,
-            rtf=v["real_time_factor"], damping_ratio=v["damping_ratio"], step=self.clock.step,
-            substeps=self.clock.substeps, overruns=self._pacer.overruns if self._pacer else 0,
-            integrator=self.sim.statistics(), pending_reset=_build_key(self.guard.arm, v) != self._built,
-            shaping=self.shaping.report(v, v["joints"]))
-        self._pubs.diagnostics.publish(msgs.diagnostics(self.t_ns, bytes([level]), message, values))
+        self._pubs.diagnostics.publish(msgs.diagnostics(self.t_ns, *node_report(self, time.monotonic())))
 
     def destroy_node(self):
         self._rebuild.shutdown()

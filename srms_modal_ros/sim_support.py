@@ -8,6 +8,10 @@ from typing import Mapping, Sequence
 
 from .pacing import Pacer, substeps_per_period  # noqa: F401 -- re-exported (their home until pacing.py)
 from .ros_params import NodeParam
+from .trajectory_feedback import TRAJECTORY_PARAMS
+from srms_core.reduced.joints import DriveParams
+
+_DRIVES = DriveParams()  # the core's drive defaults: those of the servo.* parameters
 
 __all__ = ["SIM_PARAMS", "INTERFACES", "CommandError", "joint_state_command", "array_command",
            "trajectory_tables", "braked_joints", "set_commands", "set_trajectory", "substeps_per_period", "Pacer"]
@@ -93,7 +97,14 @@ SIM_PARAMS = (
               low=1, high=10),
     NodeParam("shaping.vibration_tolerance", 0.05, "EI's residual vibration V_tol at the design frequency (and "
               "the auto kind's target)", low=0.0, high=1.0, low_inclusive=False, high_inclusive=False),
-)
+) + TRAJECTORY_PARAMS + tuple(
+    NodeParam(f"servo.{name}", default, f"{what} per joint (shoulder, elbow, wrist) of the drives' servos, "
+              "srms_core DriveParams." + name + " (applied at ~/reset)", unit=unit, low=0.0, high=1e12,
+              length=3, low_inclusive=False)
+    for name, default, what, unit in (
+        ("position_kp", _DRIVES.position_kp.tolist(), "position-loop stiffness Kp", "N m/rad"),
+        ("position_kd", _DRIVES.position_kd.tolist(), "position-loop damping Kd", "N m s/rad"),
+        ("rate_gain", _DRIVES.rate_gain.tolist(), "rate-servo gain Kv", "N m s/rad")))
 
 
 class CommandError(ValueError):
@@ -197,13 +208,15 @@ def set_trajectory(sim, joints: Sequence[str], stamp_ns: int, names: Sequence[st
     """A trajectory (header stamp [ns], joint names, points as :func:`trajectory_tables`
     takes them) as position tables of the core simulator ``sim`` at node time ``t_ns``:
     from the stamp (0: now), starting from the joints' present angles; all or nothing; ``apply(tables)``
-    instead of plain position tables if given."""
+    instead of plain position tables if given.  Returns the tables (the reference of trajectory_feedback)."""
     from srms_core.reduced.profiles import Table
     t0 = sim.time + ((stamp_ns - t_ns) * 1e-9 if stamp_ns else 0.0)
     tables = trajectory_tables(joints, names, points, t0, sim.state().theta)
     if apply is not None:  # e.g. the node's input shaping (command_shaping.CommandShaping.trajectory)
-        return apply(tables)
-    sim.set_profiles([(j, "position", Table(ts, vs)) for j, ts, vs in tables])
+        apply(tables)
+    else:
+        sim.set_profiles([(j, "position", Table(ts, vs)) for j, ts, vs in tables])
+    return tables
 
 
 def braked_joints(joints: Sequence[str], locked: Sequence[bool], names: Sequence[str]) -> list[str]:

@@ -135,7 +135,8 @@ def test_build_key_follows_every_model_input_but_the_brakes():
     for name in REBUILD:
         p = next(p for p in SIM_PARAMS if p.name == name)
         other = {bool: lambda v: not v, str: lambda v: next(c for c in p.choices if c != v),
-                 int: lambda v: v + 1, float: lambda v: v * 0.5 + 1e-3}[type(p.default)](p.default)
+                 int: lambda v: v + 1, float: lambda v: v * 0.5 + 1e-3,
+                 list: lambda v: [x * 2.0 for x in v]}[type(p.default)](p.default)
         assert build_key(arm, VALUES | {name: other}) != key, name
     assert integrator_steps(VALUES) == (None, 0.1)
     assert integrator_steps(VALUES | {"integrator.adaptive": False}) == (0.01, 0.01)
