@@ -316,7 +316,7 @@ def markdown_table(params: Sequence[NodeParam]) -> str:
     rows = ["| name | type | unit | allowed | default | meaning |", "|---|---|---|---|---|---|"]
     for p in params:
         kind = ("bool" if isinstance(p.default, bool) else "integer" if isinstance(p.default, int) else
-                "double" if isinstance(p.default, float) else "string[]" if isinstance(p.default, list) else "string")
+                "double" if isinstance(p.default, float) else "double[]" if p._numbers() else "string[]" if isinstance(p.default, list) else "string")
         allowed = p.range_text() + (" (read-only)" if p.read_only else "")
         rows.append(f"| `{p.name}` | {kind} | {p.unit or '-'} | {allowed} | {fmt(p.default)} | {p.description} |")
     return "\n".join(rows)
