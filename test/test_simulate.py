@@ -57,6 +57,27 @@ def test_energy_conserved_over_1000_s_of_free_vibration(base):
         assert np.max(np.abs(P)) <= 1e-11 * scale and np.max(np.abs(H)) <= 1e-11 * scale * ARM.dy
 
 
+@pytest.mark.parametrize("base", ["fixed", "free"])
+def test_cli_conserves_energy_and_momentum_over_1000_s_of_free_vibration(base):
+    """Issue 19: the CLI's path (simulate_report, its defaults: samples every 0.5 s, each
+    inside a step) over 1000 s from a static load.  The lone samples are side steps from the
+    step start; clipping the steps to land on them cost about 1e-9 of the energy per sample
+    (1.6e-6 fixed, 4.2e-6 free over the 2000 samples) and 9e-10 of the momentum scale."""
+    rep = simulate_report(_arm(base=base), 1000.0, initial_static_load=LOAD)
+    assert rep["inputs"]["sample_dt_s"] == 0.5 and rep["summary"]["steps"] > 20000   # samples sparser than steps
+    E = np.array(rep["energy"])
+    # achieved: fixed 1.6e-7, free 4.2e-7 (the same as the states at step ends)
+    assert np.max(np.abs(E - E[0])) <= 6e-7 * E[0]
+    assert abs(rep["summary"]["energy_final_J"] - rep["summary"]["energy_initial_J"]) <= 6e-7 * E[0]
+    if base == "free":
+        t, pose = np.array(rep["t"]), np.array(rep["shuttle_pose"])
+        scale = ARM.Ms * np.max(np.abs(np.gradient(pose[:, :2], t, axis=0)))
+        assert scale > 1.0
+        # achieved 6.2e-11 and 3.3e-12 of the scales
+        assert np.max(np.abs(rep["linear_momentum"])) <= 2e-10 * scale
+        assert np.max(np.abs(rep["angular_momentum"])) <= 2e-11 * scale * ARM.dy
+
+
 @pytest.mark.parametrize("profile", [SmoothBangBang(3000.0, 10.0), StepBangBang(3000.0, 5.0)])
 def test_momentum_exact_on_the_free_base_during_a_slew(profile):
     """Joint torques are internal: the free-floating system keeps P = 0 and H = 0."""

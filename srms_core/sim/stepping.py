@@ -127,12 +127,6 @@ class Stepper:
             t = st.time
             nb = [b for b in breaks if t + 1e-12 < b < t_end]
             stop = min([t_end] + nb)
-            if te is not None and k < len(te) and not fixed and te[k] < t + h and \
-                    (k + 1 >= len(te) or te[k + 1] - te[k] >= h):
-                # a lone sample in this step (samples sparser than the step): land on it;
-                # denser samples are interpolated (landing on each would tie the step to
-                # their spacing: the clipped steps never let it grow)
-                stop = min(stop, max(te[k], t + 1e-9))
             hh = min(h, stop - t)
             if stop - t - hh < 1e-9 * hh:
                 hh = stop - t
@@ -182,7 +176,15 @@ class Stepper:
                     h = min(h, cand) if fac < 1.0 else h
                 elif not 0.9 <= fac <= 1.25:             # hysteresis: keep h and the Newton matrix
                     h = cand
-            q0, v0, a0 = st.q, st.v, st.qdd
+            q0, v0, a0, alg0 = st.q, st.v, st.qdd, st.a
+            lone = None
+            if te is not None and k < len(te) and not fixed and t + 1e-9 < te[k] < t_eval - 1e-9 * hh and \
+                    (k + 1 >= len(te) or te[k + 1] > t_eval + 1e-12 * max(1.0, t_eval)):
+                # a lone sample inside this step (samples sparser than the step): a side step
+                # from t to it, the trajectory's steps untouched (clipping a step to land on
+                # the sample changes the step size at every sample, each change costing
+                # about 1e-9 of the energy: 1.6e-6 over 2000 samples of 1000 s)
+                lone = self.side_step(AtTime(eq, te[k]), t, q0, v0, a0, alg0, te[k] - t)
             st.q, st.v, st.qdd, st.a = r.q, r.qd, r.qdd, r.a
             st.time = t_eval if stop - t_eval > 1e-12 else stop
             st.n_steps += 1
@@ -193,6 +195,9 @@ class Stepper:
                 P = st.modal[5]        # accelerations of the kept modes only (error_modes)
                 Qs, Vs = eq.backend.hermite(q0, v0, P @ a0, st.q, st.v, P @ st.qdd, hh, s, servo)
                 for i in range(k1 - k):
+                    if lone is not None and i == 0:
+                        samples.append((te[k], lone.q, lone.qd))
+                        continue
                     vs = eq.project(Qs[i], Vs[i]) if eq.momentum_rows and 0.0 < s[i] < 1.0 else Vs[i]
                     samples.append((te[k + i], Qs[i], vs))
                 k = k1
@@ -206,6 +211,20 @@ class Stepper:
             while k < len(te):
                 samples.append((te[k], st.q.copy(), st.v.copy()))
                 k += 1
+
+    def side_step(self, system, t, q, v, qdd, a, h):
+        """One step of ``h`` from the step start (t, q, v, qdd, a), the integrator's stored
+        Newton matrix and convergence rate kept for the trajectory's own steps; None if
+        Newton fails (the sample is then interpolated)."""
+        ga = self.integrator
+        kept = {k: getattr(ga, k) for k in ("_jac", "_lu", "_theta", "_checked") if hasattr(ga, k)}
+        try:
+            return ga.step(system, t, q, v, qdd, a, h)
+        except NewtonFailure:
+            return None
+        finally:
+            for k, val in kept.items():
+                setattr(ga, k, val)
 
     def initial_step(self):
         w, _, (nf, _) = self.st.modal[:3]
