@@ -523,7 +523,7 @@ def test_command_file_is_linear_between_rows(tmp_path):
     sim = Simulator(_arm(locked=(False, True, False)))
     sim.set_profile(0, "effort", Table([0, 10, 10, 30], [0, 400, 0, 0]))
     sim.set_profile(2, "velocity", Table([0, 10, 10, 30], [0, 0.001, 0.001, 0]))
-    out = sim.advance(30.0, np.arange(1.0, 30.01, 1.0))
+    out = [sim.advance(1.0, [float(t)])[0] for t in range(1, 31)]   # run()'s chunks: 1 s here
     assert np.allclose(rep["tip_deflection"][1:], [s.tip_deflection for s in out], rtol=0, atol=1e-12)
     assert rep["inputs"]["joints_during_run"] == "0-1-0"
 
