@@ -119,3 +119,9 @@ def test_ros_doc_lists_every_interface_package_the_nodes_use():
     assert {w.strip() for w in listed.replace("\n", " ").split(",")} == used
     depends = {e.text for e in ET.parse(ROOT / "package.xml").getroot() if e.tag.endswith("depend")}
     assert used <= depends, used - depends
+
+
+def test_json_doc_shape_keys_are_the_output_keys():
+    from srms_core.api.shaping import shape_report
+    rep = shape_report(default_model().with_configuration(locked=(True, False, True)), 2, "zvd", 2)
+    assert set(_doc_keys("srms.shape/1")) == set(rep) - {"schema", "inputs"}
