@@ -39,7 +39,8 @@ NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
                  "integrator.max_step", "integrator.rho_inf", "integrator.rtol", "integrator.atol",
                  "start_paused", "publish_clock", "frame_id", "diagnostics_period", "arm_shape.rate",
                  "arm_shape.scale", "shaping.enabled", "shaping.shaper", "shaping.modes",
-                 "shaping.vibration_tolerance"),
+                 "shaping.vibration_tolerance", "servo.position_kp", "servo.position_kd", "servo.rate_gain",
+                 "trajectory.goal_tolerance", "trajectory.path_tolerance", "trajectory.goal_time"),
 }
 #: Declared by rclpy on every node (a stack file may set them under `/**`).
 ROS_NODE_PARAMETERS = ("use_sim_time", "start_type_description_service")

@@ -415,9 +415,13 @@ def test_free_run_publishes_every_period_what_the_core_computes(context, executo
         refs.append(_state_row(sim.state()))
     refs, gots = np.array(refs), np.array([got[t] for t in first])
     worst = np.max(np.abs(gots - refs) / (np.ptp(refs, axis=0) + 1e-12), axis=0)
-    # achieved: angles and efforts 2.7e-14 .. 1.0e-13; rates 9.7e-14 shoulder, 5.0e-11 elbow, 7.5e-12 wrist
-    assert np.all(worst[[0, 1, 2, 6, 7, 8]] <= 1e-10), worst
-    assert np.all(worst[[3, 4, 5]] <= 1e-8), worst
+    # achieved: angles and efforts 2.0e-8 .. 4.5e-5; rates 4.5e-5 shoulder, 1.2e-2 elbow, 1.1e-3 wrist
+    # (the locked joints' rates are their joint-spring vibration, of small range). A lone sample
+    # no longer cuts the step it lies in (it gets a side step: srms_core.sim.stepping), so the
+    # batches' steps differ from the period-by-period calls' steps, which end at every period
+    # (before that change they agreed to 1e-13: both cut their steps at every period)
+    assert np.all(worst[[0, 1, 2, 6, 7, 8]] <= 1e-4), worst
+    assert np.all(worst[[3, 4, 5]] <= 3e-2), worst
 
 
 def test_reset_after_an_arm_parameter_change_rebuilds_the_model(context, executor, client_node):
