@@ -239,7 +239,8 @@ def cmd_ensemble(args):
 def cmd_report(args):
     if args.output == "-":
         raise ValueError("report --output must be a folder (it writes reproduction.md and figures/), got '-'")
-    path = api.write_report(args.output, load_params(args.params), progress=_progress_bar(args))
+    arm = load_params(args.params)  # bad input answered before the report's solvers and simulator load
+    path = api.write_report(args.output, arm, progress=_progress_bar(args))
     if not api.figures.available():
         print("srms report: warning: matplotlib is not installed: figures skipped, reproduction.md written "
               "without them (install the 'plots' extra: pip install matplotlib)", file=sys.stderr)
@@ -247,7 +248,8 @@ def cmd_report(args):
 
 
 def cmd_urdf(args):
-    _write_output(args.output, api.arm_urdf(load_params(args.params), args.joint_names, args.base_link,
+    arm = load_params(args.params)  # bad input answered before the URDF's imports
+    _write_output(args.output, api.arm_urdf(arm, args.joint_names, args.base_link,
                                             ros2_control=args.ros2_control, command_interface=args.command_interface))
     return None if args.output == "-" else f"wrote {args.output}"
 
