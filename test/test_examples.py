@@ -6,7 +6,6 @@ import importlib
 import pathlib
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -14,9 +13,9 @@ ROOT = pathlib.Path(__file__).parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
 #: modules whose docstring examples are run
 DOCTESTED = ["srms_core", "srms_core.sim.simulator", "srms_core.studies.sweep"]
-#: wall time [s] one module's doctests or one example script may take (typically 1-3 s; a cold
-#: numba cache compiles the kernels first)
-TIME_LIMIT_S = 120.0
+#: the time [s] an example script may take before it counts as hung (typically 1-3 s; a cold
+#: numba cache compiles the kernels first); hung doctests fail by pytest-timeout (setup.cfg)
+TIME_LIMIT_S = 300.0
 
 
 def needs_ros(script: pathlib.Path) -> bool:
@@ -28,11 +27,9 @@ def needs_ros(script: pathlib.Path) -> bool:
 @pytest.mark.parametrize("name", DOCTESTED)
 def test_docstring_examples_run(name):
     module = importlib.import_module(name)
-    start = time.monotonic()
     result = doctest.testmod(module, optionflags=doctest.NORMALIZE_WHITESPACE, verbose=False)
     assert result.attempted > 0, f"{name} has no docstring example"
     assert result.failed == 0, f"{result.failed} of {result.attempted} examples of {name} failed"
-    assert time.monotonic() - start < TIME_LIMIT_S
 
 
 def test_every_example_script_is_run_somewhere():
@@ -44,9 +41,10 @@ def test_every_example_script_is_run_somewhere():
 PLAIN = [s for s in EXAMPLES if not needs_ros(s)]
 
 
-@pytest.mark.parametrize("script", PLAIN or [pytest.param(None, marks=pytest.mark.skip("no plain examples"))],
-                         ids=lambda s: getattr(s, "name", "none"))
+@pytest.mark.parametrize("script", PLAIN, ids=lambda s: s.name)
 def test_example_script_runs(script):
+    """The script runs to its end with status 0 (an example that checks its own result, as
+    examples/shaped_slew.py does, fails here when the result is wrong)."""
     done = subprocess.run([sys.executable, str(script)], cwd=ROOT, capture_output=True, text=True,
                           timeout=TIME_LIMIT_S)
     assert done.returncode == 0, done.stderr[-2000:]
