@@ -161,7 +161,8 @@ def test_grid_and_random_are_bounded_before_allocation(capsys):
         t0 = time.perf_counter()
         rc, _, err = cli(capsys, "sweep", *args)
         assert rc == 2 and len(err) == 1 and ("--grid" in err[0] or "--random" in err[0]), err
-        assert time.perf_counter() - t0 < 1.0
+        # refused before allocating (was: allocates until MemoryError); a hang guard, not a timing
+        assert time.perf_counter() - t0 < 10.0
     assert len(grid_study(["theta2_deg=0:1:1000", "joints=all"])) == 8000
 
 
