@@ -15,7 +15,6 @@ quote them.
 import ast
 import functools
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -30,6 +29,7 @@ from srms_core.api.reproduction import DYNAMICS_JSON
 
 sys.path.insert(0, str(Path(__file__).parent))
 import multibody_reference as mr  # noqa: E402
+from deflection_history import deflection_history, errors  # noqa: E402
 
 DATA = Path(__file__).parent / "data"
 
@@ -51,24 +51,14 @@ def _simulate(name, every=1, **kw):
         sim.set_profile(joint, "effort", (SmoothBangBang if kind == "smooth" else StepBangBang)(peak, t_half))
     if force is not None:
         sim.set_static_load(force)
-    first = sim.state().tip_deflection[:2]
-    out = sim.advance(float(t[-1]), t[1:])
-    got = np.vstack([first, [s.tip_deflection[:2] for s in out]])
-    return ref, got, sim
-
-
-def _errors(ref, got):
-    peak_ref = np.linalg.norm(ref, axis=1).max()
-    peak = np.linalg.norm(got, axis=1).max() / peak_ref - 1.0
-    rms = math.sqrt(np.mean(np.sum((got - ref) ** 2, axis=1))) / peak_ref
-    return peak, rms
+    return ref, deflection_history(sim, t), sim
 
 
 @functools.lru_cache(maxsize=None)
 def _scenario_errors(name):
     """(peak error, RMS error) of a reference scenario at the defaults (computed once: the
     physics tests and the documentation check below read the same numbers)."""
-    return _errors(*_simulate(name)[:2])
+    return errors(*_simulate(name)[:2])
 
 
 QUOTED = json.loads((Path(__file__).parents[1] / "docs" / DYNAMICS_JSON).read_text())
@@ -134,7 +124,7 @@ def test_free_vibration_history_follows_the_reference():
     """Free decay from the static deflection under the payload load (all joints
     locked): the simulated history against the reference."""
     ref, got, _ = _simulate("free_vibration", every=2)
-    peak, rms = _errors(ref, got)
+    peak, rms = errors(ref, got)
     assert abs(peak) <= 1e-4 and rms <= 1e-4, (peak, rms)                # achieved -2.2e-5, 2.3e-5
 
 

@@ -26,6 +26,7 @@ from srms_core.sim.simulator import Simulator
 
 sys.path.insert(0, str(Path(__file__).parent))
 import make_shaping_reference as gen  # noqa: E402
+from deflection_history import deflection_history  # noqa: E402
 
 D = np.load(gen.OUT)
 META = json.loads(str(D["meta"]))
@@ -45,9 +46,7 @@ def _srms(case, kind):
         prof = (SmoothBangBang if k == "smooth" else StepBangBang)(peak, t_half)
     sim = Simulator(gen.arm_of(case))
     sim.set_profile(j, "effort", prof)
-    first = sim.state().tip_deflection[:2]
-    out = sim.advance(float(t[-1]), t[1:])
-    return np.vstack([first, [s.tip_deflection[:2] for s in out]])
+    return deflection_history(sim, t)
 
 
 def _residual(case, defl):
