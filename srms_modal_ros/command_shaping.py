@@ -129,6 +129,7 @@ class CommandShaping:
         """After ~/reset or a brake change: no commanded history."""
         self._history.clear()
         self.in_force.clear()
+        self._designs.clear()   # keyed by id(sim): a rebuilt simulator may reuse the old one's id
 
     # -- /diagnostics ---------------------------------------------------------------------
     def report(self, values, joints) -> dict:

@@ -22,7 +22,6 @@ to the basis's limit resolved (RMS 0.83 % of the peak, peak +0.03 %; max_frequen
 which no warning of this test can flag; it is held to the step acceptance (MODEL_LIMITED).
 """
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -35,6 +34,7 @@ from srms_core.sim.simulator import Simulator
 
 sys.path.insert(0, str(Path(__file__).parent))
 import make_campaign as mc  # noqa: E402
+from deflection_history import deflection_history, errors  # noqa: E402
 
 DATA = np.load(Path(__file__).parent / "data" / "campaign.npz") if mc.OUT.exists() else None
 META = json.loads(str(DATA["meta"])) if DATA is not None else {"cases": []}
@@ -60,16 +60,7 @@ def simulate_case(case, **kw):
         else:
             profiles.append((d[0], "effort", (StepBangBang if d[1] == "step" else SmoothBangBang)(d[2], d[3])))
     sim.set_profiles(profiles)
-    first = sim.state().tip_deflection[:2]
-    out = sim.advance(float(t[-1]), t[1:])
-    got = np.vstack([first, [s.tip_deflection[:2] for s in out]])
-    return ref, got, sim
-
-
-def errors(ref, got):
-    peak_ref = np.linalg.norm(ref, axis=1).max()
-    return (np.linalg.norm(got, axis=1).max() / peak_ref - 1.0,
-            math.sqrt(np.mean(np.sum((got - ref) ** 2, axis=1))) / peak_ref)
+    return ref, deflection_history(sim, t), sim
 
 
 def test_campaign_is_the_seeded_draw_and_converged():
@@ -113,6 +104,9 @@ def test_campaign_case_at_the_defaults(i):
     smooth_or_rate = all(d[1] in ("smooth", "rate") for d in case["drives"])
     if ok and smooth_or_rate and i not in MODEL_LIMITED:
         assert not sim.unresolved_excited_modes, (peak, rms)              # no false warning
+    if i in MODEL_LIMITED:             # the reduced model's own limit: held near what it achieves
+        p0, r0 = MODEL_LIMITED[i]
+        assert abs(peak) <= 2 * p0 + 1e-4 and rms <= 1.25 * r0, (peak, rms)
     if _converged(case):
         assert ok, (peak, rms, sim.unresolved_excited_modes)
     else:

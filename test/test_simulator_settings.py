@@ -59,3 +59,15 @@ def test_one_state_object_holds_what_changes():
     assert sim.simulator_settings.step == 0.05                                # the settings stay as built
     sim.set_locked(0, True)
     assert st.locked == (True, True, True) and st.eq.unlocked.tolist() == [False, False, False]
+
+
+def test_unknown_option_and_empty_sample_list():
+    """A misspelt option is a ValueError naming it (it was a TypeError); an empty list of
+    sample times returns no states (it raised IndexError in the readout)."""
+    from srms_core import default_model
+    from srms_core.sim.simulator import Simulator
+    with pytest.raises(ValueError, match="unknown Simulator option.*max_frequncy"):
+        Simulator(default_model(), max_frequncy=50.0)
+    sim = Simulator(default_model())
+    assert sim.advance(0.1, []) == []
+    assert sim.time == pytest.approx(0.1)

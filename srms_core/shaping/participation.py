@@ -40,14 +40,12 @@ from ..model.validation import choice, number
 from ..modes.craig_bampton import DEFAULT_MAX_FREQUENCY, craig_bampton_basis
 from ..reduced.joints import DriveParams, check_damping_ratio, check_joint, modal_damping_matrix
 from ..reduced.tangent_model import ReducedModel
+from ..sim.error_modes import RIGID_FREQUENCY  # rigid-body poles, as the step control takes them
 
 __all__ = ["ModeParticipation", "mode_participation", "SHAPED_DRIVES", "RIGID_FREQUENCY", "reduced_model"]
 
 #: Drives whose modes can be shaped.
 SHAPED_DRIVES = ("effort", "velocity", "position")
-#: Poles of magnitude below this [rad/s] are rigid-body or mechanism motion (as the simulator's
-#: step control, srms_core.sim.error_modes.RIGID_FREQUENCY), not vibration.
-RIGID_FREQUENCY = 1e-3
 
 
 @dataclass(frozen=True)

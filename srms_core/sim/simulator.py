@@ -85,6 +85,8 @@ Shuttle's x axis, at 1 s and 2 s)::
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ..model.arm import ArmModel
@@ -152,6 +154,10 @@ class Simulator:
     def __init__(self, arm: ArmModel, settings: SimulatorSettings | None = None, **options):
         if not isinstance(arm, ArmModel):
             raise ValueError(f"arm must be an srms_core.ArmModel, got {type(arm).__name__}")
+        unknown = sorted(set(options) - {f.name for f in dataclasses.fields(SimulatorSettings)})
+        if unknown:
+            raise ValueError(f"unknown Simulator option(s) {', '.join(unknown)}; the options are the fields of "
+                             f"srms_core.sim.settings.SimulatorSettings")
         if settings is None:
             settings = SimulatorSettings(**options)
         elif not isinstance(settings, SimulatorSettings):

@@ -84,6 +84,8 @@ class Stepper:
             self.advance_alpha(t1, te, samples)
         if samples is None:
             return None
+        if not samples:                                   # sample_times given, but empty
+            return []
         return self.readout.states(np.array([s[0] for s in samples]), np.array([s[1] for s in samples]),
                                    np.array([s[2] for s in samples]))
 
