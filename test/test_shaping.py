@@ -19,7 +19,7 @@ import pytest
 import srms_core
 from srms_core.reduced.joints import DriveParams
 from srms_core.reduced.profiles import SmoothBangBang, Table, read_command_file
-from srms_core.shaping.design import PARTICIPATION_TOL, design_shaper, planned_slew_deg
+from srms_core.shaping.design import design_shaper, planned_slew_deg
 from srms_core.shaping.participation import mode_participation, reduced_model
 from srms_core.shaping.profile import ShapedProfile
 from srms_core.shaping.shapers import band_shaper, convolve, ei, residual, zv, zvd
@@ -74,8 +74,15 @@ def _compare(arm, j, drive, profile, t_move, design, run_arm=None, drive_params=
 @pytest.mark.parametrize("zeta", [0.0, 0.05, 0.185, 0.3])
 def test_shapers_meet_their_conditions(zeta):
     w, h = 0.8, 1e-5
+    K = math.exp(-zeta * math.pi / math.sqrt(1 - zeta ** 2))      # Singer and Seering (1990)
+    np.testing.assert_allclose(zv(w, zeta).amplitudes, np.array([1, K]) / (1 + K), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(zvd(w, zeta).amplitudes, np.array([1, 2 * K, K * K]) / (1 + K) ** 2, rtol=0, atol=1e-14)
     for s in (zv(w, zeta), zvd(w, zeta)):
         assert abs(s.amplitudes.sum() - 1) < 1e-14 and s.residual(w, zeta)[0] < 1e-12
+        # the residual of the impulse train at its own mode, independently of Shaper.residual
+        wd = w * math.sqrt(1 - zeta ** 2)
+        v = s.amplitudes * np.exp(zeta * w * (s.times - s.times[-1]))
+        assert abs(np.sum(v * np.exp(1j * wd * s.times))) < 1e-12
     d = zvd(w, zeta)
     assert abs(d.residual(w + h, zeta)[0] - d.residual(w - h, zeta)[0]) / (2 * h) < 1e-6    # dV/domega = 0
     wd = w * math.sqrt(1 - zeta ** 2)
@@ -189,10 +196,10 @@ def test_ei_and_zvd_keep_ten_percent_on_an_arm_ten_percent_off(j, base, drive):
     print(f"\nROBUST joint {j + 1} {base} {drive}, arm 10 % stiffer in frequency: residual ratio "
           + ", ".join(f"{k} {v:.4f}" for k, v in ratios.items()))
     assert ratios["zvd"] <= 0.10
-    if drive == "velocity":              # measured 0.156: open (docs/shaping.md, "Left undone")
+    assert ratios["zv"] > ratios["zvd"]
+    if drive == "velocity" and ratios["ei"] > 0.10:  # measured 0.156: open (docs/shaping.md, "Left undone")
         pytest.xfail(f"EI on the shoulder rate servo (zeta 0.185) keeps {ratios['ei']:.3f} > 0.10 of the residual")
     assert ratios["ei"] <= 0.10
-    assert ratios["zv"] > ratios["zvd"]
 
 
 def test_large_angle_slew_needs_the_path_band():
@@ -298,4 +305,3 @@ def test_bad_input_exits_2_naming_the_parameter(args, names):
     assert out.returncode == 2 and out.stdout == ""
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and names in lines[0], out.stderr
-    assert PARTICIPATION_TOL == 1e-3
