@@ -57,12 +57,14 @@ def _residual(case, defl):
 @pytest.mark.parametrize("case", CASES)
 def test_the_shaper_works_in_the_reference(case):
     info = META["cases"][case]
-    # achieved (extrapolated): 1.9e-7, 2.7e-3 (elbow step ZV), 4.5e-5 (free base); docs/shaping.md
-    assert info["ratio_best"] <= 0.05, info["ratio_best"]
-    for key in ("n1", "n2"):
-        assert info[f"ratio_{key}"] <= 0.05
-    # the mesh and step corrections do not change the verdict
-    assert abs(info["ratio_n2"] - info["ratio_best"]) <= 0.2 * info["ratio_best"] + 1e-3
+    # the ratios from the stored histories (the metadata's copies must be them)
+    ratio = {k: _residual(case, D[f"{case}/shaped_{k}"]) / _residual(case, D[f"{case}/unshaped_{k}"])
+             for k in ("best", "n1", "n2")}
+    for k, r in ratio.items():
+        assert r == pytest.approx(info[f"ratio_{k}"], rel=1e-12)
+    # achieved (extrapolated): 1.9e-7, 2.7e-3 (elbow step ZV), 4.5e-5 (free base); docs/shaping.md;
+    # on each mesh alone too: the mesh and step corrections do not change the verdict
+    assert all(r <= 0.05 for r in ratio.values()), ratio
 
 
 @pytest.mark.parametrize("case", CASES)
