@@ -15,6 +15,7 @@ import sys
 
 import numpy as np
 import pytest
+import scipy.optimize
 
 import srms_core
 from srms_core.reduced.joints import DriveParams
@@ -22,7 +23,7 @@ from srms_core.reduced.profiles import SmoothBangBang, Table, read_command_file
 from srms_core.shaping.design import design_shaper, planned_slew_deg
 from srms_core.shaping.participation import mode_participation, reduced_model
 from srms_core.shaping.profile import ShapedProfile
-from srms_core.shaping.shapers import band_shaper, convolve, ei, residual, zv, zvd
+from srms_core.shaping.shapers import band_shaper, convolve, ei, relative_residual, residual, zv, zvd
 from srms_core.sim.scenarios import JOINT_NAMES, run
 from srms_core.sim.simulator import Simulator
 
@@ -87,16 +88,43 @@ def test_shapers_meet_their_conditions(zeta):
     assert abs(d.residual(w + h, zeta)[0] - d.residual(w - h, zeta)[0]) / (2 * h) < 1e-6    # dV/domega = 0
     wd = w * math.sqrt(1 - zeta ** 2)
     assert zv(w, zeta).duration == pytest.approx(math.pi / wd) and d.duration == pytest.approx(2 * math.pi / wd)
+    grid = np.linspace(0.5 * w, 1.5 * w, 2001)
     for V in (0.02, 0.05, 0.15, 0.5):
         e = ei(w, zeta, V)
-        assert e.residual(w, zeta)[0] == pytest.approx(V, abs=1e-9)
-        assert abs(e.residual(w + h, zeta)[0] - e.residual(w - h, zeta)[0]) / (2 * h) < 1e-4
+        # relative to the unshaped command at the same time, from the impulse train directly
+        r = [abs(np.sum(e.amplitudes * np.exp(-_pole(x, zeta) * e.times))) for x in (w - h, w, w + h)]
+        assert r[1] == pytest.approx(V, abs=1e-10) and abs(r[2] - r[0]) / (2 * h) < 1e-6
         assert np.all(e.amplitudes > 0) and abs(e.amplitudes.sum() - 1) < 1e-12
-        if V <= 0.05:                    # EI's band where V <= V_tol is wider than ZVD's (default V)
-            grid = np.linspace(0.5 * w, 1.5 * w, 2001)
-            assert np.count_nonzero(e.residual(grid, zeta) <= V) > np.count_nonzero(zvd(w, zeta).residual(grid, zeta) <= V)
+        for side in ((0.5 * w, w), (w, 1.5 * w)):            # a zero on either side of the hump
+            m = scipy.optimize.minimize_scalar(lambda x: e.residual(x, zeta)[0], bounds=side, method="bounded",
+                                               options={"xatol": 1e-12})
+            assert m.fun < 1e-7, (V, side, m.fun)       # 3e-9 achieved: Brent's x tolerance 1.5e-8 x
+        if V <= 0.05:                    # EI's band where R <= V_tol is wider than ZVD's (default V)
+            rz = relative_residual(zvd(w, zeta).times, zvd(w, zeta).amplitudes, grid, zeta)
+            re = relative_residual(e.times, e.amplitudes, grid, zeta)
+            assert np.count_nonzero(re <= V) > np.count_nonzero(rz <= V)
     # undamped EI: Singhose's closed form
-    np.testing.assert_allclose(ei(1.0, 0.0, 0.05).amplitudes, [1.05 / 4, 0.95 / 2, 1.05 / 4], atol=2e-4)
+    np.testing.assert_allclose(ei(1.0, 0.0, 0.05).amplitudes, [1.05 / 4, 0.95 / 2, 1.05 / 4], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(ei(1.0, 0.0, 0.05).times, [0.0, math.pi, 2 * math.pi], rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("zeta", [0.05, 0.185])
+def test_ei_relative_to_an_impulse_is_singhoses_damped_ei(zeta):
+    """relative_to='impulse' holds Singer and Seering's V = V_tol: its amplitudes are those of
+    Singhose's curve fits of the damped EI (Singhose 2009, Table 1) to 1.8e-3 (achieved, zeta <= 0.185,
+    V <= 0.15); with damping, the default EI (relative to the unshaped move) is a different shaper."""
+    for V in (0.02, 0.05, 0.15):
+        e, z = ei(1.0, zeta, V, "impulse"), zeta
+        a1 = 0.24968 + 0.24961 * V + 0.80008 * z + 1.23328 * V * z + 0.49599 * z**2 + 3.17316 * V * z**2
+        a3 = 0.25149 + 0.21474 * V - 0.83249 * z + 1.41498 * V * z + 0.85181 * z**2 - 4.90094 * V * z**2
+        np.testing.assert_allclose(e.amplitudes[[0, 2]], [a1, a3], rtol=0, atol=2e-3)
+        assert e.residual(1.0, zeta)[0] == pytest.approx(V, abs=1e-10)
+        assert abs(ei(1.0, zeta, V).amplitudes[0] - e.amplitudes[0]) > 1e-3
+
+
+def _pole(omega, zeta):
+    """lambda = -zeta omega + i omega_d of a mode."""
+    return -zeta * omega + 1j * omega * math.sqrt(1 - zeta ** 2)
 
 
 def test_convolution_and_band_cascade():
@@ -108,6 +136,12 @@ def test_convolution_and_band_cascade():
     for kind in ("zv", "zvd", "ei"):
         s = band_shaper(kind, 0.73, 1.02, 0.0, 0.05)
         assert s.residual(np.linspace(0.73, 1.02, 400), 0.0).max() <= 0.05 + 1e-9
+    # damped (the rate servo's zeta): the band is held against the unshaped move, R = V exp(zeta omega t_n)
+    w = np.linspace(0.17, 0.23, 400)
+    for kind in ("zv", "zvd", "ei"):
+        s = band_shaper(kind, 0.17, 0.23, 0.185, 0.05)
+        r = [abs(np.sum(s.amplitudes * np.exp(-_pole(x, 0.185) * s.times))) for x in w]
+        assert max(r) <= 0.05 + 1e-9
     with pytest.raises(ValueError, match="vibration tolerance V"):
         ei(1.0, 0.0, 1.0)
     with pytest.raises(ValueError, match="vibration tolerance V"):
@@ -185,21 +219,26 @@ def test_shaped_slew_leaves_five_percent_of_the_residual(j, base, drive, theta):
 
 @pytest.mark.parametrize("j,base,drive", [(0, "fixed", "velocity"), (2, "free", "effort")])
 def test_ei_and_zvd_keep_ten_percent_on_an_arm_ten_percent_off(j, base, drive):
+    """Designed on the nominal arm, run on the perturbed one.  The simulated ratio is checked against
+    the impulse train's own prediction at the perturbed arm's lowest pole, |sum_i A_i exp(-lambda t_i)|
+    (the residual against the unshaped move's at the same time; Singer's V times exp(zeta omega t_n))."""
     arm = _released(j, base)
     pert, dp = _perturbed(arm), _perturbed_drives()
+    lowest = mode_participation(pert, j, drive, drive_params=dp)[0]
+    lam = _pole(lowest.omega, lowest.zeta)
     profile, t_move = _slew(j, drive)
-    ratios = {}
+    ratios, predicted = {}, {}
     for kind in ("zv", "zvd", "ei"):
         d = design_shaper(arm, j, kind, drive, 3)
         un, sh = _compare(arm, j, drive, profile, t_move, d, run_arm=pert, drive_params=dp)
         ratios[kind] = sh / un
-    print(f"\nROBUST joint {j + 1} {base} {drive}, arm 10 % stiffer in frequency: residual ratio "
-          + ", ".join(f"{k} {v:.4f}" for k, v in ratios.items()))
-    assert ratios["zvd"] <= 0.10
+        predicted[kind] = abs(np.sum(d.shaper.amplitudes * np.exp(-lam * d.shaper.times)))
+    print(f"\nROBUST joint {j + 1} {base} {drive}, arm 10 % stiffer in frequency: residual ratio (predicted at "
+          f"{lowest.omega:.4f} rad/s) " + ", ".join(f"{k} {v:.4f} ({predicted[k]:.4f})" for k, v in ratios.items()))
+    assert ratios["zvd"] <= 0.10 and ratios["ei"] <= 0.10
     assert ratios["zv"] > ratios["zvd"]
-    if drive == "velocity" and ratios["ei"] > 0.10:  # measured 0.156: open (docs/shaping.md, "Left undone")
-        pytest.xfail(f"EI on the shoulder rate servo (zeta 0.185) keeps {ratios['ei']:.3f} > 0.10 of the residual")
-    assert ratios["ei"] <= 0.10
+    for k in ratios:                     # 19 % achieved (the higher modes and the window's RMS)
+        assert ratios[k] == pytest.approx(predicted[k], rel=0.2)
 
 
 def test_large_angle_slew_needs_the_path_band():

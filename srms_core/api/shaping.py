@@ -128,7 +128,7 @@ def shape_report(arm: ArmModel, joint: int, shaper: str = "auto", modes: int = 3
     for m in d.modes:
         w = m["omega_rad_s"] * (1.0 + SENSITIVITY_ERRORS)
         sens.append({"mode": m["index"] + 1, "omega_rad_s": m["omega_rad_s"],
-                     "residual": [float(v) for v in d.shaper.residual(w, m["zeta"])]})
+                     "residual": [float(v) for v in d.shaper.relative_residual(w, m["zeta"])]})
     out = {
         "schema": SCHEMA,
         "inputs": {"joints": arm.joints_label, "base": arm.base, "theta_deg": list(arm.theta_deg), "joint": j1,

@@ -11,9 +11,10 @@
    side: [omega_min (1 - spread), omega_max (1 + spread)].
 3. **Shaper** per mode: a band of zero width gets the single-mode ``kind`` shaper at the mode's
    damped frequency and damping ratio; a band, the shortest cascade of ``kind`` shapers that keeps
-   V <= ``target`` over it (:func:`srms_core.shaping.shapers.band_shaper`).  ``kind='auto'``: the
-   shortest of the ZV, ZVD and EI designs that meet ``target`` over the band (no band: ZV;
-   a few per cent of spread: ZVD or EI; wider: a cascade).  The modes' shapers are convolved.
+   the residual against the unshaped move's R <= ``target`` over it
+   (:func:`srms_core.shaping.shapers.band_shaper`).  ``kind='auto'``: the shortest of the ZV, ZVD
+   and EI designs that meet ``target`` over the band (no band: ZV; a few per cent of spread: ZVD
+   or EI; wider: a cascade).  The modes' shapers are convolved.
 """
 from __future__ import annotations
 
@@ -105,7 +106,7 @@ def design_shaper(arm: ArmModel, joint: int, kind: str = "auto", drive: str = "v
     kind : 'zv', 'zvd', 'ei' or 'auto'
     modes : int >= 1, the most modes shaped (the first ``modes`` vibration modes are candidates)
     vibration_tolerance : EI's V_tol in (0, 1)
-    target : residual V a band design keeps over its band, in (0, 1)
+    target : residual R (against the unshaped move's) a band design keeps over its band, in (0, 1)
     spread : relative frequency uncertainty in [0, MAX_SPREAD]
     slew_deg : planned motion of the joint [deg] (0: a design at the start only)
     damping_ratio, drive_params, max_frequency : the simulator's

@@ -16,18 +16,21 @@ With K = exp(-zeta pi / sqrt(1 - zeta^2)) and T_d = 2 pi / omega_d (the damped p
   A = [1, K] / (1 + K), t = [0, T_d / 2];
 * **ZVD** (zero vibration and derivative; Singer & Seering 1990): also dV/domega = 0,
   A = [1, 2K, K^2] / (1 + K)^2, t = [0, T_d / 2, T_d];
-* **EI** (extra-insensitive; Singhose, Seering & Singer 1994/1996): V equals a tolerance
-  V_tol at the design mode and dV/domega = 0 there, with zeros on either side, which widens
-  the band where V <= V_tol.  Undamped: A = [(1 + V_tol) / 4, (1 - V_tol) / 2, (1 + V_tol) / 4],
-  t = [0, T / 2, T].  Damped: the curve fits of Singhose et al. (valid for zeta <= 0.3,
-  V_tol <= 0.15; W. Singhose, "Command shaping for flexible systems: a review of the first 50
-  years", Int. J. Precis. Eng. Manuf. 10 (2009), Table 1), polished here by Newton's method on
-  the two conditions V(omega) = V_tol and dV/domega = 0 (amplitudes of the first and last
-  impulse), so that they hold to 1e-10 at any zeta < 1 and V_tol in (0, 1);
+* **EI** (extra-insensitive; Singhose, Seering & Singer 1994/1996): the residual equals a
+  tolerance V_tol at the design mode with zero slope there and vanishes at one frequency on
+  either side, which widens the band where it is <= V_tol.  Undamped: A = [(1 + V_tol) / 4,
+  (1 - V_tol) / 2, (1 + V_tol) / 4], t = [0, T / 2, T].  Damped: solved (least squares, to 1e-10)
+  for A_1, A_3, t_2, t_3 and the two zeros, from Singhose's curve fits (W. Singhose, "Command
+  shaping for flexible systems: a review of the first 50 years", Int. J. Precis. Eng. Manuf. 10
+  (2009), Table 1).  By default V_tol bounds :func:`relative_residual` R = V exp(zeta omega t_n),
+  the residual against the *unshaped move's at the same time*: Singer's V compares with an
+  impulse at t_n and so credits a shaper with the mode's decay during its own delay (the rate
+  servo's pole, zeta 0.185: R = 3.3 V after one period; Singhose's EI, ``relative_to='impulse'``,
+  left 0.16 of the unshaped residual at V_tol = 0.05, docs/shaping.md);
 * **multi-mode**: the convolution of single-mode shapers (Singer & Seering 1990, Sec. 4):
   V of the product is the product of the V's, so every mode's condition holds;
 * **band cascade** (:func:`band_shaper`): single-mode shapers at several frequencies spread
-  over a frequency band, convolved, until V <= a target over the whole band (for a band the
+  over a frequency band, convolved, until R <= a target over the whole band (for a band the
   design frequency moves through: a slew along which the mode changes, or a calibration's
   spread).
 """
@@ -37,11 +40,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.optimize
 
 from ..model.validation import choice, integer, number
 
-__all__ = ["Shaper", "zv", "zvd", "ei", "convolve", "residual", "single_mode", "band_shaper", "SHAPERS",
-           "DEFAULT_VIBRATION_TOLERANCE", "MAX_CASCADE", "check_vibration_tolerance"]
+__all__ = ["Shaper", "zv", "zvd", "ei", "convolve", "residual", "relative_residual", "single_mode", "band_shaper",
+           "SHAPERS", "EI_REFERENCES", "DEFAULT_VIBRATION_TOLERANCE", "MAX_CASCADE", "check_vibration_tolerance"]
 
 #: Single-mode shaper kinds.
 SHAPERS = ("zv", "zvd", "ei")
@@ -71,6 +75,10 @@ class Shaper:
     def residual(self, omega, zeta: float = 0.0) -> np.ndarray:
         """V at frequencies ``omega`` [rad/s] (array) and damping ratio ``zeta`` (:func:`residual`)."""
         return residual(self.times, self.amplitudes, omega, zeta)
+
+    def relative_residual(self, omega, zeta: float = 0.0) -> np.ndarray:
+        """R at ``omega`` [rad/s]: the residual against the unshaped move's (:func:`relative_residual`)."""
+        return relative_residual(self.times, self.amplitudes, omega, zeta)
 
     def to_dict(self) -> dict:
         return {"times_s": [float(t) for t in self.times], "amplitudes": [float(a) for a in self.amplitudes],
@@ -116,69 +124,75 @@ def zvd(omega: float, zeta: float = 0.0) -> Shaper:
                   (("zvd", omega, zeta),))
 
 
-def _ei_conditions(a1, a3, t2, t3, omega, zeta, vtol):
-    """(V - V_tol, dV/domega * omega) of the EI impulses [a1, 1 - a1 - a3, a3] at [0, t2, t3]."""
-    t = np.array([0.0, t2, t3])
-    a = np.array([a1, 1.0 - a1 - a3, a3])
-    v = residual(t, a, omega, zeta)[0]
-    h = 1e-6 * omega
-    dv = (residual(t, a, omega + h, zeta)[0] - residual(t, a, omega - h, zeta)[0]) / (2 * h) * omega
-    return np.array([v - vtol, dv])
+def relative_residual(times, amplitudes, omega, zeta: float = 0.0) -> np.ndarray:
+    """Residual vibration of the impulses at ``omega`` (array) [rad/s] relative to that of the
+    unshaped command *at the same time* after the last impulse (the measure of issue 20's
+    acceptance: both moves' residual over one window after the shaped move):
+
+        R = |sum_i A_i exp(-lambda t_i)| = V exp(zeta omega t_n),  lambda = -zeta omega + i omega_d.
+
+    Singer and Seering's V compares with a unit impulse at t_n instead, so it credits the shaper
+    with the mode's decay during its own delay: for zeta 0.185 and t_n one damped period R = 3.2 V."""
+    return residual(times, amplitudes, omega, zeta) * np.exp(zeta * np.atleast_1d(np.asarray(omega, float))
+                                                             * float(np.asarray(times, float)[-1]))
 
 
-def _ei_newton(x, t2, Td, omega, zeta, V):
-    """Damped Newton on the EI amplitudes (a1, a3), times kept: V = V_tol, dV/domega = 0."""
-    f = _ei_conditions(x[0], x[1], t2, Td, omega, zeta, V)
-    for _ in range(60):
-        if np.max(np.abs(f)) < 1e-12:
-            break
-        J = np.empty((2, 2))
-        for k in range(2):
-            d = np.zeros(2)
-            d[k] = 1e-7
-            J[:, k] = (_ei_conditions(*(x + d), t2, Td, omega, zeta, V) - f) / 1e-7
-        try:
-            dx = np.linalg.solve(J, f)
-        except np.linalg.LinAlgError:
-            break
-        lam = 1.0
-        while lam > 1e-4:
-            xn = x - lam * dx
-            fn = _ei_conditions(xn[0], xn[1], t2, Td, omega, zeta, V)
-            if np.max(np.abs(fn)) < np.max(np.abs(f)):
-                x, f = xn, fn
-                break
-            lam /= 2
-        else:
-            break
-    return x, f
+#: EI references: 'unshaped' (V_tol bounds :func:`relative_residual`) or 'impulse' (V_tol bounds
+#: Singer and Seering's V, Singhose's damped EI).
+EI_REFERENCES = ("unshaped", "impulse")
 
 
-def ei(omega: float, zeta: float = 0.0, vtol: float = DEFAULT_VIBRATION_TOLERANCE) -> Shaper:
-    """EI shaper of one mode with vibration tolerance ``vtol`` in (0, 1) (module docstring)."""
-    omega, zeta, wd = _mode(omega, zeta)
-    V = check_vibration_tolerance(vtol)
-    Td = 2.0 * math.pi / wd
+def _ei_equations(x, omega, zeta, vtol, Td, delayed):
+    """EI conditions of x = (A_1, A_3, t_2 / T_d, t_3 / T_d, omega_lo / omega, omega_hi / omega):
+    the residual (R, or V with ``delayed``) equals V_tol with zero slope at ``omega``, and the
+    impulses cancel at omega_lo and omega_hi (Re, Im of sum_i A_i exp(-lambda t_i) = 0)."""
+    a = np.array([x[0], 1.0 - x[0] - x[1], x[1]])
+    t = np.array([0.0, x[2], x[3]]) * Td
+    mu = -zeta + 1j * math.sqrt(1.0 - zeta * zeta)                   # lambda = mu omega
+    ref = t[2] if delayed else 0.0
+    c = np.sum(a * np.exp(-mu * omega * (t - ref)))
+    dc = np.sum(a * -mu * (t - ref) * np.exp(-mu * omega * (t - ref)))
+    lo, hi = (np.sum(a * np.exp(-mu * omega * r * t)) for r in x[4:])
+    return np.array([abs(c) - vtol, omega * np.real(np.conj(c) * dc) / abs(c), lo.real, lo.imag, hi.real, hi.imag])
+
+
+def _ei_starts(zeta, V):
+    """Starting points of the EI solve: Singhose's damped fits (2009, Table 1; zeta <= 0.3, V <= 0.15),
+    then the undamped EI weighted as ZVD's, with the undamped zeros cos(pi r) = -(1 - V)/(1 + V)."""
     z = zeta
-    # Singhose (2009), Table 1: curve fits of the damped EI shaper
+    r = math.acos(-(1.0 - V) / (1.0 + V)) / math.pi
     a1 = 0.24968 + 0.24961 * V + 0.80008 * z + 1.23328 * V * z + 0.49599 * z**2 + 3.17316 * V * z**2
     a3 = 0.25149 + 0.21474 * V - 0.83249 * z + 1.41498 * V * z + 0.85181 * z**2 - 4.90094 * V * z**2
     t2 = (0.49990 + 0.46159 * V * z + 4.26169 * V * z**2 + 1.75113 * V * z**3 + 8.57843 * V**2 * z
-          - 108.644 * V**2 * z**2 + 336.989 * V**2 * z**3) * Td
+          - 108.644 * V**2 * z**2 + 336.989 * V**2 * z**3)
     K = math.exp(-zeta * math.pi / math.sqrt(1.0 - zeta * zeta))
-    w = np.array([(1 + V) / 4, (1 - V) / 2 * K, (1 + V) / 4 * K * K])        # the undamped form weighted
-    starts = [(w[0] / w.sum(), w[2] / w.sum(), Td / 2)]                          # as ZVD's
-    if z <= 0.3 and V <= 0.15 and 0 < a1 and 0 < a3 and a1 + a3 < 1 and 0 < t2 < Td:
-        starts.insert(0, (a1, a3, t2))
-    for a1, a3, t2 in starts:
-        x, f = _ei_newton(np.array([a1, a3]), t2, Td, omega, zeta, V)
+    w = np.array([(1 + V) / 4, (1 - V) / 2 * K, (1 + V) / 4 * K * K])
+    return [(a1, a3, t2, 1.0, r, 2.0 - r), (w[0] / w.sum(), w[2] / w.sum(), 0.5, 1.0, r, 2.0 - r)]
+
+
+def ei(omega: float, zeta: float = 0.0, vtol: float = DEFAULT_VIBRATION_TOLERANCE,
+       relative_to: str = "unshaped") -> Shaper:
+    """EI shaper of one mode with vibration tolerance ``vtol`` in (0, 1): three impulses whose
+    residual equals V_tol with zero slope at ``omega`` and vanishes at one frequency on either side
+    (module docstring), solved for all four unknowns (A_1, A_3, t_2, t_3) and the two zeros.
+    ``relative_to``: 'unshaped' (default), V_tol bounds :func:`relative_residual`, the residual
+    against the unshaped move's at the same time; 'impulse': Singer and Seering's V (Singhose's
+    EI).  Both are Singhose's undamped EI at zeta = 0."""
+    omega, zeta, wd = _mode(omega, zeta)
+    V = check_vibration_tolerance(vtol)
+    choice("EI relative_to", relative_to, EI_REFERENCES)
+    Td = 2.0 * math.pi / wd
+    delayed = relative_to == "impulse"
+    for x0 in _ei_starts(zeta, V * (1.0 if delayed else math.exp(-zeta * omega * Td))):
+        sol = scipy.optimize.least_squares(_ei_equations, x0, args=(omega, zeta, V, Td, delayed),
+                                           xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        x, f = sol.x, sol.fun
         a = np.array([x[0], 1.0 - x[0] - x[1], x[1]])
-        if np.max(np.abs(f)) <= 1e-8 and np.all(a > 0):
-            break
-    else:
-        raise ValueError(f"vibration tolerance V = {V:g} with zeta = {zeta:g}: no EI shaper with positive "
-                         f"impulses found (conditions off by {np.max(np.abs(f)):.1e}); choose a smaller V or ZVD")
-    return Shaper(np.array([0.0, t2, Td]), a, (("ei", omega, zeta),))
+        if (np.max(np.abs(f)) <= 1e-10 and np.all(a > 0) and 0.0 < x[2] < x[3]
+                and 0.0 < x[4] < 1.0 < x[5]):
+            return Shaper(np.array([0.0, x[2], x[3]]) * Td, a, (("ei", omega, zeta),))
+    raise ValueError(f"vibration tolerance V = {V:g} with zeta = {zeta:g}: no EI shaper with positive "
+                     f"impulses found (conditions off by {np.max(np.abs(f)):.1e}); choose a smaller V or ZVD")
 
 
 def single_mode(kind: str, omega: float, zeta: float = 0.0, vtol: float = DEFAULT_VIBRATION_TOLERANCE) -> Shaper:
@@ -212,7 +226,7 @@ def band_shaper(kind: str, omega_lo: float, omega_hi: float, zeta: float = 0.0,
                 samples: int = 64) -> Shaper:
     """The shortest cascade of ``kind`` shapers at n = 1, 2, ... frequencies spread evenly over
     [omega_lo, omega_hi] [rad/s] (n = 1: the band's centre; n > 1: the band's ends and between)
-    whose residual V is <= ``target`` at ``samples`` frequencies across the band; ValueError
+    whose residual R (:func:`relative_residual`) is <= ``target`` at ``samples`` frequencies across the band; ValueError
     naming the band if MAX_CASCADE do not reach it.  ``vtol``: EI's tolerance (default
     ``target``)."""
     choice("shaper", kind, SHAPERS)
@@ -230,10 +244,10 @@ def band_shaper(kind: str, omega_lo: float, omega_hi: float, zeta: float = 0.0,
             step = (hi - lo) / n
             freqs = list(np.linspace(lo + step / 2, hi - step / 2, n))
         s = convolve(*[single_mode(kind, w, zeta, vtol) for w in freqs])
-        worst = float(s.residual(grid, zeta).max())
+        worst = float(s.relative_residual(grid, zeta).max())
         if best is None or worst < best[1]:
             best = (s, worst)
         if worst <= target or hi == lo:
             return s
     raise ValueError(f"frequency band [{lo:.4g}, {hi:.4g}] rad/s: {MAX_CASCADE} {kind} shapers leave "
-                     f"V = {best[1]:.3g} > {target:g}; widen the vibration tolerance or use ei")
+                     f"R = {best[1]:.3g} > {target:g}; widen the vibration tolerance or use ei")
