@@ -272,6 +272,23 @@ def test_large_angle_slew_needs_the_path_band():
     assert ratios["fixed zv at start"] > 3 * ratios["path auto"]
 
 
+def test_large_wrist_torque_slew_is_kept_quiet_by_ei():
+    """Free base, wrist, the 12th random configuration with 2000 N m (16.3 deg planned, 18.0 done):
+    mode 1 0.691 -> 0.727 rad/s and its modal force -32 % along the path.  The ZV that 'auto' picks
+    (R <= 3.6 % over the planned band) leaves 0.143; EI over the band keeps <= 5 % (docs/shaping.md)."""
+    arm = _released(2, "free", CASES[11][3])
+    profile, t_move = SmoothBangBang(2000.0, 10.0), 20.0
+    slew = planned_slew_deg(arm, 2, "effort", profile, t_move)
+    ratios = {}
+    for kind in ("auto", "ei"):
+        d = design_shaper(arm, 2, kind, "effort", 3, slew_deg=slew)
+        un, sh = _compare(arm, 2, "effort", profile, t_move, d)
+        ratios[kind] = (sh / un, d.added_time)
+    print(f"\nLARGE wrist free torque 2000 N m, slew {slew:.2f} deg planned: "
+          + ", ".join(f"{k} {r:.4f} (+{t:.2f} s)" for k, (r, t) in ratios.items()))
+    assert ratios["ei"][0] <= 0.05
+
+
 def _calibration(rel_sigma):
     """A calibration report (schema srms.calibration/1) of link 2's EI with ``rel_sigma``."""
     ei2 = ARM.values["link2.flexural_rigidity"]
