@@ -11,13 +11,19 @@ Residual: RMS of |payload deflection| over two periods of the lowest mode (elbow
 configuration's) after the longest of the moves, the same window for every run, over the
 unshaped run's.  Cases of docs/shaping.md: the large-angle elbow slew (1-0-1 fixed, 30 -> 70 deg,
 2 x 30 s) and the large wrist torque slew (free base, 2000 N m, 2 x 10 s).  About 1 min.
+Last, for the wrist's ZV: the same ratio from the *linear* time-varying model along the simulated
+path, M(theta(t)) q'' + K(theta(t)) q = b tau(t) (the reduced model linearised about rest every
+0.5 deg, ``ReducedModel.linearise``: no velocity terms), stepped exactly for tau held over 0.02 s,
+frozen at the start or following the run's joint angle.
 Run: ``python bench/bench_segmentwise_shaping.py``.
 """
 import numpy as np
+import scipy.linalg
 
 import srms_core
 from srms_core.reduced.profiles import Profile, SmoothBangBang
 from srms_core.shaping.design import design_shaper, planned_slew_deg
+from srms_core.shaping.participation import reduced_model
 from srms_core.shaping.profile import ShapedProfile
 from srms_core.sim.scenarios import run
 from srms_core.sim.simulator import Simulator
@@ -51,13 +57,47 @@ class Halves(Profile):
         return max(p.extreme() for p in self.parts)
 
 
-def residual(arm, j, profile, t0, window):
+def residual(arm, j, profile, t0, window, history=False):
     sim = Simulator(arm)
     sim.set_profile(j, "effort", profile)
     ser = run(sim, t0 + window, 0.25)
     d = np.linalg.norm(ser["tip_deflection"], axis=1)
     sel = ser.t >= t0 - 1e-9
-    return float(np.sqrt(np.mean(d[sel] ** 2)))
+    rms = float(np.sqrt(np.mean(d[sel] ** 2)))
+    return (rms, ser.t, ser["theta"][:, j]) if history else rms
+
+
+def linear_time_varying(arm, j, profile, t, theta_j, t_end, frozen, dt=0.02):
+    """(t, |payload deflection|) [s, m] of x' = A(theta_j) x + B tau, y = C x: the reduced model
+    linearised every 0.5 deg of joint ``j``, at the run's angle ``theta_j(t)`` [rad] (``frozen``:
+    the start's), tau = ``profile`` held over each step ``dt`` [s], stepped by the matrix exponential."""
+    m = reduced_model(arm)
+    n, tj = m.nq, m.layout.theta[j]
+    idx = np.concatenate([m.layout.eta1, m.layout.eta2])
+    lo, hi = np.degrees(theta_j.min()) - 1.0, np.degrees(theta_j.max()) + 1.0
+    grid = np.arange(lo, hi + 0.5, 0.5)
+    mats = []
+    for a in grid:
+        th = np.radians(arm.theta_deg)
+        th[j] = np.radians(a)
+        K, M = m.linearise(th)
+        Mi = np.linalg.inv(M)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Mi @ K, np.zeros((n, n))]])
+        G = np.zeros((2 * n + 1, 2 * n + 1))
+        G[:2 * n, :2 * n], G[n:2 * n, -1] = A, Mi[:, tj]
+        C = np.zeros((2, 2 * n))
+        C[:, idx] = m.point_jacobian(m.q_reference(th), "G")[:, idx]
+        mats.append((G, C))
+    x, ts, y = np.zeros(2 * n), np.arange(0.0, t_end + 1e-9, dt), []
+    for tk in ts[:-1]:
+        a = np.degrees(theta_j[0] if frozen else np.interp(tk + dt / 2, t, theta_j))
+        i = int(np.clip(np.searchsorted(grid, a) - 1, 0, len(grid) - 2))
+        w = (a - grid[i]) / (grid[i + 1] - grid[i])
+        G = (1 - w) * mats[i][0] + w * mats[i + 1][0]
+        E = scipy.linalg.expm(G * dt)
+        x = E[:2 * n, :2 * n] @ x + E[:2 * n, -1] * profile(tk + dt / 2)
+        y.append(np.linalg.norm(((1 - w) * mats[i][1] + w * mats[i + 1][1]) @ x))
+    return ts[1:], np.array(y)
 
 
 def compare(label, arm, j, profile, t_half, kinds, period_scale=1.0):
@@ -91,7 +131,19 @@ def main():
     torque = 2000.0 * 40.0 / planned_slew_deg(elbow, 1, "effort", SmoothBangBang(2000.0, 30.0), 60.0)
     compare("elbow 1-0-1 fixed 30 -> 70 deg", elbow, 1, SmoothBangBang(torque, 30.0), 30.0, ("zv", "ei"), 1.35)
     wrist = arm0.with_configuration(locked=[True, True, False], base="free", theta_deg=(103.9, 35.0, 36.7))
-    compare("wrist free 2000 N m", wrist, 2, SmoothBangBang(2000.0, 10.0), 10.0, ("zv", "zvd", "ei"))
+    profile = SmoothBangBang(2000.0, 10.0)
+    compare("wrist free 2000 N m", wrist, 2, profile, 10.0, ("zv", "zvd", "ei"))
+    d = design_shaper(wrist, 2, "zv", "effort", 3, slew_deg=planned_slew_deg(wrist, 2, "effort", profile, 20.0))
+    t0, window = 20.0 + d.added_time, 2.0 * d.lowest_period
+    runs = [residual(wrist, 2, p, t0, window, history=True) for p in (profile, ShapedProfile(profile, d.shaper))]
+    line = f"  zv   its own window from {t0:.2f} s: simulator {runs[1][0] / runs[0][0]:.4f}"
+    for frozen in (True, False):
+        r = []
+        for p, (_, t, th) in zip((profile, ShapedProfile(profile, d.shaper)), runs):
+            ts, y = linear_time_varying(wrist, 2, p, t, th, t0 + window, frozen)
+            r.append(np.sqrt(np.mean(y[ts >= t0 - 1e-9] ** 2)))
+        line += f", linear {'frozen at the start' if frozen else 'along the path'} {r[1] / r[0]:.4f}"
+    print(line)
 
 
 if __name__ == "__main__":
