@@ -9,7 +9,11 @@
    (VmRSS) every 10 s, commands obeyed, joint_states rate and the share of late
    periods (goal <= 1 %).
 
-Run: ``python bench/bench_ros.py [--calls N] [--stream-seconds S] [--skip-sim]``.
+4. ``srms-query frequencies`` as a user runs it (a new process per call, the modal node
+   already up): wall time per call, median (goal <= 0.5 s on an idle machine), against the
+   floor of a process that only starts rclpy, creates a node and shuts down.
+
+Run: ``python bench/bench_ros.py [--calls N] [--stream-seconds S] [--skip-sim] [--query-calls N]``.
 """
 from __future__ import annotations
 
@@ -139,6 +143,39 @@ def bench_services(node, executor, n_calls):
         _stop(empty)
 
 
+FLOOR = ("import rclpy; rclpy.init(); n = rclpy.create_node('bench_floor'); "
+         "n.destroy_node(); rclpy.try_shutdown()")
+
+
+def _wall(argv):
+    t = time.perf_counter()
+    done = subprocess.run(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=dict(os.environ), timeout=60)
+    return time.perf_counter() - t, done
+
+
+def bench_query(n_calls):
+    """Item 4: whole-process srms-query calls, alternated with the rclpy floor process."""
+    modal = _start(_script("srms_modal_node", "srms_modal_ros.modal_node"))
+    query = _script("srms-query", "srms_modal_ros.query") + ["frequencies"]
+    try:
+        _wall(query)  # the first call waits for the node's start-up and fills its cache
+        t_query, t_floor = [], []
+        for _ in range(n_calls):
+            dt, done = _wall(query)
+            if done.returncode != 0:
+                raise RuntimeError(f"srms-query failed: {done.stderr.decode()[-300:]}")
+            t_query.append(dt)
+            t_floor.append(_wall([sys.executable, "-c", FLOOR])[0])
+        mq, mf = statistics.median(t_query), statistics.median(t_floor)
+        print(f"[query] {n_calls} calls of `srms-query frequencies`, one process each, modal node up")
+        print(f"  srms-query  : median {mq:.3f} s  max {max(t_query):.3f} s  "
+              f"(goal <= 0.5 s idle: {'met' if mq <= 0.5 else 'NOT met'})")
+        print(f"  rclpy floor : median {mf:.3f} s  (python + rclpy init + one node + shutdown)", flush=True)
+        return {"srms_query_median_s": mq, "srms_query_max_s": max(t_query), "floor_median_s": mf}
+    finally:
+        _stop(modal)
+
+
 INTEGRATOR = []  # extra -p arguments for the simulator (--integrator, --rtol)
 
 
@@ -257,6 +294,7 @@ def main(argv=None):
     ap.add_argument("--stream-seconds", type=float, default=60.0)
     ap.add_argument("--skip-sim", action="store_true")
     ap.add_argument("--skip-services", action="store_true")
+    ap.add_argument("--query-calls", type=int, default=20, help="srms-query processes to time (0: skip)")
     ap.add_argument("--integrator", choices=("generalized-alpha", "reference"),
                     help="simulator integrator.method (default: the node's, generalized-alpha)")
     ap.add_argument("--rtol", type=float, help="simulator integrator.rtol (default: the node's, 1e-6)")
@@ -277,6 +315,8 @@ def main(argv=None):
     executor.add_node(node)
     try:
         figures = {} if args.skip_services else {"services": bench_services(node, executor, args.calls)}
+        if args.query_calls:
+            figures["query"] = bench_query(args.query_calls)
         if INTEGRATOR:
             print(f"[sim] simulator options: {' '.join(INTEGRATOR[1::2])}")
         if not args.skip_sim:
