@@ -291,3 +291,17 @@ def test_report_warns_when_figures_are_skipped(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(figures, "available", lambda: True)
     assert cli.main(["report", "--output", str(tmp_path)]) == 0
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("args,name", [
+    (["--shaper-modes", "0"], "--shaper-modes must"),
+    (["--shaper-modes", "41"], "--shaper-modes must"),
+    (["--vibration-tolerance", "1.5"], "--vibration-tolerance must"),
+    (["--vibration-tolerance", "0"], "--vibration-tolerance must"),
+])
+def test_simulate_shaper_options_are_named_as_the_user_typed_them(args, name):
+    """simulate --shaper's own options are named in the error (the design's --modes / "vibration
+    tolerance V" are shape's and the core's names)."""
+    rc, _, err = run("simulate", "--shaper", "zvd", "--rate", "1:0.001:20", "--duration", "40", *args)
+    lines = err.strip().splitlines()
+    assert rc == 2 and len(lines) == 1 and name in lines[0], err

@@ -296,7 +296,7 @@ def test_simulate_shaper_cli():
     (["--joints", "1-1-1", "--joint", "2"], "--joint 2 is locked"),
     (["--joints", "1-0-1", "--joint", "2", "--theta-deg", "90", "0", "90", "--drive", "effort", "--modes", "1"],
      "rigid-body/mechanism motion"),
-    (["--joints", "1-0-1", "--joint", "2", "--shaper", "ei", "--vibration-tolerance", "1.5"], "vibration tolerance V"),
+    (["--joints", "1-0-1", "--joint", "2", "--shaper", "ei", "--vibration-tolerance", "1.5"], "--vibration-tolerance must"),
     (["--joints", "1-0-1", "--joint", "2", "--from-calibration", "srms_core/data/default.yaml"],
      "not a calibration report"),
 ])

@@ -19,7 +19,7 @@ from ..reduced.profiles import SmoothBangBang, StepBangBang, Table
 from ..shaping.design import KINDS, MAX_SPREAD, PARTICIPATION_TOL, design_shaper, planned_slew_deg
 from ..shaping.participation import SHAPED_DRIVES, mode_participation
 from ..shaping.profile import ShapedProfile, sample_profile
-from ..shaping.shapers import DEFAULT_VIBRATION_TOLERANCE, Shaper
+from ..shaping.shapers import DEFAULT_VIBRATION_TOLERANCE, Shaper, check_vibration_tolerance
 from ..sim.scenarios import JOINT_NAMES
 from ..studies.study_table import column_spec
 from ..studies.uncertainty import load_calibration
@@ -107,6 +107,7 @@ def shape_report(arm: ArmModel, joint: int, shaper: str = "auto", modes: int = 3
     j1 = integer("--joint", joint, 1, 3)
     choice("--shaper", shaper, KINDS)
     n_modes = integer("--modes", modes, 1, 40)
+    vibration_tolerance = check_vibration_tolerance(vibration_tolerance, "--vibration-tolerance")
     pdrive, prof, t_move = base_profile(j1, rate, bang_bang, smooth_bang_bang)
     if drive is not None:
         choice("--drive", drive, SHAPED_DRIVES)

@@ -13,9 +13,10 @@ import numpy as np
 
 from ..exact.certify import domain_warnings
 from ..model.arm import ArmModel
-from ..model.validation import number
+from ..model.validation import integer, number
 from ..reduced.profiles import SmoothBangBang, StepBangBang, Table, read_command_file
 from ..shaping.design import simulation_shaper
+from ..shaping.shapers import check_vibration_tolerance
 from ..sim.scenarios import JOINT_NAMES, MAX_DURATION, Series, released, residual_vibration, run
 from ..sim.settings import SimulatorSettings
 from ..sim.simulator import Simulator
@@ -176,6 +177,9 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
             raise ValueError("--shaper shapes one slew: give exactly one of --rate (without T_BRAKE_S), --bang-bang, "
                              "--smooth-bang-bang")
         js, mode, t_move = slews[0]
+        # the CLI's names (the design below names its own parameters)
+        shaper_modes = integer("--shaper-modes", shaper_modes, 1, 40)
+        vibration_tolerance = check_vibration_tolerance(vibration_tolerance, "--vibration-tolerance")
         shaped, shaping = simulation_shaper(sim.arm, js, mode, sim.drives.profile[js], t_move, shaper, shaper_modes,
                                             vibration_tolerance=vibration_tolerance, damping_ratio=sim.damping_ratio,
                                             max_frequency=sim.cutoff_frequency, drive_params=sim.drives.params)

@@ -78,9 +78,9 @@ class Shaper:
                 "designed": [{"kind": k, "omega_rad_s": float(w), "zeta": float(z)} for k, w, z in self.designed]}
 
 
-def check_vibration_tolerance(v) -> float:
-    """V_tol in (0, 1), or ValueError naming it."""
-    return number("vibration tolerance V", v, 0.0, 1.0, low_open=True, high_open=True, unit="1")
+def check_vibration_tolerance(v, name: str = "vibration tolerance V") -> float:
+    """V_tol in (0, 1), or ValueError naming it (``name``: as the caller's user knows it)."""
+    return number(name, v, 0.0, 1.0, low_open=True, high_open=True, unit="1")
 
 
 def _mode(omega, zeta):
