@@ -143,6 +143,12 @@ def test_bad_input_is_one_line_exit_2(tmp_path):
                            (("--samples", "2", "--range", "theta2_deg=0:10"), "--range theta2_deg: a configuration"),
                            (("--samples", "2", "--from-calibration", "params.json"),
                             "--from-calibration: calibration report params.json: not a calibration report"),
-                           (("--samples", "2"), "no parameter draws")]:
+                           (("--samples", "2"), "no parameter draws"),
+                           # shaper options answered once, before any configuration (two configurations
+                           # here: each row used to carry the error, exit 3)
+                           (("--samples", "2", "--range", RANGES[0], "--grid", "theta2_deg=0,10",
+                             "--shaper", "zvd", "--shaper-modes", "0"), "--shaper-modes must"),
+                           (("--samples", "2", "--range", RANGES[0], "--grid", "theta2_deg=0,10",
+                             "--shaper", "ei", "--vibration-tolerance", "1"), "--vibration-tolerance must")]:
         rc, out, err = run(*base, *args, cwd=tmp_path)
         assert rc == 2 and err.count("\n") == 1 and fragment in err, (args, err)

@@ -19,8 +19,9 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from ..model.arm import SPEC_BY_NAME, ArmModel, load_params
-from ..model.validation import integer, number
-from ..shaping.design import simulation_shaper
+from ..model.validation import choice, integer, number
+from ..shaping.design import KINDS, simulation_shaper
+from ..shaping.shapers import check_vibration_tolerance
 from ..sim.scenarios import released
 from ..sim.simulator import Simulator
 from ..studies.ensemble import (
@@ -192,6 +193,10 @@ def run_ensemble(configs: Study, samples: Mapping[str, np.ndarray], base: ArmMod
     drive, profile, t_move = base_profile(j1, rate, bang_bang, smooth_bang_bang)
     shared = MemberInput(sample_dt, dict(sim_options or {}))
     Simulator(released(base, [j1 - 1]), **shared.sim_options)  # bad options answered before any member
+    if shaper is not None:  # answered once, before any configuration, not as an error in each row
+        choice("--shaper", shaper, KINDS)
+        shaper_modes = integer("--shaper-modes", shaper_modes, 1, 40)
+        vibration_tolerance = check_vibration_tolerance(vibration_tolerance, "--vibration-tolerance")
     shaper_options = {"modes": shaper_modes, "vibration_tolerance": vibration_tolerance}
     study = product_study(configs, drawn)
     inputs = study.echo_columns
