@@ -11,6 +11,8 @@ SRMS_TEST_TIME_FACTOR (ros_helpers.py).
 """
 import os
 import random
+import subprocess
+import sys
 
 import pytest
 
@@ -22,21 +24,35 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
 
+#: The warm-up, run in this process and in one started as the nodes are (see warm_simulator_kernels).
+WARM_UP = """
+import numpy as np
+from srms_core import default_model
+from srms_modal_ros.rebuild import default_factory
+from srms_modal_ros.sim_support import SIM_PARAMS
+values = {p.name: p.default for p in SIM_PARAMS}
+arm = default_model().with_configuration(locked=(False, True, True))
+for adaptive in (True, False):
+    sim = default_factory(arm, values | {"integrator.adaptive": adaptive})
+    sim.set_commands([(0, "velocity", 0.01)], ramp=0.01)
+    sim.advance(0.05, sim.time + 0.01 * np.arange(1, 6))
+    sim.advance(0.01)
+"""
+
+
 @pytest.fixture(scope="session", autouse=True)
-def warm_simulator_kernels():
+def warm_simulator_kernels(tmp_path_factory):
     """Compile (or load) the simulator's numba kernels as the nodes use them: the default
-    node parameters, a rate command, samples read out in a batch, a fixed-step run."""
-    import numpy as np
-    from srms_core import default_model
-    from srms_modal_ros.rebuild import default_factory
-    from srms_modal_ros.sim_support import SIM_PARAMS
-    values = {p.name: p.default for p in SIM_PARAMS}
-    arm = default_model().with_configuration(locked=(False, True, True))
-    for adaptive in (True, False):
-        sim = default_factory(arm, values | {"integrator.adaptive": adaptive})
-        sim.set_commands([(0, "velocity", 0.01)], ramp=0.01)
-        sim.advance(0.05, sim.time + 0.01 * np.arange(1, 6))
-        sim.advance(0.01)
+    node parameters, a rate command, samples read out in a batch, a fixed-step run.
+
+    numba caches by source file, and under ``colcon test`` this process imports srms_core
+    from the source folder while the node processes import the installed copy (installed.py):
+    so the warm-up also runs in a child started like a node (no current folder on sys.path,
+    ``python -P``, the PYTHONPATH installed.py set). Without it the first node test compiled
+    for about 25 s, past its 20 s deadline (colcon check, loaded machine)."""
+    exec(WARM_UP, {})
+    subprocess.run([sys.executable, "-P", "-c", WARM_UP], cwd=tmp_path_factory.mktemp("warm"), env=os.environ.copy(),
+                   check=True, timeout=900, stdout=subprocess.DEVNULL)
 
 
 @pytest.fixture
