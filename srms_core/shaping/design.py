@@ -13,7 +13,12 @@
    damped frequency and damping ratio; a band, the shortest cascade of ``kind`` shapers that keeps
    V <= ``target`` over it (:func:`srms_core.shaping.shapers.band_shaper`).  ``kind='auto'``: the
    shortest of the ZV, ZVD and EI designs that meet ``target`` over the band (no band: ZV;
-   a few per cent of spread: ZVD or EI; wider: a cascade).  The modes' shapers are convolved.
+   a few per cent of spread: ZVD or EI; wider: a cascade).
+4. **Combination**: the modes' ZV / ZVD factors (single-mode shapers and the members of band
+   cascades) are solved together as one simultaneous train
+   (:func:`srms_core.shaping.multimode.simultaneous_shaper`; EI factors convolved with it),
+   kept if it is shorter than the convolution of the modes' shapers and keeps V <= ``target``
+   over every band; otherwise the convolution, with a warning saying why.
 """
 from __future__ import annotations
 
@@ -25,12 +30,13 @@ from ..model.arm import ArmModel
 from ..model.validation import choice, integer, number
 from ..modes.craig_bampton import DEFAULT_MAX_FREQUENCY
 from ..reduced.joints import DriveParams, check_joint
+from .multimode import MULTI_KINDS, simultaneous_shaper
 from .participation import mode_participation, reduced_model
 from .profile import ShapedProfile
 from .shapers import (DEFAULT_VIBRATION_TOLERANCE, SHAPERS, Shaper, band_shaper, check_vibration_tolerance,
                       convolve, single_mode)
 
-__all__ = ["ShaperDesign", "design_shaper", "planned_slew_deg", "simulation_shaper", "PARTICIPATION_TOL", "PATH_STEP_DEG", "KINDS", "MAX_SPREAD"]
+__all__ = ["ShaperDesign", "design_shaper", "combine_shapers", "BAND_SAMPLES", "planned_slew_deg", "simulation_shaper", "PARTICIPATION_TOL", "PATH_STEP_DEG", "KINDS", "MAX_SPREAD"]
 
 #: Shaper kinds of :func:`design_shaper`.
 KINDS = SHAPERS + ("auto",)
@@ -45,17 +51,20 @@ PARTICIPATION_TOL = 1e-3
 PATH_STEP_DEG = 5.0
 #: Largest relative frequency spread accepted (a band to 0 rad/s cannot be shaped).
 MAX_SPREAD = 0.5
+#: Frequencies across a band where a combined shaper's V is checked (as band_shaper's default).
+BAND_SAMPLES = 64
 
 
 @dataclass
 class ShaperDesign:
     """A designed shaper and what it covers.
 
-    shaper : Shaper (the convolution of the modes' shapers)
+    shaper : Shaper (the simultaneous train or the convolution of the modes' shapers)
     modes : list of dict, one per shaped mode: index (0-based among the vibration modes),
         omega / zeta / share at the start, band [lo, hi] [rad/s], kind, shaper (its dict)
     participation : list of dict, the vibration modes at the start (ModeParticipation.to_dict)
     joint (0..2), drive, kind (requested), vibration_tolerance, target, spread, slew_deg
+    combination : 'simultaneous' or 'convolution'; convolution_time : the convolution's duration [s]
     """
 
     shaper: Shaper
@@ -69,6 +78,8 @@ class ShaperDesign:
     spread: float
     slew_deg: float
     warnings: list = field(default_factory=list)
+    combination: str = "convolution"
+    convolution_time: float = 0.0
 
     @property
     def added_time(self) -> float:
@@ -154,8 +165,37 @@ def design_shaper(arm: ArmModel, joint: int, kind: str = "auto", drive: str = "v
         raise ValueError(f"joint {j + 1} ({drive} drive) in {arm.joints_label}: no vibration mode among the first "
                          f"{n_modes} has a participation >= {PARTICIPATION_TOL:g} (modes: {first}); the drive "
                          f"excites only rigid-body/mechanism motion: nothing to shape")
-    return ShaperDesign(convolve(*shapers), shaped, [p.to_dict() for p in start], j, drive, kind, vtol, target,
-                        spread, slew_deg)
+    combined, how, notes = combine_shapers(shapers, shaped, target)
+    return ShaperDesign(combined, shaped, [p.to_dict() for p in start], j, drive, kind, vtol, target,
+                        spread, slew_deg, notes, how, convolve(*shapers).duration)
+
+
+def combine_shapers(shapers, modes, target: float = DEFAULT_VIBRATION_TOLERANCE):
+    """(Shaper, 'simultaneous' or 'convolution', warnings) of the modes' ``shapers`` (step 4 of
+    the module docstring); ``modes``: dicts with ``band_rad_s``, ``zeta``, ``omega_rad_s``."""
+    conv = convolve(*shapers)
+    is_linear = [all(k in MULTI_KINDS for k, _, _ in s.designed) for s in shapers]
+    linear = [s for s, lin in zip(shapers, is_linear) if lin]
+    others = [s for s, lin in zip(shapers, is_linear) if not lin]
+    factors = tuple(f for s in linear for f in s.designed)
+    if len(factors) < 2:
+        return conv, "convolution", []
+    r = simultaneous_shaper(factors)
+    if not r.simultaneous:
+        return conv, "convolution", [f"multi-mode shaper: {r.note}"]
+    out = convolve(r.shaper, *others) if others else r.shaper
+    for k, m in enumerate(modes):
+        lo, hi = m["band_rad_s"]
+        if hi > lo:
+            worst = float(out.residual(np.linspace(lo, hi, BAND_SAMPLES), m["zeta"]).max())
+            if worst > target + 1e-9:
+                return conv, "convolution", [
+                    f"multi-mode shaper: the simultaneous train ({out.duration:.4g} s) leaves V = {worst:.3g} > "
+                    f"{target:g} in mode {k + 1}'s band [{lo:.4g}, {hi:.4g}] rad/s; the convolution "
+                    f"({conv.duration:.4g} s) is used"]
+    if out.duration >= conv.duration:
+        return conv, "convolution", []
+    return out, "simultaneous", []
 
 
 def planned_slew_deg(arm: ArmModel, joint: int, drive: str, profile, t_end: float,
