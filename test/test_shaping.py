@@ -173,14 +173,21 @@ def test_shaped_slew_leaves_five_percent_of_the_residual(j, base, drive, theta):
     d = design_shaper(arm, j, "auto", drive, 3, slew_deg=slew)
     un, sh = _compare(arm, j, drive, profile, t_move, d)
     kinds = [m["kind"] for m in d.modes]
-    print(f"\nSLEW joint {j + 1} {base} {drive} theta {theta} slew {slew:.2f} deg: modes "
-          f"{[round(m['omega_rad_s'], 3) for m in d.modes]} {kinds} added {d.added_time:.2f} s "
-          f"(period {d.lowest_period:.2f} s) residual {un:.3e} -> {sh:.3e} m ratio {sh / un:.4f}")
-    assert sh <= 0.05 * un
     zv_d, zvd_d = (design_shaper(arm, j, k, drive, 3) for k in ("zv", "zvd"))
+    print(f"\nSLEW joint {j + 1} {base} {drive} theta {theta} slew {slew:.2f} deg: modes "
+          f"{[round(m['omega_rad_s'], 3) for m in d.modes]} {kinds} {d.combination} added {d.added_time:.2f} s "
+          f"(convolution {d.convolution_time:.2f} s, period {d.lowest_period:.2f} s) residual {un:.3e} -> "
+          f"{sh:.3e} m ratio {sh / un:.4f}; point ZV {zv_d.added_time:.2f} s (conv. {zv_d.convolution_time:.2f}) "
+          f"ZVD {zvd_d.added_time:.2f} s (conv. {zvd_d.convolution_time:.2f}, period {zvd_d.lowest_period:.2f})")
+    assert sh <= 0.05 * un
+    assert d.added_time <= d.lowest_period                          # issue 20's acceptance
+    assert d.combination == "simultaneous" or d.warnings            # a fallback is reported
+    # the point designs of several modes: one simultaneous train, shorter than the convolution; ZV
+    # within one lowest period, ZVD no shorter than it (the bound of test_multimode.py)
+    for e in (zv_d, zvd_d):
+        assert len(e.modes) == 1 or (e.combination == "simultaneous" and e.added_time < e.convolution_time)
     assert zv_d.added_time <= zv_d.lowest_period
-    higher = sum(2 * math.pi / (m["omega_rad_s"] * math.sqrt(1 - m["zeta"] ** 2)) for m in zvd_d.modes[1:])
-    assert zvd_d.added_time <= zvd_d.lowest_period + higher + 1e-9      # = the sum of the modes' periods
+    assert zvd_d.lowest_period * (1 - 1e-9) <= zvd_d.added_time
 
 
 @pytest.mark.parametrize("j,base,drive", [(0, "fixed", "velocity"), (2, "free", "effort")])

@@ -143,6 +143,8 @@ def shape_report(arm: ArmModel, joint: int, shaper: str = "auto", modes: int = 3
         "participation_tolerance": PARTICIPATION_TOL,
         "added_time_s": d.added_time,
         "lowest_shaped_period_s": d.lowest_period,
+        "combination": d.combination,
+        "convolution_time_s": d.convolution_time,
         "frequency_spread": spread_doc,
         "sensitivity": {"relative_frequency_error": [float(e) for e in SENSITIVITY_ERRORS], "modes": sens},
         "warnings": list(d.warnings),

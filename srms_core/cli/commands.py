@@ -200,7 +200,8 @@ def cmd_shape(args):
     lines.append(f"impulses ({len(rep['impulses']['times_s'])}): " + ", ".join(
         f"{a:.4f}@{t:.4g}s" for t, a in zip(rep["impulses"]["times_s"], rep["impulses"]["amplitudes"])))
     lines.append(f"added move time {rep['added_time_s']:.4g} s (lowest shaped damped period "
-                 f"{rep['lowest_shaped_period_s']:.4g} s)")
+                 f"{rep['lowest_shaped_period_s']:.4g} s; {rep['combination']} of the modes, the convolution "
+                 f"{rep['convolution_time_s']:.4g} s)")
     if args.output and args.output != "-":
         lines.append(f"shaped profile written to {args.output}")
     return "\n".join(lines + [f"warning: {w}" for w in rep["warnings"]])

@@ -236,4 +236,4 @@ def simulation_shaper(arm: ArmModel, joint: int, drive: str, profile, t_move: fl
         "shaper": kind, "joint": joint + 1, "drive": drive, "planned_slew_deg": slew,
         "vibration_tolerance": d.vibration_tolerance, "impulses": d.shaper.to_dict(),
         "modes_shaped": [{k: m[k] for k in keys} for m in d.modes], "added_time_s": d.added_time,
-        "move_end_s": float(t_move + d.added_time)}
+        "combination": d.combination, "move_end_s": float(t_move + d.added_time), "warnings": list(d.warnings)}
