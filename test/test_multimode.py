@@ -14,8 +14,9 @@ import math
 import numpy as np
 import pytest
 
+from srms_core.shaping.design import combine_shapers
 from srms_core.shaping.multimode import lp_shaper, mode_conditions, simultaneous_shaper
-from srms_core.shaping.shapers import residual, zv, zvd
+from srms_core.shaping.shapers import band_shaper, convolve, residual, zv, zvd
 
 SEED, N_SETS = 2007, 40
 
@@ -112,3 +113,25 @@ def test_bad_modes_name_the_parameter():
         simultaneous_shaper([("zv", 1.0, 1.0), ("zv", 2.0, 0.0)])
     with pytest.raises(ValueError, match="omega of mode 2"):
         simultaneous_shaper([("zv", 1.0, 0.0), ("zv", -2.0, 0.0)])
+
+
+def test_band_constraints_keep_a_band_below_the_target():
+    """A ZVD band design over [5.4, 6.36] rad/s with a ZV at 0.649 rad/s (the elbow torque case of
+    test_shaping.py, undamped): the simultaneous train of the two zeros alone leaves V = 0.12 in
+    the band; with the LP's band inequalities it keeps V <= 5 % over the band (400 frequencies,
+    not the design's 64), still cancels 0.649 rad/s, and is shorter than the convolution."""
+    lo, hi, w2 = 5.4, 6.36, 0.649
+    band, point = band_shaper("zvd", lo, hi, 0.0, 0.05), zv(w2, 0.0)
+    modes = [{"band_rad_s": [lo, hi], "zeta": 0.0, "omega_rad_s": lo}, {"band_rad_s": [w2, w2], "zeta": 0.0,
+                                                                        "omega_rad_s": w2}]
+    grid = np.linspace(lo, hi, 400)
+    zeros_only = simultaneous_shaper(band.designed + point.designed).shaper
+    s, how, warnings = combine_shapers([band, point], modes, 0.05)
+    conv = convolve(band, point)
+    print(f"\nBAND zvd [{lo}, {hi}] + zv {w2}: zeros alone V {zeros_only.residual(grid).max():.4f}, with the band "
+          f"LP {s.residual(grid).max():.4f}, {s.duration:.3f} s against the convolution's {conv.duration:.3f} s")
+    assert zeros_only.residual(grid).max() > 0.10                 # 0.12: the zeros alone do not hold the band
+    assert how == "simultaneous" and not warnings
+    assert s.residual(grid).max() <= 0.05                         # 0.040 achieved (LP bound 0.8 x 5 %)
+    assert _direct_v(s.times, s.amplitudes, w2, 0.0) < 1e-13      # 1.1e-14 achieved
+    assert s.duration < conv.duration

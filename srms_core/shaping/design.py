@@ -36,7 +36,7 @@ from .profile import ShapedProfile
 from .shapers import (DEFAULT_VIBRATION_TOLERANCE, SHAPERS, Shaper, band_shaper, check_vibration_tolerance,
                       convolve, single_mode)
 
-__all__ = ["ShaperDesign", "design_shaper", "combine_shapers", "BAND_SAMPLES", "planned_slew_deg", "simulation_shaper", "PARTICIPATION_TOL", "PATH_STEP_DEG", "KINDS", "MAX_SPREAD"]
+__all__ = ["ShaperDesign", "design_shaper", "combine_shapers", "BAND_SAMPLES", "BAND_MARGIN", "planned_slew_deg", "simulation_shaper", "PARTICIPATION_TOL", "PATH_STEP_DEG", "KINDS", "MAX_SPREAD"]
 
 #: Shaper kinds of :func:`design_shaper`.
 KINDS = SHAPERS + ("auto",)
@@ -53,6 +53,8 @@ PATH_STEP_DEG = 5.0
 MAX_SPREAD = 0.5
 #: Frequencies across a band where a combined shaper's V is checked (as band_shaper's default).
 BAND_SAMPLES = 64
+#: The simultaneous LP's bound on V over a band, a fraction of the target (room for the polish).
+BAND_MARGIN = 0.8
 
 
 @dataclass
@@ -180,22 +182,23 @@ def combine_shapers(shapers, modes, target: float = DEFAULT_VIBRATION_TOLERANCE)
     factors = tuple(f for s in linear for f in s.designed)
     if len(factors) < 2:
         return conv, "convolution", []
-    r = simultaneous_shaper(factors)
-    if not r.simultaneous:
-        return conv, "convolution", [f"multi-mode shaper: {r.note}"]
-    out = convolve(r.shaper, *others) if others else r.shaper
-    for k, m in enumerate(modes):
-        lo, hi = m["band_rad_s"]
-        if hi > lo:
-            worst = float(out.residual(np.linspace(lo, hi, BAND_SAMPLES), m["zeta"]).max())
-            if worst > target + 1e-9:
-                return conv, "convolution", [
-                    f"multi-mode shaper: the simultaneous train ({out.duration:.4g} s) leaves V = {worst:.3g} > "
-                    f"{target:g} in mode {k + 1}'s band [{lo:.4g}, {hi:.4g}] rad/s; the convolution "
-                    f"({conv.duration:.4g} s) is used"]
-    if out.duration >= conv.duration:
-        return conv, "convolution", []
-    return out, "simultaneous", []
+    bands = [(np.linspace(*m["band_rad_s"], BAND_SAMPLES), m["zeta"]) for m in modes
+             if m["band_rad_s"][1] > m["band_rad_s"][0]]
+    # the zeros alone; if V exceeds the target in a band, the LP with V <= BAND_MARGIN target at 17,
+    # then at all 64, of the band's frequencies
+    rounds = [[]] + ([[(w[::step], z, BAND_MARGIN * target) for w, z in bands] for step in (4, 1)] if bands else [])
+    for lp_bands in rounds:
+        r = simultaneous_shaper(factors, bands=lp_bands)
+        if not r.simultaneous:
+            note = f"multi-mode shaper: {r.note}"
+            continue
+        out = convolve(r.shaper, *others) if others else r.shaper
+        worst = max([float(out.residual(w, z).max()) for w, z in bands] + [0.0])
+        if worst <= target + 1e-9:
+            return (out, "simultaneous", []) if out.duration < conv.duration else (conv, "convolution", [])
+        note = (f"multi-mode shaper: the simultaneous train ({out.duration:.4g} s) leaves V = {worst:.3g} > "
+                f"{target:g} in a mode's band")
+    return conv, "convolution", [f"{note}; the convolution ({conv.duration:.4g} s) is used"]
 
 
 def planned_slew_deg(arm: ArmModel, joint: int, drive: str, profile, t_end: float,

@@ -33,7 +33,8 @@ from ..model.validation import choice, number
 from .shapers import MERGE_TIME, Shaper, convolve, single_mode
 
 __all__ = ["MultiModeResult", "simultaneous_shaper", "mode_conditions", "duration_bound", "lp_shaper",
-           "MULTI_KINDS", "POLISH_TOL", "GRID_PER_PERIOD", "MAX_GRID", "BISECT_REL"]
+           "MULTI_KINDS", "POLISH_TOL", "GRID_PER_PERIOD", "MAX_GRID", "BISECT_REL",
+           "BAND_DIRECTIONS"]
 
 #: Kinds whose conditions are linear in the amplitudes.
 MULTI_KINDS = ("zv", "zvd")
@@ -43,8 +44,10 @@ POLISH_TOL = 1e-11
 GRID_PER_PERIOD = 24
 #: ... at most this many (the polish moves the times off the grid).
 MAX_GRID = 6000
-#: Bisection of D stops when the bracket is below this fraction of D (or one grid step).
+#: Bisection of D stops when the bracket is below this fraction of D.
 BISECT_REL = 1e-3
+#: Directions of the polygon that bounds V over a band.
+BAND_DIRECTIONS = 8
 
 
 @dataclass(frozen=True)
@@ -103,9 +106,23 @@ def mode_conditions(times, amplitudes, designed, D=None) -> np.ndarray:
     return rows @ np.asarray(amplitudes, float)
 
 
-def lp_shaper(designed, D: float, extra_times=(), merge: bool = True):
+def _band_rows(t, bands, D):
+    """Inequalities V <= vmax at each band frequency: Re(exp(-i phi_p) S) <= vmax cos(pi / P) for
+    P = BAND_DIRECTIONS directions phi_p (the regular P-gon inside the circle |S| = vmax)."""
+    phi = 2.0 * np.pi * np.arange(BAND_DIRECTIONS) / BAND_DIRECTIONS
+    rows, rhs = [], []
+    for omegas, zeta, vmax in bands:
+        for w in np.atleast_1d(omegas):
+            g = _rows(t, [("zv", float(w), zeta)], D)[0][0]
+            rows.append(np.cos(phi)[:, None] * g.real + np.sin(phi)[:, None] * g.imag)
+            rhs.append(np.full(BAND_DIRECTIONS, vmax * math.cos(math.pi / BAND_DIRECTIONS)))
+    return np.vstack(rows), np.concatenate(rhs)
+
+
+def lp_shaper(designed, D: float, extra_times=(), merge: bool = True, bands=()):
     """(times, amplitudes) of the LP on the grid over [0, D] (plus ``extra_times``), or None if
-    infeasible; ``merge``: grid neighbours merged into one impulse (amplitude-weighted time)."""
+    infeasible; ``merge``: grid neighbours merged into one impulse (amplitude-weighted time);
+    ``bands``: [(omegas [rad/s], zeta, vmax)], V <= vmax at those frequencies as well."""
     designed = _modes(designed)
     w_top = max(w * math.sqrt(1.0 - z * z) for _, w, z in designed)
     n = int(min(max(math.ceil(D * w_top / (2.0 * math.pi) * GRID_PER_PERIOD), 64), MAX_GRID))
@@ -116,7 +133,9 @@ def lp_shaper(designed, D: float, extra_times=(), merge: bool = True):
     b_eq = np.zeros(A_eq.shape[0])
     b_eq[0] = 1.0
     import scipy.optimize        # deferred (test/test_architecture.py DEFERRED: start-up time)
-    res = scipy.optimize.linprog(t / D, A_eq=A_eq, b_eq=b_eq, bounds=(0.0, None), method="highs")
+    A_ub, b_ub = _band_rows(t, bands, D) if bands else (None, None)
+    res = scipy.optimize.linprog(t / D, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=(0.0, None),
+                                 method="highs")
     if res.status != 0:
         return None
     keep = res.x > 1e-12
@@ -161,10 +180,12 @@ def _polish(times, amps, designed, D, iterations=40):
     return (t, a) if np.max(np.abs(F)) < POLISH_TOL else None
 
 
-def simultaneous_shaper(designed, max_duration: float | None = None) -> MultiModeResult:
+def simultaneous_shaper(designed, max_duration: float | None = None, bands=()) -> MultiModeResult:
     """The shortest simultaneous ZV/ZVD train for ``designed`` [(kind 'zv'/'zvd', omega
     [rad/s], zeta)] (a Shaper's ``designed``), D bisected up to ``max_duration`` [s] (default:
-    the convolution's duration); the convolution if that fails (``simultaneous`` False)."""
+    the convolution's duration); the convolution if that fails (``simultaneous`` False).
+    ``bands``: [(omegas, zeta, vmax)], also V <= vmax at those frequencies (on the LP's grid;
+    the polish keeps the equalities only, so check V after it)."""
     designed = _modes(designed)
     conv = convolve(*[single_mode(k, w, z) for k, w, z in designed])
     lo = duration_bound(designed)
@@ -179,24 +200,24 @@ def simultaneous_shaper(designed, max_duration: float | None = None) -> MultiMod
         return fallback("one mode: the single-mode shaper")
     if hi < lo * (1.0 - 1e-12):
         return fallback(f"max_duration {hi:.6g} s is below the shortest possible {lo:.6g} s")
-    best = lp_shaper(designed, hi, conv.times)
+    best = lp_shaper(designed, hi, conv.times, bands=bands)
     if best is None:
         return fallback(f"no simultaneous train within {hi:.6g} s (LP infeasible); the convolution")
     best_D = hi
-    first = lp_shaper(designed, lo, conv.times)
+    first = lp_shaper(designed, lo, conv.times, bands=bands)
     if first is not None:
         best, best_D = first, lo
     else:
         while hi - lo > BISECT_REL * hi:
             mid = 0.5 * (lo + hi)
-            got = lp_shaper(designed, mid, conv.times)
+            got = lp_shaper(designed, mid, conv.times, bands=bands)
             if got is None:
                 lo = mid
             else:
                 best, best_D, hi = got, mid, mid
     pol = _polish(*best, designed, best_D)
     if pol is None:          # polish the LP's own impulses, neighbours not merged
-        pol = _polish(*lp_shaper(designed, best_D, conv.times, merge=False), designed, best_D)
+        pol = _polish(*lp_shaper(designed, best_D, conv.times, merge=False, bands=bands), designed, best_D)
     if pol is None:
         return fallback(f"the LP train within {best_D:.6g} s did not polish to {POLISH_TOL:g}; the convolution")
     t, a = pol

@@ -24,8 +24,9 @@ With K = exp(-zeta pi / sqrt(1 - zeta^2)) and T_d = 2 pi / omega_d (the damped p
   years", Int. J. Precis. Eng. Manuf. 10 (2009), Table 1), polished here by Newton's method on
   the two conditions V(omega) = V_tol and dV/domega = 0 (amplitudes of the first and last
   impulse), so that they hold to 1e-10 at any zeta < 1 and V_tol in (0, 1);
-* **multi-mode**: the convolution of single-mode shapers (Singer & Seering 1990, Sec. 4):
-  V of the product is the product of the V's, so every mode's condition holds;
+* **convolution** (:func:`convolve`) of single-mode shapers (Singer & Seering 1990, Sec. 4):
+  V of the product is the product of the V's, so every mode's condition holds; it lasts the sum
+  of the shapers' durations (the shorter simultaneous train: :mod:`srms_core.shaping.multimode`);
 * **band cascade** (:func:`band_shaper`): single-mode shapers at several frequencies spread
   over a frequency band, convolved, until V <= a target over the whole band (for a band the
   design frequency moves through: a slew along which the mode changes, or a calibration's
