@@ -62,7 +62,7 @@ def test_the_shaper_works_in_the_reference(case):
              for k in ("best", "n1", "n2")}
     for k, r in ratio.items():
         assert r == pytest.approx(info[f"ratio_{k}"], rel=1e-12)
-    # achieved (extrapolated): 1.9e-7, 2.7e-3 (elbow step ZV), 4.5e-5 (free base); docs/shaping.md;
+    # achieved (extrapolated): 1.1e-6, 4.2e-3 (elbow step ZV), 4.5e-5 (free base); docs/shaping.md;
     # on each mesh alone too: the mesh and step corrections do not change the verdict
     assert all(r <= 0.05 for r in ratio.values()), ratio
 
@@ -77,7 +77,7 @@ def test_srms_agrees_with_the_reference(case, kind):
     r_ref, r_got = _residual(case, ref), _residual(case, got)
     print(f"\n{case} {kind}: history RMS error {rms:.2e} of the peak, residual srms {r_got:.3e} m, "
           f"reference {r_ref:.3e} m")
-    assert rms <= 0.01, rms      # achieved: <= 4.3e-3 (elbow step), <= 5.3e-4 (smooth)
+    assert rms <= 0.01, rms      # achieved: <= 4.2e-3 (elbow step), <= 5.6e-4 (smooth)
     if kind == "unshaped":
         assert r_got == pytest.approx(r_ref, rel=0.05)
     else:   # a residual that is a few % of the unshaped one: compared on the unshaped scale
