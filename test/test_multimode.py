@@ -135,3 +135,17 @@ def test_band_constraints_keep_a_band_below_the_target():
     assert s.residual(grid).max() <= 0.05                         # 0.040 achieved (LP bound 0.8 x 5 %)
     assert _direct_v(s.times, s.amplitudes, w2, 0.0) < 1e-13      # 1.1e-14 achieved
     assert s.duration < conv.duration
+
+
+def test_infeasible_within_the_maximum_falls_back_to_the_convolution_and_says_so():
+    """ZVD of 0.8 and 2.9 rad/s within one period of 0.8 rad/s: infeasible (the bound); the result
+    is the convolution, flagged and explained; ZV within the same period: feasible."""
+    modes = [(0.8, 0.05), (2.9, 0.1)]
+    period = _period(*modes[0])
+    r = simultaneous_shaper([("zvd", w, z) for w, z in modes], max_duration=period)
+    conv = convolve(zvd(*modes[0]), zvd(*modes[1]))
+    assert not r.simultaneous and "infeasible" in r.note
+    np.testing.assert_array_equal(r.shaper.times, conv.times)
+    assert r.conditions < 1e-12 and r.convolution_duration == pytest.approx(conv.duration)
+    ok = simultaneous_shaper([("zv", w, z) for w, z in modes], max_duration=period)
+    assert ok.simultaneous and ok.shaper.duration <= period
