@@ -188,13 +188,13 @@ def simultaneous_shaper(designed, max_duration: float | None = None, bands=()) -
     the polish keeps the equalities only, so check V after it)."""
     designed = _modes(designed)
     conv = convolve(*[single_mode(k, w, z) for k, w, z in designed])
-    lo = duration_bound(designed)
+    lo = bound = duration_bound(designed)          # lo moves up in the bisection, bound does not
     hi = conv.duration if max_duration is None else min(
         number("max_duration", max_duration, 0.0, 1e9, low_open=True, unit="s"), conv.duration)
 
     def fallback(note):
         c = np.abs(mode_conditions(conv.times, conv.amplitudes, designed)).max()
-        return MultiModeResult(conv, False, lo, conv.duration, float(c), note)
+        return MultiModeResult(conv, False, bound, conv.duration, float(c), note)
 
     if len(designed) == 1:
         return fallback("one mode: the single-mode shaper")
@@ -222,5 +222,5 @@ def simultaneous_shaper(designed, max_duration: float | None = None, bands=()) -
         return fallback(f"the LP train within {best_D:.6g} s did not polish to {POLISH_TOL:g}; the convolution")
     t, a = pol
     c = float(np.abs(mode_conditions(t, a, designed, best_D)).max())
-    return MultiModeResult(Shaper(t, a, tuple(designed)), True, duration_bound(designed), conv.duration, c,
+    return MultiModeResult(Shaper(t, a, tuple(designed)), True, bound, conv.duration, c,
                            f"simultaneous: {t[-1]:.6g} s against the convolution's {conv.duration:.6g} s")
