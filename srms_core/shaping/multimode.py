@@ -21,6 +21,11 @@ above, the convolution's duration (its impulse times are on the grid, so it is f
 The LP's impulses (grid neighbours merged) are then polished by Gauss-Newton (minimum-norm
 steps) on times and amplitudes until the conditions hold to :data:`POLISH_TOL`.  If the LP or
 the polish fails, the convolution is returned and the result says so.
+
+Bands (``bands``): V <= vmax at given frequencies, as the linear inequalities
+Re(exp(-i phi_p) S(omega)) <= vmax cos(pi / P) for P = :data:`BAND_DIRECTIONS` directions (the
+regular P-gon inside the circle of radius vmax; Singhose et al.'s LP formulation of
+insensitive shapers); the polish keeps only the equalities, so the caller checks V after it.
 """
 from __future__ import annotations
 
