@@ -207,38 +207,55 @@ def test_shaped_slew_leaves_five_percent_of_the_residual(j, base, drive, theta):
     d = design_shaper(arm, j, "auto", drive, 3, slew_deg=slew)
     un, sh = _compare(arm, j, drive, profile, t_move, d)
     kinds = [m["kind"] for m in d.modes]
-    print(f"\nSLEW joint {j + 1} {base} {drive} theta {theta} slew {slew:.2f} deg: modes "
-          f"{[round(m['omega_rad_s'], 3) for m in d.modes]} {kinds} added {d.added_time:.2f} s "
-          f"(period {d.lowest_period:.2f} s) residual {un:.3e} -> {sh:.3e} m ratio {sh / un:.4f}")
-    assert sh <= 0.05 * un
     zv_d, zvd_d = (design_shaper(arm, j, k, drive, 3) for k in ("zv", "zvd"))
+    print(f"\nSLEW joint {j + 1} {base} {drive} theta {theta} slew {slew:.2f} deg: modes "
+          f"{[round(m['omega_rad_s'], 3) for m in d.modes]} {kinds} {d.combination} added {d.added_time:.2f} s "
+          f"(convolution {d.convolution_time:.2f} s, period {d.lowest_period:.2f} s) residual {un:.3e} -> "
+          f"{sh:.3e} m ratio {sh / un:.4f}; point ZV {zv_d.added_time:.2f} s (conv. {zv_d.convolution_time:.2f}) "
+          f"ZVD {zvd_d.added_time:.2f} s (conv. {zvd_d.convolution_time:.2f}, period {zvd_d.lowest_period:.2f})")
+    assert sh <= 0.05 * un
+    assert d.added_time <= d.lowest_period                          # issue 20's acceptance
+    assert d.combination == "simultaneous" or d.warnings            # a fallback is reported
+    # the point designs of several modes: one simultaneous train, shorter than the convolution; ZV
+    # within one lowest period, ZVD no shorter than it (the bound of test_multimode.py)
+    for e in (zv_d, zvd_d):
+        assert len(e.modes) == 1 or (e.combination == "simultaneous" and e.added_time < e.convolution_time)
     assert zv_d.added_time <= zv_d.lowest_period
-    higher = sum(2 * math.pi / (m["omega_rad_s"] * math.sqrt(1 - m["zeta"] ** 2)) for m in zvd_d.modes[1:])
-    assert zvd_d.added_time <= zvd_d.lowest_period + higher + 1e-9      # = the sum of the modes' periods
+    assert zvd_d.lowest_period * (1 - 1e-9) <= zvd_d.added_time
 
 
 @pytest.mark.parametrize("j,base,drive", [(0, "fixed", "velocity"), (2, "free", "effort")])
 def test_ei_and_zvd_keep_ten_percent_on_an_arm_ten_percent_off(j, base, drive):
     """Designed on the nominal arm, run on the perturbed one.  The simulated ratio is checked against
-    the impulse train's own prediction at the perturbed arm's lowest pole, |sum_i A_i exp(-lambda t_i)|
-    (the residual against the unshaped move's at the same time; Singer's V times exp(zeta omega t_n))."""
+    the linear prediction from the impulse train: the unshaped run's window fitted by the perturbed
+    arm's first two poles lambda_k, each term times S_k = sum_i A_i exp(-lambda_k t_i) (the residual
+    against the unshaped move's at the same time, R = |S| = Singer's V exp(zeta omega t_n))."""
     arm = _released(j, base)
     pert, dp = _perturbed(arm), _perturbed_drives()
-    lowest = mode_participation(pert, j, drive, drive_params=dp)[0]
-    lam = _pole(lowest.omega, lowest.zeta)
+    lam = np.array([_pole(m.omega, m.zeta) for m in mode_participation(pert, j, drive, drive_params=dp)[:2]])
     profile, t_move = _slew(j, drive)
     ratios, predicted = {}, {}
     for kind in ("zv", "zvd", "ei"):
         d = design_shaper(arm, j, kind, drive, 3)
-        un, sh = _compare(arm, j, drive, profile, t_move, d, run_arm=pert, drive_params=dp)
-        ratios[kind] = sh / un
-        predicted[kind] = abs(np.sum(d.shaper.amplitudes * np.exp(-lam * d.shaper.times)))
-    print(f"\nROBUST joint {j + 1} {base} {drive}, arm 10 % stiffer in frequency: residual ratio (predicted at "
-          f"{lowest.omega:.4f} rad/s) " + ", ".join(f"{k} {v:.4f} ({predicted[k]:.4f})" for k, v in ratios.items()))
+        t0, window = t_move + d.added_time, 2.0 * d.lowest_period
+        un, sh = (_run(pert, j, drive, p, t0 + window, dp) for p in (profile, ShapedProfile(profile, d.shaper)))
+        ratios[kind] = _rms(sh, t0, window) / _rms(un, t0, window)
+        sel = (un.t >= t0 - 1e-9) & (un.t <= t0 + window + 1e-9)
+        basis = np.exp(np.outer(un.t[sel], lam))
+        fit = np.linalg.lstsq(np.hstack([basis.real, -basis.imag]), un["tip_deflection"][sel], rcond=None)[0]
+        coef = fit[:2] + 1j * fit[2:]                                  # y = Re(sum_k C_k exp(lambda_k t))
+        S = np.array([np.sum(d.shaper.amplitudes * np.exp(-x * d.shaper.times)) for x in lam])
+        shaped = (basis * S) @ coef
+        predicted[kind] = float(np.sqrt(np.mean(np.sum(shaped.real ** 2, axis=1))) / _rms(un, t0, window))
+    print(f"\nROBUST joint {j + 1} {base} {drive}, arm 10 % stiffer in frequency: residual ratio (predicted from "
+          f"the poles {np.round(abs(lam), 4)} rad/s) " + ", ".join(f"{k} {v:.4f} ({predicted[k]:.4f})"
+                                                           for k, v in ratios.items()))
     assert ratios["zvd"] <= 0.10 and ratios["ei"] <= 0.10
     assert ratios["zv"] > ratios["zvd"]
-    for k in ratios:                     # 19 % achieved (the higher modes and the window's RMS)
-        assert ratios[k] == pytest.approx(predicted[k], rel=0.2)
+    # the rate servo's slew is linear to 0.3 % (achieved); the free wrist's torque slew (4 deg) to 17 %,
+    # the path's and the velocity terms' share (docs/shaping.md, large wrist torque slew)
+    for k in ratios:
+        assert ratios[k] == pytest.approx(predicted[k], rel=0.01 if drive == "velocity" else 0.2)
 
 
 def test_large_angle_slew_needs_the_path_band():
@@ -352,7 +369,7 @@ def test_simulate_shaper_cli():
     (["--joints", "1-1-1", "--joint", "2"], "--joint 2 is locked"),
     (["--joints", "1-0-1", "--joint", "2", "--theta-deg", "90", "0", "90", "--drive", "effort", "--modes", "1"],
      "rigid-body/mechanism motion"),
-    (["--joints", "1-0-1", "--joint", "2", "--shaper", "ei", "--vibration-tolerance", "1.5"], "vibration tolerance V"),
+    (["--joints", "1-0-1", "--joint", "2", "--shaper", "ei", "--vibration-tolerance", "1.5"], "--vibration-tolerance must"),
     (["--joints", "1-0-1", "--joint", "2", "--from-calibration", "srms_core/data/default.yaml"],
      "not a calibration report"),
 ])

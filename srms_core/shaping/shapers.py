@@ -27,8 +27,9 @@ With K = exp(-zeta pi / sqrt(1 - zeta^2)) and T_d = 2 pi / omega_d (the damped p
   impulse at t_n and so credits a shaper with the mode's decay during its own delay (the rate
   servo's pole, zeta 0.185: R = 3.3 V after one period; Singhose's EI, ``relative_to='impulse'``,
   left 0.16 of the unshaped residual at V_tol = 0.05, docs/shaping.md);
-* **multi-mode**: the convolution of single-mode shapers (Singer & Seering 1990, Sec. 4):
-  V of the product is the product of the V's, so every mode's condition holds;
+* **convolution** (:func:`convolve`) of single-mode shapers (Singer & Seering 1990, Sec. 4):
+  V of the product is the product of the V's, so every mode's condition holds; it lasts the sum
+  of the shapers' durations (the shorter simultaneous train: :mod:`srms_core.shaping.multimode`);
 * **band cascade** (:func:`band_shaper`): single-mode shapers at several frequencies spread
   over a frequency band, convolved, until R <= a target over the whole band (for a band the
   design frequency moves through: a slew along which the mode changes, or a calibration's
@@ -86,9 +87,9 @@ class Shaper:
                 "designed": [{"kind": k, "omega_rad_s": float(w), "zeta": float(z)} for k, w, z in self.designed]}
 
 
-def check_vibration_tolerance(v) -> float:
-    """V_tol in (0, 1), or ValueError naming it."""
-    return number("vibration tolerance V", v, 0.0, 1.0, low_open=True, high_open=True, unit="1")
+def check_vibration_tolerance(v, name: str = "vibration tolerance V") -> float:
+    """V_tol in (0, 1), or ValueError naming it (``name``: as the caller's user knows it)."""
+    return number(name, v, 0.0, 1.0, low_open=True, high_open=True, unit="1")
 
 
 def _mode(omega, zeta):
