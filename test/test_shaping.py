@@ -292,7 +292,7 @@ def test_large_angle_slew_needs_the_path_band():
 def test_large_wrist_torque_slew_is_kept_quiet_by_ei():
     """Free base, wrist, the 12th random configuration with 2000 N m (16.3 deg planned, 18.0 done):
     mode 1 0.691 -> 0.727 rad/s and its modal force -32 % along the path.  The ZV that 'auto' picks
-    (R <= 3.6 % over the planned band) leaves 0.143; EI over the band keeps <= 5 % (docs/shaping.md)."""
+    (R <= 3.6 % over the planned band) leaves 0.142; EI over the band keeps <= 5 % (docs/shaping.md)."""
     arm = _released(2, "free", CASES[11][3])
     profile, t_move = SmoothBangBang(2000.0, 10.0), 20.0
     slew = planned_slew_deg(arm, 2, "effort", profile, t_move)
