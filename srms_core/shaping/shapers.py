@@ -26,7 +26,8 @@ With K = exp(-zeta pi / sqrt(1 - zeta^2)) and T_d = 2 pi / omega_d (the damped p
   the residual against the *unshaped move's at the same time*: Singer's V compares with an
   impulse at t_n and so credits a shaper with the mode's decay during its own delay (the rate
   servo's pole, zeta 0.185: R = 3.3 V after one period; Singhose's EI, ``relative_to='impulse'``,
-  left 0.16 of the unshaped residual at V_tol = 0.05, docs/shaping.md);
+  leaves 0.148 of the unshaped residual on that arm 10 % off at V_tol = 0.05, the R-held EI 0.004,
+  docs/shaping.md);
 * **convolution** (:func:`convolve`) of single-mode shapers (Singer & Seering 1990, Sec. 4):
   V of the product is the product of the V's, so every mode's condition holds; it lasts the sum
   of the shapers' durations (the shorter simultaneous train: :mod:`srms_core.shaping.multimode`);
@@ -133,7 +134,7 @@ def relative_residual(times, amplitudes, omega, zeta: float = 0.0) -> np.ndarray
         R = |sum_i A_i exp(-lambda t_i)| = V exp(zeta omega t_n),  lambda = -zeta omega + i omega_d.
 
     Singer and Seering's V compares with a unit impulse at t_n instead, so it credits the shaper
-    with the mode's decay during its own delay: for zeta 0.185 and t_n one damped period R = 3.2 V."""
+    with the mode's decay during its own delay: for zeta 0.185 and t_n one damped period R = 3.3 V."""
     return residual(times, amplitudes, omega, zeta) * np.exp(zeta * np.atleast_1d(np.asarray(omega, float))
                                                              * float(np.asarray(times, float)[-1]))
 
