@@ -36,6 +36,8 @@ setup(
         # path gives the same results, bench/bench_simulate.py measures the gain)
         "fast": ["numba"],
         "scale": ["dask[distributed]"],  # sweep --scheduler processes|ADDRESS
+        # bench/bench_exudyn.py only: the flexible-multibody code srms is timed against
+        "bench": ["exudyn==1.13.6"],
     },
     zip_safe=True,
     maintainer="srms developers",
