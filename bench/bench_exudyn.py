@@ -22,7 +22,7 @@ deflection history on the 30 001 sample times (Exudyn: ``SolveDynamic`` with its
 srms: ``advance`` and the states' readout).  srms's integration alone (``advance`` without
 samples) is also timed, to show where its time goes: the difference, per sample, is the
 cost of the 30 001 states (readout and the steps' stops at the sample times).  Run:
-``python bench/bench_exudyn.py [--scenario NAME ...] [--repeats N] [--json]``.
+``python bench/bench_exudyn.py [--scenario NAME ...] [--repeats N] [--tree] [--json]``.
 """
 from __future__ import annotations
 
@@ -39,14 +39,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: Exudyn settings tried: (segments per link, step [s]); the step divides the 5 ms sample period
 EXUDYN = {"smooth_fixed": [(4, 5e-3), (8, 5e-3), (16, 5e-3), (24, 2.5e-3), (32, 5e-3), (32, 2.5e-3)],
-          "step_fixed": [(8, 2.5e-3), (16, 2.5e-3), (16, 1.25e-3), (32, 1.25e-3)]}
+          "step_fixed": [(8, 2.5e-3), (16, 2.5e-3), (16, 1.25e-3), (32, 1.25e-3), (32, 6.25e-4), (64, 6.25e-4)]}
 #: srms settings tried (Simulator keywords; {} the defaults)
 SRMS = {"smooth_fixed": [{"rtol": 1e-3}, {"rtol": 1e-4}, {"rtol": 1e-5}, {}, {"rtol": 1e-7}],
         "step_fixed": [{}, {"rtol": 1e-7}, {"max_frequency": 200.0}]}
 #: accuracy levels (RMS error / peak): the issue's two, and for the step slew, whose stored
 #: reference carries Richardson corrections of 2.5e-3 (mesh) and 5.2e-3 (step) RMS of the peak,
-#: also 2e-2 (near srms's defaults)
-LEVELS = {"smooth_fixed": (3e-4, 3e-5), "step_fixed": (3e-4, 3e-5, 2e-2)}
+#: also 2e-2 (near srms's defaults) and 5e-3 (near its best, at the edge of what that
+#: reference can judge)
+LEVELS = {"smooth_fixed": (3e-4, 3e-5), "step_fixed": (3e-4, 3e-5, 2e-2, 5e-3)}
 
 
 def _scenario(name):
@@ -77,11 +78,12 @@ class Case:
         from deflection_history import errors
         return errors(self.ref, d)[1]
 
-    def exudyn(self, n, h):
-        """(wall [s], deflection) of one Exudyn run (model build excluded)."""
+    def exudyn(self, n, h, tree=False):
+        """(wall [s], deflection) of one Exudyn run (model build excluded); ``tree``: the
+        minimal-coordinate formulation (``ObjectKinematicTree``)."""
         import exudyn
         import exudyn_arm
-        model = exudyn_arm.ExudynArm(self.arm, n, self.torque)
+        model = (exudyn_arm.ExudynTreeArm if tree else exudyn_arm.ExudynArm)(self.arm, n, self.torque)
         t0 = time.perf_counter()
         try:
             t, d = model.simulate(self.duration, h, float(self.t[1] - self.t[0]))
@@ -131,7 +133,7 @@ def survey(case):
     return rows
 
 
-def matched(case, rows, repeats):
+def matched(case, rows, repeats, tree=False):
     out = []
     for level in LEVELS[case.name]:
         pick = {}
@@ -141,9 +143,13 @@ def matched(case, rows, repeats):
         res = {"level": level, "exudyn": pick["exudyn"], "srms": pick["srms"]}
         if pick["exudyn"] and pick["srms"]:
             ex, kw = pick["exudyn"]["setting"], pick["srms"]["setting"]
-            we, ws, wi = [], [], []
+            we, ws, wi, wt = [], [], [], []
             for _ in range(repeats):                      # alternated: the machine is shared
                 we.append(case.exudyn(ex["segments_per_link"], ex["step_s"])[0])
+                if tree:
+                    w, d = case.exudyn(ex["segments_per_link"], ex["step_s"], tree=True)
+                    wt.append(w)
+                    res["tree_rms_error"] = math.inf if d is None else case.error(d)
                 ws.append(case.srms(kw)[0])
                 wi.append(case.srms(kw, samples=False)[0])
             steps = case.last_stats["steps"]
@@ -151,6 +157,8 @@ def matched(case, rows, repeats):
                        srms_steps=steps, ratio=min(we) / min(ws), ratio_integration=min(we) / min(wi),
                        srms_us_per_step=min(wi) / steps * 1e6,
                        srms_sampling_us_per_sample=(min(ws) - min(wi)) / (len(case.t) - 1) * 1e6)
+            if tree:
+                res.update(tree_wall_s=min(wt), tree_ratio=min(wt) / min(ws))
         out.append(res)
     return out
 
@@ -168,6 +176,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", nargs="*", default=list(EXUDYN), choices=list(EXUDYN))
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--tree", action="store_true",
+                    help="also time Exudyn's minimal-coordinate formulation (ObjectKinematicTree) at each match")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     if importlib.util.find_spec("exudyn") is None:
@@ -179,7 +189,7 @@ def main(argv=None):
         case = Case(name)
         print(f"{name}: survey (RMS error / peak, cost of 150 s in-process, build excluded)", flush=True)
         rows = survey(case)
-        res[name] = {"survey": rows, "matched": matched(case, rows, a.repeats)}
+        res[name] = {"survey": rows, "matched": matched(case, rows, a.repeats, a.tree)}
         print(f"{name}: matched accuracy, best of {a.repeats} alternated", flush=True)
         for m in res[name]["matched"]:
             line = f"  level {m['level']:.0e}: exudyn {_describe(m['exudyn'])}, srms {_describe(m['srms'])}"
@@ -188,6 +198,9 @@ def main(argv=None):
                          f"srms integration alone {m['srms_integration_s']:.2f} s ({m['ratio_integration']:.0f}x, "
                          f"{m['srms_steps']} steps, {m['srms_us_per_step']:.0f} us/step), sampling "
                          f"{m['srms_sampling_us_per_sample']:.0f} us/sample")
+            if "tree_ratio" in m:
+                line += (f"; Exudyn kinematic tree {m['tree_wall_s']:.2f} s ({m['tree_ratio']:.1f}x, error "
+                         f"{m['tree_rms_error']:.1e})")
             print(line, flush=True)
     if a.json:
         print(json.dumps(res, default=float))

@@ -23,6 +23,9 @@ Integration: Exudyn's generalised-alpha solver (index 3, fixed step ``h``, spect
 centre's deflection relative to the rigid arm at the same joint angles (Shuttle frame), on
 the sample times.  Coordinates of the bodies are Exudyn's displacements from the straight
 reference configuration (every body at the angle pi/2 of theta = (90, 0, 0) deg).
+
+:class:`ExudynTreeArm` is the same chain in minimal coordinates (``ObjectKinematicTree``): a
+cross-check of the formulation (bench/bench_exudyn.py ``--tree`` times it).
 """
 from __future__ import annotations
 
@@ -33,7 +36,7 @@ import numpy as np
 import exudyn as exu
 import exudyn.itemInterface as ei
 
-__all__ = ["ExudynArm"]
+__all__ = ["ExudynArm", "ExudynTreeArm"]
 
 
 def _E(a):
@@ -159,4 +162,79 @@ class ExudynArm:
         arm = self.arm
         g_rigid = arm.L1 * _E(a[:, 0]) + arm.L2 * _E(a[:, 1]) + (arm.L3 + arm.a) * _E(a[:, 2])
         g = self.g0 + data[4][:, 1:3]
+        return t, g - g_rigid
+
+
+class ExudynTreeArm:
+    """The same chain in minimal coordinates: Exudyn's ``ObjectKinematicTree`` (one revolute-z
+    joint per body, its relative angle a coordinate; no constraints), the bending, joint and
+    wrist springs as the tree's joint P control about the held angles, the shoulder torque
+    through its ``forceUserFunction``; the shoulder gear inertia on the root body as above."""
+
+    def __init__(self, arm, n, torque):
+        if arm.base != "fixed" or any(not lk for lk in arm.locked[1:]):
+            raise ValueError("built for the fixed base with the elbow and wrist locked")
+        self.arm, self.n = arm, int(n)
+        lam = np.asarray(arm.joint_stiffness, float)
+        ig = np.asarray(arm.joint_inertia, float)
+        lengths, masses, inert, stiff = [], [], [], []
+        for j, (L, m, EI) in enumerate(((arm.L1, arm.m1, arm.EI1), (arm.L2, arm.m2, arm.EI2))):
+            seg = L / self.n
+            lk = np.full(self.n + 1, seg)
+            lk[0] = lk[-1] = 0.5 * seg
+            lengths += list(lk)
+            masses += list(m * lk)
+            inert += list(m * lk**3 / 12.0)
+            stiff += [lam[j]] + [EI / seg] * self.n
+        inert[0] += ig[0]
+        c = arm.L3 + arm.a
+        self.lengths = np.array(lengths)
+        nb = len(lengths) + 1
+        coms = [[0.5 * l, 0.0, 0.0] for l in lengths] + [[c, 0.0, 0.0]]
+        masses.append(arm.Mp)
+        inert.append(arm.Ip)
+        stiff.append(lam[2])
+        offsets = [[0.0, 0.0, 0.0]] + [[l, 0.0, 0.0] for l in lengths]
+        q0 = np.zeros(nb)
+        q0[0] = arm.theta[0]                               # straight arm at theta = (90, 0, 0) deg
+        q0[len(lengths) // 2] = arm.theta[1]
+        q0[-1] = arm.theta[2]
+        self.q0 = q0
+        self.container = exu.SystemContainer()
+        self.mbs = mbs = self.container.AddSystem()
+        node = mbs.AddNode(ei.NodeGenericODE2(referenceCoordinates=[0.0] * nb, initialCoordinates=list(q0),
+                                              initialCoordinates_t=[0.0] * nb, numberOfODE2Coordinates=nb))
+        fvec = np.zeros(nb)
+
+        def force(mbs_, t, item, q, q_t):
+            fvec[0] = torque(t)
+            return fvec
+
+        mbs.AddObject(ei.ObjectKinematicTree(
+            nodeNumber=node, jointTypes=[exu.JointType.RevoluteZ] * nb, linkParents=list(range(-1, nb - 1)),
+            jointTransformations=exu.Matrix3DList([np.eye(3)] * nb),
+            jointOffsets=exu.Vector3DList(offsets),
+            linkInertiasCOM=exu.Matrix3DList([np.diag([0.0, 0.0, J]) for J in inert]),
+            linkCOMs=exu.Vector3DList(coms), linkMasses=masses,
+            jointPositionOffsetVector=list(q0), jointPControlVector=stiff, jointDControlVector=[0.0] * nb,
+            jointVelocityOffsetVector=[0.0] * nb, jointForceVector=[0.0] * nb,
+            forceUserFunction=force))
+        self.sensor = mbs.AddSensor(ei.SensorNode(nodeNumber=node, storeInternal=True, writeToFile=False,
+                                                  outputVariableType=exu.OutputVariableType.Coordinates))
+        mbs.Assemble()
+        self.n_coordinates = nb
+        self.n_constraints = 0
+
+    settings = ExudynArm.settings
+    simulate = ExudynArm.simulate
+
+    def deflection(self):
+        data = np.asarray(self.mbs.GetSensorStoredData(self.sensor))
+        t, q = data[:, 0], data[:, 1:]
+        absang = np.cumsum(q, axis=1)
+        arm = self.arm
+        g = _E(absang[:, :-1]).transpose(0, 2, 1) @ self.lengths + (arm.L3 + arm.a) * _E(absang[:, -1])
+        k2 = len(self.lengths) // 2                        # link 2's root body
+        a = np.cumsum(np.stack([q[:, 0], q[:, k2], q[:, -1]], axis=1), axis=1)
+        g_rigid = arm.L1 * _E(a[:, 0]) + arm.L2 * _E(a[:, 1]) + (arm.L3 + arm.a) * _E(a[:, 2])
         return t, g - g_rigid
