@@ -21,6 +21,7 @@ from numpy.linalg import LinAlgError
 
 from . import api, exact
 from .cli.commands import arm_from_args  # noqa: F401  (the CLI's ArmModel, as before)
+from .cli.commands import check_written_paths
 from .cli.parser import build_parser
 from .model.arm import load_params
 
@@ -134,6 +135,7 @@ def main(argv=None) -> int:
 
 def _run(args, where: str) -> int:
     try:
+        check_written_paths(args)  # before the work: a FIFO would block at the end, a folder fail there
         out = args.func(args)
         if isinstance(out, dict):
             text = json.dumps(api.json_safe(out), indent=1)  # json_safe: no NaN/Infinity tokens

@@ -295,8 +295,18 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
         os._exit(0)
 
 
-def _run(module: str) -> int:
+def _run(module: str, label: str) -> int:
+    """The node ``module``'s main(), once its ``--params-file`` files are read: a hostile one
+    is answered (``label: reason``, exit code 2) before the node's imports (the simulator's
+    numba kernels, rclpy: 200 MB)."""
     _stop_quietly_on_signals()
+    try:
+        _check_params_files(sys.argv)
+    except ValueError as e:
+        print(f"{label}: {' '.join(str(e).split())}", file=sys.stderr, flush=True)
+        return 2
+    except KeyboardInterrupt:
+        return 0
     try:
         importlib.import_module(module).main()
     except KeyboardInterrupt:  # a signal before rclpy took over
@@ -306,9 +316,9 @@ def _run(module: str) -> int:
 
 def modal_main() -> int:
     """Console script ``srms_modal_node``."""
-    return _run("srms_modal_ros.modal_node")
+    return _run("srms_modal_ros.modal_node", "srms_modal")
 
 
 def sim_main() -> int:
     """Console script ``srms_sim_node``."""
-    return _run("srms_modal_ros.sim_node")
+    return _run("srms_modal_ros.sim_node", "srms_sim")

@@ -279,3 +279,103 @@ def test_reduced_model_results_outside_the_domain_carry_the_warning(tmp_path, cm
         assert len(warnings) == expected, warnings
         if expected:
             assert "link1.flexural_rigidity" in warnings[0] and "certified domain" in warnings[0]
+
+
+# -- issue 21: the hostile corpus over every file option (bench/hostile_corpus.py) ------------------
+def _cli_line(args, timeout=60):
+    """(exit code, the stderr lines) of ``python -m srms_core ARGS``; a hang guard only."""
+    p = subprocess.run([sys.executable, "-m", "srms_core", *args], capture_output=True, text=True,
+                       timeout=timeout, stdin=subprocess.DEVNULL)
+    return p.returncode, [ln for ln in p.stderr.splitlines() if ln.strip()]
+
+
+@pytest.mark.parametrize("cmd", [["urdf"], ["calibrate", "--measured", MEASURED, "--fit", "end_effector.length"],
+                                 ["simulate", "--duration", "0.5"]])
+def test_a_fifo_or_missing_folder_as_written_output_is_refused_before_the_work(tmp_path, cmd):
+    """Was: open(FIFO, 'w') blocked for ever (no reader); a figure into a FIFO ended in
+    'File or stream is not seekable', naming neither option nor file."""
+    fifo = tmp_path / "out.csv"
+    os.mkfifo(fifo)
+    rc, err = _cli_line(cmd + ["--output", str(fifo)])
+    assert rc == 2 and err == [f"srms {cmd[0]}: error: --output {fifo}: not a regular file (a FIFO); "
+                               "use - for stdout"], err
+    missing = tmp_path / "no_such_folder" / "out.csv"
+    rc, err = _cli_line(cmd + ["--output", str(missing)])
+    assert rc == 2 and err == [f"srms {cmd[0]}: error: --output {missing}: no such folder "
+                               f"{missing.parent}"], err
+
+
+def test_a_fifo_or_folder_as_figure_is_refused(tmp_path):
+    fifo = tmp_path / "f.png"
+    os.mkfifo(fifo)
+    rc, err = _cli_line(["simulate", "--duration", "0.5", "--figure", str(fifo)])
+    assert rc == 2 and err == [f"srms simulate: error: --figure {fifo}: not a regular file (a FIFO); "
+                               "use - for stdout"], err
+    rc, err = _cli_line(["shape", "--joint", "1", "--joints", "0-1-1", "--rate", "1:0.01:1", "--figure",
+                         str(tmp_path)])
+    assert rc == 2 and err == [f"srms shape: error: --figure {tmp_path}: not a regular file (a directory)"], err
+
+
+def _sweep_output(tmp_path, name="o.csv"):
+    out = tmp_path / name
+    rc, err = _cli_line(["sweep", "--grid", "theta2_deg=0:10:3", "--output", str(out)])
+    assert rc == 0, err
+    return out
+
+
+@pytest.mark.parametrize("kind", ["output_fifo", "output_device", "record_fifo", "record_deep", "record_sparse",
+                                  "record_binary"])
+def test_a_resumed_output_and_its_record_are_read_bounded(tmp_path, kind):
+    """Was: a FIFO as sweep --output or as its record F.resume.json blocked for ever; a
+    20000-deep record: 'maximum recursion depth exceeded' (no file named); a 1 GiB record
+    was read whole; /dev/zero as --output took the rows (exit 0)."""
+    out = tmp_path / "o.csv"
+    if kind == "output_fifo":
+        os.mkfifo(out)
+    elif kind == "output_device":
+        out.symlink_to("/dev/zero")
+    else:
+        out = _sweep_output(tmp_path)
+        rec = tmp_path / "o.csv.resume.json"
+        rec.unlink()
+        if kind == "record_fifo":
+            os.mkfifo(rec)
+        elif kind == "record_sparse":
+            with open(rec, "wb") as f:
+                f.truncate(1 << 30)
+        else:
+            rec.write_bytes(b"[" * 20_000 + b"]" * 20_000 if kind == "record_deep" else bytes(range(256)))
+    rc, err = _cli_line(["sweep", "--grid", "theta2_deg=0:10:3", "--output", str(out)])
+    assert rc == 2 and len(err) == 1 and str(out) in err[0], err
+    assert {"output_fifo": "not a regular file (a FIFO); a resumable output must be a regular file",
+            "output_device": "not a regular file (a character device); a resumable output must be a regular file",
+            "record_fifo": "its record " + str(out) + ".resume.json: not a regular file (a FIFO)",
+            "record_deep": "nested deeper than 32 levels", "record_sparse": "larger than 64 KiB",
+            "record_binary": "a binary file"}[kind] in err[0], err
+    assert err[0].endswith("use another output or --restart") or "resumable" in err[0], err
+
+
+def test_hostile_inputs_are_refused_before_the_simulator_is_imported(tmp_path):
+    """ensemble's --params/--study/--from-calibration, shape's and sweep's --from-calibration:
+    refused before numba is loaded (was: after the simulator's import, 205-207 MB peak for
+    a one-line refusal); the same for the nodes' --params-file (was: after rclpy and the
+    node's simulator)."""
+    fifo = tmp_path / "in.yaml"
+    os.mkfifo(fifo)
+    ens = ["ensemble", "--samples", "2", "--rate", "1:0.01:1"]
+    probe = ("import sys\nfrom srms_core.__main__ import main\nrc = main(sys.argv[1:])\n"
+             "print(rc, 'numba' in sys.modules)\n")
+    for args in (ens + ["--range", "payload.mass=1:2", "--params", str(fifo)],
+                 ens + ["--range", "payload.mass=1:2", "--study", str(fifo)],
+                 ens + ["--from-calibration", str(fifo)],
+                 ["sweep", "--samples", "2", "--from-calibration", str(fifo)],
+                 ["shape", "--joint", "1", "--joints", "0-1-1", "--rate", "1:0.01:1", "--from-calibration", str(fifo)]):
+        p = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, timeout=60)
+        assert p.stdout.split() == ["2", "False"], (args, p.stdout, p.stderr)
+        assert str(fifo) in p.stderr and "not a regular file (a FIFO)" in p.stderr
+    node = ("import sys\nsys.argv = ['srms_sim_node', '--ros-args', '--params-file', sys.argv[1]]\n"
+            "from srms_modal_ros.node_main import sim_main\nrc = sim_main()\n"
+            "print(rc, 'numba' in sys.modules, 'rclpy' in sys.modules)\n")
+    p = subprocess.run([sys.executable, "-c", node, str(fifo)], capture_output=True, text=True, timeout=60)
+    assert p.stdout.split() == ["2", "False", "False"], (p.stdout, p.stderr)
+    assert p.stderr.strip() == f"srms_sim: --params-file {fifo}: not a regular file (a FIFO)"

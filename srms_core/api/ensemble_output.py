@@ -12,7 +12,7 @@ from typing import Mapping
 import numpy as np
 
 from ..studies.ensemble import RESULT_COLUMNS
-from .figures import available, pyplot
+from .plotting import available, pyplot
 from .sweep_output import CsvOutput, JsonOutput
 from .uncertainty import configuration_label, number_or_text
 

@@ -14,29 +14,13 @@ from ..model.arm import ArmModel, parse_joints
 from ..modes.shapes import compute_modes
 from ..sim.outline import deflected_outline
 from . import fundamentals
+from .plotting import available, pyplot
 
 __all__ = ["available", "pyplot", "mode_shapes", "frequency_sweeps", "arm_outline", "slew_response",
            "simulation_history", "dynamics_comparison", "line_data"]
 
 #: Configurations of the paper's Figs. 2-9 (first mode, free and fixed base)
 FIGURE_CONFIGS = ("0-1-1", "1-0-1", "1-1-0", "1-1-1")
-
-
-def available() -> bool:
-    """True when matplotlib can be imported."""
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-def pyplot():
-    """matplotlib.pyplot on the non-interactive Agg backend (files only, no display)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
 
 
 def arm_outline(arm: ArmModel, ms=None, mode: int = 0, scale: float = 0.0, n: int = 41) -> np.ndarray:

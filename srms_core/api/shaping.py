@@ -23,7 +23,7 @@ from ..shaping.shapers import DEFAULT_VIBRATION_TOLERANCE, Shaper
 from ..sim.scenarios import JOINT_NAMES
 from ..studies.study_table import column_spec
 from ..studies.uncertainty import load_calibration
-from .figures import available, pyplot
+from .plotting import available, pyplot
 from .simulation import parse_bang_bang, parse_rate
 
 __all__ = ["shape_report", "shaped_profile", "shaped_command_csv", "calibration_spread", "base_profile",

@@ -24,12 +24,15 @@ import os
 
 import numpy as np
 
+from ..model.yaml_reader import check_output_path, load_json
 from ..studies.sweep import SCHEMA
 
 __all__ = ["CsvOutput", "JsonOutput", "output_writer", "lock_output", "ResumeRecord", "inputs_digest",
            "RECORD_SCHEMA"]
 
 RECORD_SCHEMA = "srms.sweep_resume/1"
+#: Largest record file read back [bytes] (a record is about 300)
+RECORD_MAX_BYTES = 64 * 1024
 _RESTART = "use another output or --restart"
 
 
@@ -167,6 +170,7 @@ def output_writer(path, columns, inputs_doc, tags=()):
 def lock_output(path):
     """The open lock file ``<path>.lock``, locked exclusively (release: close it); a
     ValueError naming the output when another sweep holds it."""
+    check_output_path(path, "output", resumable=True)  # a FIFO would block, a device take rows for ever
     lock = f"{path}.lock"
     try:
         fd = os.open(lock, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o644)
@@ -217,19 +221,17 @@ class ResumeRecord:
         record covers (rows written after the last record are written again); the
         number of rows it holds.  ValueError naming the output when its inputs differ,
         the record is missing or damaged, or the file was changed."""
-        try:
-            with open(self.path, encoding="utf-8") as f:
-                rec = json.load(f)
+        if not os.path.lexists(self.path):
+            raise ValueError(f"output {self.output} exists without its record {self.path} (written by another "
+                             f"program or version, or the record was removed): its inputs cannot be checked; "
+                             f"{_RESTART}")
+        try:  # bounded: a FIFO, a device, a huge or deeply nested record is refused, not read
+            rec = load_json(self.path, f"output {self.output}: its record", RECORD_MAX_BYTES)
             ok = isinstance(rec, dict) and rec.get("schema") == RECORD_SCHEMA and \
                 all(isinstance(rec.get(k), int) and rec[k] >= 0 for k in ("rows", "bytes")) and \
                 isinstance(rec.get("inputs_sha256"), str) and isinstance(rec.get("bytes_sha256"), str)
-        except FileNotFoundError:
-            raise ValueError(f"output {self.output} exists without its record {self.path} (written by another "
-                             f"program or version, or the record was removed): its inputs cannot be checked; "
-                             f"{_RESTART}") from None
-        except (OSError, ValueError) as e:
-            raise ValueError(f"output {self.output}: its record {self.path} cannot be read ({e}); {_RESTART}") \
-                from None
+        except ValueError as e:
+            raise ValueError(f"{e}; {_RESTART}") from None
         if not ok:
             raise ValueError(f"output {self.output}: its record {self.path} is not a {RECORD_SCHEMA} record; "
                              f"{_RESTART}")

@@ -14,7 +14,7 @@ from ..exact.batch import batch_frequencies
 from ..model.validation import number
 from ..studies.study_sources import CONFIG_COLUMNS, Study, product_study
 from ..studies.uncertainty import FittedDistribution, load_calibration, summarize
-from .figures import available, pyplot
+from .plotting import available, pyplot
 from .sweep import report_errors, run_sweep, study_of_args
 
 __all__ = ["run_uncertainty", "uncertainty_text", "uncertainty_figure", "uncertainty_cli", "configuration_label",

@@ -11,13 +11,43 @@ import time
 
 from .. import api
 from ..model.arm import ArmModel, load_params, parse_joints
+from ..model.yaml_reader import check_output_path, load_yaml
+from ..studies.study_sources import load_study
+from ..studies.uncertainty import load_calibration
 
-__all__ = ["arm_from_args", "MAX_DURATION", "progress_line"] + [f"cmd_{c}" for c in (
+__all__ = ["arm_from_args", "MAX_DURATION", "progress_line", "WRITTEN", "check_written_paths",
+           "read_inputs_first"] + [f"cmd_{c}" for c in (
     "frequencies", "modes", "table1", "lagrange", "simulate", "calibrate", "sweep", "ensemble", "report", "urdf",
     "shape")]
 
 #: Longest simulated time the CLI accepts [s] (samples every 0.5 s are kept in memory).
 MAX_DURATION = 1e5
+
+
+#: The options naming a file each command writes (sweep's and ensemble's --output are resumed:
+#: :func:`srms_core.api.sweep_output.lock_output`; report's is a folder)
+WRITTEN = {"simulate": ("output", "figure"), "shape": ("output", "figure"), "calibrate": ("output",),
+           "urdf": ("output",), "sweep": ("figure",), "ensemble": ("figure",)}
+
+
+def check_written_paths(args) -> None:
+    """Refuse, before any work, a written file's path that cannot take it (a folder, a FIFO
+    without a reader, a missing folder: :func:`srms_core.model.yaml_reader.check_output_path`)."""
+    for name in WRITTEN.get(args.command, ()):
+        check_output_path(getattr(args, name, None), "--" + name)
+
+
+def read_inputs_first(args, options=("params", "study", "from_calibration")) -> None:
+    """Read (and refuse) the input files of a command whose solvers are heavy before the
+    API loads them (the simulator's numba kernels: 140 MB): ``--params`` through the bounded
+    reader only (its schema and its info lines come once, from the command itself),
+    ``--study`` and ``--from-calibration`` in full."""
+    if "params" in options and getattr(args, "params", None) is not None:
+        load_yaml(args.params)
+    if "study" in options and getattr(args, "study", None) is not None:
+        load_study(args.study)
+    if "from_calibration" in options and getattr(args, "from_calibration", None) is not None:
+        load_calibration(args.from_calibration)
 
 
 def arm_from_args(args):
@@ -177,6 +207,7 @@ def cmd_simulate(args):
 
 def cmd_shape(args):
     arm = arm_from_args(args)
+    read_inputs_first(args, ("from_calibration",))
     rep = api.shape_report(arm, args.joint, args.shaper, args.modes, drive=args.drive, rate=args.rate,
                            bang_bang=args.bang_bang, smooth_bang_bang=args.smooth_bang_bang,
                            from_calibration=args.from_calibration, vibration_tolerance=args.vibration_tolerance,
@@ -220,6 +251,7 @@ def cmd_sweep(args):
     if args.output == "-":  # as every command's --output -: stdout
         args.output = None
     propagate = args.samples is not None or args.from_calibration is not None
+    read_inputs_first(args, ("from_calibration",))
     try:
         return (api.uncertainty_cli if propagate else api.sweep_cli)(args, _progress_bar(args))
     except KeyboardInterrupt:
@@ -229,6 +261,7 @@ def cmd_sweep(args):
 def cmd_ensemble(args):
     """Ctrl-C exits with 130 and one line: the members written so far stay, and the same command
     continues after them. Exit status 3 when some members failed."""
+    read_inputs_first(args)
     try:
         return api.ensemble_cli(args, _progress_bar(args))
     except KeyboardInterrupt:

@@ -27,7 +27,7 @@ import sys
 
 import yaml
 
-__all__ = ["load_yaml", "load_json", "read_bounded", "read_bounded_text", "excerpt", "MAX_BYTES", "MAX_DEPTH", "MAX_ITEMS", "MAX_SCALAR", "EXCERPT"]
+__all__ = ["load_yaml", "load_json", "read_bounded", "read_bounded_text", "check_output_path", "excerpt", "MAX_BYTES", "MAX_DEPTH", "MAX_ITEMS", "MAX_SCALAR", "EXCERPT"]
 
 MAX_BYTES = 256 * 1024
 MAX_DEPTH = 32
@@ -136,6 +136,32 @@ def read_bounded(path, what: str, max_bytes: int = MAX_BYTES) -> bytes:
         return b"".join(chunks)
     finally:
         os.close(fd)
+
+
+def check_output_path(path, what: str, resumable: bool = False) -> None:
+    """Refuse, before any work, an output path that cannot take the file: a folder, a
+    FIFO or a socket (opening one for writing blocks until a reader comes: use ``-`` for
+    stdout), a path in a folder that does not exist.  ``-`` and character devices
+    (``/dev/null``) are taken, except for a ``resumable`` output (continued from its
+    bytes and a record beside it: a regular file only).  ValueError ``'<what> <path>: <reason>'``."""
+    if path is None or path == "-":
+        return
+    try:
+        st = os.stat(os.fspath(path))
+    except FileNotFoundError:
+        folder = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(folder):
+            raise ValueError(f"{what} {path!s}: no such folder {folder}") from None
+        return
+    except OSError as e:
+        raise ValueError(f"{what} {path!s}: {e.strerror}") from None
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{what} {excerpt(str(path))}: not a file name ({e})") from None
+    if stat.S_ISREG(st.st_mode) or (stat.S_ISCHR(st.st_mode) and not resumable):
+        return
+    hint = "; use - for stdout" if stat.S_ISFIFO(st.st_mode) and not resumable else \
+        "; a resumable output must be a regular file" if resumable and not stat.S_ISDIR(st.st_mode) else ""
+    raise ValueError(f"{what} {path!s}: {_not_regular(st)}{hint}")
 
 
 def _size(n: int) -> str:
