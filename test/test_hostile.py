@@ -379,3 +379,23 @@ def test_hostile_inputs_are_refused_before_the_simulator_is_imported(tmp_path):
     p = subprocess.run([sys.executable, "-c", node, str(fifo)], capture_output=True, text=True, timeout=60)
     assert p.stdout.split() == ["2", "False", "False"], (p.stdout, p.stderr)
     assert p.stderr.strip() == f"srms_sim: --params-file {fifo}: not a regular file (a FIFO)"
+
+
+@pytest.mark.parametrize("digits, fragment", [(400, "parameters[0].value: <integer of 400 digits> is beyond the "
+                                                    "range of a float"),
+                                              (5000, "an integer of 5000 digits is beyond the range of a float")])
+def test_a_huge_integer_in_a_calibration_report_is_named(tmp_path, digits, fragment):
+    """Was: 'int too large to convert to float' (400 digits) and 'Exceeds the limit (4300
+    digits) for integer string conversion' (5000), naming neither file nor field."""
+    from srms_core.model.yaml_reader import load_json
+    p = tmp_path / "fit.json"
+    p.write_text('{"schema": "srms.calibration/1", "parameters": [{"name": "end_effector.length", "value": '
+                 + "9" * digits + "}]}")
+    with pytest.raises(ValueError) as e:
+        load_json(p, "calibration report")
+    assert str(e.value) == f"calibration report {p}: {fragment} (|x| <= 1.798e+308)"
+    rc, err = _cli_line(["sweep", "--samples", "3", "--from-calibration", str(p)])
+    assert rc == 2 and err == [f"srms sweep: error: calibration report {p}: {fragment} (|x| <= 1.798e+308)"], err
+    q = tmp_path / "ok.json"
+    q.write_text('{"a": 12345678901234567890, "b": [1, -2]}')
+    assert load_json(q, "x") == {"a": 12345678901234567890, "b": [1, -2]}

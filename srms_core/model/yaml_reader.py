@@ -58,6 +58,7 @@ _Loader.yaml_implicit_resolvers = {
     for k, v in _BaseLoader.yaml_implicit_resolvers.items()}
 _Loader.add_constructor(SEXAGESIMAL_TAG, lambda loader, node: Sexagesimal(loader.construct_scalar(node)))
 _FLOAT_MAX = sys.float_info.max
+_MAX_INT_DIGITS = 1000  # far beyond a float's 309; below int()'s own limit of 4300
 
 
 def excerpt(value, limit: int = EXCERPT) -> str:
@@ -189,13 +190,21 @@ def load_json(path, what: str, max_bytes: int = MAX_BYTES):
 
     def constant(name):
         raise ValueError(f"{what} {path!s}: {name} is not JSON (non-finite numbers are not allowed)")
+
+    def integer(digits):  # int() refuses more than 4300 digits with a message naming nothing
+        if len(digits) > _MAX_INT_DIGITS:
+            raise ValueError(f"{what} {path!s}: an integer of {len(digits)} digits is beyond the range of a "
+                             f"float (|x| <= {_FLOAT_MAX:.4g})")
+        return int(digits)
     try:
-        return json.loads(text, parse_constant=constant)
+        doc = json.loads(text, parse_constant=constant, parse_int=integer)
     except json.JSONDecodeError as e:
         raise ValueError(f"{what} {path!s}: not valid JSON ({e.msg} at line {e.lineno}, column {e.colno})") \
             from None
     except RecursionError:  # not reachable within MAX_DEPTH; kept as a last guard
         raise ValueError(f"{what} {path!s}: nested too deeply") from None
+    _check_numbers(doc, path, what)  # an integer beyond a float, named by its path
+    return doc
 
 
 _JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
