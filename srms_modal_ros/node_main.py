@@ -253,6 +253,9 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
                 return  # a signal stopped the start-up
             refused = e if isinstance(e, ValueError) else \
                 f"start-up failed: {type(e).__name__}: {_rcl_reason(e)}"
+            files = params_files(argv)
+            if files and not any(f in str(refused) for f in files):  # a value of a file: say which
+                refused = f"{refused} (parameter overrides from --params-file {', '.join(files)} / -p)"
             return
         InstanceGuard(node, label)
         executor = (executor_factory or SingleThreadedExecutor)()

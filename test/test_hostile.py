@@ -399,3 +399,81 @@ def test_a_huge_integer_in_a_calibration_report_is_named(tmp_path, digits, fragm
     q = tmp_path / "ok.json"
     q.write_text('{"a": 12345678901234567890, "b": [1, -2]}')
     assert load_json(q, "x") == {"a": 12345678901234567890, "b": [1, -2]}
+
+
+@pytest.mark.parametrize("text, section", [(ROS, "section '/**': "), ("ros__parameters:\n", ""),
+                                           ("srms_sim:\n  ros__parameters:\n", "section 'srms_sim': ")])
+def test_a_null_ros_parameters_section_is_refused_as_ros_does(tmp_path, capsys, text, section):
+    """A params file cut after 'ros__parameters:' (the corpus' truncated file): rcl refuses it
+    ('Cannot have a value before ros__parameters'), the CLI computed with the shipped data set
+    and exited 0."""
+    from srms_core.__main__ import main
+    p = tmp_path / "cut.yaml"
+    p.write_text(text)
+    assert main(["frequencies", "--params", str(p)]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"srms frequencies: error: params file {p}: {section}ros__parameters is empty (null), which ROS 2 "
+        "refuses (a truncated file?): give its parameters, or write ros__parameters: {}")
+    p.write_text("/**:\n  ros__parameters: {}\n")  # an explicit empty mapping: rcl takes it, so do we
+    assert load_params(p).values == load_params(None).values
+
+
+def test_a_yaml_study_whose_cases_give_no_column_names_the_file(tmp_path, capsys):
+    """Was: 'the study has no rows', naming neither file nor option."""
+    from srms_core.__main__ import main
+    p = tmp_path / "s.yaml"
+    p.write_text("[1, 2, 3]\n")
+    assert main(["sweep", "--study", str(p)]) == 2
+    assert capsys.readouterr().err.strip() == (f"srms sweep: error: study file {p}: no case gives a column "
+                                               "(row 1: expected a mapping of column: value, got 1)")
+
+
+def test_report_output_that_is_not_a_folder_is_refused_before_the_work(tmp_path):
+    """Was: the whole report computed (370 MB, over 20 s), then 'File exists'."""
+    f = tmp_path / "file"
+    f.write_text("")
+    probe = ("import sys\nfrom srms_core.__main__ import main\nrc = main(sys.argv[1:])\n"
+             "print(rc, 'numba' in sys.modules)\n")
+    p = subprocess.run([sys.executable, "-c", probe, "report", "--output", str(f)], capture_output=True, text=True,
+                       timeout=120)
+    assert p.stdout.split() == ["2", "False"], (p.stdout, p.stderr[-500:])
+    assert p.stderr.strip() == f"srms report: error: --output {f}: not a folder (report writes reproduction.md " \
+        "and figures/ into a folder)"
+
+
+@pytest.mark.parametrize("kind", ["no_record", "record_fifo", "bad_params"])
+def test_ensemble_output_and_params_are_checked_before_the_simulator_loads(tmp_path, kind):
+    """Was: refused after numba's import (230 MB for a one-line refusal)."""
+    out = tmp_path / "m.csv"
+    out.write_text("joints\n1-1-1\n")
+    args = ["ensemble", "--samples", "2", "--range", "payload.mass=1:2", "--rate", "1:0.01:1", "--output", str(out)]
+    if kind == "record_fifo":
+        os.mkfifo(tmp_path / "m.csv.resume.json")
+    if kind == "bad_params":
+        bad = tmp_path / "p.yaml"
+        bad.write_text(ROS + "    link1: {length: .inf}\n")
+        args += ["--params", str(bad)]
+    probe = ("import sys\nfrom srms_core.__main__ import main\nrc = main(sys.argv[1:])\n"
+             "print(rc, 'numba' in sys.modules)\n")
+    p = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, timeout=120)
+    assert p.stdout.split() == ["2", "False"], (p.stdout, p.stderr[-500:])
+    want = {"no_record": f"output {out} exists without its record",
+            "record_fifo": f"its record {out}.resume.json: not a regular file (a FIFO)",
+            "bad_params": f"params file {bad if kind == 'bad_params' else ''}: link1.length must be a finite"}[kind]
+    assert len(p.stderr.strip().splitlines()) == 1 and want in p.stderr, p.stderr
+
+
+def test_a_node_refusing_a_value_of_its_params_file_names_the_file(tmp_path):
+    """Was: 'invalid parameter override: ... link1.length' naming neither file nor option."""
+    pytest.importorskip("rclpy")
+    f = tmp_path / "nan.yaml"
+    f.write_text(ROS + "    link1: {length: .nan}\n")
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID="151",
+               ROS_LOG_DIR=str(tmp_path / "log"), RCUTILS_LOGGING_USE_STDOUT="0")
+    node = "import sys\nfrom srms_modal_ros.node_main import sim_main\nsys.exit(sim_main())\n"
+    p = subprocess.run([sys.executable, "-c", node, "--ros-args", "--params-file", str(f)], capture_output=True,
+                       text=True, timeout=120, env=env)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1, p.stderr[-800:]
+    assert lines[0].startswith("srms_sim: invalid parameter override: ") and "link1.length" in lines[0]
+    assert lines[0].endswith(f"(parameter overrides from --params-file {f} / -p)"), lines[0]

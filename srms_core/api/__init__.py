@@ -29,7 +29,7 @@ PUBLIC = {
     "lagrange": ("omega_lag", "lagrange_report"),
     "calibration": ("calibration_report", "calibration_text", "write_params", "run_calibration"),
     "sweep": ("run_sweep", "run_sweep_to_stream", "sweep_cli"),
-    "sweep_output": ("CsvOutput", "JsonOutput", "output_writer"),
+    "sweep_output": ("CsvOutput", "JsonOutput", "output_writer", "check_resumable"),
     "uncertainty": ("run_uncertainty", "uncertainty_text", "uncertainty_figure", "uncertainty_cli"),
     "simulation": ("simulate_report", "series_to_csv", "parse_bang_bang", "parse_rate"),
     "reproduction": ("reproduction_markdown", "write_report"),

@@ -28,7 +28,7 @@ from ..model.yaml_reader import check_output_path, load_json
 from ..studies.sweep import SCHEMA
 
 __all__ = ["CsvOutput", "JsonOutput", "output_writer", "lock_output", "ResumeRecord", "inputs_digest",
-           "RECORD_SCHEMA"]
+           "RECORD_SCHEMA", "read_record", "check_resumable"]
 
 RECORD_SCHEMA = "srms.sweep_resume/1"
 #: Largest record file read back [bytes] (a record is about 300)
@@ -203,6 +203,37 @@ def inputs_digest(fmt: str, columns, n_modes: int, params: dict, study) -> str:
     return h.hexdigest()
 
 
+def read_record(output) -> dict:
+    """The record ``<output>.resume.json`` of an existing output, read bounded (a FIFO, a
+    device, a huge or deeply nested record is refused, not read) and checked against
+    :data:`RECORD_SCHEMA`; ValueError naming the output and the record.  Needs no study:
+    a command checks it before it loads its solvers (``srms ensemble``)."""
+    output = str(output)
+    path = f"{output}.resume.json"
+    if not os.path.lexists(path):
+        raise ValueError(f"output {output} exists without its record {path} (written by another "
+                         f"program or version, or the record was removed): its inputs cannot be checked; "
+                         f"{_RESTART}")
+    try:
+        rec = load_json(path, f"output {output}: its record", RECORD_MAX_BYTES)
+    except ValueError as e:
+        raise ValueError(f"{e}; {_RESTART}") from None
+    ok = isinstance(rec, dict) and rec.get("schema") == RECORD_SCHEMA and \
+        all(isinstance(rec.get(k), int) and rec[k] >= 0 for k in ("rows", "bytes")) and \
+        isinstance(rec.get("inputs_sha256"), str) and isinstance(rec.get("bytes_sha256"), str)
+    if not ok:
+        raise ValueError(f"output {output}: its record {path} is not a {RECORD_SCHEMA} record; {_RESTART}")
+    return rec
+
+
+def check_resumable(output, restart: bool = False) -> None:
+    """What of a resumed ``output`` can be checked without its study: a regular file (or
+    none), and, when it holds bytes and is continued, its record (:func:`read_record`)."""
+    check_output_path(output, "output", resumable=True)
+    if not restart and os.path.exists(output) and os.path.getsize(output):
+        read_record(output)
+
+
 class ResumeRecord:
     """``<output>.resume.json``: the inputs' digest and the running SHA-256 of the bytes
     of ``output`` written so far (header and complete chunks; not a JSON file's footer)."""
@@ -221,20 +252,7 @@ class ResumeRecord:
         record covers (rows written after the last record are written again); the
         number of rows it holds.  ValueError naming the output when its inputs differ,
         the record is missing or damaged, or the file was changed."""
-        if not os.path.lexists(self.path):
-            raise ValueError(f"output {self.output} exists without its record {self.path} (written by another "
-                             f"program or version, or the record was removed): its inputs cannot be checked; "
-                             f"{_RESTART}")
-        try:  # bounded: a FIFO, a device, a huge or deeply nested record is refused, not read
-            rec = load_json(self.path, f"output {self.output}: its record", RECORD_MAX_BYTES)
-            ok = isinstance(rec, dict) and rec.get("schema") == RECORD_SCHEMA and \
-                all(isinstance(rec.get(k), int) and rec[k] >= 0 for k in ("rows", "bytes")) and \
-                isinstance(rec.get("inputs_sha256"), str) and isinstance(rec.get("bytes_sha256"), str)
-        except ValueError as e:
-            raise ValueError(f"{e}; {_RESTART}") from None
-        if not ok:
-            raise ValueError(f"output {self.output}: its record {self.path} is not a {RECORD_SCHEMA} record; "
-                             f"{_RESTART}")
+        rec = read_record(self.output)
         if rec["inputs_sha256"] != self.digest:
             raise ValueError(f"output {self.output} was written with other inputs (parameters, study, --modes or "
                              f"format differ from its record {self.path}): {_RESTART}")

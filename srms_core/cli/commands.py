@@ -6,12 +6,14 @@ before the solvers, numpy's and scipy's, are loaded) and returns the JSON-ready 
 from __future__ import annotations
 
 import json
+import logging
+import os
 import sys
 import time
 
 from .. import api
 from ..model.arm import ArmModel, load_params, parse_joints
-from ..model.yaml_reader import check_output_path, load_yaml
+from ..model.yaml_reader import check_output_path
 from ..studies.study_sources import load_study
 from ..studies.uncertainty import load_calibration
 
@@ -35,15 +37,23 @@ def check_written_paths(args) -> None:
     without a reader, a missing folder: :func:`srms_core.model.yaml_reader.check_output_path`)."""
     for name in WRITTEN.get(args.command, ()):
         check_output_path(getattr(args, name, None), "--" + name)
+    if args.command == "report" and args.output != "-" and os.path.lexists(args.output) \
+            and not os.path.isdir(args.output):
+        raise ValueError(f"--output {args.output}: not a folder (report writes reproduction.md and figures/ "
+                         "into a folder)")
 
 
 def read_inputs_first(args, options=("params", "study", "from_calibration")) -> None:
     """Read (and refuse) the input files of a command whose solvers are heavy before the
-    API loads them (the simulator's numba kernels: 140 MB): ``--params`` through the bounded
-    reader only (its schema and its info lines come once, from the command itself),
-    ``--study`` and ``--from-calibration`` in full."""
+    API loads them (the simulator's numba kernels: 140 MB): ``--params``, ``--study`` and
+    ``--from-calibration`` in full (the params file's info lines come once, from the command)."""
     if "params" in options and getattr(args, "params", None) is not None:
-        load_yaml(args.params)
+        quiet = logging.root.manager.disable
+        logging.disable(logging.INFO)  # its info lines (stack keys) come once, from the command
+        try:
+            load_params(args.params)
+        finally:
+            logging.disable(quiet)
     if "study" in options and getattr(args, "study", None) is not None:
         load_study(args.study)
     if "from_calibration" in options and getattr(args, "from_calibration", None) is not None:
@@ -262,6 +272,8 @@ def cmd_ensemble(args):
     """Ctrl-C exits with 130 and one line: the members written so far stay, and the same command
     continues after them. Exit status 3 when some members failed."""
     read_inputs_first(args)
+    if args.output is not None:  # the output and its record, before the simulator loads
+        api.check_resumable(args.output, args.restart)
     try:
         return api.ensemble_cli(args, _progress_bar(args))
     except KeyboardInterrupt:

@@ -186,9 +186,12 @@ def ros_parameters(doc: Any, source: str) -> Mapping[str, Any]:
     if len(doc) == 1:
         (node_block,) = doc.values()
         if isinstance(node_block, Mapping) and "ros__parameters" in node_block:
-            return node_block["ros__parameters"] or {}
+            doc = node_block
     if "ros__parameters" in doc:
-        return doc["ros__parameters"] or {}
+        if doc["ros__parameters"] is None:  # as rcl, which refuses the file (node_parameters)
+            raise ValueError(f"{source}: ros__parameters is empty (null), which ROS 2 refuses (a truncated "
+                             "file?): give its parameters, or write ros__parameters: {}")
+        return doc["ros__parameters"]
     return doc  # a plain nested parameter mapping
 
 

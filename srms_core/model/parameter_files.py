@@ -119,6 +119,9 @@ def node_parameters(doc: Mapping[str, Any], source: str, node: str, ignored: set
         if not isinstance(block, Mapping) or "ros__parameters" not in block:
             raise ValueError(f"{source}: section {excerpt(key)} has no ros__parameters (a ROS 2 parameter file "
                              f"has NODE: {{ros__parameters: {{...}}}} sections)")
+        if block["ros__parameters"] is None:  # rcl refuses the whole file: "Cannot have a value before ..."
+            raise ValueError(f"{source}: section {excerpt(key)}: ros__parameters is empty (null), which ROS 2 "
+                             "refuses (a truncated file?): give its parameters, or write ros__parameters: {}")
         wildcard, nodes = section_nodes(key)
         if node not in nodes:
             continue  # another node's section

@@ -135,6 +135,10 @@ def _yaml_study(doc, source) -> Study:
             if k not in columns:
                 columns.append(k)
         rows.append(flat)
+    if not columns:  # no row gives a value: a study of no rows, not one of bad rows
+        first = min(errors) if errors else 0
+        raise ValueError(f"study file {source}: no case gives a column (row {first + 1}: "
+                         f"{errors.get(first, 'no values')[:200]})")
     data = {c: np.array([r.get(c, MISSING) for r in rows], dtype=object) for c in columns}
     return Study(ordered_columns(columns), data, (), errors)
 
