@@ -477,3 +477,35 @@ def test_a_node_refusing_a_value_of_its_params_file_names_the_file(tmp_path):
     assert p.returncode == 2 and len(lines) == 1, p.stderr[-800:]
     assert lines[0].startswith("srms_sim: invalid parameter override: ") and "link1.length" in lines[0]
     assert lines[0].endswith(f"(parameter overrides from --params-file {f} / -p)"), lines[0]
+
+
+def test_ensemble_study_clash_names_the_study_file(tmp_path, capsys):
+    """Was: 'the study sets drawn parameter(s) ['payload.mass']', naming neither file nor option."""
+    from srms_core.__main__ import main
+    s = tmp_path / "s.csv"
+    s.write_text("theta2_deg,payload.mass\n10,100\n")
+    assert main(["ensemble", "--samples", "2", "--range", "payload.mass=1:2", "--rate", "1:0.01:1",
+                 "--study", str(s)]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"srms ensemble: error: the study (--study {s}) sets drawn parameter(s) ['payload.mass'] (--range, "
+        "--from-calibration): drop those columns")
+
+
+def test_a_refused_ensemble_output_costs_no_simulator(tmp_path, monkeypatch, capsys):
+    """Another run's output is refused by its record before the simulator is built (was:
+    after it, 203 MB for a one-line refusal); a fresh output still builds it first."""
+    import srms_core.api.ensemble as ens
+    from srms_core.__main__ import main
+    out = tmp_path / "m.csv"
+    args = ["ensemble", "--samples", "2", "--range", "payload.mass=100:200", "--rate", "1:0.01:1", "--settle", "1",
+            "--output", str(out)]
+    assert main(args) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    built = []
+    monkeypatch.setattr(ens, "Simulator", lambda *a, **k: built.append(1) or (_ for _ in ()).throw(
+        ValueError("--rtol: planted option error")))
+    assert main(args + ["--seed", "7"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"srms ensemble: error: output {out} was written with other inputs") and not built, err
+    assert main(args[:-2] + ["--output", str(tmp_path / "new.csv")]) == 2
+    assert capsys.readouterr().err.strip() == "srms ensemble: error: --rtol: planted option error" and built

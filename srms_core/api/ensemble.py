@@ -179,7 +179,8 @@ def run_ensemble(configs: Study, samples: Mapping[str, np.ndarray], base: ArmMod
         raise ValueError("no parameter draws: give --from-calibration FIT.json and/or --range NAME=LOW:HIGH")
     clash = sorted(set(configs.columns) & set(drawn))
     if clash:
-        raise ValueError(f"the study sets drawn parameter(s) {clash}: drop those columns")
+        raise ValueError(f"the study{_named(inputs_doc)} sets drawn parameter(s) {clash} (--range, "
+                         "--from-calibration): drop those columns")
     n = len(configs) * per
     if n > MAX_MEMBERS:
         raise ValueError(f"--samples: {len(configs)} configurations x {per} draws = {n} members, above the bound "
@@ -191,7 +192,6 @@ def run_ensemble(configs: Study, samples: Mapping[str, np.ndarray], base: ArmMod
     j1 = (parse_rate if given[0][0] == "rate" else lambda t: parse_bang_bang(t, given[0][0]))(given[0][1])[0]
     drive, profile, t_move = base_profile(j1, rate, bang_bang, smooth_bang_bang)
     shared = MemberInput(sample_dt, dict(sim_options or {}))
-    Simulator(released(base, [j1 - 1]), **shared.sim_options)  # bad options answered before any member
     shaper_options = {"modes": shaper_modes, "vibration_tolerance": vibration_tolerance}
     study = product_study(configs, drawn)
     inputs = study.echo_columns
@@ -226,8 +226,10 @@ def run_ensemble(configs: Study, samples: Mapping[str, np.ndarray], base: ArmMod
                 for i, (v, e) in enumerate(old):
                     values[i], errors[i], ok[i] = v, e, not e
                 summary["resumed"] = start
-            if not start:
-                record.start()
+        # bad simulator options answered before any member, after the output's checks (they need no simulator)
+        Simulator(released(base, [j1 - 1]), **shared.sim_options)
+        if record is not None and not start:
+            record.start()
         plans, docs, config_text = _plans(configs, base, (j1 - 1, drive, profile, t_move), shaper, shaper_options,
                                           settle, shared)  # after the resume check: a refusal costs no simulation
         _run(study, base, plans, shared, per, start, chunk_size, scheduler, workers, output, record, writer, inputs,
@@ -246,6 +248,12 @@ def run_ensemble(configs: Study, samples: Mapping[str, np.ndarray], base: ArmMod
         ensemble_figure(report, values.reshape(len(configs), per, -1), figure)
         report["figure"] = str(figure)
     return report
+
+
+def _named(inputs_doc) -> str:
+    """' (--study FILE)' when the configurations came from a study file (``inputs_doc``)."""
+    study = ((inputs_doc or {}).get("configurations_from") or {}).get("study")
+    return f" (--study {study})" if study else ""
 
 
 def _run(study, base, plans, shared, per, start, chunk_size, scheduler, workers, output, record, writer, inputs,

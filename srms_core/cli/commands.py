@@ -57,7 +57,10 @@ def read_inputs_first(args, options=("params", "study", "from_calibration")) -> 
     if "study" in options and getattr(args, "study", None) is not None:
         load_study(args.study)
     if "from_calibration" in options and getattr(args, "from_calibration", None) is not None:
-        load_calibration(args.from_calibration)
+        try:
+            load_calibration(args.from_calibration)
+        except ValueError as e:  # as the command words it (srms_core.api.ensemble)
+            raise ValueError(f"--from-calibration: {e}" if args.command == "ensemble" else str(e)) from None
 
 
 def arm_from_args(args):
