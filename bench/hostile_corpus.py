@@ -6,7 +6,7 @@ case run as its own process with a timeout and a memory bound, and classified:
 
 ok              exit 2, exactly one stderr line naming the option or the file
                 (or, for an output that is rightly continued, exit 0 and the file a
-                fresh run writes)
+                fresh run writes, within the memory of a fresh run + 20 %)
 bad-rows-exit-3 a study whose rows are bad: exit 3, the documented count line and the
                 rows' errors naming the column (msg_docs/sweep.md)
 exit-0          silent exit 0 on nonsense
@@ -23,6 +23,7 @@ import argparse
 import concurrent.futures
 import hashlib
 import json
+import math
 import os
 import shutil
 import signal
@@ -39,7 +40,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MEASURED = os.path.join(ROOT, "srms_core", "data", "measured_table1.yaml")
 ROS = "/**:\n  ros__parameters:\n"
 SLEW = ["--rate", "1:0.01:1", "--settle", "1"]
-ENS = ["ensemble", "--samples", "2", "--range", "payload.mass=100:200", *SLEW]
+ENS = ["ensemble", "--samples", "2", "--range", "link1.flexural_rigidity=3.9e6:4.1e6", *SLEW]  # not a study column
 FIT = None  # the calibration report text, made once (main)
 
 # -- the valid file of each format, and where a value goes in it ------------------------------------
@@ -95,7 +96,10 @@ def make_input(kind, fmt, d, name):
     """The hostile file ``kind`` of format ``fmt`` in folder ``d``; its path."""
     path = os.path.join(d, name + EXT[fmt])
     base = BASE[fmt]()
-    if kind == "fifo":
+    if kind == "valid":  # the option's valid file: exit 0, and the memory a real run takes
+        with open(path, "w") as f:
+            f.write(base)
+    elif kind == "fifo":
         os.mkfifo(path)
     elif kind == "sparse_1g":
         with open(path, "wb") as f:
@@ -111,7 +115,7 @@ def make_input(kind, fmt, d, name):
         data = {"binary": bytes(range(256)) * 64,
                 "empty": b"",
                 "blank": b"\n  \n\t\n",
-                "non_utf8": base.replace("\n", " # caf\xe9\n", 1).encode("latin-1"),
+                "non_utf8": (base.rstrip("\n") + "\n# caf\xe9\n").encode("latin-1"),  # 0xe9: not UTF-8
                 "utf16": base.encode("utf-16"),
                 "deep": ("[" * 200_000 + "]" * 200_000).encode() if fmt != "params" else
                         (ROS + "    link1: {length: " + "[" * 200_000 + "]" * 200_000 + "}\n").encode(),
@@ -213,28 +217,34 @@ def run(argv, timeout, env=None):
         return rc, err.read().decode("utf-8", "replace"), time.monotonic() - t0, usage.ru_maxrss / 1024
 
 
-def classify(rc, err, mb, names, rss_mb, accepted=None):
+def classify(rc, err, mb, names, rss_mb, accepted=None, fresh_mb=0.0):
+    """The category of one case.  A case that does real work (an output rightly continued,
+    ``accepted``; a study whose good rows are computed, exit 3) may take the memory of a
+    valid run of the same option (``fresh_mb``) + 20 %; any other one ``rss_mb``."""
     lines = [ln for ln in err.splitlines() if ln.strip()]
     if rc is None:
         return "hang"
-    if mb > rss_mb:
-        return "memory"
     if "Traceback" in err:
-        return "traceback"
-    if "internal error" in err:
-        return "internal-error"
-    if rc == 0:
-        return "ok" if accepted is not None and accepted() else "exit-0"
-    if rc == 3 and lines and " row(s) bad, not computed" in lines[0] and \
+        cat = "traceback"
+    elif "internal error" in err:
+        cat = "internal-error"
+    elif rc == 0:
+        cat = "ok" if accepted is not None and accepted() else "exit-0"
+    elif rc == 3 and lines and " row(s) bad, not computed" in lines[0] and \
             all(ln.startswith("  row ") and "column" in ln for ln in lines[1:]):
-        return "bad-rows-exit-3"
-    if rc != 2:
-        return "other-exit"
-    if len(lines) != 1:
-        return "multi-line"
-    if not any(n in lines[0] for n in names):
-        return "unnamed"
-    return "ok"
+        cat = "bad-rows-exit-3"
+    elif rc != 2:
+        cat = "other-exit"
+    elif len(lines) != 1:
+        cat = "multi-line"
+    elif not any(n in lines[0] for n in names):
+        cat = "unnamed"
+    else:
+        cat = "ok"
+    working = cat == "bad-rows-exit-3" or (cat == "ok" and rc == 0)
+    if mb > (max(rss_mb, 1.2 * fresh_mb) if working else rss_mb):
+        return "memory"
+    return cat
 
 
 def cli(argv):
@@ -244,7 +254,7 @@ def cli(argv):
 def input_cases(d):
     cases = []
     for label, fmt, argv in input_options(d):
-        for kind in INPUT_KINDS:
+        for kind in (() if label.startswith("report") else ("valid",)) + INPUT_KINDS:  # a report: minutes
             if kind == "alias_bomb" and fmt not in YAMLISH:
                 continue
             sub = os.path.join(d, f"in{len(cases)}")
@@ -252,7 +262,7 @@ def input_cases(d):
             f = make_input(kind, fmt, sub, kind)
             option = argv[argv.index("{f}") - 1]
             cases.append({"option": label, "kind": kind, "argv": cli([a.replace("{f}", f) for a in argv]),
-                          "names": [f, option]})
+                          "names": [f, option], "accepted": (lambda: True) if kind == "valid" else None})
     return cases
 
 
@@ -307,7 +317,7 @@ def resumed_cases(d, timeout):
     cases = []
     for label, (argv, other, ext) in RESUMED.items():
         ref = os.path.join(d, f"ref{len(cases)}{ext}")
-        rc, err, _, _ = run(cli(argv + ["--output", ref]), 10 * timeout)
+        rc, err, _, fresh_mb = run(cli(argv + ["--output", ref]), 10 * timeout)
         if rc != 0:
             raise SystemExit(f"reference run failed: {label}: {err[-400:]}")
         for kind in RESUMED_KINDS:
@@ -319,7 +329,7 @@ def resumed_cases(d, timeout):
             if kind == "torn_last_line":
                 accepted = (lambda f=f, ref=ref: _rows(f) == _rows(ref))
             cases.append({"option": label, "kind": kind, "argv": cli(argv + ["--output", f]),
-                          "names": [f, "--output"], "accepted": accepted})
+                          "names": [f, "--output"], "accepted": accepted, "fresh_mb": fresh_mb if accepted else 0})
     return cases
 
 
@@ -402,7 +412,8 @@ def run_case(case, timeout, rss_mb):
     rc, err, seconds, mb = run(case["argv"], timeout, env)
     if case.get("ros"):
         shutil.rmtree(env["ROS_LOG_DIR"], ignore_errors=True)
-    cat = classify(rc, err, mb, case["names"], rss_mb, case.get("accepted"))
+    fresh = math.inf if case["kind"] == "valid" else case.get("fresh_mb", 0.0)  # a valid run is the reference
+    cat = classify(rc, err, mb, case["names"], rss_mb, case.get("accepted"), fresh)
     first = next((ln for ln in err.splitlines() if ln.strip()), "")
     if cat not in ("ok", "bad-rows-exit-3"):  # as they come: a long run shows its findings early
         print(f"{cat:>15}  {case['option']} [{case['kind']}] exit {rc}, {mb:.0f} MB, {seconds:.1f} s: "
@@ -457,8 +468,13 @@ def main(argv=None):
         print(f"{len(cases)} cases, {args.jobs} at a time, timeout {args.timeout:g} s, RSS bound {args.rss_mb:g} MB",
               flush=True)
         t0 = time.monotonic()
+        valid = [c for c in cases if c["kind"] == "valid"]
         with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
-            results = list(pool.map(lambda c: run_case(c, args.timeout, args.rss_mb), cases))
+            results = list(pool.map(lambda c: run_case(c, 10 * args.timeout, args.rss_mb), valid))
+            fresh = {r["option"]: r["rss_mb"] for r in results}
+            rest = [dict(c, fresh_mb=c.get("fresh_mb") or fresh.get(c["option"], 0.0)) for c in cases
+                    if c["kind"] != "valid"]
+            results += list(pool.map(lambda c: run_case(c, args.timeout, args.rss_mb), rest))
         bad = [r for r in results if r["category"] not in ("ok", "bad-rows-exit-3")]
         print(table(results))
         print(f"{len(results)} cases in {time.monotonic() - t0:.0f} s; not ok: {len(bad)}")
