@@ -116,7 +116,8 @@ def test_loader_refuses_with_one_clear_line(corpus, name):
 
 
 TIME_LIMIT_S = 2.0
-MEASURED = os.path.join(os.path.dirname(load_params.__code__.co_filename), "data", "measured_table1.yaml")
+MEASURED = os.path.join(os.path.dirname(os.path.dirname(load_params.__code__.co_filename)), "data",
+                        "measured_table1.yaml")  # srms_core/data/ (was srms_core/model/data/, which does not exist)
 CLI_CASES = [("frequencies", "--params", n) for n in sorted(CORPUS)] + \
     [("calibrate", "--measured", n) for n in ("bomb.yaml", "int401.yaml", "binary.yaml", "list1e6.yaml")] + \
     [(cmd, "--params", n) for cmd in ("modes", "table1", "lagrange", "simulate", "calibrate", "report")
@@ -509,3 +510,44 @@ def test_a_refused_ensemble_output_costs_no_simulator(tmp_path, monkeypatch, cap
     assert err.startswith(f"srms ensemble: error: output {out} was written with other inputs") and not built, err
     assert main(args[:-2] + ["--output", str(tmp_path / "new.csv")]) == 2
     assert capsys.readouterr().err.strip() == "srms ensemble: error: --rtol: planted option error" and built
+
+
+def _corpus_module():
+    """bench/hostile_corpus.py (a script, not a package), loaded by its path."""
+    import importlib.util
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench", "hostile_corpus.py")
+    spec = importlib.util.spec_from_file_location("hostile_corpus", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+SUBSET_KINDS = ("fifo", "sparse_1g", "devzero_link", "deep", "huge_int", "truncated", "wrong_schema", "json_list")
+
+
+def test_a_fixed_subset_of_the_hostile_corpus_is_all_ok(tmp_path):
+    """8 kinds of bench/hostile_corpus.py on --params, --study and --from-calibration (24
+    cases, about 15 s; the whole corpus, 577 cases, is docs/hostile.md's): every one ok
+    (the study's 400-digit number: a bad row, exit 3)."""
+    hc = _corpus_module()
+    p = subprocess.run(hc.cli(["calibrate", "--measured", MEASURED, "--fit", "end_effector.length", "--json"]),
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    hc.FIT = p.stdout
+    wanted = {"frequencies --params", "sweep --study (csv)", "sweep --from-calibration (json)"}
+    results = []
+    for label, fmt, argv in hc.input_options(str(tmp_path)):
+        if label not in wanted:
+            continue
+        for kind in SUBSET_KINDS:
+            sub = tmp_path / f"{len(results)}"
+            sub.mkdir()
+            f = hc.make_input(kind, fmt, str(sub), kind)
+            option = argv[argv.index("{f}") - 1]
+            code, err, _, mb = hc.run(hc.cli([a.replace("{f}", f) for a in argv]), 60)
+            # memory is not judged here: wait4's ru_maxrss counts the forked pages of this (large) test
+            # process; run_measured's VmHWM does it in the tests above, the corpus from a small parent
+            results.append((label, kind, hc.classify(code, err, mb, [f, option], float("inf")), err.strip()[-300:]))
+    assert len(results) == 3 * len(SUBSET_KINDS)
+    bad = [r for r in results if r[2] != ("bad-rows-exit-3" if r[:2] == ("sweep --study (csv)", "huge_int") else "ok")]
+    assert not bad, bad  # the study's huge number is a bad row: the documented exit 3 with its error
