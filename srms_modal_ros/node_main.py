@@ -253,6 +253,9 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
                 return  # a signal stopped the start-up
             refused = e if isinstance(e, ValueError) else \
                 f"start-up failed: {type(e).__name__}: {_rcl_reason(e)}"
+            files = params_files(argv)
+            if files and not any(f in str(refused) for f in files):  # a value of a file: say which
+                refused = f"{refused} (parameter overrides from --params-file {', '.join(files)} / -p)"
             return
         InstanceGuard(node, label)
         executor = (executor_factory or SingleThreadedExecutor)()
@@ -295,8 +298,18 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
         os._exit(0)
 
 
-def _run(module: str) -> int:
+def _run(module: str, label: str) -> int:
+    """The node ``module``'s main(), once its ``--params-file`` files are read: a hostile one
+    is answered (``label: reason``, exit code 2) before the node's imports (the simulator's
+    numba kernels, rclpy: 200 MB)."""
     _stop_quietly_on_signals()
+    try:
+        _check_params_files(sys.argv)
+    except ValueError as e:
+        print(f"{label}: {' '.join(str(e).split())}", file=sys.stderr, flush=True)
+        return 2
+    except KeyboardInterrupt:
+        return 0
     try:
         importlib.import_module(module).main()
     except KeyboardInterrupt:  # a signal before rclpy took over
@@ -306,9 +319,9 @@ def _run(module: str) -> int:
 
 def modal_main() -> int:
     """Console script ``srms_modal_node``."""
-    return _run("srms_modal_ros.modal_node")
+    return _run("srms_modal_ros.modal_node", "srms_modal")
 
 
 def sim_main() -> int:
     """Console script ``srms_sim_node``."""
-    return _run("srms_modal_ros.sim_node")
+    return _run("srms_modal_ros.sim_node", "srms_sim")

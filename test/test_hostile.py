@@ -116,7 +116,8 @@ def test_loader_refuses_with_one_clear_line(corpus, name):
 
 
 TIME_LIMIT_S = 2.0
-MEASURED = os.path.join(os.path.dirname(load_params.__code__.co_filename), "data", "measured_table1.yaml")
+MEASURED = os.path.join(os.path.dirname(os.path.dirname(load_params.__code__.co_filename)), "data",
+                        "measured_table1.yaml")  # srms_core/data/ (was srms_core/model/data/, which does not exist)
 CLI_CASES = [("frequencies", "--params", n) for n in sorted(CORPUS)] + \
     [("calibrate", "--measured", n) for n in ("bomb.yaml", "int401.yaml", "binary.yaml", "list1e6.yaml")] + \
     [(cmd, "--params", n) for cmd in ("modes", "table1", "lagrange", "simulate", "calibrate", "report")
@@ -279,3 +280,274 @@ def test_reduced_model_results_outside_the_domain_carry_the_warning(tmp_path, cm
         assert len(warnings) == expected, warnings
         if expected:
             assert "link1.flexural_rigidity" in warnings[0] and "certified domain" in warnings[0]
+
+
+# -- issue 21: the hostile corpus over every file option (bench/hostile_corpus.py) ------------------
+def _cli_line(args, timeout=60):
+    """(exit code, the stderr lines) of ``python -m srms_core ARGS``; a hang guard only."""
+    p = subprocess.run([sys.executable, "-m", "srms_core", *args], capture_output=True, text=True,
+                       timeout=timeout, stdin=subprocess.DEVNULL)
+    return p.returncode, [ln for ln in p.stderr.splitlines() if ln.strip()]
+
+
+@pytest.mark.parametrize("cmd", [["urdf"], ["calibrate", "--measured", MEASURED, "--fit", "end_effector.length"],
+                                 ["simulate", "--duration", "0.5"]])
+def test_a_fifo_or_missing_folder_as_written_output_is_refused_before_the_work(tmp_path, cmd):
+    """Was: open(FIFO, 'w') blocked for ever (no reader); a figure into a FIFO ended in
+    'File or stream is not seekable', naming neither option nor file."""
+    fifo = tmp_path / "out.csv"
+    os.mkfifo(fifo)
+    rc, err = _cli_line(cmd + ["--output", str(fifo)])
+    assert rc == 2 and err == [f"srms {cmd[0]}: error: --output {fifo}: not a regular file (a FIFO); "
+                               "use - for stdout"], err
+    missing = tmp_path / "no_such_folder" / "out.csv"
+    rc, err = _cli_line(cmd + ["--output", str(missing)])
+    assert rc == 2 and err == [f"srms {cmd[0]}: error: --output {missing}: no such folder "
+                               f"{missing.parent}"], err
+
+
+def test_a_fifo_or_folder_as_figure_is_refused(tmp_path):
+    fifo = tmp_path / "f.png"
+    os.mkfifo(fifo)
+    rc, err = _cli_line(["simulate", "--duration", "0.5", "--figure", str(fifo)])
+    assert rc == 2 and err == [f"srms simulate: error: --figure {fifo}: not a regular file (a FIFO); "
+                               "use - for stdout"], err
+    rc, err = _cli_line(["shape", "--joint", "1", "--joints", "0-1-1", "--rate", "1:0.01:1", "--figure",
+                         str(tmp_path)])
+    assert rc == 2 and err == [f"srms shape: error: --figure {tmp_path}: not a regular file (a directory)"], err
+
+
+def _sweep_output(tmp_path, name="o.csv"):
+    out = tmp_path / name
+    rc, err = _cli_line(["sweep", "--grid", "theta2_deg=0:10:3", "--output", str(out)])
+    assert rc == 0, err
+    return out
+
+
+@pytest.mark.parametrize("kind", ["output_fifo", "output_device", "record_fifo", "record_deep", "record_sparse",
+                                  "record_binary"])
+def test_a_resumed_output_and_its_record_are_read_bounded(tmp_path, kind):
+    """Was: a FIFO as sweep --output or as its record F.resume.json blocked for ever; a
+    20000-deep record: 'maximum recursion depth exceeded' (no file named); a 1 GiB record
+    was read whole; /dev/zero as --output took the rows (exit 0)."""
+    out = tmp_path / "o.csv"
+    if kind == "output_fifo":
+        os.mkfifo(out)
+    elif kind == "output_device":
+        out.symlink_to("/dev/zero")
+    else:
+        out = _sweep_output(tmp_path)
+        rec = tmp_path / "o.csv.resume.json"
+        rec.unlink()
+        if kind == "record_fifo":
+            os.mkfifo(rec)
+        elif kind == "record_sparse":
+            with open(rec, "wb") as f:
+                f.truncate(1 << 30)
+        else:
+            rec.write_bytes(b"[" * 20_000 + b"]" * 20_000 if kind == "record_deep" else bytes(range(256)))
+    rc, err = _cli_line(["sweep", "--grid", "theta2_deg=0:10:3", "--output", str(out)])
+    assert rc == 2 and len(err) == 1 and str(out) in err[0], err
+    assert {"output_fifo": "not a regular file (a FIFO); a resumable output must be a regular file",
+            "output_device": "not a regular file (a character device); a resumable output must be a regular file",
+            "record_fifo": "its record " + str(out) + ".resume.json: not a regular file (a FIFO)",
+            "record_deep": "nested deeper than 32 levels", "record_sparse": "larger than 64 KiB",
+            "record_binary": "a binary file"}[kind] in err[0], err
+    assert err[0].endswith("use another output or --restart") or "resumable" in err[0], err
+
+
+def test_hostile_inputs_are_refused_before_the_simulator_is_imported(tmp_path):
+    """ensemble's --params/--study/--from-calibration, shape's and sweep's --from-calibration:
+    refused before numba is loaded (was: after the simulator's import, 205-207 MB peak for
+    a one-line refusal); the same for the nodes' --params-file (was: after rclpy and the
+    node's simulator)."""
+    fifo = tmp_path / "in.yaml"
+    os.mkfifo(fifo)
+    ens = ["ensemble", "--samples", "2", "--rate", "1:0.01:1"]
+    probe = ("import sys\nfrom srms_core.__main__ import main\nrc = main(sys.argv[1:])\n"
+             "print(rc, 'numba' in sys.modules)\n")
+    for args in (ens + ["--range", "payload.mass=1:2", "--params", str(fifo)],
+                 ens + ["--range", "payload.mass=1:2", "--study", str(fifo)],
+                 ens + ["--from-calibration", str(fifo)],
+                 ["sweep", "--samples", "2", "--from-calibration", str(fifo)],
+                 ["shape", "--joint", "1", "--joints", "0-1-1", "--rate", "1:0.01:1", "--from-calibration", str(fifo)]):
+        p = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, timeout=60)
+        assert p.stdout.split() == ["2", "False"], (args, p.stdout, p.stderr)
+        assert str(fifo) in p.stderr and "not a regular file (a FIFO)" in p.stderr
+    node = ("import sys\nsys.argv = ['srms_sim_node', '--ros-args', '--params-file', sys.argv[1]]\n"
+            "from srms_modal_ros.node_main import sim_main\nrc = sim_main()\n"
+            "print(rc, 'numba' in sys.modules, 'rclpy' in sys.modules)\n")
+    p = subprocess.run([sys.executable, "-c", node, str(fifo)], capture_output=True, text=True, timeout=60)
+    assert p.stdout.split() == ["2", "False", "False"], (p.stdout, p.stderr)
+    assert p.stderr.strip() == f"srms_sim: --params-file {fifo}: not a regular file (a FIFO)"
+
+
+@pytest.mark.parametrize("digits, fragment", [(400, "parameters[0].value: <integer of 400 digits> is beyond the "
+                                                    "range of a float"),
+                                              (5000, "an integer of 5000 digits is beyond the range of a float")])
+def test_a_huge_integer_in_a_calibration_report_is_named(tmp_path, digits, fragment):
+    """Was: 'int too large to convert to float' (400 digits) and 'Exceeds the limit (4300
+    digits) for integer string conversion' (5000), naming neither file nor field."""
+    from srms_core.model.yaml_reader import load_json
+    p = tmp_path / "fit.json"
+    p.write_text('{"schema": "srms.calibration/1", "parameters": [{"name": "end_effector.length", "value": '
+                 + "9" * digits + "}]}")
+    with pytest.raises(ValueError) as e:
+        load_json(p, "calibration report")
+    assert str(e.value) == f"calibration report {p}: {fragment} (|x| <= 1.798e+308)"
+    rc, err = _cli_line(["sweep", "--samples", "3", "--from-calibration", str(p)])
+    assert rc == 2 and err == [f"srms sweep: error: calibration report {p}: {fragment} (|x| <= 1.798e+308)"], err
+    q = tmp_path / "ok.json"
+    q.write_text('{"a": 12345678901234567890, "b": [1, -2]}')
+    assert load_json(q, "x") == {"a": 12345678901234567890, "b": [1, -2]}
+
+
+@pytest.mark.parametrize("text, section", [(ROS, "section '/**': "), ("ros__parameters:\n", ""),
+                                           ("srms_sim:\n  ros__parameters:\n", "section 'srms_sim': ")])
+def test_a_null_ros_parameters_section_is_refused_as_ros_does(tmp_path, capsys, text, section):
+    """A params file cut after 'ros__parameters:' (the corpus' truncated file): rcl refuses it
+    ('Cannot have a value before ros__parameters'), the CLI computed with the shipped data set
+    and exited 0."""
+    from srms_core.__main__ import main
+    p = tmp_path / "cut.yaml"
+    p.write_text(text)
+    assert main(["frequencies", "--params", str(p)]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"srms frequencies: error: params file {p}: {section}ros__parameters is empty (null), which ROS 2 "
+        "refuses (a truncated file?): give its parameters, or write ros__parameters: {}")
+    p.write_text("/**:\n  ros__parameters: {}\n")  # an explicit empty mapping: rcl takes it, so do we
+    assert load_params(p).values == load_params(None).values
+
+
+def test_a_yaml_study_whose_cases_give_no_column_names_the_file(tmp_path, capsys):
+    """Was: 'the study has no rows', naming neither file nor option."""
+    from srms_core.__main__ import main
+    p = tmp_path / "s.yaml"
+    p.write_text("[1, 2, 3]\n")
+    assert main(["sweep", "--study", str(p)]) == 2
+    assert capsys.readouterr().err.strip() == (f"srms sweep: error: study file {p}: no case gives a column "
+                                               "(row 1: expected a mapping of column: value, got 1)")
+
+
+def test_report_output_that_is_not_a_folder_is_refused_before_the_work(tmp_path):
+    """Was: the whole report computed (370 MB, over 20 s), then 'File exists'."""
+    f = tmp_path / "file"
+    f.write_text("")
+    probe = ("import sys\nfrom srms_core.__main__ import main\nrc = main(sys.argv[1:])\n"
+             "print(rc, 'numba' in sys.modules)\n")
+    p = subprocess.run([sys.executable, "-c", probe, "report", "--output", str(f)], capture_output=True, text=True,
+                       timeout=120)
+    assert p.stdout.split() == ["2", "False"], (p.stdout, p.stderr[-500:])
+    assert p.stderr.strip() == f"srms report: error: --output {f}: not a folder (report writes reproduction.md " \
+        "and figures/ into a folder)"
+
+
+@pytest.mark.parametrize("kind", ["no_record", "record_fifo", "bad_params"])
+def test_ensemble_output_and_params_are_checked_before_the_simulator_loads(tmp_path, kind):
+    """Was: refused after numba's import (230 MB for a one-line refusal)."""
+    out = tmp_path / "m.csv"
+    out.write_text("joints\n1-1-1\n")
+    args = ["ensemble", "--samples", "2", "--range", "payload.mass=1:2", "--rate", "1:0.01:1", "--output", str(out)]
+    if kind == "record_fifo":
+        os.mkfifo(tmp_path / "m.csv.resume.json")
+    if kind == "bad_params":
+        bad = tmp_path / "p.yaml"
+        bad.write_text(ROS + "    link1: {length: .inf}\n")
+        args += ["--params", str(bad)]
+    probe = ("import sys\nfrom srms_core.__main__ import main\nrc = main(sys.argv[1:])\n"
+             "print(rc, 'numba' in sys.modules)\n")
+    p = subprocess.run([sys.executable, "-c", probe, *args], capture_output=True, text=True, timeout=120)
+    assert p.stdout.split() == ["2", "False"], (p.stdout, p.stderr[-500:])
+    want = {"no_record": f"output {out} exists without its record",
+            "record_fifo": f"its record {out}.resume.json: not a regular file (a FIFO)",
+            "bad_params": f"params file {bad if kind == 'bad_params' else ''}: link1.length must be a finite"}[kind]
+    assert len(p.stderr.strip().splitlines()) == 1 and want in p.stderr, p.stderr
+
+
+def test_a_node_refusing_a_value_of_its_params_file_names_the_file(tmp_path):
+    """Was: 'invalid parameter override: ... link1.length' naming neither file nor option."""
+    pytest.importorskip("rclpy")
+    f = tmp_path / "nan.yaml"
+    f.write_text(ROS + "    link1: {length: .nan}\n")
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID="151",
+               ROS_LOG_DIR=str(tmp_path / "log"), RCUTILS_LOGGING_USE_STDOUT="0")
+    node = "import sys\nfrom srms_modal_ros.node_main import sim_main\nsys.exit(sim_main())\n"
+    p = subprocess.run([sys.executable, "-c", node, "--ros-args", "--params-file", str(f)], capture_output=True,
+                       text=True, timeout=120, env=env)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1, p.stderr[-800:]
+    assert lines[0].startswith("srms_sim: invalid parameter override: ") and "link1.length" in lines[0]
+    assert lines[0].endswith(f"(parameter overrides from --params-file {f} / -p)"), lines[0]
+
+
+def test_ensemble_study_clash_names_the_study_file(tmp_path, capsys):
+    """Was: 'the study sets drawn parameter(s) ['payload.mass']', naming neither file nor option."""
+    from srms_core.__main__ import main
+    s = tmp_path / "s.csv"
+    s.write_text("theta2_deg,payload.mass\n10,100\n")
+    assert main(["ensemble", "--samples", "2", "--range", "payload.mass=1:2", "--rate", "1:0.01:1",
+                 "--study", str(s)]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"srms ensemble: error: the study (--study {s}) sets drawn parameter(s) ['payload.mass'] (--range, "
+        "--from-calibration): drop those columns")
+
+
+def test_a_refused_ensemble_output_costs_no_simulator(tmp_path, monkeypatch, capsys):
+    """Another run's output is refused by its record before the simulator is built (was:
+    after it, 203 MB for a one-line refusal); a fresh output still builds it first."""
+    import srms_core.api.ensemble as ens
+    from srms_core.__main__ import main
+    out = tmp_path / "m.csv"
+    args = ["ensemble", "--samples", "2", "--range", "payload.mass=100:200", "--rate", "1:0.01:1", "--settle", "1",
+            "--output", str(out)]
+    assert main(args) == 0, capsys.readouterr().err
+    capsys.readouterr()
+    built = []
+    monkeypatch.setattr(ens, "Simulator", lambda *a, **k: built.append(1) or (_ for _ in ()).throw(
+        ValueError("--rtol: planted option error")))
+    assert main(args + ["--seed", "7"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"srms ensemble: error: output {out} was written with other inputs") and not built, err
+    assert main(args[:-2] + ["--output", str(tmp_path / "new.csv")]) == 2
+    assert capsys.readouterr().err.strip() == "srms ensemble: error: --rtol: planted option error" and built
+
+
+def _corpus_module():
+    """bench/hostile_corpus.py (a script, not a package), loaded by its path."""
+    import importlib.util
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "bench", "hostile_corpus.py")
+    spec = importlib.util.spec_from_file_location("hostile_corpus", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+SUBSET_KINDS = ("fifo", "sparse_1g", "devzero_link", "deep", "huge_int", "truncated", "wrong_schema", "json_list")
+
+
+def test_a_fixed_subset_of_the_hostile_corpus_is_all_ok(tmp_path):
+    """8 kinds of bench/hostile_corpus.py on --params, --study and --from-calibration (24
+    cases, about 15 s; the whole corpus, 577 cases, is docs/hostile.md's): every one ok
+    (the study's 400-digit number: a bad row, exit 3)."""
+    hc = _corpus_module()
+    p = subprocess.run(hc.cli(["calibrate", "--measured", MEASURED, "--fit", "end_effector.length", "--json"]),
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    hc.FIT = p.stdout
+    wanted = {"frequencies --params", "sweep --study (csv)", "sweep --from-calibration (json)"}
+    results = []
+    for label, fmt, argv in hc.input_options(str(tmp_path)):
+        if label not in wanted:
+            continue
+        for kind in SUBSET_KINDS:
+            sub = tmp_path / f"{len(results)}"
+            sub.mkdir()
+            f = hc.make_input(kind, fmt, str(sub), kind)
+            option = argv[argv.index("{f}") - 1]
+            code, err, _, mb = hc.run(hc.cli([a.replace("{f}", f) for a in argv]), 60)
+            # memory is not judged here: wait4's ru_maxrss counts the forked pages of this (large) test
+            # process; run_measured's VmHWM does it in the tests above, the corpus from a small parent
+            results.append((label, kind, hc.classify(code, err, mb, [f, option], float("inf")), err.strip()[-300:]))
+    assert len(results) == 3 * len(SUBSET_KINDS)
+    bad = [r for r in results if r[2] != ("bad-rows-exit-3" if r[:2] == ("sweep --study (csv)", "huge_int") else "ok")]
+    assert not bad, bad  # the study's huge number is a bad row: the documented exit 3 with its error

@@ -27,7 +27,7 @@ import sys
 
 import yaml
 
-__all__ = ["load_yaml", "load_json", "read_bounded", "read_bounded_text", "excerpt", "MAX_BYTES", "MAX_DEPTH", "MAX_ITEMS", "MAX_SCALAR", "EXCERPT"]
+__all__ = ["load_yaml", "load_json", "read_bounded", "read_bounded_text", "check_output_path", "excerpt", "MAX_BYTES", "MAX_DEPTH", "MAX_ITEMS", "MAX_SCALAR", "EXCERPT"]
 
 MAX_BYTES = 256 * 1024
 MAX_DEPTH = 32
@@ -58,6 +58,7 @@ _Loader.yaml_implicit_resolvers = {
     for k, v in _BaseLoader.yaml_implicit_resolvers.items()}
 _Loader.add_constructor(SEXAGESIMAL_TAG, lambda loader, node: Sexagesimal(loader.construct_scalar(node)))
 _FLOAT_MAX = sys.float_info.max
+_MAX_INT_DIGITS = 1000  # far beyond a float's 309; below int()'s own limit of 4300
 
 
 def excerpt(value, limit: int = EXCERPT) -> str:
@@ -138,6 +139,32 @@ def read_bounded(path, what: str, max_bytes: int = MAX_BYTES) -> bytes:
         os.close(fd)
 
 
+def check_output_path(path, what: str, resumable: bool = False) -> None:
+    """Refuse, before any work, an output path that cannot take the file: a folder, a
+    FIFO or a socket (opening one for writing blocks until a reader comes: use ``-`` for
+    stdout), a path in a folder that does not exist.  ``-`` and character devices
+    (``/dev/null``) are taken, except for a ``resumable`` output (continued from its
+    bytes and a record beside it: a regular file only).  ValueError ``'<what> <path>: <reason>'``."""
+    if path is None or path == "-":
+        return
+    try:
+        st = os.stat(os.fspath(path))
+    except FileNotFoundError:
+        folder = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(folder):
+            raise ValueError(f"{what} {path!s}: no such folder {folder}") from None
+        return
+    except OSError as e:
+        raise ValueError(f"{what} {path!s}: {e.strerror}") from None
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{what} {excerpt(str(path))}: not a file name ({e})") from None
+    if stat.S_ISREG(st.st_mode) or (stat.S_ISCHR(st.st_mode) and not resumable):
+        return
+    hint = "; use - for stdout" if stat.S_ISFIFO(st.st_mode) and not resumable else \
+        "; a resumable output must be a regular file" if resumable and not stat.S_ISDIR(st.st_mode) else ""
+    raise ValueError(f"{what} {path!s}: {_not_regular(st)}{hint}")
+
+
 def _size(n: int) -> str:
     return f"{n // (1 << 20)} MiB" if n >= 1 << 20 and n % (1 << 20) == 0 else \
         f"{n // 1024} KiB" if n % 1024 == 0 else f"{n} bytes"
@@ -163,13 +190,21 @@ def load_json(path, what: str, max_bytes: int = MAX_BYTES):
 
     def constant(name):
         raise ValueError(f"{what} {path!s}: {name} is not JSON (non-finite numbers are not allowed)")
+
+    def integer(digits):  # int() refuses more than 4300 digits with a message naming nothing
+        if len(digits) > _MAX_INT_DIGITS:
+            raise ValueError(f"{what} {path!s}: an integer of {len(digits)} digits is beyond the range of a "
+                             f"float (|x| <= {_FLOAT_MAX:.4g})")
+        return int(digits)
     try:
-        return json.loads(text, parse_constant=constant)
+        doc = json.loads(text, parse_constant=constant, parse_int=integer)
     except json.JSONDecodeError as e:
         raise ValueError(f"{what} {path!s}: not valid JSON ({e.msg} at line {e.lineno}, column {e.colno})") \
             from None
     except RecursionError:  # not reachable within MAX_DEPTH; kept as a last guard
         raise ValueError(f"{what} {path!s}: nested too deeply") from None
+    _check_numbers(doc, path, what)  # an integer beyond a float, named by its path
+    return doc
 
 
 _JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
