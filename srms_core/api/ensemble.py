@@ -113,7 +113,8 @@ def _plans(configs: Study, base: ArmModel, slew, shaper, shaper_options: dict, s
                 sim = Simulator(released(arm, [joint]), **shared.sim_options)
                 shaped, doc["shaper"] = simulation_shaper(
                     sim.arm, joint, drive, profile, t_move, shaper, damping_ratio=sim.damping_ratio,
-                    max_frequency=sim.max_frequency, drive_params=sim.drives.params, **shaper_options)
+                    max_frequency=sim.max_frequency, drive_params=sim.drives.params,
+                    settings=sim.simulator_settings, **shaper_options)
                 plan = SlewPlan(joint, drive, shaped, doc["shaper"]["move_end_s"], settle)
             doc["nominal"] = simulate_member(arm, plan, shared)
             if shaper is not None:

@@ -16,7 +16,7 @@ import numpy as np
 from ..model.arm import ArmModel
 from ..model.validation import choice, integer
 from ..reduced.profiles import SmoothBangBang, StepBangBang, Table
-from ..shaping.design import KINDS, MAX_SPREAD, PARTICIPATION_TOL, design_shaper, planned_slew_deg
+from ..shaping.design import KINDS, MAX_SPREAD, PARTICIPATION_TOL, design_shaper, planned_slew_deg, verified_design
 from ..shaping.participation import SHAPED_DRIVES, mode_participation
 from ..shaping.profile import ShapedProfile, sample_profile
 from ..shaping.shapers import DEFAULT_VIBRATION_TOLERANCE, Shaper, check_vibration_tolerance
@@ -123,8 +123,14 @@ def shape_report(arm: ArmModel, joint: int, shaper: str = "auto", modes: int = 3
                                                      damping_ratio=damping_ratio)
     if slew_deg is None:
         slew_deg = planned_slew_deg(arm, j, drive, prof, t_move) if prof is not None else 0.0
-    d = design_shaper(arm, j, shaper, drive, n_modes, vibration_tolerance=vibration_tolerance, spread=spread,
-                      slew_deg=slew_deg, damping_ratio=damping_ratio)
+    kw = dict(vibration_tolerance=vibration_tolerance, spread=spread, slew_deg=slew_deg, damping_ratio=damping_ratio)
+    if shaper == "auto" and prof is not None:   # verified on the simulator (default settings, this damping)
+        d = verified_design(arm, j, drive, prof, t_move, n_modes, **kw)
+    else:
+        d = design_shaper(arm, j, shaper, drive, n_modes, **kw)
+        if prof is not None:
+            d.verification = {"verified": False, "checked": [],
+                              "reason": f"shaper {shaper!r} as requested: only 'auto' is verified by simulation"}
     sens = []
     for m in d.modes:
         w = m["omega_rad_s"] * (1.0 + SENSITIVITY_ERRORS)
@@ -148,6 +154,7 @@ def shape_report(arm: ArmModel, joint: int, shaper: str = "auto", modes: int = 3
         "convolution_time_s": d.convolution_time,
         "frequency_spread": spread_doc,
         "sensitivity": {"relative_frequency_error": [float(e) for e in SENSITIVITY_ERRORS], "modes": sens},
+        "verification": d.verification,
         "warnings": list(d.warnings),
     }
     if prof is not None:

@@ -182,7 +182,8 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
         vibration_tolerance = check_vibration_tolerance(vibration_tolerance, "--vibration-tolerance")
         shaped, shaping = simulation_shaper(sim.arm, js, mode, sim.drives.profile[js], t_move, shaper, shaper_modes,
                                             vibration_tolerance=vibration_tolerance, damping_ratio=sim.damping_ratio,
-                                            max_frequency=sim.cutoff_frequency, drive_params=sim.drives.params)
+                                            max_frequency=sim.cutoff_frequency, drive_params=sim.drives.params,
+                                            settings=sim.simulator_settings)
         sim.set_profile(js, mode, shaped)
     if initial_modal is not None:
         sim.set_modal(initial_modal)

@@ -202,6 +202,10 @@ def cmd_shape(args):
     lines.append(f"added move time {rep['added_time_s']:.4g} s (lowest shaped damped period "
                  f"{rep['lowest_shaped_period_s']:.4g} s; {rep['combination']} of the modes, the convolution "
                  f"{rep['convolution_time_s']:.4g} s)")
+    v = rep["verification"]
+    lines.append("verified by simulation: " + (", ".join(f"{c['label']} (+{c['added_time_s']:.4g} s) ratio "
+                                                        f"{c['ratio']:.4f}" for c in v["checked"])
+                                                + f" -> {v['chosen']}" if v["checked"] else f"no ({v['reason']})"))
     if args.output and args.output != "-":
         lines.append(f"shaped profile written to {args.output}")
     return "\n".join(lines + [f"warning: {w}" for w in rep["warnings"]])

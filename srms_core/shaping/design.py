@@ -31,13 +31,15 @@ from ..model.arm import ArmModel
 from ..model.validation import choice, integer, number
 from ..modes.craig_bampton import DEFAULT_MAX_FREQUENCY
 from ..reduced.joints import DriveParams, check_joint
+from ..sim.settings import SimulatorSettings
 from .multimode import MULTI_KINDS, simultaneous_shaper
 from .participation import mode_participation, reduced_model
 from .profile import ShapedProfile
 from .shapers import (DEFAULT_VIBRATION_TOLERANCE, SHAPERS, Shaper, band_shaper, check_vibration_tolerance,
                       convolve, single_mode)
+from .verification import UNVERIFIED, verify_candidates
 
-__all__ = ["ShaperDesign", "design_shaper", "combine_shapers", "BAND_SAMPLES", "BAND_MARGIN", "planned_slew_deg", "simulation_shaper", "PARTICIPATION_TOL", "PATH_STEP_DEG", "KINDS", "MAX_SPREAD"]
+__all__ = ["ShaperDesign", "design_shaper", "combine_shapers", "BAND_SAMPLES", "BAND_MARGIN", "planned_slew_deg", "simulation_shaper", "verified_design", "PARTICIPATION_TOL", "PATH_STEP_DEG", "KINDS", "MAX_SPREAD"]
 
 #: Shaper kinds of :func:`design_shaper`.
 KINDS = SHAPERS + ("auto",)
@@ -68,6 +70,8 @@ class ShaperDesign:
     participation : list of dict, the vibration modes at the start (ModeParticipation.to_dict)
     joint (0..2), drive, kind (requested), vibration_tolerance, target, spread, slew_deg
     combination : 'simultaneous' or 'convolution'; convolution_time : the convolution's duration [s]
+    verification : dict, verified (bool) and, when simulated (:func:`verified_design`), the candidates
+        checked and their simulated residual ratios; otherwise the reason it is not
     """
 
     shaper: Shaper
@@ -83,6 +87,7 @@ class ShaperDesign:
     warnings: list = field(default_factory=list)
     combination: str = "convolution"
     convolution_time: float = 0.0
+    verification: dict = field(default_factory=lambda: {"verified": False, "reason": UNVERIFIED, "checked": []})
 
     @property
     def added_time(self) -> float:
@@ -227,17 +232,58 @@ def planned_slew_deg(arm: ArmModel, joint: int, drive: str, profile, t_end: floa
     return float(np.degrees(np.trapezoid(rate, t)))
 
 
+def verified_design(arm: ArmModel, joint: int, drive: str, profile, t_move: float, modes: int = 3, *,
+                    settings=None, vibration_tolerance: float = DEFAULT_VIBRATION_TOLERANCE,
+                    target: float = DEFAULT_VIBRATION_TOLERANCE, spread: float = 0.0, slew_deg: float = 0.0,
+                    damping_ratio: float = 0.0, drive_params: DriveParams | None = None,
+                    max_frequency: float = DEFAULT_MAX_FREQUENCY) -> ShaperDesign:
+    """``auto`` verified by simulation (:mod:`srms_core.shaping.verification`): the candidates are the
+    predicted ``auto`` design and the ZV, ZVD and EI designs over the same band (duplicates dropped),
+    labelled by their modes' kinds; the move ``profile`` (ending at ``t_move`` [s]) runs on
+    ``Simulator(arm, settings=settings)``, unshaped and with the candidates in order of added time;
+    the first with a simulated residual ratio <= ``target`` is returned (else the lowest, with a
+    warning), its ``verification`` the candidates checked and their ratios."""
+    kw = dict(vibration_tolerance=vibration_tolerance, target=target, spread=spread, slew_deg=slew_deg,
+              damping_ratio=damping_ratio, drive_params=drive_params, max_frequency=max_frequency)
+    if settings is None:     # as a default simulate run: at the default cut-off the resolved modes follow the inputs
+        settings = SimulatorSettings(damping_ratio=damping_ratio, drive_params=drive_params,
+                                     max_frequency=None if max_frequency == DEFAULT_MAX_FREQUENCY else max_frequency)
+    candidates, seen = [], set()
+    for kind in ("auto",) + SHAPERS:
+        d = design_shaper(arm, joint, kind, drive, modes, **kw)
+        label = "+".join(m["kind"] for m in d.modes)
+        if label not in seen:
+            seen.add(label)
+            candidates.append((label, d))
+    i, doc = verify_candidates(arm, joint, drive, profile, t_move, candidates, target, settings)
+    d = candidates[i][1]
+    d.kind, d.verification = "auto", doc
+    if doc["warning"]:
+        d.warnings.append(doc["warning"])
+    return d
+
+
 def simulation_shaper(arm: ArmModel, joint: int, drive: str, profile, t_move: float, kind: str, modes: int = 3, *,
                       vibration_tolerance: float = DEFAULT_VIBRATION_TOLERANCE, damping_ratio: float = 0.0,
-                      max_frequency: float = DEFAULT_MAX_FREQUENCY, drive_params: DriveParams | None = None):
+                      max_frequency: float = DEFAULT_MAX_FREQUENCY, drive_params: DriveParams | None = None,
+                      settings=None):
     """(ShapedProfile, JSON-ready summary) of ``simulate --shaper``: ``profile`` of joint ``joint``
-    (0..2) convolved with the shaper designed over the path it plans up to ``t_move`` [s]."""
+    (0..2) convolved with the shaper designed over the path it plans up to ``t_move`` [s];
+    ``kind='auto'`` verified on ``Simulator(arm, settings=settings)`` (:func:`verified_design`;
+    ``settings`` a SimulatorSettings, the run's, default SimulatorSettings())."""
     slew = planned_slew_deg(arm, joint, drive, profile, t_move, max_frequency)
-    d = design_shaper(arm, joint, kind, drive, modes, vibration_tolerance=vibration_tolerance, slew_deg=slew,
-                      damping_ratio=damping_ratio, max_frequency=max_frequency, drive_params=drive_params)
+    kw = dict(vibration_tolerance=vibration_tolerance, slew_deg=slew, damping_ratio=damping_ratio,
+              max_frequency=max_frequency, drive_params=drive_params)
+    if kind == "auto":
+        d = verified_design(arm, joint, drive, profile, t_move, modes, settings=settings, **kw)
+    else:
+        d = design_shaper(arm, joint, kind, drive, modes, **kw)
+        d.verification = {"verified": False, "checked": [],
+                          "reason": f"shaper {kind!r} as requested: only 'auto' is verified by simulation"}
     keys = ("index", "omega_rad_s", "zeta", "share", "band_rad_s", "kind")
     return ShapedProfile(profile, d.shaper), {
         "shaper": kind, "joint": joint + 1, "drive": drive, "planned_slew_deg": slew,
         "vibration_tolerance": d.vibration_tolerance, "impulses": d.shaper.to_dict(),
         "modes_shaped": [{k: m[k] for k in keys} for m in d.modes], "added_time_s": d.added_time,
-        "combination": d.combination, "move_end_s": float(t_move + d.added_time), "warnings": list(d.warnings)}
+        "combination": d.combination, "move_end_s": float(t_move + d.added_time), "verification": d.verification,
+        "warnings": list(d.warnings)}
