@@ -417,14 +417,26 @@ def test_shape_cli_output_is_a_command_file(tmp_path):
 
 
 def test_simulate_shaper_cli():
+    """simulate --shaper auto; the verification runs with the run's settings (--no-foreshortening
+    here): its shaped RMS is the one of the run's own series over the same window."""
     out = _cli("simulate", "--joints", "1-1-0", "--duration", "60", "--smooth-bang-bang", "3:2000:10", "--shaper",
-               "auto", "--json")
+               "auto", "--no-foreshortening", "--sample-dt", str(SAMPLE), "--json")
     assert out.returncode == 0, out.stderr
-    s = json.loads(out.stdout)["summary"]
+    rep = json.loads(out.stdout)
+    s = rep["summary"]
+    m = s["shaper"]["modes_shaped"][0]
+    t0, window = s["shaper"]["move_end_s"], 4.0 * math.pi / (m["omega_rad_s"] * math.sqrt(1.0 - m["zeta"] ** 2))
+    t, d = np.array(rep["t"]), np.linalg.norm(rep["tip_deflection"], axis=1)
+    sel = (t >= t0 - 1e-9) & (t <= t0 + window + 1e-9)
+    assert t[-1] >= t0 + window
+    own = float(np.sqrt(np.mean(d[sel] ** 2)))
     assert s["shaper"]["added_time_s"] > 0 and s["residual_vibration"]["t_from_s"] == pytest.approx(
         s["shaper"]["move_end_s"])
     v = s["shaper"]["verification"]
     assert v["verified"] and v["checked"][-1]["ratio"] <= 0.05
+    # 9e-4 achieved (the run lasts 60 s, the verification's ends with the window: other adaptive steps);
+    # the same run with foreshortening, the default, differs by 9e-3
+    assert v["checked"][-1]["shaped_rms_m"] == pytest.approx(own, rel=3e-3)
     assert v["checked"][-1]["added_time_s"] == pytest.approx(s["shaper"]["added_time_s"])
     print(f"\nSIMULATE --shaper auto: checked {[(c['label'], round(c['ratio'], 4)) for c in v['checked']]}")
 
