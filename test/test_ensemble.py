@@ -14,6 +14,10 @@ import pytest
 
 from srms_core.api.ensemble import draw_parameters, parse_ranges, run_ensemble
 from srms_core.api.simulation import simulate_report
+from srms_core.reduced.profiles import Table
+from srms_core.shaping.design import simulation_shaper
+from srms_core.sim.scenarios import released
+from srms_core.sim.simulator import Simulator
 from srms_core.studies.study_sources import grid_study
 
 RATE = "1:0.002:5"
@@ -152,3 +156,26 @@ def test_bad_input_is_one_line_exit_2(tmp_path):
                              "--shaper", "ei", "--vibration-tolerance", "1"), "--vibration-tolerance must")]:
         rc, out, err = run(*base, *args, cwd=tmp_path)
         assert rc == 2 and err.count("\n") == 1 and fragment in err, (args, err)
+
+
+def test_auto_shaper_is_the_verified_design_of_each_configuration(arm):
+    """``--shaper auto``: each configuration's shaper is the design verified by simulation on its
+    nominal arm with the members' simulator settings (the same as ``simulate --shaper auto``),
+    and its members run it."""
+    configs = grid_study([f"joints={arm.joints_label}", "base=fixed", "theta1_deg=90", "theta2_deg=30",
+                          "theta3_deg=0"])
+    samples, _ = draw_parameters(1, 0, None, parse_ranges(RANGES))
+    rep = run_ensemble(configs, samples, arm, rate=RATE, settle=SETTLE, shaper="auto", chunk_size=2)
+    row = rep["configurations"][0]
+    cases, good, _, _ = configs.cases(arm)
+    nominal = cases.arm(good[0])
+    sim = Simulator(released(nominal, [0]))
+    profile = Table([0.0, 5.0, 5.0], [0.002, 0.002, 0.0])
+    _, direct = simulation_shaper(sim.arm, 0, "velocity", profile, 5.0, "auto", damping_ratio=sim.damping_ratio,
+                                  max_frequency=sim.max_frequency, drive_params=sim.drives.params,
+                                  settings=sim.simulator_settings)
+    ver = row["shaper"]["verification"]
+    print(f"\nENSEMBLE auto: {ver}")
+    assert ver == direct["verification"] and ver["verified"]
+    assert row["shaper"]["impulses"] == direct["impulses"]
+    assert row["nominal"]["move_end_s"] == pytest.approx(direct["move_end_s"], rel=1e-12)
