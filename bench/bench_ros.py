@@ -11,7 +11,8 @@
 
 4. ``srms-query frequencies`` as a user runs it (a new process per call, the modal node
    already up): wall time per call, median (goal <= 0.5 s on an idle machine), against the
-   floor of a process that only starts rclpy, creates a node and shuts down.
+   floor of the least client process (rclpy, wait for the service, one call, shut down),
+   alternated: both wait for DDS discovery, which is most of either.
 
 Run: ``python bench/bench_ros.py [--calls N] [--stream-seconds S] [--skip-sim] [--query-calls N]``.
 """
@@ -143,8 +144,15 @@ def bench_services(node, executor, n_calls):
         _stop(empty)
 
 
-FLOOR = ("import rclpy; rclpy.init(); n = rclpy.create_node('bench_floor'); "
-         "n.destroy_node(); rclpy.try_shutdown()")
+#: The least a user's own client process can do: start rclpy, wait for the service (discovery),
+#: call it once, shut down (no JSON, no argument parsing).
+FLOOR = ("import rclpy; from rclpy.executors import SingleThreadedExecutor; from std_srvs.srv import Trigger\n"
+         "rclpy.init(); n = rclpy.create_node('bench_floor'); ex = SingleThreadedExecutor(); ex.add_node(n)\n"
+         "c = n.create_client(Trigger, '/srms_modal/get_frequencies')\n"
+         "while not c.service_is_ready(): ex.spin_once(timeout_sec=0.05)\n"
+         "f = c.call_async(Trigger.Request())\n"
+         "while not f.done(): ex.spin_once(timeout_sec=0.05)\n"
+         "assert f.result().success; ex.shutdown(); n.destroy_node(); rclpy.try_shutdown()\n")
 
 
 def _wall(argv):
@@ -170,7 +178,8 @@ def bench_query(n_calls):
         print(f"[query] {n_calls} calls of `srms-query frequencies`, one process each, modal node up")
         print(f"  srms-query  : median {mq:.3f} s  max {max(t_query):.3f} s  "
               f"(goal <= 0.5 s idle: {'met' if mq <= 0.5 else 'NOT met'})")
-        print(f"  rclpy floor : median {mf:.3f} s  (python + rclpy init + one node + shutdown)", flush=True)
+        print(f"  rclpy client: median {mf:.3f} s  max {max(t_floor):.3f} s  (the least client: wait, one call)",
+              flush=True)
         return {"srms_query_median_s": mq, "srms_query_max_s": max(t_query), "floor_median_s": mf}
     finally:
         _stop(modal)
