@@ -10,10 +10,15 @@ rigid mode's double integral included):
 (a) the plan is the rigid mode's final angle (the modal superposition's zero-frequency part);
 (b) the simulated shoulder follows the superposition over the whole run: the window-end angle is
     the plan plus the undamped 0.516 rad/s mode, not a drift;
-(c) the wrist (large: 8.4 deg of elastic swing in the joint) leaves the linear superposition
-    after the move: the nonlinear drift, checked against the multibody reference in
-    docs/shaping.md (measured, not asserted here: 100 s of reference take ~2 CPU minutes).
+(c) the wrist (8.4 deg of elastic swing in the joint, the 0.405 rad/s mode) leaves the linear
+    superposition after the move, and so does the independent multibody reference
+    (test/multibody_reference.py, rigid finite elements, geometrically exact; meshes 2 and 4
+    Richardson-extrapolated): the drift of the released wrist is the large motion's, not the
+    simulator's.
 """
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 import scipy.integrate
@@ -25,6 +30,9 @@ from srms_core.shaping.design import planned_slew_deg
 from srms_core.shaping.participation import reduced_model
 from srms_core.sim.scenarios import run
 from srms_core.sim.simulator import Simulator
+
+sys.path.insert(0, str(Path(__file__).parent))
+import multibody_reference as mr  # noqa: E402
 
 ARM = srms_core.default_model()
 PEAK, T_HALF = 2000.0, 10.0          # N m, s: test/test_shaping.py's operator's torque slew
@@ -80,18 +88,45 @@ def test_plan_is_the_rigid_mode_of_the_linearised_arm(case):
     assert np.degrees(rigid) == pytest.approx([plan, plan], rel=2e-7)
 
 
+def _simulated(arm, j, duration):
+    """(t (n,), theta_j - theta_j0 (n,) [rad]) of the simulator, defaults, sampled every SAMPLE."""
+    sim = Simulator(arm)
+    sim.set_profile(j, "effort", SmoothBangBang(PEAK, T_HALF))
+    ser = run(sim, duration, SAMPLE)
+    return ser.t, ser["theta"][:, j] - ser["theta"][0, j]
+
+
 def test_released_shoulder_follows_the_linear_superposition():
     """(b): the simulator against the superposition over the move and the residual window of
-    test/test_shaping.py (ends at 20 + 7.79 + 2 x 12.18 s): 7.3e-3 deg achieved (0.8 % of the
-    0.91 deg plan), asserted 1e-2; at the window end 0.45 deg, the plan minus 0.46 deg of the
+    test/test_shaping.py (ends at 20 + 7.79 + 2 x 12.18 s): 7.2e-3 deg achieved (0.8 % of the
+    0.91 deg plan), asserted 1e-2; at the window end 0.45 deg, the plan minus 0.46 deg, mostly the
     0.516 rad/s mode (its amplitude in the joint 0.47 deg)."""
     j, base, theta = SHOULDER_FIXED
     arm = _arm(j, base, theta)
-    sim = Simulator(arm)
-    sim.set_profile(j, "effort", SmoothBangBang(PEAK, T_HALF))
-    ser = run(sim, 52.25, SAMPLE)
-    got = ser["theta"][:, j] - ser["theta"][0, j]
-    lin, rigid = _linear(arm, j, PEAK, ser.t)
+    t, got = _simulated(arm, j, 52.25)
+    lin, rigid = _linear(arm, j, PEAK, t)
     print(f"\nSHOULDER window end {np.degrees(got[-1]):.4f} deg, linear {np.degrees(lin[-1]):.4f}, rigid part "
           f"{np.degrees(rigid[-1]):.4f}; max |sim - linear| {np.degrees(np.abs(got - lin).max()):.2e} deg")
     assert np.degrees(np.abs(got - lin).max()) < 1e-2
+
+
+def test_released_wrist_drifts_as_in_the_multibody_reference():
+    """(c): to the residual window's end (20 + 8.51 + 2 x 15.51 s, sample 59.5 s) the simulator
+    against the reference: max 0.021 deg achieved over 0-59.5 s, asserted 0.03 (the meshes 2 -> 4
+    differ by up to 0.19 deg; their extrapolation is that of 4 -> 8 at rtol 1e-9 to 3e-3 deg at 40
+    and 60 s); at 59.5 s 15.48 / 15.49 deg where the linear superposition says 9.51 deg (asserted:
+    the reference > 5 deg off it).  Planted: the simulator's velocity terms dropped (fast_step) ->
+    2.76 deg off the reference."""
+    j, base, theta = WRIST_FIXED
+    arm = _arm(j, base, theta)
+    t, got = _simulated(arm, j, 59.5)
+    runs = [mr.simulate(arm, n, 59.5, SAMPLE, joint=j, torque=mr.smooth_bang_bang(PEAK, T_HALF),
+                        method="radau", breaks=(T_HALF, 2.0 * T_HALF), rtol=1e-7, atol=1e-10) for n in (2, 4)]
+    ref, err = mr.extrapolate([r.theta[:, j] - r.theta[0, j] for r in runs])
+    lin, _ = _linear(arm, j, PEAK, t)
+    print(f"\nWRIST at {t[-1]:.2f} s: srms {np.degrees(got[-1]):.3f} deg, reference {np.degrees(ref[-1]):.3f} "
+          f"(mesh error {np.degrees(err.max()):.3f}), linear {np.degrees(lin[-1]):.3f}; max |srms - reference| "
+          f"{np.degrees(np.abs(got - ref).max()):.3f} deg, max |srms - linear| {np.degrees(np.abs(got - lin).max()):.3f}")
+    assert np.allclose(runs[0].t, t)
+    assert np.degrees(np.abs(got - ref).max()) < 0.03
+    assert np.degrees(abs(ref[-1] - lin[-1])) > 5.0        # the reference drifts off the linear arm too
