@@ -215,8 +215,9 @@ def planned_slew_deg(arm: ArmModel, joint: int, drive: str, profile, t_end: floa
     matrix of the Shuttle pose and joint angles, the other joints held by their brakes; the
     free base's reaction included); 'position': the final setpoint minus the start angle.
     A released joint's simulated angle swings about the 'effort' plan with the undamped modes
-    (0.47 deg about 0.91 in the seeded shoulder slew) and, with a large swing, drifts off it (the large motion's, the
-    multibody reference's too): docs/shaping.md, the released joint's angle."""
+    (0.47 deg about 0.91 in the seeded shoulder slew) and, with a large swing, drifts off it
+    (the large motion's; the multibody reference's too): docs/shaping.md, the released joint's
+    angle."""
     j = check_joint(joint)
     t_end = number("t_end", t_end, 0.0, 1e7, low_open=True, unit="s")
     if drive == "position":
