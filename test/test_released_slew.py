@@ -126,7 +126,8 @@ def test_released_wrist_drifts_as_in_the_multibody_reference():
     lin, _ = _linear(arm, j, PEAK, t)
     print(f"\nWRIST at {t[-1]:.2f} s: srms {np.degrees(got[-1]):.3f} deg, reference {np.degrees(ref[-1]):.3f} "
           f"(mesh error {np.degrees(err.max()):.3f}), linear {np.degrees(lin[-1]):.3f}; max |srms - reference| "
-          f"{np.degrees(np.abs(got - ref).max()):.3f} deg, max |srms - linear| {np.degrees(np.abs(got - lin).max()):.3f}")
+          f"{np.degrees(np.abs(got - ref).max()):.3f} deg, max |srms - linear| "
+          f"{np.degrees(np.abs(got - lin).max()):.3f}")
     assert np.allclose(runs[0].t, t)
     assert np.degrees(np.abs(got - ref).max()) < 0.03
     assert np.degrees(abs(ref[-1] - lin[-1])) > 5.0        # the reference drifts off the linear arm too
