@@ -143,3 +143,30 @@ def test_the_numpy_path_without_numba_gives_the_same_simulation():
     assert runs["0"]["numba"] is False and runs["1"]["numba"] is kernels.AVAILABLE
     a, b = np.array(runs["0"]["d"]), np.array(runs["1"]["d"])
     assert np.max(np.abs(a - b)) <= 1e-11 * np.max(np.abs(a))                  # achieved 3.9e-13
+
+
+def test_vectorised_drive_torques_equal_the_per_sample_ones():
+    """Drives.torques (the readout's, all samples at once) gives exactly Drives.torque at each
+    sample: every profile kind, every servo mode, outputs in and beyond the saturation knee."""
+    from srms_core.reduced.joints import Drives
+    from srms_core.reduced.profiles import Constant, Ramp, SmoothBangBang, Table
+    rng = np.random.default_rng(7)
+    ts = np.concatenate([rng.uniform(-5.0, 70.0, 400), [0.0, 10.0, 20.0, 30.0, 40.0, 60.0]])
+    TH, THD = 0.5 * rng.standard_normal((len(ts), 3)), 0.01 * rng.standard_normal((len(ts), 3))
+    profiles = [Constant(0.003), Ramp(-0.02, 0.04, 5.0, 25.0), Table([0, 10, 10, 20, 30], [0.01, 0.02, -0.01, 0.0, 0.03]),
+                StepBangBang(0.02, 10.0, 3.0), SmoothBangBang(0.04, 15.0, 1.0)]
+    for mode in ("effort", "velocity", "position"):
+        for p in profiles:
+            d = Drives()
+            for j in range(3):
+                d.set_profile(j, mode, p)
+            for unlocked in ((True, True, True), (False, True, False)):
+                got = d.torques(ts, TH, THD, unlocked)
+                want = np.array([d.torque(t, a, b, unlocked) for t, a, b in zip(ts, TH, THD)])
+                assert np.array_equal(got, want), (mode, type(p).__name__)
+    d = Drives()
+    d.set_command(0, "velocity", 0.05)                          # 5e6 * 0.05 = 2.5e5 N m: saturated
+    d.set_command(1, "position", 1.0)
+    got = d.torques(ts, TH, THD, (True, True, True))
+    assert np.array_equal(got, np.array([d.torque(t, a, b, (True,) * 3) for t, a, b in zip(ts, TH, THD)]))
+    assert np.any(np.abs(got[:, 0]) > 9e3)

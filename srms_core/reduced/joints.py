@@ -233,6 +233,32 @@ class Drives:
             kth[j], kd[j] = slope * kj, slope * dj
         return tau, kth, kd
 
+    def torques(self, ts, theta, theta_dot, unlocked) -> np.ndarray:
+        """Drive torques (n, 3) [N m] at the times ``ts`` (n,) [s] and states ``theta``,
+        ``theta_dot`` (n, 3) [rad, rad/s], vectorised over the samples: the same numbers
+        as :meth:`torque` at each sample (the profiles' ``values``; the servo outputs
+        beyond the saturation knee go through :func:`saturate` one by one)."""
+        p = self.params
+        ts = np.asarray(ts, dtype=float)
+        theta, theta_dot = np.asarray(theta, dtype=float), np.asarray(theta_dot, dtype=float)
+        tau = np.zeros((len(ts), 3))
+        for j in range(3):
+            m = self.mode[j]
+            if not unlocked[j] or m == "none":
+                continue
+            v = self.profile[j].values(ts)
+            if m == "effort":
+                tau[:, j] = v
+                continue
+            if m == "velocity":
+                x = p.rate_gain[j] * (v - theta_dot[:, j])
+            else:
+                x = p.position_kp[j] * (v - theta[:, j]) - p.position_kd[j] * theta_dot[:, j]
+            tau[:, j] = x
+            for i in np.flatnonzero(np.abs(x) > SATURATION_KNEE * p.torque_limit[j]):
+                tau[i, j] = saturate(float(x[i]), p.torque_limit[j])[0]
+        return tau
+
     def is_feedback(self) -> bool:
         """True when some drive depends on the state (servo modes)."""
         return any(m in ("velocity", "position") for m in self.mode)

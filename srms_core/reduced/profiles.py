@@ -42,6 +42,11 @@ class Profile:
     def __call__(self, t: float) -> float:
         raise NotImplementedError
 
+    def values(self, ts) -> np.ndarray:
+        """The setpoint at the times ``ts`` (n,) [s], (n,): the same numbers as calling the
+        profile at each time (subclasses vectorise it where the arithmetic stays identical)."""
+        return np.array([self(float(t)) for t in np.asarray(ts, dtype=float)], dtype=float)
+
     def extreme(self) -> float:
         """Largest |value| the profile takes (for limit checks)."""
         raise NotImplementedError
@@ -55,6 +60,9 @@ class Constant(Profile):
 
     def __call__(self, t):
         return self.value
+
+    def values(self, ts):
+        return np.full(np.shape(ts), float(self.value))
 
     def extreme(self):
         return abs(self.value)
@@ -92,6 +100,18 @@ class Table(Profile):
         s = (t - t0) / (t1 - t0)
         return float(self.v[i - 1] + s * (self.v[i] - self.v[i - 1]))
 
+    def values(self, ts):
+        ts = np.asarray(ts, dtype=float)
+        i = np.searchsorted(self.t, ts, side="right")
+        inner = (i > 0) & (i < len(self.t))
+        j = np.clip(i, 1, len(self.t) - 1)
+        t0, t1, v0, v1 = self.t[j - 1], self.t[j], self.v[j - 1], self.v[j]
+        ramp = inner & (t1 != t0)
+        dt = np.where(ramp, t1 - t0, 1.0)
+        out = np.where(i == 0, self.v[0], self.v[-1])
+        out = np.where(inner, v1, out)                      # a repeated time: the later row
+        return np.where(ramp, v0 + ((ts - t0) / dt) * (v1 - v0), out)
+
     def extreme(self):
         return float(np.max(np.abs(self.v)))
 
@@ -116,6 +136,11 @@ class StepBangBang(Profile):
         if s < 0 or s >= 2 * self.t_half:
             return 0.0
         return self.peak if s < self.t_half else -self.peak
+
+    def values(self, ts):
+        s = np.asarray(ts, dtype=float) - self.t0
+        on = (s >= 0) & (s < 2 * self.t_half)
+        return np.where(on, np.where(s < self.t_half, self.peak, -self.peak), 0.0)
 
     def extreme(self):
         return abs(self.peak)

@@ -47,29 +47,35 @@ class Readout:
         arm = self.arm
         TH, THD = Q[:, lay.theta], V[:, lay.theta]
         unlocked = eq.unlocked
-        tau = np.array([self.drives.torque(t, th, thd, unlocked) for t, th, thd in zip(ts, TH, THD)])
+        tau = self.drives.torques(ts, TH, THD, unlocked)          # (n, 3), all samples at once
         tau -= m.lam * (TH - st.held)
         kin = m.kinematics(Q)
+        n = len(ts)
         if m.free:
             phi = Q[:, 2]
-            pose, vel = Q[:, :3], V[:, :3]
+            pose, vel = Q[:, :3].copy(), V[:, :3].copy()
         else:
-            phi = np.zeros(len(ts))
-            pose = np.tile([arm.dy, 0.0, 0.0], (len(ts), 1))
-            vel = np.zeros((len(ts), 3))
+            phi = np.zeros(n)
+            pose = np.tile([arm.dy, 0.0, 0.0], (n, 1))
+            vel = np.zeros((n, 3))
         c, s = np.cos(phi), np.sin(phi)
 
         def body(v):
-            return np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], np.zeros(len(ts))])
+            return np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], np.zeros(n)])
 
         tipG = body(kin["G"] - kin["G_rigid"])
         tipE = body(kin["ee"] - kin["ee_rigid"])
         idx = np.concatenate([lay.eta1, lay.eta2])
+        # per-sample rows are views of these fresh (n, .) arrays, which nothing else holds
+        Qc, Vc = np.array(Q, dtype=float), np.array(V, dtype=float)
+        TH, THD, MOD, MODD = Qc[:, lay.theta], Vc[:, lay.theta], Qc[:, idx], Vc[:, idx]
+        tlist = np.asarray(ts, dtype=float).tolist()
         out = []
         labels = list(m.basis.labels)
         held = np.array(st.held, dtype=float)
-        for i in range(len(ts)):
-            q, qd = Q[i].copy(), V[i].copy()
+        locked = st.locked
+        for i in range(n):
+            q, qd = Qc[i], Vc[i]
             if m.free:                                  # the momenta need M(q): energies at once
                 M = m.mass_matrix(q)
                 energies = (float(0.5 * qd @ M @ qd), m.potential_energy(q, held))
@@ -79,10 +85,10 @@ class Readout:
                 energies = functools.partial(m.energy, q, qd, held)
                 mom = functools.partial(m.momentum, q, qd)
             out.append(SimState(
-                t=float(ts[i]), theta=TH[i].copy(), theta_dot=THD[i].copy(), effort=tau[i],
-                modal=q[idx], modal_dot=qd[idx], modal_labels=labels,
-                tip_deflection=tipG[i], ee_tip_deflection=tipE[i], shuttle_pose=pose[i].copy(),
-                shuttle_velocity=vel[i].copy(), locked=st.locked, _energies=energies, _momentum=mom))
+                t=tlist[i], theta=TH[i], theta_dot=THD[i], effort=tau[i],
+                modal=MOD[i], modal_dot=MODD[i], modal_labels=labels,
+                tip_deflection=tipG[i], ee_tip_deflection=tipE[i], shuttle_pose=pose[i],
+                shuttle_velocity=vel[i], locked=locked, _energies=energies, _momentum=mom))
         return out
 
 
