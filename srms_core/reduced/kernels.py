@@ -33,30 +33,39 @@ def enabled() -> bool:
     return AVAILABLE
 
 
-def _feature(t, q, v, GT, gptr, gidx, phase0, ir, is_):
-    """Feature t at (q, q'): cos and -sin of its phase, the phase's rate GT_t . q',
-    its two factor indices r, s and the factors z_r, z_s (1 for index -1)."""
-    ph = phase0[t]
-    Av = 0.0
-    for k in range(gptr[t], gptr[t + 1]):
-        j = gidx[k]
-        ph += GT[t, j] * q[j]
-        Av += GT[t, j] * v[j]
-    r, s = ir[t], is_[t]
-    return math.cos(ph), -math.sin(ph), Av, r, s, (1.0 if r < 0 else q[r]), (1.0 if s < 0 else q[s])
+def _phases(q, v, GT, gptr, gidx, phase0, prep, cph, sph, avp):
+    """Every distinct phase p of the features (``prep[p]`` a feature with it; features with
+    the same angle gradient and offset share it) at (q, q'): cph[p] = cos, sph[p] = -sin of
+    phase0_t + GT_t . q and avp[p] = GT_t . q', t = prep[p] (evaluated once per phase, not
+    per feature: 20 phases for 126 features)."""
+    for p in range(prep.shape[0]):
+        t = prep[p]
+        ph = phase0[t]
+        Av = 0.0
+        for k in range(gptr[t], gptr[t + 1]):
+            j = gidx[k]
+            ph += GT[t, j] * q[j]
+            Av += GT[t, j] * v[j]
+        cph[p] = math.cos(ph)
+        sph[p] = -math.sin(ph)
+        avp[p] = Av
 
 
 def _residual(q, v, a, expansion, M, F):
     """M and F = M a + h only, with the sparsity of every feature: O(nonzeros);
     ``expansion`` the arrays of :attr:`SparseExpansion.arrays`."""
-    GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc = expansion
+    GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, pid, prep = expansion
     nt, nx = GT.shape
     for i in range(nx):
         F[i] = 0.0
         for j in range(nx):
             M[i, j] = Mc[i, j]
+    cph, sph, avp = np.empty(prep.shape[0]), np.empty(prep.shape[0]), np.empty(prep.shape[0])
+    _phases(q, v, GT, gptr, gidx, phase0, prep, cph, sph, avp)
     for t in range(nt):
-        c, dtr, Av, r, s, zr, zs = _feature(t, q, v, GT, gptr, gidx, phase0, ir, is_)
+        p = pid[t]
+        c, dtr, Av, r, s = cph[p], sph[p], avp[p], ir[t], is_[t]
+        zr, zs = (1.0 if r < 0 else q[r]), (1.0 if s < 0 else q[s])
         mm = zr * zs
         f = c * mm
         Fv = dtr * mm * Av
@@ -96,7 +105,7 @@ def _kernel(q, v, a, tangent, expansion, M, F, Kx, Cv):
     if not tangent:
         residual_kernel(q, v, a, expansion, M, F)
         return
-    GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc = expansion
+    GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, pid, prep = expansion
     nt, nx = GT.shape
     for i in range(nx):
         for j in range(nx):
@@ -106,8 +115,12 @@ def _kernel(q, v, a, tangent, expansion, M, F, Kx, Cv):
                 Cv[i, j] = 0.0
     work = np.zeros((6, nx))              # h, the feature's gradient g, d(z_r z_s)/dq, M_t v, M_t a, H_t v
     h, g, gm, Mv, Ma, Hv = work[0], work[1], work[2], work[3], work[4], work[5]
+    cph, sph, avp = np.empty(prep.shape[0]), np.empty(prep.shape[0]), np.empty(prep.shape[0])
+    _phases(q, v, GT, gptr, gidx, phase0, prep, cph, sph, avp)
     for t in range(nt):
-        c, dtr, Av, r, s, zr, zs = _feature(t, q, v, GT, gptr, gidx, phase0, ir, is_)
+        p = pid[t]
+        c, dtr, Av, r, s = cph[p], sph[p], avp[p], ir[t], is_[t]
+        zr, zs = (1.0 if r < 0 else q[r]), (1.0 if s < 0 else q[s])
         mm = zr * zs
         f = c * mm
         for j in range(nx):
@@ -247,7 +260,7 @@ residual_kernel = _residual
 #: the foreshortened model's forces (and tangents) in q, compiled when numba is available
 shortened_kernel = _shortened
 if AVAILABLE:  # pragma: no branch
-    _feature = numba.njit(cache=True)(_feature)        # first: the kernels call the compiled one
+    _phases = numba.njit(cache=True)(_phases)          # first: the kernels call the compiled one
     residual_kernel = numba.njit(cache=True)(_residual)
     _compiled = numba.njit(cache=True)(_kernel)
     _KERNEL = _compiled
@@ -285,10 +298,16 @@ class SparseExpansion:
         self.vals = np.concatenate(vals).astype(float)
         self.tptr = np.array(ptr, dtype=np.int64)
         self.Mc = np.ascontiguousarray(view.M_const, dtype=float)
+        # the distinct phases (angle gradient, offset): pid[t] the phase of feature t, prep[p]
+        # the first feature with phase p
+        key = {}
+        self.pid = np.array([key.setdefault((self.GT[t].tobytes(), self.phase0[t].tobytes()), len(key))
+                             for t in range(nt)], dtype=np.int64)
+        self.prep = np.array([int(np.flatnonzero(self.pid == p)[0]) for p in range(len(key))], dtype=np.int64)
         self.nx = view.nx
         #: the arrays the kernels take, in their order
         self.arrays = (self.GT, self.gptr, self.gidx, self.phase0, self.ir, self.is_, self.tptr, self.rows, self.cols,
-                       self.vals, self.Mc)
+                       self.vals, self.Mc, self.pid, self.prep)
 
     def inertial_residual(self, q, qd, qdd, tangent: bool = True, compiled: bool = True):
         """(M, F, dF/dq or None, dF/dq' or None), as ExpansionView.inertial_residual (in q:
