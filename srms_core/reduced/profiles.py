@@ -16,6 +16,7 @@ column per ``<joint_name>.<effort|velocity|position>``.
 """
 from __future__ import annotations
 
+import bisect
 import csv
 import io
 import math
@@ -84,21 +85,23 @@ class Table(Profile):
             k = int(np.flatnonzero(np.diff(t) < 0)[0]) + 1
             raise ValueError(f"command table: times must not decrease (row {k + 1}: {t[k]:g} s after {t[k - 1]:g} s)")
         self.t, self.v = t, v
+        self._tl, self._vl = t.tolist(), v.tolist()          # the scalar lookup (bisect: no numpy call)
         dup = np.flatnonzero(np.diff(t) == 0)
         self.jumps = tuple(float(t[i]) for i in dup if v[i] != v[i + 1])
         self.breaks = tuple(sorted(set(float(x) for x in t)))
 
     def __call__(self, t):
-        i = int(np.searchsorted(self.t, t, side="right"))
+        tl, vl = self._tl, self._vl
+        i = bisect.bisect_right(tl, t)                  # numpy.searchsorted(self.t, t, side="right")
         if i == 0:
-            return float(self.v[0])
-        if i >= len(self.t):
-            return float(self.v[-1])
-        t0, t1 = self.t[i - 1], self.t[i]
+            return vl[0]
+        if i >= len(tl):
+            return vl[-1]
+        t0, t1 = tl[i - 1], tl[i]
         if t1 == t0:
-            return float(self.v[i])
+            return vl[i]
         s = (t - t0) / (t1 - t0)
-        return float(self.v[i - 1] + s * (self.v[i] - self.v[i - 1]))
+        return float(vl[i - 1] + s * (vl[i] - vl[i - 1]))
 
     def values(self, ts):
         ts = np.asarray(ts, dtype=float)

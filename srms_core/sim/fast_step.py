@@ -303,9 +303,12 @@ class Compiled:
         """One step's chord iteration (:func:`_newton`) with the drives' modes and setpoints
         at ``t1`` [s]: (out (4, n), iterations, status, theta, measured)."""
         d = self.drives
-        modes = np.array([MODE_CODE[x] for x in d.mode], dtype=np.int64)
-        setp = np.array([d.profile[j](t1) for j in range(3)])
-        drive = (self.th, self.unlocked, modes, setp, self.kv, self.kp, self.kd, self.lim, SATURATION_KNEE)
+        key = tuple(d.mode)
+        if getattr(self, "_modes_key", None) != key:                # the modes change with a command only
+            self._modes_key, self._modes = key, np.array([MODE_CODE[x] for x in key], dtype=np.int64)
+        p = d.profile
+        setp = np.array([p[0](t1), p[1](t1), p[2](t1)], dtype=float)
+        drive = (self.th, self.unlocked, self._modes, setp, self.kv, self.kp, self.kd, self.lim, SATURATION_KNEE)
         out = np.empty((4, len(q)))
         it, status, theta, measured = _newton_c(q, v, qdd, a, h, tuple(coef), tuple(lu), control, self.inertia,
                                                 self.springs, drive, self.base, out)

@@ -14,6 +14,7 @@ Shuttle velocity that restores the conserved momenta.
 """
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -120,20 +121,20 @@ class Stepper:
     def advance_alpha(self, t_end, te, samples):
         st, ga = self.st, self.integrator
         eq = st.eq
-        breaks, jumps = (np.asarray(x, dtype=float) for x in self.drives.breaks())
+        breaks, jumps = ([float(b) for b in x] for x in self.drives.breaks())   # lists: bisect per step
         fixed = st.step is not None
         h = st.step if fixed else st.h or self.initial_step()
         k = 0
         servo = self.servo_mask() if te is not None else None   # the drives do not change within a call
         while st.time < t_end - 1e-12 * max(1.0, t_end):
             t = st.time
-            i = int(np.searchsorted(breaks, t + 1e-12, side="right"))  # the first break after t
-            stop = min(t_end, breaks[i]) if i < breaks.size else t_end
+            i = bisect.bisect_right(breaks, t + 1e-12)  # the first break after t
+            stop = min(t_end, breaks[i]) if i < len(breaks) else t_end
             hh = min(h, stop - t)
             if stop - t - hh < 1e-9 * hh:
                 hh = stop - t
             t_eval = t + hh
-            i = int(np.searchsorted(jumps, t_eval))  # the jumps either side of t_eval
+            i = bisect.bisect_left(jumps, t_eval)  # the jumps either side of t_eval
             at_jump = any(abs(t_eval - b) <= 1e-9 * max(1.0, b) for b in jumps[max(i - 1, 0):i + 1])
             t_force = t_eval - 1e-9 * max(1.0, t_eval) if at_jump else t_eval
             sys_t = AtTime(eq, t_force)
