@@ -74,21 +74,17 @@ class Readout:
         labels = list(m.basis.labels)
         held = np.array(st.held, dtype=float)
         locked = st.locked
-        for i in range(n):
-            q, qd = Qc[i], Vc[i]
+        rows = zip(tlist, TH, THD, tau, MOD, MODD, tipG, tipE, pose, vel, Qc, Vc)   # row views
+        energy, momentum, partial = m.energy, m.momentum, functools.partial
+        for t, th, thd, ef, mo, mod, tg, tee, po, ve, q, qd in rows:
             if m.free:                                  # the momenta need M(q): energies at once
                 M = m.mass_matrix(q)
                 energies = (float(0.5 * qd @ M @ qd), m.potential_energy(q, held))
                 ch = eq.charges(q, M, qd)
                 mom = (ch[:2], float(ch[2]))
             else:                                       # both on first access
-                energies = functools.partial(m.energy, q, qd, held)
-                mom = functools.partial(m.momentum, q, qd)
-            out.append(SimState(
-                t=tlist[i], theta=TH[i], theta_dot=THD[i], effort=tau[i],
-                modal=MOD[i], modal_dot=MODD[i], modal_labels=labels,
-                tip_deflection=tipG[i], ee_tip_deflection=tipE[i], shuttle_pose=pose[i],
-                shuttle_velocity=vel[i], locked=locked, _energies=energies, _momentum=mom))
+                energies, mom = partial(energy, q, qd, held), partial(momentum, q, qd)
+            out.append(SimState(t, th, thd, ef, mo, mod, labels, tg, tee, po, ve, locked, energies, mom))
         return out
 
 

@@ -106,7 +106,7 @@ class SimulatorState:
 
     def q_ref(self) -> np.ndarray:
         """The model's rest coordinates at the held angles (cached: read every step)."""
-        key = (id(self.model), tuple(np.asarray(self.held, dtype=float).ravel()))
+        key = (id(self.model), np.asarray(self.held, dtype=float).tobytes())   # held changes in place
         if self.q_ref_key != key:
             self.q_ref_key, self.q_ref_value = key, self.model.q_reference(self.held)
         return self.q_ref_value

@@ -103,7 +103,7 @@ class Stepper:
         Rigid-body and mechanism modes: |e_k| against atol + rtol |z_k|."""
         st, cfg = self.st, self.settings
         theta = q[st.model.layout.theta]
-        if np.max(np.abs(theta - st.modal[3])) > ERROR_MODES_MOVE:
+        if np.abs(theta - st.modal[3]).max() > ERROR_MODES_MOVE:
             st.modal = self.configs.error_modes(self.st, theta)
             st.eq.set_high_damping(st.modal[4])
         w, B, (nf, nr) = st.modal[:3]
