@@ -132,6 +132,18 @@ class InstanceGuard:
         self._sub = node.create_subscription(String, "~/_instance", self._on_instance, readers)
         self._pub.publish(String(data=json.dumps(self.me)))
 
+    def deliver(self, timeout: float = 5.0) -> bool:
+        """Before a duplicate exits: wait, at most ``timeout`` [s], until the running instance
+        has matched and acknowledged our announcement, so that it logs the second start (a
+        duplicate that exits as soon as it reads the first's announcement could otherwise be
+        gone before discovery brought it the other way). True when delivered."""
+        from rclpy.duration import Duration
+        end = time.monotonic() + timeout
+        while self._pub.get_subscription_count() < 2 and time.monotonic() < end:  # our reader and theirs
+            time.sleep(0.02)
+        left = max(0.0, end - time.monotonic())
+        return self._pub.get_subscription_count() >= 2 and self._pub.wait_for_all_acked(Duration(seconds=left))
+
     @staticmethod
     def _key(d):
         return (int(d["start_ns"]), str(d["host"]), int(d["pid"]))
@@ -228,7 +240,7 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
     global _RCLPY_HANDLES_SIGNALS
     _stop_quietly_on_signals()
     argv = sys.argv if args is None else args
-    node = executor = None
+    node = executor = guard = None
     clean = False
     refused = None  # the one line of a bad start-up or a duplicate node
     try:
@@ -257,7 +269,7 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
             if files and not any(f in str(refused) for f in files):  # a value of a file: say which
                 refused = f"{refused} (parameter overrides from --params-file {', '.join(files)} / -p)"
             return
-        InstanceGuard(node, label)
+        guard = InstanceGuard(node, label)
         executor = (executor_factory or SingleThreadedExecutor)()
         executor.add_node(node)
         node.get_logger().info(ready_line(node))
@@ -268,6 +280,8 @@ def spin_node(factory, label: str, args=None, executor_factory=None) -> None:
         clean = True
     except DuplicateNode as e:
         refused = e
+        if guard is not None:
+            guard.deliver()
     except Exception:  # noqa: BLE001
         if rclpy.ok():
             raise  # a real failure: show it
