@@ -52,6 +52,14 @@ class Profile:
         """Largest |value| the profile takes (for limit checks)."""
         raise NotImplementedError
 
+    def piece(self, t0: float, t1: float):
+        """The profile on (t0, t1) [s], an interval without breaks, as (kind, c) for the
+        compiled step loop (:mod:`srms_core.sim.compiled_loop`): kind 0 the constant c[0];
+        1 the line c[2] + ((t - c[0]) / (c[1] - c[0])) (c[3] - c[2]); 2 the cosine
+        c[3] (c[1] / 2) (1 - cos(2 pi (t - c[0]) / c[2])); each with the arithmetic of
+        ``__call__``, so both give the same numbers.  None: no such form (the Python loop)."""
+        return None
+
 
 class Constant(Profile):
     """value for all t."""
@@ -64,6 +72,9 @@ class Constant(Profile):
 
     def values(self, ts):
         return np.full(np.shape(ts), float(self.value))
+
+    def piece(self, t0, t1):
+        return 0, (float(self.value), 0.0, 0.0, 0.0)
 
     def extreme(self):
         return abs(self.value)
@@ -118,6 +129,15 @@ class Table(Profile):
     def extreme(self):
         return float(np.max(np.abs(self.v)))
 
+    def piece(self, t0, t1):
+        tl, vl = self._tl, self._vl
+        i = bisect.bisect_right(tl, 0.5 * (t0 + t1))    # the row pair of the whole interval
+        if i == 0 or i >= len(tl):
+            return 0, (vl[0] if i == 0 else vl[-1], 0.0, 0.0, 0.0)
+        if tl[i] == tl[i - 1]:
+            return 0, (vl[i], 0.0, 0.0, 0.0)
+        return 1, (tl[i - 1], tl[i], vl[i - 1], vl[i])
+
 
 class Ramp(Table):
     """From v0 at t0 linearly to v1 at t1, constant outside."""
@@ -148,6 +168,9 @@ class StepBangBang(Profile):
     def extreme(self):
         return abs(self.peak)
 
+    def piece(self, t0, t1):
+        return 0, (float(self(0.5 * (t0 + t1))), 0.0, 0.0, 0.0)
+
 
 class SmoothBangBang(Profile):
     """peak/2 (1 - cos(2 pi s / t_half)) on [0, t_half), its negative on
@@ -169,6 +192,12 @@ class SmoothBangBang(Profile):
 
     def extreme(self):
         return abs(self.peak)
+
+    def piece(self, t0, t1):
+        s = 0.5 * (t0 + t1) - self.t0
+        if s < 0 or s >= 2 * self.t_half:
+            return 0, (0.0, 0.0, 0.0, 0.0)
+        return 2, (self.t0, self.peak, self.t_half, 1.0 if s < self.t_half else -1.0)
 
 
 def read_command_file(path, joint_names, max_bytes: int | None = None) -> dict:

@@ -17,7 +17,7 @@ import numpy as np
 from ..reduced import kernels
 from ..reduced.joints import SATURATION_KNEE
 
-__all__ = ["AVAILABLE", "Compiled", "error_ratio", "hermite_kernel"]
+__all__ = ["AVAILABLE", "Compiled", "error_ratio", "hermite_kernel", "newton_kernel"]
 
 AVAILABLE = kernels.AVAILABLE
 #: drive modes as integers
@@ -263,10 +263,12 @@ if AVAILABLE:  # pragma: no branch
     _lu_solve = numba.njit(cache=True)(_lu_solve)
     _eom = numba.njit(cache=True)(_eom)
     _newton_c = numba.njit(cache=True)(_newton)
+    #: the chord iteration of one step, compiled (srms_core.sim.compiled_loop calls it)
+    newton_kernel = _newton_c
     error_ratio = numba.njit(cache=True)(_error_ratio)
     hermite_kernel = numba.njit(cache=True)(_hermite)
 else:
-    error_ratio = hermite_kernel = None
+    error_ratio = hermite_kernel = newton_kernel = None
 
 
 class Compiled:
@@ -299,16 +301,19 @@ class Compiled:
         has_c = C is not None
         self.springs = (self.K, self.qh, np.ascontiguousarray(C) if has_c else np.zeros((1, 1)), has_c)
 
+    def mode_codes(self) -> np.ndarray:
+        """The drives' modes as MODE_CODE integers (3,)."""
+        key = tuple(self.drives.mode)
+        if getattr(self, "_modes_key", None) != key:                # the modes change with a command only
+            self._modes_key, self._modes = key, np.array([MODE_CODE[x] for x in key], dtype=np.int64)
+        return self._modes
+
     def newton(self, q, v, qdd, a, h, t1, coef, lu, control):
         """One step's chord iteration (:func:`_newton`) with the drives' modes and setpoints
         at ``t1`` [s]: (out (4, n), iterations, status, theta, measured)."""
-        d = self.drives
-        key = tuple(d.mode)
-        if getattr(self, "_modes_key", None) != key:                # the modes change with a command only
-            self._modes_key, self._modes = key, np.array([MODE_CODE[x] for x in key], dtype=np.int64)
-        p = d.profile
+        p = self.drives.profile
         setp = np.array([p[0](t1), p[1](t1), p[2](t1)], dtype=float)
-        drive = (self.th, self.unlocked, self._modes, setp, self.kv, self.kp, self.kd, self.lim, SATURATION_KNEE)
+        drive = (self.th, self.unlocked, self.mode_codes(), setp, self.kv, self.kp, self.kd, self.lim, SATURATION_KNEE)
         out = np.empty((4, len(q)))
         it, status, theta, measured = _newton_c(q, v, qdd, a, h, tuple(coef), tuple(lu), control, self.inertia,
                                                 self.springs, drive, self.base, out)

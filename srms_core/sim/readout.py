@@ -9,14 +9,16 @@ Shuttle body frame.
 """
 from __future__ import annotations
 
+import contextlib
 import functools
+import gc
 
 import numpy as np
 
 from . import fast_step
 from .state import SimState
 
-__all__ = ["Readout", "hermite"]
+__all__ = ["Readout", "hermite", "QUINTIC", "CUBIC"]
 
 
 class Readout:
@@ -76,6 +78,12 @@ class Readout:
         locked = st.locked
         rows = zip(tlist, TH, THD, tau, MOD, MODD, tipG, tipE, pose, vel, Qc, Vc)   # row views
         energy, momentum, partial = m.energy, m.momentum, functools.partial
+        with _collection_paused():
+            self._snapshots(out, rows, m, eq, labels, held, locked, energy, momentum, partial)
+        return out
+
+    @staticmethod
+    def _snapshots(out, rows, m, eq, labels, held, locked, energy, momentum, partial):
         for t, th, thd, ef, mo, mod, tg, tee, po, ve, q, qd in rows:
             if m.free:                                  # the momenta need M(q): energies at once
                 M = m.mass_matrix(q)
@@ -85,7 +93,21 @@ class Readout:
             else:                                       # both on first access
                 energies, mom = partial(energy, q, qd, held), partial(momentum, q, qd)
             out.append(SimState(t, th, thd, ef, mo, mod, labels, tg, tee, po, ve, locked, energies, mom))
-        return out
+
+
+@contextlib.contextmanager
+def _collection_paused():
+    """Python's cyclic garbage collector paused (and restored) while the readout builds its
+    snapshots: they hold no reference cycles, and the collections that their allocations
+    trigger scan every tracked object of the process, 7 of the 10.5 us per sample of a
+    30 000-sample readout (docs/simulator-notes.md)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 #: Hermite bases in s in [0, 1] (columns: coefficients of s^0 .. s^5) of the end values
@@ -93,10 +115,10 @@ class Readout:
 #: cubic (the first four; no accelerations).  The increment q1 - q0 as a row keeps the rates
 #: free of the cancellation of two weights on q0 and q1 (joint angles of order 1 rad beside
 #: rates of 1e-4 rad/s).
-_QUINTIC = np.array([[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
+QUINTIC = np.array([[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 10.0, -15.0, 6.0],
                      [0.0, 1.0, 0.0, -6.0, 8.0, -3.0], [0.0, 0.0, 0.0, -4.0, 7.0, -3.0],
                      [0.0, 0.0, 0.5, -1.5, 1.5, -0.5], [0.0, 0.0, 0.0, 0.5, -1.0, 0.5]])
-_CUBIC = np.array([[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 3.0, -2.0, 0.0, 0.0],
+CUBIC = np.array([[1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 3.0, -2.0, 0.0, 0.0],
                    [0.0, 1.0, -2.0, 1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 1.0, 0.0, 0.0],
                    [0.0] * 6, [0.0] * 6])
 _POWERS = np.arange(6.0)
@@ -117,14 +139,14 @@ def hermite(q0, v0, a0, q1, v1, a1, h, s, cubic=None, compiled: bool = False):
     if compiled:
         ss = np.ascontiguousarray(np.atleast_1d(s))
         q, v = np.empty((len(ss), n)), np.empty((len(ss), n))
-        fast_step.hermite_kernel(q0, v0, a0, q1, v1, a1, float(h), ss, mask, _QUINTIC, _CUBIC, q, v)
+        fast_step.hermite_kernel(q0, v0, a0, q1, v1, a1, float(h), ss, mask, QUINTIC, CUBIC, q, v)
     else:
         X = np.stack([q0, q1 - q0, h * v0, h * v1, h * h * a0, h * h * a1])
         S = np.atleast_1d(s)[:, None] ** _POWERS                    # (m, 6): s^k
         dS = np.zeros_like(S)
         dS[:, 1:] = S[:, :-1] * _POWERS[1:]                          # d(s^k)/ds
-        q, v = (S @ _QUINTIC.T) @ X, (dS @ _QUINTIC.T) @ X / h
+        q, v = (S @ QUINTIC.T) @ X, (dS @ QUINTIC.T) @ X / h
         if np.any(mask):
-            q[:, mask] = ((S @ _CUBIC.T) @ X)[:, mask]
-            v[:, mask] = ((dS @ _CUBIC.T) @ X)[:, mask] / h
+            q[:, mask] = ((S @ CUBIC.T) @ X)[:, mask]
+            v[:, mask] = ((dS @ CUBIC.T) @ X)[:, mask] / h
     return (q[0], v[0]) if s.ndim == 0 else (q, v)

@@ -23,6 +23,7 @@ from ..model.validation import floats, number
 from ..model.yaml_reader import excerpt
 from .equations import AtTime
 from .error_modes import AMPLITUDE_FLOOR, ERROR_MODES_MOVE, RESOLVE_FRACTION, RESOLVE_MAX_FACTOR
+from .compiled_loop import AVAILABLE as LOOP_AVAILABLE, CompiledLoop
 from .integrators import NewtonFailure
 from .reference_method import advance_reference
 from .state import IntegrationError
@@ -50,6 +51,10 @@ class Stepper:
     def __init__(self, st, configs, drives, integrator, settings, readout):
         self.st, self.configs, self.drives, self.integrator = st, configs, drives, integrator
         self.settings, self.readout = settings, readout
+        #: the compiled step loop for the plain steps (None: every step in Python)
+        self.loop = CompiledLoop(st, drives, integrator, settings, (AMPLITUDE_FLOOR, RESOLVE_FRACTION,
+                                                                  RESOLVE_MAX_FACTOR, ERROR_MODES_MOVE)) \
+            if LOOP_AVAILABLE else None
 
     def advance(self, dt: float, sample_times=None):
         """Integrate ``dt`` seconds with the present inputs.
@@ -126,10 +131,23 @@ class Stepper:
         h = st.step if fixed else st.h or self.initial_step()
         k = 0
         servo = self.servo_mask() if te is not None else None   # the drives do not change within a call
+        if self.loop is not None and not fixed:       # the compiled loop's sample buffers
+            n_te = 0 if te is None else len(te)
+            kh = np.zeros(1, dtype=np.int64)
+            buffers = (np.zeros(0) if te is None else np.ascontiguousarray(te, dtype=float), kh,
+                       np.empty((n_te, len(st.q))), np.empty((n_te, len(st.q))),
+                       np.zeros(len(st.q), dtype=bool) if servo is None else servo)
         while st.time < t_end - 1e-12 * max(1.0, t_end):
             t = st.time
             i = bisect.bisect_right(breaks, t + 1e-12)  # the first break after t
             stop = min(t_end, breaks[i]) if i < len(breaks) else t_end
+            if self.loop is not None and not fixed:     # the plain steps before stop
+                kh[0] = k
+                h = self.loop.run(h, stop, buffers)
+                t = st.time
+                for i in range(k, int(kh[0])):         # the samples it interpolated
+                    samples.append((te[i], buffers[2][i], buffers[3][i]))
+                k = int(kh[0])
             hh = min(h, stop - t)
             if stop - t - hh < 1e-9 * hh:
                 hh = stop - t

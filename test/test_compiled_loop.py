@@ -1,0 +1,61 @@
+"""The compiled step loop (srms_core.sim.compiled_loop) against the Python loop it replaces
+for the plain steps: the same simulation with and without it, on both bases, for every
+profile form it compiles (constant, line, cosine), dense samples (interpolated inside the
+compiled loop) and sparse ones (the Python loop's side steps)."""
+import numpy as np
+import pytest
+
+import srms_core
+from srms_core.reduced.profiles import SmoothBangBang, StepBangBang, Table
+from srms_core.sim import compiled_loop
+from srms_core.sim.simulator import Simulator
+
+needs_numba = pytest.mark.skipif(not compiled_loop.AVAILABLE, reason="numba not installed (the 'fast' extra)")
+
+CASES = {
+    # base, released joint, (mode, profile), duration [s], sample times
+    "fixed_step_lone": ("fixed", 0, ("effort", StepBangBang(300.0, 1.5)), 6.0, np.arange(0.005, 6.0001, 0.005)),
+    "fixed_rate_sparse": ("fixed", 1, ("velocity", Table([0.0, 1.0, 4.0, 5.0], [0.0, 0.01, 0.01, 0.0])), 8.0,
+                          np.arange(0.37, 8.0, 0.37)),
+    "fixed_smooth_dense": ("fixed", 0, ("effort", SmoothBangBang(200.0, 5.0)), 12.0, np.arange(0.001, 12.0001, 0.001)),
+    "free_smooth_sparse": ("free", 0, ("effort", SmoothBangBang(400.0, 2.0)), 6.0, np.arange(0.25, 6.0001, 0.25)),
+    "free_wrist_samples": ("free", 2, ("effort", SmoothBangBang(50.0, 1.0)), 3.0, np.arange(0.01, 3.0001, 0.01)),
+}
+
+#: the share of the steps the compiled loop must take (the rest: the Python loop's side steps
+#: at lone samples, the last step before a break, fresh Jacobians, new error modes)
+MIN_SHARE = {"fixed_step_lone": 0.7, "fixed_rate_sparse": 0.9, "fixed_smooth_dense": 0.9,
+             "free_smooth_sparse": 0.9, "free_wrist_samples": 0.7}
+
+
+def _run(name, compiled):
+    base, joint, (mode, profile), duration, ts = CASES[name]
+    locked = [True, True, True]
+    locked[joint] = False
+    sim = Simulator(srms_core.default_model().with_configuration(locked=tuple(locked), base=base))
+    if not compiled:
+        sim.stepper.loop = None
+    sim.set_profile(joint, mode, profile)
+    out = sim.advance(duration, ts)
+    d = np.array([s.tip_deflection[:2] for s in out])
+    th = np.array([s.theta for s in out])
+    return d, th, sim
+
+
+@needs_numba
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_compiled_loop_gives_the_python_loop_trajectory(name):
+    d0, th0, sim0 = _run(name, compiled=False)
+    d1, th1, sim1 = _run(name, compiled=True)
+    reasons = sim1.stepper.loop.reasons
+    steps = sim1.statistics()["steps"]
+    peak = np.abs(d0).max()
+    err_d = np.abs(d1 - d0).max() / peak
+    err_th = np.abs(th1 - th0).max()
+    share = sim1.stepper.loop.accepted / steps
+    print(name, "steps", steps, sim0.statistics()["steps"], "compiled", share, "deflection", err_d, "angle", err_th,
+          reasons)
+    assert err_d <= 1e-9                          # achieved 2e-14 to 1.8e-10
+    assert err_th <= 1e-12                        # achieved 7e-16 to 2e-14 rad
+    assert steps == sim0.statistics()["steps"]
+    assert share >= MIN_SHARE[name]
