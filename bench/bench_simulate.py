@@ -139,15 +139,19 @@ def cli_slew(repeats):
 def readout(repeats):
     arm = srms_core.default_model()
 
-    def run(n):
+    def run(n, history=False):
         sim = Simulator(arm)
         sim.set_static_load((20.0, 20.0))
-        return sim.advance(10.0, np.linspace(0.001, 10.0, n) if n else None)
+        ts = np.linspace(0.001, 10.0, n) if n else None
+        return sim.history(10.0, ts) if history else sim.advance(10.0, ts)
 
     run(0)
+    run(10, True)
     w0, _ = _best(lambda: run(0), repeats)
     w1, _ = _best(lambda: run(10_000), repeats)
-    return {"per_sample_us": (w1 - w0) / 10_000 * 1e6}
+    w2, _ = _best(lambda: run(10_000, True), repeats)
+    # SimStates (Simulator.advance) and the arrays of Simulator.history, the same samples
+    return {"per_sample_us": (w1 - w0) / 10_000 * 1e6, "history_per_sample_us": (w2 - w0) / 10_000 * 1e6}
 
 
 def main(argv=None):
@@ -174,7 +178,8 @@ def main(argv=None):
           f"{s['import_floor_s']:.2f} s, the floor of any compiled CLI run: "
           f"{s['import_floor_real_time_factor_bound']:.0f}x on 600 s")
     print(f"  numpy path (SRMS_NUMBA=0) {s['numpy_path_wall_s']:.2f} s: numba {s['numba_speedup']:.1f}x faster")
-    print(f"state readout: {res['readout']['per_sample_us']:.0f} us per sample")
+    print(f"state readout: {res['readout']['per_sample_us']:.1f} us per sample as SimStates, "
+          f"{res['readout']['history_per_sample_us']:.1f} us as a History (arrays)")
     if a.json:
         print(json.dumps(res))
 

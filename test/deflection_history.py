@@ -11,8 +11,8 @@ def deflection_history(sim, t) -> np.ndarray:
     """(n, 2) in-plane payload-centre deflection [m] of ``sim`` at the times ``t`` (t[0] its
     present time), advancing it to t[-1]."""
     first = sim.state().tip_deflection[:2]
-    out = sim.advance(float(t[-1]), t[1:])
-    return np.vstack([first, [s.tip_deflection[:2] for s in out]])
+    out = sim.history(float(t[-1]), t[1:])           # arrays: no SimState per sample
+    return np.vstack([first, out.tip_deflection[:, :2]])
 
 
 def errors(ref, got) -> tuple[float, float]:

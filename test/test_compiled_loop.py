@@ -24,8 +24,8 @@ CASES = {
 
 #: the share of the steps the compiled loop must take (the rest: the Python loop's side steps
 #: at lone samples, the last step before a break, fresh Jacobians, new error modes)
-MIN_SHARE = {"fixed_step_lone": 0.7, "fixed_rate_sparse": 0.9, "fixed_smooth_dense": 0.9,
-             "free_smooth_sparse": 0.9, "free_wrist_samples": 0.7}
+MIN_SHARE = {"fixed_step_lone": 0.99, "fixed_rate_sparse": 0.98, "fixed_smooth_dense": 0.93,
+             "free_smooth_sparse": 0.99, "free_wrist_samples": 0.95}
 
 
 def _run(name, compiled):
@@ -59,3 +59,25 @@ def test_compiled_loop_gives_the_python_loop_trajectory(name):
     assert err_th <= 1e-12                        # achieved 7e-16 to 2e-14 rad
     assert steps == sim0.statistics()["steps"]
     assert share >= MIN_SHARE[name]
+
+
+@pytest.mark.parametrize("base", ["fixed", "free"])
+def test_history_holds_the_states_of_advance(base):
+    """Simulator.history (arrays) and Simulator.advance (SimStates) of the same run: the same
+    numbers, energies and momenta included, and the rows' times."""
+    arm = srms_core.default_model().with_configuration(locked=(True, False, True), base=base)
+    ts = np.arange(0.02, 3.0001, 0.02)
+    runs = []
+    for history in (False, True):
+        sim = Simulator(arm)
+        sim.set_profile(1, "effort", SmoothBangBang(300.0, 1.0))
+        runs.append(sim.history(3.0, ts) if history else sim.advance(3.0, ts))
+    states, hist = runs
+    assert len(hist) == len(states) == len(ts)
+    np.testing.assert_array_equal(hist.t, ts)
+    for name in ("theta", "theta_dot", "effort", "modal", "modal_dot", "tip_deflection", "ee_tip_deflection",
+                 "shuttle_pose", "shuttle_velocity"):
+        np.testing.assert_array_equal(getattr(hist, name), np.array([getattr(s, name) for s in states]), name)
+    np.testing.assert_array_equal(hist.energy, [s.energy for s in states])
+    assert hist.locked == states[0].locked and hist.modal_labels == states[0].modal_labels
+    assert np.ptp(hist.energy) > 0                     # work done by the drive: the energies differ

@@ -6,7 +6,7 @@ from ..exports import lazy_exports
 
 #: submodule -> its public names
 PUBLIC = {
-    "simulator": ("Simulator", "SimState", "IntegrationError"),
+    "simulator": ("Simulator", "SimState", "History", "IntegrationError"),
     "settings": ("SimulatorSettings",),
     "scenarios": ("run", "Series", "bang_bang_slew", "smooth_bang_bang_slew", "rate_slew"),
     "outline": ("deflected_outline",),

@@ -73,6 +73,43 @@ def _setpoint(kind, c, t):
     return v if c[3] > 0.0 else -v
 
 
+def _factor(jac, coef, h, S, LU, piv):
+    """GeneralizedAlpha.newton_matrix with the stored Jacobian jac = (Kq, Cq, Mq) for the
+    step h [s], factored into LU, piv; False if singular."""
+    Kq, Cq, Mq = jac
+    am, af, bet, gam = coef
+    n = S.shape[0]
+    for j in range(n):
+        kj = (1.0 - af[j]) / (1.0 - am[j])
+        c1 = gam[j] * kj * h
+        c2 = bet[j] * kj * h * h
+        for i in range(n):
+            S[i, j] = Mq[i, j] + Cq[i, j] * c1 + Kq[i, j] * c2
+    return _lu_factor(S, LU, piv)
+
+
+def _interpolate(state, out, t0, hh, te, k, k1, P, cubic, Qs, Vs):
+    """The samples te[k:k1] of the step of hh [s] from t0 (start ``state``, end ``out``) into
+    Qs, Vs: Stepper.advance_alpha's quintic Hermite interpolant with the kept modes'
+    accelerations P q''."""
+    n = state.shape[1]
+    a0p = np.empty(n)
+    a1p = np.empty(n)
+    for i in range(n):
+        s0 = 0.0
+        s1 = 0.0
+        for j in range(n):
+            s0 += P[i, j] * state[2, j]
+            s1 += P[i, j] * out[2, j]
+        a0p[i] = s0
+        a1p[i] = s1
+    ss = np.empty(k1 - k)
+    for i in range(k1 - k):
+        ss[i] = min(max((te[k + i] - t0) / hh, 0.0), 1.0)
+    fast_step.hermite_kernel(state[0], state[1], a0p, out[0], out[1], a1p, hh, ss, cubic, QUINTIC, CUBIC,
+                             Qs[k:k1], Vs[k:k1])
+
+
 def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, springs, drive, base, kinds, cpar,
          samples):
     """Steps from (t, state) with step size h [s] until a reason to return (STOP_REASONS).
@@ -85,26 +122,26 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
     resolve_frac, resolve_max, error_coefficient, th, theta_modes, move); drive = (th,
     unlocked, modes, kv, kp, kd, lim, knee); kinds (3,), cpar (3, 4) the profiles' pieces;
     samples = (te, k (1,), Qs, Vs, P, cubic, dense): the sample times te (m,) from index k[0]
-    on, whose states go into Qs, Vs (m, n) by the Hermite interpolant of the Python loop
-    (accelerations P q'', the ``cubic`` mask) when ``dense`` (the fixed base); a step with
-    a lone sample (Stepper's side step) or, not ``dense``, with any sample returns.
+    on, whose states go into Qs, Vs (m, n): a lone sample (sparser than the steps) by
+    Stepper.side_step's step from the step start, the others by the Hermite interpolant of
+    the Python loop (accelerations P q'', the ``cubic`` mask) when ``dense`` (the fixed base;
+    on the free base such a step returns: its samples' Shuttle velocities are projected).
 
     Returns (reason, t, h, theta, checked, accepted, rejected, iterations, residuals)."""
     tol, roundoff, max_it, min_it, refresh, check_every, theta, checked = ctl
     w, B, nf, nr, q_ref, atol, rtol, floor, resolve_frac, resolve_max, errc, th, theta_modes, move = err
     dth, unlocked, modes, kv, kp, kd, lim, knee = drive
-    Kq, Cq, Mq = jac
     LU, piv, lu_h = lu
     te, kk, Qs, Vs, P, cubic, dense = samples
     nte = te.shape[0]
-    am, af, bet, gam = coef
     n = state.shape[1]
     out = np.empty((4, n))
+    side = np.empty((4, n))
     S = np.empty((n, n))
+    LU2 = np.empty((n, n))
+    piv2 = np.empty(n, dtype=np.int64)
     e = np.empty(n)
     setp = np.empty(3)
-    a0p = np.empty(n)
-    a1p = np.empty(n)
     accepted = rejected = iterations = residuals = 0
     while True:
         if accepted >= max_steps:
@@ -114,20 +151,16 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
             return 1, t, h, theta, checked, accepted, rejected, iterations, residuals
         t_eval = t + hh
         k = kk[0]
+        lone = False
         if k < nte and te[k] <= t_eval + 1e-9 * max(1.0, t_eval):       # a sample in this step
-            if not dense or (t + 1e-9 < te[k] < t_eval - 1e-9 * hh and
-                             (k + 1 >= nte or te[k + 1] > t_eval + 1e-12 * max(1.0, t_eval))):
+            lone = t + 1e-9 < te[k] < t_eval - 1e-9 * hh and \
+                (k + 1 >= nte or te[k + 1] > t_eval + 1e-12 * max(1.0, t_eval))
+            if not lone and not dense:
                 return 2, t, h, theta, checked, accepted, rejected, iterations, residuals
         if hh <= 1e-8 * max(1.0, t_eval):   # near the interval's ends: the Python loop's jump test
             return 7, t, h, theta, checked, accepted, rejected, iterations, residuals
-        if lu_h[0] != hh:                  # GeneralizedAlpha.newton_matrix with the stored Jacobian
-            for j in range(n):
-                kj = (1.0 - af[j]) / (1.0 - am[j])
-                c1 = gam[j] * kj * hh
-                c2 = bet[j] * kj * hh * hh
-                for i in range(n):
-                    S[i, j] = Mq[i, j] + Cq[i, j] * c1 + Kq[i, j] * c2
-            if not _lu_factor(S, LU, piv):
+        if lu_h[0] != hh:
+            if not _factor(jac, coef, hh, S, LU, piv):
                 lu_h[0] = -1.0
                 return 6, t, h, theta, checked, accepted, rejected, iterations, residuals
             lu_h[0] = hh
@@ -144,7 +177,7 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
             moved = max(moved, abs(out[0, th[j]] - theta_modes[j]))
         if moved > move:                   # new error modes: the Python loop redoes this step
             return 5, t, h, theta, checked, accepted, rejected, iterations, residuals
-        residuals += it
+        theta0, checked0 = theta, checked              # before this step (it may be handed back)
         if measured:
             checked = 0
         theta = theta1
@@ -158,38 +191,46 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
         fac = 0.9 * r ** (-1.0 / 3.0) if r > 0 else 2.0
         if not r <= 1.0:
             if hh <= 1e-9:
-                return 7, t, h, theta, checked, accepted, rejected, iterations, residuals
+                return 7, t, h, theta0, checked0, accepted, rejected, iterations, residuals
+            residuals += it
             h = hh * max(0.2, fac) if math.isfinite(fac) else 0.25 * hh
             rejected += 1
-        else:
-            cand = min(hmax, hh * min(2.0, max(0.3, fac)))
-            if not 0.9 <= fac <= 1.25:     # hysteresis: keep h and the Newton matrix
-                h = cand
-            t0 = t
-            t = t_eval if stop - t_eval > 1e-12 else stop
-            k1 = k
-            while k1 < nte and te[k1] <= t + 1e-12 * max(1.0, t):
-                k1 += 1
-            if k1 > k:                     # this step's samples (Stepper.advance_alpha's interpolant)
-                for i in range(n):
-                    s0 = 0.0
-                    s1 = 0.0
-                    for j in range(n):
-                        s0 += P[i, j] * state[2, j]
-                        s1 += P[i, j] * out[2, j]
-                    a0p[i] = s0
-                    a1p[i] = s1
-                ss = np.empty(k1 - k)
-                for i in range(k1 - k):
-                    ss[i] = min(max((te[k + i] - t0) / hh, 0.0), 1.0)
-                fast_step.hermite_kernel(state[0], state[1], a0p, out[0], out[1], a1p, hh, ss, cubic, QUINTIC,
-                                         CUBIC, Qs[k:k1], Vs[k:k1])
-                kk[0] = k1
-            for m in range(4):
-                for i in range(n):
-                    state[m, i] = out[m, i]
-            accepted += 1
-            iterations += it
+            if fresh:
+                return 4, t, h, theta, checked, accepted, rejected, iterations, residuals
+            continue
+        if lone:                           # Stepper.side_step: from the step start to the sample
+            hs = te[k] - t
+            if fresh or not _factor(jac, coef, hs, S, LU2, piv2):
+                return 2, t, h, theta0, checked0, accepted, rejected, iterations, residuals
+            for j in range(3):
+                setp[j] = _setpoint(kinds[j], cpar[j], te[k])
+            control = (tol, roundoff, max_it, min_it, theta, checked < check_every, refresh)
+            it2, status, _, _ = fast_step.newton_kernel(state[0], state[1], state[2], state[3], hs, coef,
+                                                        (LU2, piv2), control, inertia, springs, d, base, side)
+            if status != 0:                # the Python loop's side step refreshes the Jacobian
+                return 2, t, h, theta0, checked0, accepted, rejected, iterations, residuals
+            residuals += it2
+            for i in range(n):
+                Qs[k, i] = side[0, i]
+                Vs[k, i] = side[1, i]
+        residuals += it
+        cand = min(hmax, hh * min(2.0, max(0.3, fac)))
+        if not 0.9 <= fac <= 1.25:         # hysteresis: keep h and the Newton matrix
+            h = cand
+        t0 = t
+        t = t_eval if stop - t_eval > 1e-12 else stop
+        k1 = k
+        while k1 < nte and te[k1] <= t + 1e-12 * max(1.0, t):
+            k1 += 1
+        kl = k + 1 if lone else k          # the interpolated ones (the free base has none)
+        if k1 > kl:
+            _interpolate(state, out, t0, hh, te, kl, k1, P, cubic, Qs, Vs)
+        kk[0] = max(k1, kl)
+        for m in range(4):
+            for i in range(n):
+                state[m, i] = out[m, i]
+        accepted += 1
+        iterations += it
         if fresh:
             return 4, t, h, theta, checked, accepted, rejected, iterations, residuals
 
@@ -198,6 +239,8 @@ if AVAILABLE:  # pragma: no branch
     import numba
     _lu_factor = numba.njit(cache=True)(_lu_factor)
     _setpoint = numba.njit(cache=True)(_setpoint)
+    _factor = numba.njit(cache=True)(_factor)
+    _interpolate = numba.njit(cache=True)(_interpolate)
     run_steps = numba.njit(cache=True)(_run)
 else:
     run_steps = None
@@ -241,8 +284,7 @@ class CompiledLoop:
             return h
         te, k, Qs, Vs, servo = samples
         dense = not st.eq.momentum_rows
-        t_next = st.time + h
-        if t_next >= stop or (k[0] < len(te) and te[k[0]] <= t_next and not dense):
+        if st.time + h >= stop:
             return h                                   # the next step is the Python loop's
         pc = pieces(self.drives.profile, st.time, stop)
         if pc is None:

@@ -16,7 +16,7 @@ import gc
 import numpy as np
 
 from . import fast_step
-from .state import SimState
+from .state import History, SimState
 
 __all__ = ["Readout", "hermite", "QUINTIC", "CUBIC"]
 
@@ -41,21 +41,21 @@ class Readout:
         st = self.st
         return self.states(np.array([st.time]), st.q[None], st.v[None])[0]
 
-    def states(self, ts, Q, V) -> list:
-        """SimStates at times ts (n,) with coordinates Q, V (n, nq), vectorised."""
+    def history(self, ts, Q, V) -> History:
+        """The :class:`History` (arrays) at times ts (n,) with coordinates Q, V (n, nq)."""
         st = self.st
         m, eq = st.model, st.eq
         lay = m.layout
         arm = self.arm
-        TH, THD = Q[:, lay.theta], V[:, lay.theta]
-        unlocked = eq.unlocked
-        tau = self.drives.torques(ts, TH, THD, unlocked)          # (n, 3), all samples at once
+        Qc, Vc = np.array(Q, dtype=float), np.array(V, dtype=float)        # fresh: the rows are views
+        TH, THD = Qc[:, lay.theta], Vc[:, lay.theta]
+        tau = self.drives.torques(ts, TH, THD, eq.unlocked)          # (n, 3), all samples at once
         tau -= m.lam * (TH - st.held)
-        kin = m.kinematics(Q)
+        kin = m.kinematics(Qc)
         n = len(ts)
         if m.free:
-            phi = Q[:, 2]
-            pose, vel = Q[:, :3].copy(), V[:, :3].copy()
+            phi = Qc[:, 2]
+            pose, vel = Qc[:, :3].copy(), Vc[:, :3].copy()
         else:
             phi = np.zeros(n)
             pose = np.tile([arm.dy, 0.0, 0.0], (n, 1))
@@ -65,34 +65,55 @@ class Readout:
         def body(v):
             return np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], np.zeros(n)])
 
-        tipG = body(kin["G"] - kin["G_rigid"])
-        tipE = body(kin["ee"] - kin["ee_rigid"])
         idx = np.concatenate([lay.eta1, lay.eta2])
-        # per-sample rows are views of these fresh (n, .) arrays, which nothing else holds
-        Qc, Vc = np.array(Q, dtype=float), np.array(V, dtype=float)
-        TH, THD, MOD, MODD = Qc[:, lay.theta], Vc[:, lay.theta], Qc[:, idx], Vc[:, idx]
-        tlist = np.asarray(ts, dtype=float).tolist()
+        return History(np.asarray(ts, dtype=float).copy(), TH, THD, tau, Qc[:, idx], Vc[:, idx],
+                       list(m.basis.labels), body(kin["G"] - kin["G_rigid"]), body(kin["ee"] - kin["ee_rigid"]),
+                       pose, vel, st.locked, Qc, Vc, _Energies(m, eq, np.array(st.held, dtype=float)))
+
+    def states(self, ts, Q, V) -> list:
+        """SimStates at times ts (n,) with coordinates Q, V (n, nq), vectorised (the rows of
+        :meth:`history`)."""
+        hist = self.history(ts, Q, V)
         out = []
-        labels = list(m.basis.labels)
-        held = np.array(st.held, dtype=float)
-        locked = st.locked
-        rows = zip(tlist, TH, THD, tau, MOD, MODD, tipG, tipE, pose, vel, Qc, Vc)   # row views
-        energy, momentum, partial = m.energy, m.momentum, functools.partial
         with _collection_paused():
-            self._snapshots(out, rows, m, eq, labels, held, locked, energy, momentum, partial)
+            hist.energies.snapshots(out, hist)
         return out
 
-    @staticmethod
-    def _snapshots(out, rows, m, eq, labels, held, locked, energy, momentum, partial):
+
+class _Energies:
+    """The energies and momenta of one configuration's model at given (q, q'): deferred per
+    :class:`SimState` (evaluated on first access), or for a whole :class:`History`."""
+
+    def __init__(self, m, eq, held):
+        self.m, self.eq, self.held = m, eq, held
+
+    def at(self, q, qd):
+        """((T, V), (P (2,), H)) now on the free base (its momenta need M(q)); on the fixed base
+        two callables (both on first access)."""
+        m = self.m
+        if m.free:
+            M = m.mass_matrix(q)
+            ch = self.eq.charges(q, M, qd)
+            return (float(0.5 * qd @ M @ qd), m.potential_energy(q, self.held)), (ch[:2], float(ch[2]))
+        return functools.partial(m.energy, q, qd, self.held), functools.partial(m.momentum, q, qd)
+
+    def snapshots(self, out, h):
+        """Append the SimStates of the rows of History ``h`` to ``out``."""
+        rows = zip(h.t.tolist(), h.theta, h.theta_dot, h.effort, h.modal, h.modal_dot, h.tip_deflection,
+                   h.ee_tip_deflection, h.shuttle_pose, h.shuttle_velocity, h.q, h.qd)   # row views
+        labels, locked, at = h.modal_labels, h.locked, self.at
         for t, th, thd, ef, mo, mod, tg, tee, po, ve, q, qd in rows:
-            if m.free:                                  # the momenta need M(q): energies at once
-                M = m.mass_matrix(q)
-                energies = (float(0.5 * qd @ M @ qd), m.potential_energy(q, held))
-                ch = eq.charges(q, M, qd)
-                mom = (ch[:2], float(ch[2]))
-            else:                                       # both on first access
-                energies, mom = partial(energy, q, qd, held), partial(momentum, q, qd)
+            energies, mom = at(q, qd)
             out.append(SimState(t, th, thd, ef, mo, mod, labels, tg, tee, po, ve, locked, energies, mom))
+
+    def energy(self, Q, V) -> np.ndarray:
+        """Total energy [J] at the rows of Q, V (n, nq)."""
+        out = np.empty(len(Q))
+        for i, (q, qd) in enumerate(zip(Q, V)):
+            E, _ = self.at(q, qd)
+            T, P = (E() if callable(E) else E)
+            out[i] = T + P
+        return out
 
 
 @contextlib.contextmanager

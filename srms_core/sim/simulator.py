@@ -111,10 +111,10 @@ from .integrators import GeneralizedAlpha
 from .readout import Readout, hermite  # noqa: F401
 from .reference_method import REFERENCE_SOLVERS
 from .settings import BASES, DEFAULT_TOL, METHODS, MODE_SETS, SimulatorSettings  # noqa: F401
-from .state import IntegrationError, SimState, SimulatorState
+from .state import History, IntegrationError, SimState, SimulatorState
 from .stepping import Stepper
 
-__all__ = ["SimState", "Simulator", "SimulatorSettings", "SimulatorState", "METHODS", "REFERENCE_SOLVERS",
+__all__ = ["SimState", "History", "Simulator", "SimulatorSettings", "SimulatorState", "METHODS", "REFERENCE_SOLVERS",
            "BASES", "MODE_SETS", "IntegrationError"]
 
 #: the read-only attributes of a Simulator that are its settings' fields (attribute: field)
@@ -270,6 +270,13 @@ class Simulator:
         :class:`SimState` at the increasing ``sample_times`` in (t, t + dt] [s], or None
         (:meth:`srms_core.sim.stepping.Stepper.advance`)."""
         return self.stepper.advance(dt, sample_times)
+
+    def history(self, dt: float, sample_times) -> History:
+        """:meth:`advance` with the states at ``sample_times`` as one :class:`History` of
+        arrays (the same numbers; no snapshot object per sample: for long series)."""
+        if sample_times is None:
+            raise ValueError("history: sample_times must be increasing times in (t, t + dt] s, got None")
+        return self.stepper.advance(dt, sample_times, history=True)
 
     def state(self) -> SimState:
         """The current :class:`SimState`."""

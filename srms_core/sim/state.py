@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["SimulatorState", "SimState", "IntegrationError"]
+__all__ = ["SimulatorState", "SimState", "History", "IntegrationError"]
 
 
 class IntegrationError(RuntimeError):
@@ -195,3 +195,48 @@ class SimState:
     @property
     def angular_momentum(self) -> float:
         return self._charges()[1]
+
+
+@dataclass(eq=False)
+class History:
+    """The states at a run's sample times as arrays, one row per sample (the fields of
+    :class:`SimState`, stacked; SI units, radians): what
+    :meth:`srms_core.sim.simulator.Simulator.history` returns, without a snapshot object per
+    sample (``Simulator.advance`` returns the same rows as SimStates).
+
+    Attributes
+    ----------
+    t : ndarray (n,) [s]
+    theta, theta_dot, effort : ndarray (n, 3) [rad], [rad/s], [N m]
+    modal, modal_dot : ndarray (n, k)
+    modal_labels : list[str]
+    tip_deflection, ee_tip_deflection : ndarray (n, 3) [m]
+    shuttle_pose, shuttle_velocity : ndarray (n, 3) [m, m, rad], [m/s, m/s, rad/s]
+    locked : tuple of 3 bool
+    q, qd : ndarray (n, nq)
+        The model's coordinates and rates.
+    """
+
+    t: np.ndarray
+    theta: np.ndarray
+    theta_dot: np.ndarray
+    effort: np.ndarray
+    modal: np.ndarray
+    modal_dot: np.ndarray
+    modal_labels: list
+    tip_deflection: np.ndarray
+    ee_tip_deflection: np.ndarray
+    shuttle_pose: np.ndarray
+    shuttle_velocity: np.ndarray
+    locked: tuple
+    q: np.ndarray
+    qd: np.ndarray
+    energies: object = field(repr=False, default=None)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def energy(self) -> np.ndarray:
+        """Total energy [J] per sample (n,), evaluated on access."""
+        return self.energies.energy(self.q, self.qd)

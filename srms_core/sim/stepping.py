@@ -28,7 +28,31 @@ from .integrators import NewtonFailure
 from .reference_method import advance_reference
 from .state import IntegrationError
 
-__all__ = ["Stepper"]
+__all__ = ["Stepper", "SampleRows"]
+
+
+class SampleRows:
+    """The states at the sample times ``te`` (m,) [s] of one ``advance`` as they come, in
+    order: rows t, q, q' of arrays (m,), (m, nq), (m, nq), the first ``n`` filled
+    (``append((t, q, q'))``, or the compiled loop writing rows of Q and V in place)."""
+
+    def __init__(self, te, nq: int):
+        self.t = np.array(te, dtype=float)
+        self.Q = np.empty((len(self.t), nq))
+        self.V = np.empty((len(self.t), nq))
+        self.n = 0
+
+    def append(self, row) -> None:
+        t, q, qd = row
+        self.t[self.n], self.Q[self.n], self.V[self.n] = t, q, qd
+        self.n += 1
+
+    def __len__(self) -> int:
+        return self.n
+
+    def rows(self):
+        """(t (n,), Q (n, nq), V (n, nq)) of the filled rows."""
+        return self.t[:self.n], self.Q[:self.n], self.V[:self.n]
 
 
 class Stepper:
@@ -56,7 +80,7 @@ class Stepper:
                                                                   RESOLVE_MAX_FACTOR, ERROR_MODES_MOVE)) \
             if LOOP_AVAILABLE else None
 
-    def advance(self, dt: float, sample_times=None):
+    def advance(self, dt: float, sample_times=None, history: bool = False):
         """Integrate ``dt`` seconds with the present inputs.
 
         Parameters
@@ -64,10 +88,12 @@ class Stepper:
         dt : float >= 0 [s]
         sample_times : array_like, optional
             Increasing times in (t, t + dt] [s] at which to return states.
+        history : bool
+            Return the states as one :class:`srms_core.sim.state.History` (arrays).
 
         Returns
         -------
-        list[SimState] at ``sample_times``, or None.
+        list[SimState] (or History) at ``sample_times``, or None.
         """
         dt = number("dt", dt, 0.0, unit="s")
         t0, t1 = self.st.time, self.st.time + float(dt)
@@ -81,19 +107,20 @@ class Stepper:
                 raise ValueError(f"sample_times must be increasing times in ({t0:g}, {t1:g}] s, "
                                  f"got {excerpt(sample_times)}")
             te = np.clip(te, t0, t1)
+        samples = None if te is None else SampleRows(te, len(self.st.q))
         if dt == 0:
-            return None if te is None else [self.readout.state() for _ in te]
-        samples = [] if te is not None else None
-        if self.settings.method == "reference":
+            for t in te if te is not None else ():
+                samples.append((t, self.st.q, self.st.v))
+        elif self.settings.method == "reference":
             advance_reference(self.st, self.drives, self.settings, t1, te, samples)
         else:
             self.advance_alpha(t1, te, samples)
         if samples is None:
             return None
-        if not samples:                                   # sample_times given, but empty
-            return []
-        return self.readout.states(np.array([s[0] for s in samples]), np.array([s[1] for s in samples]),
-                                   np.array([s[2] for s in samples]))
+        ts, Q, V = samples.rows()
+        if history:
+            return self.readout.history(ts, Q, V)
+        return self.readout.states(ts, Q, V) if len(ts) else []
 
     def error_norm(self, e, q, qd):
         """The local error against the tolerance, per mode below the cut-off, in the
@@ -131,11 +158,12 @@ class Stepper:
         h = st.step if fixed else st.h or self.initial_step()
         k = 0
         servo = self.servo_mask() if te is not None else None   # the drives do not change within a call
-        if self.loop is not None and not fixed:       # the compiled loop's sample buffers
-            n_te = 0 if te is None else len(te)
+        if self.loop is not None and not fixed:       # the compiled loop writes its samples' rows
             kh = np.zeros(1, dtype=np.int64)
+            offset = 0 if samples is None else len(samples)   # te[i] is row offset + i
+            none = np.empty((0, len(st.q)))
             buffers = (np.zeros(0) if te is None else np.ascontiguousarray(te, dtype=float), kh,
-                       np.empty((n_te, len(st.q))), np.empty((n_te, len(st.q))),
+                       none if samples is None else samples.Q[offset:], none if samples is None else samples.V[offset:],
                        np.zeros(len(st.q), dtype=bool) if servo is None else servo)
         while st.time < t_end - 1e-12 * max(1.0, t_end):
             t = st.time
@@ -145,8 +173,8 @@ class Stepper:
                 kh[0] = k
                 h = self.loop.run(h, stop, buffers)
                 t = st.time
-                for i in range(k, int(kh[0])):         # the samples it interpolated
-                    samples.append((te[i], buffers[2][i], buffers[3][i]))
+                if samples is not None:                # the rows it wrote
+                    samples.n = offset + int(kh[0])
                 k = int(kh[0])
             hh = min(h, stop - t)
             if stop - t - hh < 1e-9 * hh:
