@@ -46,6 +46,70 @@ def test_compiled_inertia_equals_the_numpy_expansion(base, foreshortening):
 
 @needs_numba
 @pytest.mark.parametrize("base", ["fixed", "free"])
+@pytest.mark.parametrize("foreshortening", [True, False])
+def test_force_only_kernel_equals_the_numpy_expansion(base, foreshortening):
+    """The residual's kernel (force_kernel: F = M q'' + h without M q'' as a product, and the
+    Shuttle's rows M[0:3, :] that the free base's equations take) against the numpy
+    expansion, at states with large velocities too (the q'^T M_t q' terms)."""
+    from srms_core.reduced.force_kernel import ForceLayout
+    arm = srms_core.default_model().with_configuration(locked=(False, True, False), base=base)
+    model = Simulator(arm, foreshortening=foreshortening).model
+    rng = np.random.default_rng(11)
+    sparse = model._sparse
+    layout = ForceLayout(sparse)
+    for scale in (1.0, 100.0):
+        for _ in range(5):
+            q, qd, qdd = _state(model, rng)
+            qd, qdd = scale * qd, scale * qdd
+            model._sparse = None                          # the numpy path (ExpansionView, chain rule)
+            M, F, _, _ = model.inertial_residual(q, qd, qdd, tangent=False)
+            model._sparse = sparse
+            for compiled in (True, False):
+                for block in (True, False):
+                    got, Mb = layout.residual(q, qd, qdd, block=block, compiled=compiled)
+                    assert np.max(np.abs(got - F)) <= 1e-13 * np.max(np.abs(F))       # achieved 1.1e-15
+                    assert (Mb is None) is (not block)
+                    if block:
+                        assert np.max(np.abs(Mb - M[:3])) <= 1e-13 * np.max(np.abs(M))   # achieved 4.6e-16
+
+
+@needs_numba
+@pytest.mark.parametrize("base", ["fixed", "free"])
+@pytest.mark.parametrize("mode", ["effort", "velocity", "position"])
+def test_compiled_residual_equals_the_equations(base, mode):
+    """fast_step's residual (force-only kernel, the free base's hand 3x3 solve of the Shuttle
+    block, preallocated scratch) against Equations.residual, mid-slew, in every drive mode."""
+    from srms_core.sim import fast_step
+    from srms_core.sim.equations import Equations
+    from srms_core.reduced.joints import SATURATION_KNEE
+    from srms_core.reduced.profiles import Table
+    arm = srms_core.default_model().with_configuration(locked=(False, True, True), base=base)
+    sim = Simulator(arm)
+    profile = StepBangBang(500.0, 1.0) if mode == "effort" else Table([0.0, 5.0], [2e-3, 2e-3])
+    sim.set_profile(0, mode, profile)
+    sim.advance(1.5)
+    st = sim.current
+    eq, comp = st.eq, st.eq.compiled
+    assert isinstance(eq, Equations)
+    rng = np.random.default_rng(5)
+    t = 1.6
+    d = eq.drives
+    drive = (comp.th, comp.unlocked, np.array([fast_step.MODE_CODE[x] for x in d.mode], dtype=np.int64),
+             np.array([p(t) for p in d.profile], dtype=float), comp.kv, comp.kp, comp.kd, comp.lim, SATURATION_KNEE)
+    R, R2 = np.empty(len(st.q)), np.empty(len(st.q))
+    for _ in range(5):
+        q, qd, qdd = (x + 1e-3 * rng.standard_normal(len(x)) for x in (st.q, st.v, st.qdd))
+        ref = eq.residual(t, q, qd, qdd)
+        fast_step._eom(q, qd, qdd, comp.inertia, comp.springs, drive, comp.base, R)
+        fast_step._eom(q, qd, qdd, comp.inertia, comp.springs, drive, comp.base, R2)
+        assert np.array_equal(R, R2)                      # the scratch carries nothing over
+        M = eq.m.inertial_residual(q, qd, qdd, tangent=False)[0]
+        size = np.max(np.abs(M)) * np.max(np.abs(qdd)) + np.max(np.abs(ref))     # the terms' size (M ~ 1e5 kg)
+        assert np.max(np.abs(R - ref)) <= 1e-14 * size      # achieved 9e-17
+
+
+@needs_numba
+@pytest.mark.parametrize("base", ["fixed", "free"])
 def test_compiled_newton_gives_the_python_trajectory(base):
     arm = srms_core.default_model().with_configuration(locked=(False, True, True), base=base)
     runs = []

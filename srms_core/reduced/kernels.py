@@ -16,7 +16,7 @@ import os
 
 import numpy as np
 
-__all__ = ["AVAILABLE", "SparseExpansion", "enabled", "residual_kernel", "shortened_kernel"]
+__all__ = ["AVAILABLE", "SparseExpansion", "enabled", "phases", "residual_kernel", "shortened_kernel"]
 
 try:  # pragma: no cover - depends on the environment
     if os.environ.get("SRMS_NUMBA", "1") == "0":
@@ -33,7 +33,7 @@ def enabled() -> bool:
     return AVAILABLE
 
 
-def _phases(q, v, GT, gptr, gidx, phase0, prep, cph, sph, avp):
+def phases(q, v, GT, gptr, gidx, phase0, prep, cph, sph, avp):
     """Every distinct phase p of the features (``prep[p]`` a feature with it; features with
     the same angle gradient and offset share it) at (q, q'): cph[p] = cos, sph[p] = -sin of
     phase0_t + GT_t . q and avp[p] = GT_t . q', t = prep[p] (evaluated once per phase, not
@@ -61,7 +61,7 @@ def _residual(q, v, a, expansion, M, F):
         for j in range(nx):
             M[i, j] = Mc[i, j]
     cph, sph, avp = np.empty(prep.shape[0]), np.empty(prep.shape[0]), np.empty(prep.shape[0])
-    _phases(q, v, GT, gptr, gidx, phase0, prep, cph, sph, avp)
+    phases(q, v, GT, gptr, gidx, phase0, prep, cph, sph, avp)
     for t in range(nt):
         p = pid[t]
         c, dtr, Av, r, s = cph[p], sph[p], avp[p], ir[t], is_[t]
@@ -116,7 +116,7 @@ def _kernel(q, v, a, tangent, expansion, M, F, Kx, Cv):
     work = np.zeros((6, nx))              # h, the feature's gradient g, d(z_r z_s)/dq, M_t v, M_t a, H_t v
     h, g, gm, Mv, Ma, Hv = work[0], work[1], work[2], work[3], work[4], work[5]
     cph, sph, avp = np.empty(prep.shape[0]), np.empty(prep.shape[0]), np.empty(prep.shape[0])
-    _phases(q, v, GT, gptr, gidx, phase0, prep, cph, sph, avp)
+    phases(q, v, GT, gptr, gidx, phase0, prep, cph, sph, avp)
     for t in range(nt):
         p = pid[t]
         c, dtr, Av, r, s = cph[p], sph[p], avp[p], ir[t], is_[t]
@@ -260,7 +260,7 @@ residual_kernel = _residual
 #: the foreshortened model's forces (and tangents) in q, compiled when numba is available
 shortened_kernel = _shortened
 if AVAILABLE:  # pragma: no branch
-    _phases = numba.njit(cache=True)(_phases)          # first: the kernels call the compiled one
+    phases = numba.njit(cache=True)(phases)          # first: the kernels call the compiled one
     residual_kernel = numba.njit(cache=True)(_residual)
     _compiled = numba.njit(cache=True)(_kernel)
     _KERNEL = _compiled

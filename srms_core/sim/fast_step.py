@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..reduced import kernels
+from ..reduced import force_kernel, kernels
 from ..reduced.joints import SATURATION_KNEE
 
 __all__ = ["AVAILABLE", "Compiled", "error_ratio", "hermite_kernel"]
@@ -47,22 +47,37 @@ def _lu_solve(LU, piv, b):
     return x
 
 
+def _solve3(A, b0, b1, b2, y):
+    """y = A^-1 b for a symmetric positive definite A (3, 3) (its leading block): Cholesky."""
+    l00 = math.sqrt(A[0, 0])
+    l10 = A[1, 0] / l00
+    l20 = A[2, 0] / l00
+    l11 = math.sqrt(A[1, 1] - l10 * l10)
+    l21 = (A[2, 1] - l20 * l10) / l11
+    l22 = math.sqrt(A[2, 2] - l20 * l20 - l21 * l21)
+    z0 = b0 / l00
+    z1 = (b1 - l10 * z0) / l11
+    z2 = (b2 - l20 * z0 - l21 * z1) / l22
+    y[2] = z2 / l22
+    y[1] = (z1 - l21 * y[2]) / l11
+    y[0] = (z0 - l10 * y[1] - l20 * y[2]) / l00
+
+
 def _eom(q, v, a, inertia, springs, drive, base, R):
     """R(q, q', q'') of the equations of motion (see equations.Equations.residual), into R;
     the configuration's arrays in the tuples of :class:`Compiled` (``inertia``, ``springs``,
-    ``drive``, ``base``)."""
-    short, shortening, expansion = inertia
+    ``drive``, ``base``).  The inertia forces from the force-only kernel
+    (:mod:`srms_core.reduced.force_kernel`: F = M a + h and, on the free base, M[0:3, :]
+    only), into the preallocated arrays of ``inertia``."""
+    short, shortening, expansion, layout, work, F, Mb, y = inertia
     K, qh, C, has_c = springs
     th, unlocked, modes, setp, kv, kp, kd, lim, knee_frac = drive
     free, p0 = base
     n = q.shape[0]
-    M = np.empty((n, n))
-    F = np.empty(n)
-    dummy = np.empty((1, 1))
     if short:
-        kernels.shortened_kernel(q, v, a, False, shortening, expansion, M, F, dummy, dummy)
+        force_kernel.force_shortened(q, v, a, free, shortening, expansion, layout, work, F, Mb)
     else:
-        kernels.residual_kernel(q, v, a, expansion, M, F)
+        force_kernel.force_kernel(q, v, a, free, expansion, layout, work, F, Mb)
     for i in range(n):
         acc = F[i]
         for j in range(n):
@@ -89,17 +104,17 @@ def _eom(q, v, a, inertia, springs, drive, base, R):
         R[k] -= tau
     if free:
         # arm rows minus M_ab M_bb^-1 (Shuttle rows); Shuttle rows: the conserved momenta
-        y = np.linalg.solve(M[:3, :3].copy(), R[:3].copy())
+        _solve3(Mb, R[0], R[1], R[2], y)
         for i in range(3, n):
-            R[i] -= M[i, 0] * y[0] + M[i, 1] * y[1] + M[i, 2] * y[2]
-        p = np.zeros(3)
+            R[i] -= Mb[0, i] * y[0] + Mb[1, i] * y[1] + Mb[2, i] * y[2]
+        p_0 = p_1 = p_2 = 0.0
         for j in range(n):
-            p[0] += M[0, j] * v[j]
-            p[1] += M[1, j] * v[j]
-            p[2] += M[2, j] * v[j]
-        R[0] = p[0] - p0[0]
-        R[1] = p[1] - p0[1]
-        R[2] = p[2] + q[0] * p[1] - q[1] * p[0] - p0[2]
+            p_0 += Mb[0, j] * v[j]
+            p_1 += Mb[1, j] * v[j]
+            p_2 += Mb[2, j] * v[j]
+        R[0] = p_0 - p0[0]
+        R[1] = p_1 - p0[1]
+        R[2] = p_2 + q[0] * p_1 - q[1] * p_0 - p0[2]
 
 
 def _newton(q, v, qdd, a, h, coef, lu, control, inertia, springs, drive, base, out):
@@ -261,6 +276,7 @@ def _hermite(q0, v0, a0, q1, v1, a1, h, s, cubic, quintic_basis, cubic_basis, Q,
 if AVAILABLE:  # pragma: no branch
     import numba
     _lu_solve = numba.njit(cache=True)(_lu_solve)
+    _solve3 = numba.njit(cache=True)(_solve3)
     _eom = numba.njit(cache=True)(_eom)
     _newton_c = numba.njit(cache=True)(_newton)
     error_ratio = numba.njit(cache=True)(_error_ratio)
@@ -282,7 +298,11 @@ class Compiled:
         sp = m.sparse_expansion
         short = sp.shortening is not None
         none = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 0)), np.zeros((0, 0)))
-        self.inertia = (short, sp.shortening if short else none, sp.arrays)
+        force = force_kernel.ForceLayout(sp)
+        n = m.nq
+        # the force-only kernel's layout and scratch, and F, M[0:3, :], the 3x3 solve's (n,), (3, n), (3,)
+        self.inertia = (short, sp.shortening if short else none, sp.arrays, force.arrays, force.work, np.zeros(n),
+                        np.zeros((3, n)), np.zeros(3))
         self.K = np.ascontiguousarray(m.K)
         self.qh = np.ascontiguousarray(eq.q_held)
         self.set_damping(eq.C)
