@@ -13,8 +13,9 @@ f_t = cos(phase_t) z_r z_s and its gradient g_t (see :func:`kernels._kernel`),
 with each position (i <= j) of the union of the symmetric M_t stored once together with the
 features that have it: its A and B entries are sums over those features (independent
 register sums, no store in between), and the same pass adds w q'_i q'_j (twice off the
-diagonal) to each feature's q'^T M_t q'.  The free base's Shuttle block M[0:3, :] is rows
-0..2 of A.  docs/simulator-notes.md has the measured gain; ``test/test_kernels.py`` checks
+diagonal) to each feature's q'^T M_t q'.  The gradient sum is gathered per coordinate too
+(grad f_t's nonzeros by column, four partial sums).  The free base's Shuttle block
+M[0:3, :] is rows 0..2 of A.  docs/simulator-notes.md has the measured gain; ``test/test_kernels.py`` checks
 it against the numpy expansion.
 """
 from __future__ import annotations
@@ -29,13 +30,30 @@ __all__ = ["ForceLayout", "force_kernel", "force_shortened", "BLOCK"]
 BLOCK = 3
 
 
+def _dot(x, idx, w, k0, k1):
+    """sum of w[k] x[idx[k]], k0 <= k < k1, in four partial sums."""
+    s0 = s1 = s2 = s3 = 0.0
+    k = k0
+    while k + 3 < k1:
+        s0 += w[k] * x[idx[k]]
+        s1 += w[k + 1] * x[idx[k + 1]]
+        s2 += w[k + 2] * x[idx[k + 2]]
+        s3 += w[k + 3] * x[idx[k + 3]]
+        k += 4
+    while k < k1:
+        s0 += w[k] * x[idx[k]]
+        k += 1
+    return (s0 + s1) + (s2 + s3)
+
+
 def _force(q, v, a, block, expansion, layout, work, F, Mb):
     """F = M a + h into F (nx,); ``block``: also M[0:BLOCK, :] into Mb (BLOCK, nx).
     ``expansion`` the arrays of :attr:`kernels.SparseExpansion.arrays`, ``layout`` those of
     :attr:`ForceLayout.arrays`, ``work`` :attr:`ForceLayout.work` (scratch)."""
     GT, gptr, gidx, phase0, ir, is_, tptr, rows, cols, vals, Mc, pid, prep = expansion
-    pi, pj, pf, pptr, et, ew = layout
+    pi, pj, pf, pptr, et, ew, gp, gx, gv = layout
     ext, feat, AB, G, ph = work
+    X = feat[6]
     fw, fv, em, cr, cs, vm = feat[0], feat[1], feat[2], feat[3], feat[4], feat[5]
     A, B = AB[0], AB[1]
     nt, nx = GT.shape
@@ -96,18 +114,13 @@ def _force(q, v, a, block, expansion, layout, work, F, Mb):
         A[j, i] = sa
         B[i, j] = sb
         B[j, i] = sb
-    for i in range(nx):
-        G[i] = 0.0
-    for t in range(nt):                               # h: -1/2 (v^T M_t v) grad f_t
+    for t in range(nt):                               # h: -1/2 (v^T M_t v) grad f_t, grad f_t's three parts
         hw = -0.5 * vm[t]
-        e = hw * em[t]
-        for j in range(nx):
-            G[j] += e * GT[t, j]
-        r, s = ir[t], is_[t]
-        if r >= 0:
-            G[r] += hw * cr[t]
-        if s >= 0:
-            G[s] += hw * cs[t]
+        X[3 * t] = hw * em[t]
+        X[3 * t + 1] = hw * cr[t]
+        X[3 * t + 2] = hw * cs[t]
+    for j in range(nx):
+        G[j] = _dot(X, gx, gv, gp[j], gp[j + 1])
     for j in range(nx):                               # F = A a + B v + G (A, B symmetric: by columns)
         aj = a[j]
         vj = v[j]
@@ -173,6 +186,7 @@ force_kernel = _force
 force_shortened = _force_shortened
 if kernels.AVAILABLE:  # pragma: no branch
     import numba
+    _dot = numba.njit(cache=True, inline="always")(_dot)
     force_kernel = numba.njit(cache=True)(_force)
     _FORCE = force_kernel
     force_shortened = numba.njit(cache=True)(_force_shortened)
@@ -181,7 +195,8 @@ if kernels.AVAILABLE:  # pragma: no branch
 class ForceLayout:
     """The M_t (and M_c, as feature nt) of a :class:`kernels.SparseExpansion` by position:
     ``arrays`` = (i, j, 2 off the diagonal else 1, ptr, features, weights) of the positions
-    i <= j, position n's features and weights in [ptr[n], ptr[n + 1]); ``work`` the
+    i <= j, position n's features and weights in [ptr[n], ptr[n + 1]), then (ptr, index,
+    weight) of the gradients' entries by coordinate; ``work`` the
     kernels' preallocated scratch (extended coordinates, per feature f_t, g_t . v, the
     parts of g_t and v^T M_t v, A and B, the gradient sum, the phases): one per
     configuration, the kernels are not reentrant."""
@@ -207,14 +222,21 @@ class ForceLayout:
         tu, iu, ju, wu = t[u][o], i[u][o], j[u][o], w[u][o]
         first = np.flatnonzero(np.r_[True, (iu[1:] != iu[:-1]) | (ju[1:] != ju[:-1])])
         pi, pj = iu[first], ju[first]
+        # grad f_t's entries by coordinate j: index 3 t + (0: dtr mm GT[t, j], 1: c z_s at j = r, 2: c z_r at j = s)
+        tg, jg = np.nonzero(GT)
+        gx = [3 * tg, 3 * np.flatnonzero(sparse.ir >= 0) + 1, 3 * np.flatnonzero(sparse.is_ >= 0) + 2]
+        gj = [jg, sparse.ir[sparse.ir >= 0], sparse.is_[sparse.is_ >= 0]]
+        gv = [GT[tg, jg], np.ones(len(gj[1])), np.ones(len(gj[2]))]
+        gx, gj, gv = (np.concatenate(x) for x in (gx, gj, gv))
+        o = np.lexsort((gx, gj))
         self.arrays = (ints(pi), ints(pj), floats(np.where(pi < pj, 2.0, 1.0)), ints(np.r_[first, len(tu)]),
-                       ints(tu), floats(wu))
+                       ints(tu), floats(wu), ints(np.searchsorted(gj[o], np.arange(nx + 1))), ints(gx[o]), floats(gv[o]))
         self.shortening = sparse.shortening
         self.sparse_arrays = sparse.arrays
         nph = len(sparse.prep)
         if self.shortening is not None and min(np.min(self.shortening[0]), np.min(self.shortening[1])) < BLOCK:
             raise ValueError("an elastic coordinate among the Shuttle's rows")     # M[0:3, :] = Me[0:3, :] J
-        self.work = (np.zeros((6 + BLOCK, nx)), np.zeros((6, nt + 1)), np.zeros((2, nx, nx)), np.zeros(nx),
+        self.work = (np.zeros((6 + BLOCK, nx)), np.zeros((7, 3 * nt + 3)), np.zeros((2, nx, nx)), np.zeros(nx),
                      np.zeros((3, nph)))
 
     def residual(self, q, v, a, block=True, compiled=True):
