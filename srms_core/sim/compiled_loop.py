@@ -125,7 +125,8 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
     on, whose states go into Qs, Vs (m, n): a lone sample (sparser than the steps) by
     Stepper.side_step's step from the step start, the others by the Hermite interpolant of
     the Python loop (accelerations P q'', the ``cubic`` mask) when ``dense`` (the fixed base;
-    on the free base such a step returns: its samples' Shuttle velocities are projected).
+    on the free base a step with samples inside returns: their Shuttle velocities are
+    projected; samples at its end are its end state).
 
     Returns (reason, t, h, theta, checked, accepted, rejected, iterations, residuals)."""
     tol, roundoff, max_it, min_it, refresh, check_every, theta, checked = ctl
@@ -155,8 +156,11 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
         if k < nte and te[k] <= t_eval + 1e-9 * max(1.0, t_eval):       # a sample in this step
             lone = t + 1e-9 < te[k] < t_eval - 1e-9 * hh and \
                 (k + 1 >= nte or te[k + 1] > t_eval + 1e-12 * max(1.0, t_eval))
-            if not lone and not dense:
-                return 2, t, h, theta, checked, accepted, rejected, iterations, residuals
+            j = k                          # the free base: samples at the step end only (s = 1,
+            while not lone and not dense and j < nte and te[j] <= t_eval + 1e-9 * max(1.0, t_eval):
+                if (te[j] - t) / hh < 1.0:     # no projection); inside the step they are projected
+                    return 2, t, h, theta, checked, accepted, rejected, iterations, residuals
+                j += 1
         if hh <= 1e-8 * max(1.0, t_eval):   # near the interval's ends: the Python loop's jump test
             return 7, t, h, theta, checked, accepted, rejected, iterations, residuals
         if lu_h[0] != hh:
@@ -222,7 +226,7 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
         k1 = k
         while k1 < nte and te[k1] <= t + 1e-12 * max(1.0, t):
             k1 += 1
-        kl = k + 1 if lone else k          # the interpolated ones (the free base has none)
+        kl = k + 1 if lone else k          # the interpolated ones (on the free base: at s = 1)
         if k1 > kl:
             _interpolate(state, out, t0, hh, te, kl, k1, P, cubic, Qs, Vs)
         kk[0] = max(k1, kl)
