@@ -39,14 +39,15 @@ def _run(name, compiled):
     out = sim.advance(duration, ts)
     d = np.array([s.tip_deflection[:2] for s in out])
     th = np.array([s.theta for s in out])
-    return d, th, sim
+    vb = np.array([s.shuttle_velocity for s in out])     # free base: projected inside steps
+    return d, th, vb, sim
 
 
 @needs_numba
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_compiled_loop_gives_the_python_loop_trajectory(name):
-    d0, th0, sim0 = _run(name, compiled=False)
-    d1, th1, sim1 = _run(name, compiled=True)
+    d0, th0, vb0, sim0 = _run(name, compiled=False)
+    d1, th1, vb1, sim1 = _run(name, compiled=True)
     reasons = sim1.stepper.loop.reasons
     steps = sim1.statistics()["steps"]
     peak = np.abs(d0).max()
@@ -57,6 +58,8 @@ def test_compiled_loop_gives_the_python_loop_trajectory(name):
           reasons)
     assert err_d <= 1e-9                          # achieved 2e-14 to 1.8e-10
     assert err_th <= 1e-12                        # achieved 7e-16 to 2e-14 rad
+    if CASES[name][0] == "free":                   # achieved 1e-13 (smooth), 1.5e-9 (wrist)
+        assert np.abs(vb1 - vb0).max() <= 5e-9 * np.abs(vb0).max()
     assert steps == sim0.statistics()["steps"]
     assert share >= MIN_SHARE[name]
 

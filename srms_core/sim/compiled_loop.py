@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from . import fast_step
+from ..reduced import force_kernel
 from ..reduced.joints import SATURATION_KNEE
 from .readout import CUBIC, QUINTIC
 
@@ -110,6 +111,34 @@ def _interpolate(state, out, t0, hh, te, k, k1, P, cubic, Qs, Vs):
                              Qs[k:k1], Vs[k:k1])
 
 
+def _project(q, qd, inertia, p0, zero, out):
+    """Equations.project: q' (into ``out``) with the Shuttle's velocity corrected so that the
+    momenta C(q) q' equal p0, C = charge_rows(M(q)) (M's Shuttle rows from the force
+    kernel; ``zero`` a zero vector (n,) for its rates and accelerations)."""
+    short, shortening, expansion, layout, work, F, Mb, y = inertia
+    if short:
+        force_kernel.force_shortened(q, zero, zero, True, shortening, expansion, layout, work, F, Mb)
+    else:
+        force_kernel.force_kernel(q, zero, zero, True, expansion, layout, work, F, Mb)
+    n = q.shape[0]
+    C = np.empty((3, n))
+    for j in range(n):
+        C[0, j] = Mb[0, j]
+        C[1, j] = Mb[1, j]
+        C[2, j] = Mb[2, j] + q[0] * Mb[1, j] - q[1] * Mb[0, j]
+    r = np.empty(3)
+    for i in range(3):
+        acc = 0.0
+        for j in range(n):
+            acc += C[i, j] * qd[j]
+        r[i] = p0[i] - acc
+    dv = np.linalg.solve(C[:, :3].copy(), r)
+    for j in range(n):
+        out[j] = qd[j]
+    for i in range(3):
+        out[i] += dv[i]
+
+
 def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, springs, drive, base, kinds, cpar,
          samples):
     """Steps from (t, state) with step size h [s] until a reason to return (STOP_REASONS).
@@ -121,19 +150,18 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
     rate and steps since it was measured; err = (w, B, nf, nr, q_ref, atol, rtol, floor,
     resolve_frac, resolve_max, error_coefficient, th, theta_modes, move); drive = (th,
     unlocked, modes, kv, kp, kd, lim, knee); kinds (3,), cpar (3, 4) the profiles' pieces;
-    samples = (te, k (1,), Qs, Vs, P, cubic, dense): the sample times te (m,) from index k[0]
+    samples = (te, k (1,), Qs, Vs, P, cubic, free): the sample times te (m,) from index k[0]
     on, whose states go into Qs, Vs (m, n): a lone sample (sparser than the steps) by
     Stepper.side_step's step from the step start, the others by the Hermite interpolant of
-    the Python loop (accelerations P q'', the ``cubic`` mask) when ``dense`` (the fixed base;
-    on the free base a step with samples inside returns: their Shuttle velocities are
-    projected; samples at its end are its end state).
+    the Python loop (accelerations P q'', the ``cubic`` mask; ``free``: the free base,
+    whose samples inside a step get the Shuttle velocity of the conserved momenta).
 
     Returns (reason, t, h, theta, checked, accepted, rejected, iterations, residuals)."""
     tol, roundoff, max_it, min_it, refresh, check_every, theta, checked = ctl
     w, B, nf, nr, q_ref, atol, rtol, floor, resolve_frac, resolve_max, errc, th, theta_modes, move = err
     dth, unlocked, modes, kv, kp, kd, lim, knee = drive
     LU, piv, lu_h = lu
-    te, kk, Qs, Vs, P, cubic, dense = samples
+    te, kk, Qs, Vs, P, cubic, free = samples
     nte = te.shape[0]
     n = state.shape[1]
     out = np.empty((4, n))
@@ -143,6 +171,7 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
     piv2 = np.empty(n, dtype=np.int64)
     e = np.empty(n)
     setp = np.empty(3)
+    zero = np.zeros(n)
     accepted = rejected = iterations = residuals = 0
     while True:
         if accepted >= max_steps:
@@ -156,11 +185,6 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
         if k < nte and te[k] <= t_eval + 1e-9 * max(1.0, t_eval):       # a sample in this step
             lone = t + 1e-9 < te[k] < t_eval - 1e-9 * hh and \
                 (k + 1 >= nte or te[k + 1] > t_eval + 1e-12 * max(1.0, t_eval))
-            j = k                          # the free base: samples at the step end only (s = 1,
-            while not lone and not dense and j < nte and te[j] <= t_eval + 1e-9 * max(1.0, t_eval):
-                if (te[j] - t) / hh < 1.0:     # no projection); inside the step they are projected
-                    return 2, t, h, theta, checked, accepted, rejected, iterations, residuals
-                j += 1
         if hh <= 1e-8 * max(1.0, t_eval):   # near the interval's ends: the Python loop's jump test
             return 7, t, h, theta, checked, accepted, rejected, iterations, residuals
         if lu_h[0] != hh:
@@ -229,6 +253,9 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
         kl = k + 1 if lone else k          # the interpolated ones (on the free base: at s = 1)
         if k1 > kl:
             _interpolate(state, out, t0, hh, te, kl, k1, P, cubic, Qs, Vs)
+            for i in range(kl, k1):        # the free base: inside the step, the momenta restored
+                if free and 0.0 < (te[i] - t0) / hh < 1.0:
+                    _project(Qs[i], Vs[i].copy(), inertia, base[1], zero, Vs[i])
         kk[0] = max(k1, kl)
         for m in range(4):
             for i in range(n):
@@ -245,6 +272,7 @@ if AVAILABLE:  # pragma: no branch
     _setpoint = numba.njit(cache=True)(_setpoint)
     _factor = numba.njit(cache=True)(_factor)
     _interpolate = numba.njit(cache=True)(_interpolate)
+    _project = numba.njit(cache=True)(_project)
     run_steps = numba.njit(cache=True)(_run)
 else:
     run_steps = None
@@ -287,7 +315,7 @@ class CompiledLoop:
         if comp is None or ga._jac is None:
             return h
         te, k, Qs, Vs, servo = samples
-        dense = not st.eq.momentum_rows
+        free = bool(st.eq.momentum_rows)
         if st.time + h >= stop:
             return h                                   # the next step is the Python loop's
         pc = pieces(self.drives.profile, st.time, stop)
@@ -314,7 +342,7 @@ class CompiledLoop:
         reason, t, h, theta, checked, accepted, rejected, its, residuals = run_steps(
             state, float(st.time), float(h), float(stop), float(st.max_step), self.MAX_STEPS,
             tuple(ga.coefficients(n)), jac, (LU, piv, lu_h), ctl, err, comp.inertia, comp.springs, drive, comp.base,
-            pc[0], pc[1], (te, k, Qs, Vs, P, servo, dense))
+            pc[0], pc[1], (te, k, Qs, Vs, P, servo, free))
         self.reasons[STOP_REASONS[reason]] += 1
         self.accepted += accepted
         ga._theta, ga._checked = theta, checked
