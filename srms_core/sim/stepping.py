@@ -10,7 +10,9 @@ sample time (samples sparser than the step); denser samples come from the
 quintic Hermite interpolant of the steps (:func:`srms_core.sim.readout.hermite`, through the
 equations' backend, :mod:`srms_core.sim.backend`)
 with the accelerations of the kept modes only, on the free base with the
-Shuttle velocity that restores the conserved momenta.
+Shuttle velocity that restores the conserved momenta.  With numba, the plain steps
+(the same arithmetic) run in :mod:`srms_core.sim.compiled_loop`; this loop takes the
+rest (an interval's last step, fresh Jacobians, new error modes, fixed steps).
 """
 from __future__ import annotations
 
