@@ -138,38 +138,15 @@ def _force_shortened(q, v, a, block, shortening, expansion, layout, work, F, Mb)
     """:func:`_force` of the foreshortened model in q: the kernel in the extended
     coordinates [q, u1, u2] (see kernels._shortened) and F = J^T Fe, M[0:BLOCK, :] =
     (J^T Me J)[0:BLOCK, :] = Me[0:BLOCK, :] J (no eta index below BLOCK: ForceLayout).
-    ``work`` :attr:`ForceLayout.work`, its first array (6 + BLOCK, ne) for qe, ve, ae, Fe, Ds (2)
-    and Me[0:BLOCK, :]."""
-    i1, i2, D1, D2 = shortening
+    ``work`` :attr:`ForceLayout.work`, its first array (10 + BLOCK, ne) for qe, ve, ae, Fe, Ds (2),
+    Me[0:BLOCK, :] and D eta', D eta'' (2 each; :func:`kernels.extended`)."""
     nq = q.shape[0]
     ext = work[0]
     qe, ve, ae, Fe = ext[0], ext[1], ext[2], ext[3]
-    Ds = ext[4:6]
+    Ds = ext[4:6, :nq]
     Me = ext[6:6 + BLOCK]
-    for i in range(nq):
-        qe[i] = q[i]
-        ve[i] = v[i]
-        ae[i] = a[i]
-        Ds[0, i] = 0.0
-        Ds[1, i] = 0.0
-    for l in range(2):
-        ii = i1 if l == 0 else i2
-        D = D1 if l == 0 else D2
-        n = ii.shape[0]
-        sh, sv, sa, vDv = 0.0, 0.0, 0.0, 0.0
-        for k in range(n):
-            de, dv = 0.0, 0.0
-            for m in range(n):
-                de += D[k, m] * q[ii[m]]
-                dv += D[k, m] * v[ii[m]]
-            Ds[l, ii[k]] = de
-            sh += 0.5 * q[ii[k]] * de
-            sv += de * v[ii[k]]
-            sa += de * a[ii[k]]
-            vDv += v[ii[k]] * dv
-        qe[nq + l] = sh
-        ve[nq + l] = sv
-        ae[nq + l] = sa + vDv
+    DvDa = ext[6 + BLOCK:10 + BLOCK, :nq]
+    kernels.extended(q, v, a, shortening, qe, ve, ae, Ds, DvDa[0:2], DvDa[2:4])
     _FORCE(qe, ve, ae, block, expansion, layout, work, Fe, Me)
     for i in range(nq):
         F[i] = Fe[i] + Ds[0, i] * Fe[nq] + Ds[1, i] * Fe[nq + 1]
@@ -236,7 +213,7 @@ class ForceLayout:
         nph = len(sparse.prep)
         if self.shortening is not None and min(np.min(self.shortening[0]), np.min(self.shortening[1])) < BLOCK:
             raise ValueError("an elastic coordinate among the Shuttle's rows")     # M[0:3, :] = Me[0:3, :] J
-        self.work = (np.zeros((6 + BLOCK, nx)), np.zeros((7, 3 * nt + 3)), np.zeros((2, nx, nx)), np.zeros(nx),
+        self.work = (np.zeros((10 + BLOCK, nx)), np.zeros((7, 3 * nt + 3)), np.zeros((2, nx, nx)), np.zeros(nx),
                      np.zeros((3, nph)))
 
     def residual(self, q, v, a, block=True, compiled=True):

@@ -174,26 +174,23 @@ def _kernel(q, v, a, tangent, expansion, M, F, Kx, Cv):
         F[i] = acc
 
 
-def _shortened(q, v, a, tangent, shortening, expansion, M, F, Kq, Cq):
-    """The foreshortened model's forces in q from the kernel in the extended
-    coordinates [q, u1, u2], u_i = 1/2 eta_i^T D_i eta_i (chain rule through
-    J = d[q, u]/dq = [I; Ds]; see ReducedModel.inertial_residual); ``shortening`` = (i1, i2, D1,
-    D2) (:attr:`SparseExpansion.shortening`), ``expansion`` as for :func:`_kernel`."""
+def _extended(q, v, a, shortening, qe, ve, ae, Ds, Dv, Da):
+    """The foreshortened model's extended coordinates [q, u1, u2], u_l = 1/2 eta_l^T D_l eta_l,
+    with their rates and accelerations into qe, ve, ae (nq + 2,), and the rows D_l eta_l,
+    D_l eta_l', D_l eta_l'' into Ds, Dv, Da (2, nq) (zero off the eta indices): the chain rule
+    of :func:`_shortened` and of the force kernel's foreshortened form."""
     i1, i2, D1, D2 = shortening
     nq = q.shape[0]
-    ne = nq + 2
-    idx = (i1, i2)
-    Ds = np.zeros((2, nq))
-    Dv = np.zeros((2, nq))
-    Da = np.zeros((2, nq))
-    qe = np.empty(ne)
-    ve = np.empty(ne)
-    ae = np.empty(ne)
-    qe[:nq] = q
-    ve[:nq] = v
-    ae[:nq] = a
+    for i in range(nq):
+        qe[i] = q[i]
+        ve[i] = v[i]
+        ae[i] = a[i]
+        for l in range(2):
+            Ds[l, i] = 0.0
+            Dv[l, i] = 0.0
+            Da[l, i] = 0.0
     for l in range(2):
-        ii = idx[l]
+        ii = i1 if l == 0 else i2
         D = D1 if l == 0 else D2
         n = ii.shape[0]
         sh, sv, sa, vDv = 0.0, 0.0, 0.0, 0.0
@@ -213,6 +210,24 @@ def _shortened(q, v, a, tangent, shortening, expansion, M, F, Kq, Cq):
         qe[nq + l] = sh
         ve[nq + l] = sv
         ae[nq + l] = sa + vDv
+
+
+def _shortened(q, v, a, tangent, shortening, expansion, M, F, Kq, Cq):
+    """The foreshortened model's forces in q from the kernel in the extended
+    coordinates [q, u1, u2], u_i = 1/2 eta_i^T D_i eta_i (chain rule through
+    J = d[q, u]/dq = [I; Ds]; see ReducedModel.inertial_residual); ``shortening`` = (i1, i2, D1,
+    D2) (:attr:`SparseExpansion.shortening`), ``expansion`` as for :func:`_kernel`."""
+    i1, i2, D1, D2 = shortening
+    nq = q.shape[0]
+    ne = nq + 2
+    idx = (i1, i2)
+    Ds = np.empty((2, nq))
+    Dv = np.empty((2, nq))
+    Da = np.empty((2, nq))
+    qe = np.empty(ne)
+    ve = np.empty(ne)
+    ae = np.empty(ne)
+    extended(q, v, a, shortening, qe, ve, ae, Ds, Dv, Da)
     Me = np.empty((ne, ne))
     Fe = np.empty(ne)
     Ke = np.empty((ne, ne)) if tangent else np.empty((1, 1))
@@ -255,12 +270,15 @@ def _shortened(q, v, a, tangent, shortening, expansion, M, F, Kq, Cq):
 
 
 _KERNEL = _kernel          # what _shortened calls (the compiled kernel once compiled)
+#: the extended coordinates of the foreshortened model (compiled when numba is available)
+extended = _extended
 #: M and F = M a + h of the features only (no derivatives), compiled when numba is available
 residual_kernel = _residual
 #: the foreshortened model's forces (and tangents) in q, compiled when numba is available
 shortened_kernel = _shortened
 if AVAILABLE:  # pragma: no branch
     phases = numba.njit(cache=True)(phases)          # first: the kernels call the compiled one
+    extended = numba.njit(cache=True)(_extended)
     residual_kernel = numba.njit(cache=True)(_residual)
     _compiled = numba.njit(cache=True)(_kernel)
     _KERNEL = _compiled
