@@ -1,12 +1,15 @@
 """The compiled step loop (srms_core.sim.compiled_loop) against the Python loop it replaces
 for the plain steps: the same simulation with and without it, on both bases, for every
-profile form it compiles (constant, line, cosine), dense samples (interpolated inside the
+profile form it compiles (constant, line, cosine, and shaped commands as sums of shifted
+ones), dense samples (interpolated inside the
 compiled loop) and sparse ones (the Python loop's side steps)."""
 import numpy as np
 import pytest
 
 import srms_core
 from srms_core.reduced.profiles import SmoothBangBang, StepBangBang, Table
+from srms_core.shaping.profile import ShapedProfile
+from srms_core.shaping.shapers import zv, zvd
 from srms_core.sim import compiled_loop
 from srms_core.sim.simulator import Simulator
 
@@ -18,6 +21,11 @@ CASES = {
     "fixed_rate_sparse": ("fixed", 1, ("velocity", Table([0.0, 1.0, 4.0, 5.0], [0.0, 0.01, 0.01, 0.0])), 8.0,
                           np.arange(0.37, 8.0, 0.37)),
     "fixed_smooth_dense": ("fixed", 0, ("effort", SmoothBangBang(200.0, 5.0)), 12.0, np.arange(0.001, 12.0001, 0.001)),
+    # shaped commands: one term per impulse, each a shifted piece of the base profile
+    "fixed_shaped_smooth": ("fixed", 0, ("effort", ShapedProfile(SmoothBangBang(200.0, 8.0), zv(0.99, 0.02))), 25.0,
+                            np.arange(0.1, 25.0001, 0.1)),
+    "free_shaped_rate": ("free", 1, ("velocity", ShapedProfile(Table([0.0, 6.0, 6.0], [0.01, 0.01, 0.0]),
+                                                                zvd(1.0, 0.05))), 20.0, np.arange(0.2, 20.0001, 0.2)),
     "free_smooth_sparse": ("free", 0, ("effort", SmoothBangBang(400.0, 2.0)), 6.0, np.arange(0.25, 6.0001, 0.25)),
     "free_wrist_samples": ("free", 2, ("effort", SmoothBangBang(50.0, 1.0)), 3.0, np.arange(0.01, 3.0001, 0.01)),
 }
@@ -25,7 +33,8 @@ CASES = {
 #: the share of the steps the compiled loop must take (the rest: the Python loop's side steps
 #: at lone samples, the last step before a break, fresh Jacobians, new error modes)
 MIN_SHARE = {"fixed_step_lone": 0.99, "fixed_rate_sparse": 0.98, "fixed_smooth_dense": 0.93,
-             "free_smooth_sparse": 0.99, "free_wrist_samples": 0.95}
+             "fixed_shaped_smooth": 0.92, "free_shaped_rate": 0.99, "free_smooth_sparse": 0.99,
+             "free_wrist_samples": 0.95}
 
 
 def _run(name, compiled):

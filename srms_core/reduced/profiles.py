@@ -60,6 +60,12 @@ class Profile:
         ``__call__``, so both give the same numbers.  None: no such form (the Python loop)."""
         return None
 
+    def terms(self, t0: float, t1: float):
+        """The profile on (t0, t1) [s] as sum_i A_i p_i(t - s_i), pieces p_i of :meth:`piece`'s
+        forms: [(A_i, s_i [s], kind_i, c_i)] (a shaped command: one per impulse), or None."""
+        p = self.piece(t0, t1)
+        return None if p is None else [(1.0, 0.0, p[0], p[1])]
+
 
 class Constant(Profile):
     """value for all t."""

@@ -42,6 +42,21 @@ class ShapedProfile(Profile):
             v += ai * (self.base(s) if s >= 0.0 else self.rest)
         return v
 
+    def terms(self, t0, t1):
+        """One term per impulse (Profile.terms): the base's piece shifted by t_i, or the rest
+        value before t_i (t_i is a break, so the side holds over the interval)."""
+        out = []
+        mid = 0.5 * (t0 + t1)
+        for ti, ai in zip(self._t, self._a):
+            if mid - ti < 0.0:
+                out.append((ai, ti, 0, (self.rest, 0.0, 0.0, 0.0)))
+                continue
+            p = self.base.piece(t0 - ti, t1 - ti)
+            if p is None:
+                return None
+            out.append((ai, ti, p[0], p[1]))
+        return out
+
     def extreme(self):
         """A bound of |value|: sum |A_i| max(|base|, |rest|) (the base's own with positive amplitudes)."""
         return float(sum(abs(a) for a in self._a) * max(self.base.extreme(), abs(self.rest)))

@@ -63,6 +63,16 @@ def _lu_factor(S, LU, piv):
     return True
 
 
+def _value(pc, j, t):
+    """Drive j's setpoint at t from its terms ``pc`` = (n (3,), amplitude, shift, kind (3, T),
+    c (3, T, 4)): sum_i A_i piece_i(t - s_i) in the order of ShapedProfile.__call__."""
+    nterm, amp, shift, kind, c = pc
+    v = 0.0
+    for i in range(nterm[j]):
+        v += amp[j, i] * _setpoint(kind[j, i], c[j, i], t - shift[j, i])
+    return v
+
+
 def _setpoint(kind, c, t):
     """A profile's value at t from its piece (kind, c): Profile.piece's forms."""
     if kind == 0:
@@ -139,8 +149,7 @@ def _project(q, qd, inertia, p0, zero, out):
         out[i] += dv[i]
 
 
-def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, springs, drive, base, kinds, cpar,
-         samples):
+def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, springs, drive, base, pc, samples):
     """Steps from (t, state) with step size h [s] until a reason to return (STOP_REASONS).
 
     state (4, n): q, q', q'', a, updated in place with each accepted step.  jac = (Kq, Cq,
@@ -149,7 +158,7 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
     refresh, check_every, theta, checked) with theta, checked the integrator's convergence
     rate and steps since it was measured; err = (w, B, nf, nr, q_ref, atol, rtol, floor,
     resolve_frac, resolve_max, error_coefficient, th, theta_modes, move); drive = (th,
-    unlocked, modes, kv, kp, kd, lim, knee); kinds (3,), cpar (3, 4) the profiles' pieces;
+    unlocked, modes, kv, kp, kd, lim, knee); pc the profiles' terms (:func:`pieces`);
     samples = (te, k (1,), Qs, Vs, P, cubic, free): the sample times te (m,) from index k[0]
     on, whose states go into Qs, Vs (m, n): a lone sample (sparser than the steps) by
     Stepper.side_step's step from the step start, the others by the Hermite interpolant of
@@ -193,7 +202,7 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
                 return 6, t, h, theta, checked, accepted, rejected, iterations, residuals
             lu_h[0] = hh
         for j in range(3):
-            setp[j] = _setpoint(kinds[j], cpar[j], t_eval)
+            setp[j] = _value(pc, j, t_eval)
         d = (dth, unlocked, modes, setp, kv, kp, kd, lim, knee)
         control = (tol, roundoff, max_it, min_it, theta, checked < check_every, refresh)
         it, status, theta1, measured = fast_step.newton_kernel(state[0], state[1], state[2], state[3], hh, coef,
@@ -231,7 +240,7 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
             if fresh or not _factor(jac, coef, hs, S, LU2, piv2):
                 return 2, t, h, theta0, checked0, accepted, rejected, iterations, residuals
             for j in range(3):
-                setp[j] = _setpoint(kinds[j], cpar[j], te[k])
+                setp[j] = _value(pc, j, te[k])
             control = (tol, roundoff, max_it, min_it, theta, checked < check_every, refresh)
             it2, status, _, _ = fast_step.newton_kernel(state[0], state[1], state[2], state[3], hs, coef,
                                                         (LU2, piv2), control, inertia, springs, d, base, side)
@@ -270,6 +279,7 @@ if AVAILABLE:  # pragma: no branch
     import numba
     _lu_factor = numba.njit(cache=True)(_lu_factor)
     _setpoint = numba.njit(cache=True)(_setpoint)
+    _value = numba.njit(cache=True)(_value)
     _factor = numba.njit(cache=True)(_factor)
     _interpolate = numba.njit(cache=True)(_interpolate)
     _project = numba.njit(cache=True)(_project)
@@ -279,16 +289,19 @@ else:
 
 
 def pieces(profiles, t0, t1):
-    """(kinds (3,), cpar (3, 4)) of the three drives' profiles on (t0, t1), or None when one
-    has no compiled form."""
-    kinds = np.zeros(3, dtype=np.int64)
-    cpar = np.zeros((3, 4))
-    for j, p in enumerate(profiles):
-        pc = p.piece(t0, t1)
-        if pc is None:
-            return None
-        kinds[j], cpar[j] = pc
-    return kinds, cpar
+    """The three drives' profiles on (t0, t1) as the arrays of their terms
+    (:meth:`Profile.terms <srms_core.reduced.profiles.Profile.terms>`): (n (3,), amplitude,
+    shift, kind (3, T), c (3, T, 4)); None when one has no compiled form."""
+    terms = [p.terms(t0, t1) for p in profiles]
+    if any(x is None for x in terms):
+        return None
+    T = max(len(x) for x in terms)
+    n = np.array([len(x) for x in terms], dtype=np.int64)
+    amp, shift, kind, c = np.zeros((3, T)), np.zeros((3, T)), np.zeros((3, T), dtype=np.int64), np.zeros((3, T, 4))
+    for j, x in enumerate(terms):
+        for i, (a, s, k, ci) in enumerate(x):
+            amp[j, i], shift[j, i], kind[j, i], c[j, i] = a, s, k, ci
+    return n, amp, shift, kind, c
 
 
 class CompiledLoop:
@@ -342,7 +355,7 @@ class CompiledLoop:
         reason, t, h, theta, checked, accepted, rejected, its, residuals = run_steps(
             state, float(st.time), float(h), float(stop), float(st.max_step), self.MAX_STEPS,
             tuple(ga.coefficients(n)), jac, (LU, piv, lu_h), ctl, err, comp.inertia, comp.springs, drive, comp.base,
-            pc[0], pc[1], (te, k, Qs, Vs, P, servo, free))
+            pc, (te, k, Qs, Vs, P, servo, free))
         self.reasons[STOP_REASONS[reason]] += 1
         self.accepted += accepted
         ga._theta, ga._checked = theta, checked
