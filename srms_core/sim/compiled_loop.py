@@ -3,17 +3,21 @@ of :class:`srms_core.sim.stepping.Stepper` in one compiled call.
 
 :meth:`Stepper.advance_alpha <srms_core.sim.stepping.Stepper.advance_alpha>` hands the
 plain steps of an interval without input breaks to :func:`run_steps`: those that end
-before the interval's end and before the next sample time, with the stored Jacobian
-(the chord iteration of :func:`srms_core.sim.fast_step.newton_kernel`; a new step size
-refactors the Newton matrix here) and error modes that still hold.  Each step repeats
-the Python loop's arithmetic: the drives' setpoints from the profiles' pieces
-(:meth:`srms_core.reduced.profiles.Profile.piece`), the Newton iteration, the error
-norm (:func:`srms_core.sim.fast_step.error_ratio`), the step-size control with its
-hysteresis, rejections included.  Everything else returns to the Python loop: the last
-step of an interval, a step with a sample, a Newton iteration that wants a fresh
-Jacobian or fails, joint angles that moved the error modes.  The Python loop then takes
-that step as before, so the two paths differ only in the rounding of the Newton
-matrix's factors; ``test/test_kernels.py`` compares them.
+before the interval's end, with the stored Jacobian (the chord iteration of
+:func:`srms_core.sim.fast_step.newton_kernel`; a new step size refactors the Newton
+matrix here) and error modes that still hold.  Each step repeats the Python loop's
+arithmetic: the drives' setpoints from the profiles' terms
+(:meth:`srms_core.reduced.profiles.Profile.terms`, shaped commands included), the Newton
+iteration, the error norm (:func:`srms_core.sim.fast_step.error_ratio`), the step-size
+control with its hysteresis, rejections, and the samples: interpolated (the free base's
+with the Shuttle velocity of the conserved momenta) or, a lone sample, by the side step
+from the step start.  Everything else returns to the Python loop: the last step of an
+interval, a Newton iteration (or side step) that wants a fresh Jacobian or fails, joint
+angles that moved the error modes, and every :attr:`CompiledLoop.MAX_STEPS` steps.  The
+Python loop then takes that step as before, so the two paths differ only in rounding
+(the Newton matrix's factors, the projection's solve); ``test/test_compiled_loop.py``
+compares them.  The LU factorisation is written out (:func:`_lu_factor`): numba has no
+LAPACK getrf that returns the factors.
 """
 from __future__ import annotations
 
@@ -325,7 +329,8 @@ class CompiledLoop:
         the buffers of their states, the cubic mask); returns the step size to go on with [s]."""
         st, ga, cfg = self.st, self.ga, self.settings
         comp = st.eq.compiled
-        if comp is None or ga._jac is None:
+        jac, lu, theta, checked = ga.chord()
+        if comp is None or jac is None:
             return h
         te, k, Qs, Vs, servo = samples
         free = bool(st.eq.momentum_rows)
@@ -336,15 +341,15 @@ class CompiledLoop:
             return h
         n = len(st.q)
         state = np.array([st.q, st.v, st.qdd, st.a])
-        if ga._lu is not None:
-            (LU, piv), lu_h = ga._lu
+        if lu is not None:
+            (LU, piv), lu_h = lu
             LU, piv, lu_h = LU.copy(), piv.copy(), np.array([lu_h])
         else:
             LU, piv, lu_h = np.zeros((n, n)), np.zeros(n, dtype=np.int64), np.array([-1.0])
-        jac = tuple(np.ascontiguousarray(x, dtype=float) for x in ga._jac)
+        jac = tuple(np.ascontiguousarray(x, dtype=float) for x in jac)
         eq = st.eq
         ctl = (float(eq.newton_tol or ga.newton_tol), float(ga.ROUNDOFF), int(ga.max_iterations),
-               int(eq.min_iterations), float(ga.REFRESH_RATE), int(ga.CHECK_EVERY), float(ga._theta), int(ga._checked))
+               int(eq.min_iterations), float(ga.REFRESH_RATE), int(ga.CHECK_EVERY), float(theta), int(checked))
         w, B, (nf, nr), theta_modes = st.modal[:4]
         err = (np.ascontiguousarray(w, dtype=float), np.ascontiguousarray(B, dtype=float), int(nf), int(nr),
                np.ascontiguousarray(st.q_ref(), dtype=float), float(cfg.atol), float(cfg.rtol), float(self.floor),
@@ -358,12 +363,8 @@ class CompiledLoop:
             pc, (te, k, Qs, Vs, P, servo, free))
         self.reasons[STOP_REASONS[reason]] += 1
         self.accepted += accepted
-        ga._theta, ga._checked = theta, checked
+        ga.set_chord(((LU, piv), float(lu_h[0])) if lu_h[0] > 0 else None, theta, checked, stale=reason == 4)
         ga.n_residuals += residuals
-        if lu_h[0] > 0:
-            ga._lu = ((LU, piv), float(lu_h[0]))
-        if reason == 4:
-            ga._jac = None
         if accepted:
             st.q, st.v, st.qdd, st.a = (state[i].copy() for i in range(4))
             st.time = t

@@ -127,6 +127,27 @@ class GeneralizedAlpha:
         self._lu = None
         self._theta = 1.0
 
+    def chord(self) -> tuple:
+        """The chord iteration's state: (stored Jacobian (dR/dq, dR/dq', dR/dq'') or None,
+        Newton matrix factors ((LU, pivots), h) or None, convergence rate, steps since it was
+        measured); :meth:`set_chord` puts one back (the compiled step loop,
+        :mod:`srms_core.sim.compiled_loop`, works on a copy)."""
+        return self._jac, self._lu, self._theta, self._checked
+
+    def set_chord(self, lu, theta: float, checked: int, stale: bool = False) -> None:
+        """Take the factors ``lu`` ((LU, pivots), h) (None: keep the stored ones), the rate and
+        the step count of a chord iteration done elsewhere; ``stale``: evaluate the Jacobian
+        afresh at the next step."""
+        if lu is not None:
+            self._lu = lu
+        self._theta, self._checked = float(theta), int(checked)
+        if stale:
+            self._jac = None
+
+    def restore_chord(self, saved) -> None:
+        """Put back a state of :meth:`chord` as it was (after a side computation)."""
+        self._jac, self._lu, self._theta, self._checked = saved
+
     def newton_matrix(self, system, t, q, qd, qdd, h, fresh: bool = True):
         """LU factors of S = dR/dq'' + gamma' h dR/dq' + beta' h^2 dR/dq, with the
         Jacobian evaluated at (t, q, q', q'') (``fresh``) or the stored one."""

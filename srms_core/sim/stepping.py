@@ -269,14 +269,13 @@ class Stepper:
         Newton matrix and convergence rate kept for the trajectory's own steps; None if
         Newton fails (the sample is then interpolated)."""
         ga = self.integrator
-        kept = {k: getattr(ga, k) for k in ("_jac", "_lu", "_theta", "_checked") if hasattr(ga, k)}
+        kept = ga.chord()
         try:
             return ga.step(system, t, q, v, qdd, a, h)
         except NewtonFailure:
             return None
         finally:
-            for k, val in kept.items():
-                setattr(ga, k, val)
+            ga.restore_chord(kept)
 
     def initial_step(self):
         w, _, (nf, _) = self.st.modal[:3]
