@@ -93,3 +93,25 @@ def test_history_holds_the_states_of_advance(base):
     np.testing.assert_array_equal(hist.energy, [s.energy for s in states])
     assert hist.locked == states[0].locked and hist.modal_labels == states[0].modal_labels
     assert np.ptp(hist.energy) > 0                     # work done by the drive: the energies differ
+
+
+@needs_numba
+def test_compiled_setpoints_are_the_profiles_values():
+    """The compiled loop's setpoints (Profile.terms -> compiled_loop.pieces -> _value) equal
+    each profile's own __call__ bit for bit inside every interval between breaks: constant,
+    table (lines and a jump), ramp, step and smooth bang-bang, and shaped versions of them."""
+    from srms_core.reduced.profiles import Constant, Ramp
+    rng = np.random.default_rng(3)
+    base = [Constant(0.7), Ramp(-0.02, 0.04, 5.0, 25.0), Table([0, 10, 10, 20, 30], [0.01, 0.02, -0.01, 0.0, 0.03]),
+            StepBangBang(120.0, 10.0, 3.0), SmoothBangBang(80.0, 15.0, 1.0)]
+    profiles = base + [ShapedProfile(p, zvd(0.8, 0.03)) for p in base[1:]]
+    checked = 0
+    for p in profiles:
+        breaks = sorted({0.0, 80.0, *p.breaks})
+        for t0, t1 in zip(breaks[:-1], breaks[1:]):
+            pc = compiled_loop.pieces([p, Constant(0.0), Constant(0.0)], t0, t1)
+            assert pc is not None
+            for t in rng.uniform(t0, t1, 7):
+                assert compiled_loop.compiled_setpoint(pc, 0, float(t)) == p(float(t)), (type(p).__name__, t)
+                checked += 1
+    assert checked > 300

@@ -94,7 +94,7 @@ def test_compiled_residual_equals_the_equations(base, mode):
     rng = np.random.default_rng(5)
     t = 1.6
     d = eq.drives
-    drive = (comp.th, comp.unlocked, np.array([fast_step.MODE_CODE[x] for x in d.mode], dtype=np.int64),
+    drive = (comp.th, comp.unlocked, comp.mode_codes(),
              np.array([p(t) for p in d.profile], dtype=float), comp.kv, comp.kp, comp.kd, comp.lim, SATURATION_KNEE)
     R, R2 = np.empty(len(st.q)), np.empty(len(st.q))
     for _ in range(5):

@@ -30,7 +30,7 @@ from ..reduced import force_kernel
 from ..reduced.joints import SATURATION_KNEE
 from .readout import CUBIC, QUINTIC
 
-__all__ = ["AVAILABLE", "CompiledLoop", "run_steps", "pieces", "STOP_REASONS"]
+__all__ = ["AVAILABLE", "CompiledLoop", "run_steps", "pieces", "compiled_setpoint", "STOP_REASONS"]
 
 AVAILABLE = fast_step.AVAILABLE
 #: why :func:`run_steps` returned (its first result)
@@ -290,6 +290,8 @@ if AVAILABLE:  # pragma: no branch
     run_steps = numba.njit(cache=True)(_run)
 else:
     run_steps = None
+#: a drive's setpoint from its compiled terms, as the loop evaluates it (test/test_compiled_loop.py)
+compiled_setpoint = _value
 
 
 def pieces(profiles, t0, t1):
