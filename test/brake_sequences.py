@@ -76,6 +76,13 @@ def run(seq, rtol=None):
     E0, W, absW = st.energy, 0.0, 0.0
     worst, Emax = -math.inf, E0
     checks, jumps = [], [-math.inf]
+    ledger, Eends = [], E0       # the simulator's energy ledger, recomputed: each advance's end
+
+    def ledger_check(E):
+        nonlocal Eends
+        Eends = max(Eends, E)
+        s = max(E0 + abs(W), Eends)
+        ledger.append((E - E0 - W) / s if s > 0 else 0.0)
 
     def interval(t_next):
         nonlocal W, absW
@@ -84,6 +91,7 @@ def run(seq, rtol=None):
         w = np.where(unl, tau * (sim.state().theta - th0), 0.0)
         W += float(w.sum())
         absW += float(np.abs(w).sum())
+        ledger_check(sim.state().energy)
 
     for t, mask in zip(seq["times"], seq["masks"]):
         interval(t)
@@ -102,5 +110,7 @@ def run(seq, rtol=None):
     def rel(x):
         return x / scale if scale > 0 else (0.0 if x <= 0 else math.inf)
 
-    return {"excess": rel(max(checks)), "switch_excess": rel(max(jumps)), "scale": scale, "E0": E0, "W": W, "E": E, "switches": len(seq["times"]),
-            "steps": sim.statistics()["steps"], "base": seq["base"]}
+    stats = sim.statistics()
+    return {"excess": rel(max(checks)), "switch_excess": rel(max(jumps)), "scale": scale, "E0": E0, "W": W, "E": E,
+            "switches": len(seq["times"]), "steps": stats["steps"], "base": seq["base"],
+            "ledger": max(ledger), "sim_ledger": stats["energy_excess"]}

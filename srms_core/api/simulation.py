@@ -18,6 +18,7 @@ from ..reduced.profiles import SmoothBangBang, StepBangBang, Table, read_command
 from ..shaping.design import simulation_shaper
 from ..shaping.shapers import check_vibration_tolerance
 from ..sim.scenarios import JOINT_NAMES, MAX_DURATION, Series, released, residual_vibration, run
+from ..sim.energy_ledger import EXCESS_WARNING
 from ..sim.settings import SimulatorSettings
 from ..sim.simulator import Simulator
 
@@ -242,7 +243,19 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
     if not used and not events:
         out["warnings"] += _energy_growth_warnings(E, sim.cutoff_frequency)
     out["warnings"] += _unresolved_mode_warnings(sim)
+    out["warnings"] += _energy_excess_warnings(sim)
     return out
+
+
+def _energy_excess_warnings(sim) -> list[str]:
+    """A warning if the energy ledger (:mod:`srms_core.sim.energy_ledger`) found more energy
+    than the start plus the drives' work, by more than EXCESS_WARNING of its scale: energy
+    the integration created."""
+    x = sim.statistics()["energy_excess"]
+    if x is None or not x > EXCESS_WARNING:
+        return []
+    return [f"the energy exceeded its start plus the drives' work by {x:.2g} of the energy scale: "
+            f"created by the integration, not by the model (a smaller rtol usually reduces it)"]
 
 
 def _unresolved_mode_warnings(sim) -> list[str]:

@@ -107,8 +107,12 @@ class Configurations:
             self.cache[key] = (w, B, counts, theta, C_high, P_kept)
         return self.cache[key]
 
-    def install(self, st, key, q, qd):
-        """Make configuration ``key`` current in the state ``st`` with (q, q')."""
+    def install(self, st, key, q, qd, keep_ledger: bool = False):
+        """Make configuration ``key`` current in the state ``st`` with (q, q'); the energy
+        guard's ledger restarts (a state set from outside) unless ``keep_ledger`` (a brake
+        switch, which only removes energy)."""
+        if not keep_ledger:
+            st.ledger = None
         st.key = key
         st.locked = key[0]
         st.model, st.C = self.config(key)
@@ -148,7 +152,7 @@ class Configurations:
             q, qd = carry_over(old, new, q, qd)
         # a released gear train joins at rest: momentum kept, no energy created
         qd = gear_coupling(new, q, qd, [a and not b for a, b in zip(st.locked, locked)])
-        self.install(st, key, q, qd)
+        self.install(st, key, q, qd, keep_ledger=True)
 
     def reset(self, st) -> None:
         """The state ``st`` back to t = 0: the arm's brakes and joint angles, at rest,
@@ -158,6 +162,7 @@ class Configurations:
         st.time = 0.0
         st.static_load, st.spectra, st.before = None, {}, None
         st.spectra_version = 0
+        st.energy_excess = None
         st.unresolved.clear()                                  # recorded when error modes are computed:
         self.cache = {k: v for k, v in self.cache.items() if k[0] != "error"}
         locked = tuple(bool(b) for b in self.arm.locked)

@@ -55,11 +55,16 @@ class SimulatorState:
         The adaptive step to try next (None: an initial one).
     solver, solver_stop
         The reference method's scipy solver kept alive across calls, and its end time.
-    solver, solver_stop : the reference method's running scipy solver and where it stops
     omega_max : dict
         The reference method's highest model frequency [rad/s] by (configuration, angles).
     n_steps, n_rejected, n_rhs, n_damped : int
         Statistics: steps, rejected steps, residual evaluations, damped Newton steps.
+    ledger : ndarray (3,) or None
+        The energy ledger (:mod:`srms_core.sim.energy_ledger`; None: anchored anew at the
+        next interval it applies to).
+    energy_excess : float or None
+        The largest excess of the energy over its start and the drives' work that the ledger
+        found at the end of an ``advance``, relative to its scale (None: never measured).
     static_load : tuple of 2 floats [N] or None
         The static load a free vibration started from (an input of the mode resolution).
     spectra : dict
@@ -96,6 +101,8 @@ class SimulatorState:
     n_rejected: int = 0
     n_rhs: int = 0
     n_damped: int = 0
+    ledger: np.ndarray | None = None
+    energy_excess: float | None = None
     static_load: tuple | None = None
     spectra: dict = field(default_factory=dict)
     spectra_version: int = 0

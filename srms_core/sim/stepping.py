@@ -23,6 +23,7 @@ import numpy as np
 
 from ..model.validation import floats, number
 from ..model.yaml_reader import excerpt
+from . import energy_ledger
 from .equations import AtTime
 from .error_modes import AMPLITUDE_FLOOR, ERROR_MODES_MOVE, RESOLVE_FRACTION, RESOLVE_MAX_FACTOR
 from .compiled_loop import AVAILABLE as LOOP_AVAILABLE, CompiledLoop
@@ -114,6 +115,7 @@ class Stepper:
             for t in te if te is not None else ():
                 samples.append((t, self.st.q, self.st.v))
         elif self.settings.method == "reference":
+            self.st.ledger = None
             advance_reference(self.st, self.drives, self.settings, t1, te, samples)
         else:
             self.advance_alpha(t1, te, samples)
@@ -171,9 +173,14 @@ class Stepper:
             t = st.time
             i = bisect.bisect_right(breaks, t + 1e-12)  # the first break after t
             stop = min(t_end, breaks[i]) if i < len(breaks) else t_end
+            ledger = self.ledger(fixed, t, stop)
+            theta0 = st.q[eq.th]
             if self.loop is not None and not fixed:     # the plain steps before stop
                 kh[0] = k
                 h = self.loop.run(h, stop, buffers)
+                if ledger is not None and st.time > t:  # the compiled steps' work
+                    energy_ledger.add_work(ledger, self.drives, eq.unlocked, 0.5 * (t + st.time), theta0, st.q[eq.th])
+                    theta0 = st.q[eq.th]
                 t = st.time
                 if samples is not None:                # the rows it wrote
                     samples.n = offset + int(kh[0])
@@ -237,6 +244,8 @@ class Stepper:
                 # the sample changes the step size at every sample, each change costing
                 # about 1e-9 of the energy: 1.6e-6 over 2000 samples of 1000 s)
                 lone = self.side_step(AtTime(eq, te[k]), t, q0, v0, a0, alg0, te[k] - t)
+            if ledger is not None:
+                energy_ledger.add_work(ledger, self.drives, eq.unlocked, 0.5 * (t + t_eval), theta0, r.q[eq.th])
             st.q, st.v, st.qdd, st.a = r.q, r.qd, r.qdd, r.a
             st.time = t_eval if stop - t_eval > 1e-12 else stop
             st.n_steps += 1
@@ -259,10 +268,23 @@ class Stepper:
                 ga.reset_jacobian()
         if st.step is None:
             st.h = h
+        if st.ledger is not None:
+            x = energy_ledger.check(st.ledger, energy_ledger.energy(st.eq, st.q, st.v))
+            st.energy_excess = x if st.energy_excess is None else max(st.energy_excess, x)
         if te is not None:
             while k < len(te):
                 samples.append((te[k], st.q.copy(), st.v.copy()))
                 k += 1
+
+    def ledger(self, fixed: bool, t0: float, t1: float):
+        """The energy ledger for the interval (t0, t1) [s] (anchored now if it restarts), or
+        None where it does not apply (:func:`srms_core.sim.energy_ledger.guarded`)."""
+        st = self.st
+        if fixed or not energy_ledger.guarded(self.drives, st.eq.unlocked, t0, t1):
+            st.ledger = None
+        elif st.ledger is None:
+            st.ledger = energy_ledger.new_ledger(energy_ledger.energy(st.eq, st.q, st.v))
+        return st.ledger
 
     def side_step(self, system, t, q, v, qdd, a, h):
         """One step of ``h`` from the step start (t, q, v, qdd, a), the integrator's stored
