@@ -10,10 +10,11 @@ of theta_j over each interval in which joint j is unlocked.
 
 Physics: applying a brake may remove energy (the brake absorbs the gear train's kinetic
 energy), releasing one may add none (the gear train joins at rest, the locked spring's
-energy leaves), so at every switch and every interval end E <= E0 + W up to the
-integration error; ``run`` returns the largest excess of E over E0 + W and the largest
-gain across a switch, divided by the scale max(E0 + sum |W_j|, max E) (the energies that
-were in play).
+energy leaves), and the simulator removes the energy its steps create above E0 + W
+(srms_core.sim.energy_ledger), so at every switch and every interval end E <= E0 + W;
+``run`` returns the largest excess of E over E0 + W and the largest gain across a switch,
+divided by the scale max(E0 + sum |W_j|, max E) (the energies that were in play), and the
+energy the simulator removed (``removed``, relative to its own scale).
 """
 from __future__ import annotations
 
@@ -28,12 +29,10 @@ ARM = srms_core.default_model()
 #: Largest accepted energy gain across a switch itself, relative to the scale (the issue's bound).
 TOLERANCE = 1e-9
 #: Largest accepted excess of E over E0 + W over a whole run, relative to the scale: the
-#: integration's own energy error at the default rtol 1e-6, which the issue's 1e-9 would be
-#: below. With the run's mode resolution (the excited modes above 30 rad/s resolved and
-#: undamped) seed 9 gains 3.55e-6 before any switch, driven by effort steps while it vibrates
-#: (4.8e-6 at rtol 1e-7, 1.4e-6 at 1e-8: integration noise, not a trend); with a fixed
-#: 30 rad/s cut-off, which damps those modes, the worst was seed 7's 3.4e-8.
-RUN_TOLERANCE = 5e-6
+#: issue's bound.  Without the energy ledger's projection the integration's own energy error
+#: exceeds it (seed 9 gains 3.55e-6 before any switch, driven by effort steps while it
+#: vibrates; 5 of the 1000 sequences of bench/bench_brake_energy.py 2.2e-5 to 1.6e-4).
+RUN_TOLERANCE = 1e-9
 
 
 def draw(seed, max_duration=60.0, max_switches=None):
@@ -76,13 +75,6 @@ def run(seq, rtol=None):
     E0, W, absW = st.energy, 0.0, 0.0
     worst, Emax = -math.inf, E0
     checks, jumps = [], [-math.inf]
-    ledger, Eends = [], E0       # the simulator's energy ledger, recomputed: each advance's end
-
-    def ledger_check(E):
-        nonlocal Eends
-        Eends = max(Eends, E)
-        s = max(E0 + abs(W), Eends)
-        ledger.append((E - E0 - W) / s if s > 0 else 0.0)
 
     def interval(t_next):
         nonlocal W, absW
@@ -91,7 +83,6 @@ def run(seq, rtol=None):
         w = np.where(unl, tau * (sim.state().theta - th0), 0.0)
         W += float(w.sum())
         absW += float(np.abs(w).sum())
-        ledger_check(sim.state().energy)
 
     for t, mask in zip(seq["times"], seq["masks"]):
         interval(t)
@@ -113,4 +104,4 @@ def run(seq, rtol=None):
     stats = sim.statistics()
     return {"excess": rel(max(checks)), "switch_excess": rel(max(jumps)), "scale": scale, "E0": E0, "W": W, "E": E,
             "switches": len(seq["times"]), "steps": stats["steps"], "base": seq["base"],
-            "ledger": max(ledger), "sim_ledger": stats["energy_excess"]}
+            "removed": stats["energy_removed"]}

@@ -619,16 +619,24 @@ def test_simulate_report_is_json_ready():
     assert rep3["tip_deflection"][0][0] > 0.005
 
 
-def test_energy_growth_of_a_run_without_inputs_is_flagged():
+def test_energy_growth_of_a_run_without_inputs_is_flagged(monkeypatch):
     """A free vibration cannot gain energy.  From a link-2 constraint-shape start (1 cm at
     the tip) with high_mode_damping 0 the steps pump energy into the unresolved modes
-    above the cut-off (+1.2 % in 0.3 s; +1350x in 10 s without foreshortening): the report
-    says so in one warning.  With the default high-mode damping the energy decays
-    (3.58 -> 0.54 J) and there is none."""
+    above the cut-off (+1.9 % in 0.3 s; +1350x in 10 s without foreshortening).  The energy
+    ledger removes it (srms_core.sim.energy_ledger) and the report says so in one warning;
+    without the ledger's projection the growth itself is flagged.  With the default
+    high-mode damping the energy decays (3.58 -> 0.54 J) and there is none."""
+    from srms_core.sim import energy_ledger
     start = [0, 0, 0, 0, 0.01, 0, 0, 0]
     bad = simulate_report(_arm(), 0.3, initial_modal=start, high_mode_damping=0.0, sample_dt=0.01)
-    assert max(bad["energy"]) > 1.01 * bad["energy"][0]
-    assert len(bad["warnings"]) == 1 and "grew from 3.58061 J" in bad["warnings"][0]
+    assert max(bad["energy"]) <= bad["energy"][0] * (1.0 + 1e-9)
+    assert len(bad["warnings"]) == 1 and "the steps created 0.019 of the energy scale" in bad["warnings"][0]
+    monkeypatch.setattr(energy_ledger, "SLACK", math.inf)
+    raw = simulate_report(_arm(), 0.3, initial_modal=start, high_mode_damping=0.0, sample_dt=0.01)
+    assert max(raw["energy"]) > 1.01 * raw["energy"][0]
+    assert len(raw["warnings"]) == 2 and "grew from 3.58061 J" in raw["warnings"][0]
+    assert "exceeded its start plus the drives' work by 0.019" in raw["warnings"][1]
+    monkeypatch.undo()
     good = simulate_report(_arm(), 0.3, initial_modal=start, sample_dt=0.01)
     assert max(good["energy"]) == good["energy"][0] and good["warnings"] == []
 

@@ -248,14 +248,19 @@ def simulate_report(arm: ArmModel, duration: float, bang_bang=None, rate=None, i
 
 
 def _energy_excess_warnings(sim) -> list[str]:
-    """A warning if the energy ledger (:mod:`srms_core.sim.energy_ledger`) found more energy
-    than the start plus the drives' work, by more than EXCESS_WARNING of its scale: energy
-    the integration created."""
-    x = sim.statistics()["energy_excess"]
-    if x is None or not x > EXCESS_WARNING:
-        return []
-    return [f"the energy exceeded its start plus the drives' work by {x:.2g} of the energy scale: "
-            f"created by the integration, not by the model (a smaller rtol usually reduces it)"]
+    """A warning if the energy ledger (:mod:`srms_core.sim.energy_ledger`) removed energy that
+    the steps created above the start plus the drives' work, or found such an excess, by
+    more than EXCESS_WARNING of its scale."""
+    st = sim.statistics()
+    x, removed = st["energy_excess"], st["energy_removed"]
+    out = []
+    if removed > EXCESS_WARNING:
+        out.append(f"the steps created {removed:.2g} of the energy scale above the start plus the drives' work "
+                   f"(integration error), removed from the velocities with the momenta kept; a smaller rtol "
+                   f"usually reduces it")
+    if x is not None and x > EXCESS_WARNING:
+        out.append(f"the energy exceeded its start plus the drives' work by {x:.2g} of the energy scale")
+    return out
 
 
 def _unresolved_mode_warnings(sim) -> list[str]:

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from . import fast_step
+from . import energy_ledger, fast_step
 from ..reduced import force_kernel
 from ..reduced.joints import SATURATION_KNEE
 from .readout import CUBIC, QUINTIC
@@ -153,7 +153,60 @@ def _project(q, qd, inertia, p0, zero, out):
         out[i] += dv[i]
 
 
-def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, springs, drive, base, pc, samples):
+def _mass_times(q, x, inertia, free, zero):
+    """M(q) x into the inertia scratch F (and M[0:3, :] into Mb): the force kernel's
+    F = M a + h with a = x and no rates (h = 0)."""
+    short, shortening, expansion, layout, work, F, Mb, y = inertia
+    if short:
+        force_kernel.force_shortened(q, zero, x, free, shortening, expansion, layout, work, F, Mb)
+    else:
+        force_kernel.force_kernel(q, zero, x, free, expansion, layout, work, F, Mb)
+
+
+def _bound_energy(q0, q1, v1, setp, drive, inertia, springs, free, ledger, slack, zero, d):
+    """Stepper.bound_energy: the energy a step from q0 to (q1, v1) created above the
+    ledger's bound removed from v1 (in place; energy_ledger.project, the free base's
+    M_ss^-1 M_sa q'_a by Cholesky), the step in the ledger; ``d`` (n,) scratch."""
+    th, unlocked, modes = drive[0], drive[1], drive[2]
+    F, Mb, y = inertia[5], inertia[6], inertia[7]
+    K, qh = springs[0], springs[1]
+    n = q1.shape[0]
+    dW = 0.0
+    for j in range(3):
+        if unlocked[j] and modes[j] == 1:
+            dW += setp[j] * (q1[th[j]] - q0[th[j]])
+    _mass_times(q1, v1, inertia, free, zero)
+    E1 = 0.0
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += K[i, j] * (q1[j] - qh[j])
+        E1 += 0.5 * (v1[i] * F[i] + (q1[i] - qh[i]) * acc)
+    x, scale = _excess(ledger, E1, dW)
+    removed = 0.0
+    if x > slack * scale:
+        for i in range(n):
+            d[i] = v1[i]
+        if free:                           # the Shuttle velocity that carries the arm's momenta
+            r0 = r1 = r2 = 0.0
+            for j in range(3, n):
+                r0 += Mb[0, j] * v1[j]
+                r1 += Mb[1, j] * v1[j]
+                r2 += Mb[2, j] * v1[j]
+            fast_step._solve3(Mb, r0, r1, r2, y)
+            d[0], d[1], d[2] = -y[0], -y[1], -y[2]
+            _mass_times(q1, d, inertia, free, zero)
+        a = 0.0
+        for i in range(n):
+            a += d[i] * F[i]
+        lam, removed = _removal(a, x)
+        for i in range(n):
+            v1[i] -= lam * d[i]
+    _record(ledger, E1 - removed, dW, removed)
+
+
+def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, springs, drive, base, pc, samples,
+         bound):
     """Steps from (t, state) with step size h [s] until a reason to return (STOP_REASONS).
 
     state (4, n): q, q', q'', a, updated in place with each accepted step.  jac = (Kq, Cq,
@@ -167,7 +220,9 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
     on, whose states go into Qs, Vs (m, n): a lone sample (sparser than the steps) by
     Stepper.side_step's step from the step start, the others by the Hermite interpolant of
     the Python loop (accelerations P q'', the ``cubic`` mask; ``free``: the free base,
-    whose samples inside a step get the Shuttle velocity of the conserved momenta).
+    whose samples inside a step get the Shuttle velocity of the conserved momenta);
+    bound = (on, ledger (4,), slack): the energy ledger (:mod:`srms_core.sim.energy_ledger`),
+    applied to each accepted step when ``on``.
 
     Returns (reason, t, h, theta, checked, accepted, rejected, iterations, residuals)."""
     tol, roundoff, max_it, min_it, refresh, check_every, theta, checked = ctl
@@ -175,6 +230,7 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
     dth, unlocked, modes, kv, kp, kd, lim, knee = drive
     LU, piv, lu_h = lu
     te, kk, Qs, Vs, P, cubic, free = samples
+    bound_on, ledger, slack = bound
     nte = te.shape[0]
     n = state.shape[1]
     out = np.empty((4, n))
@@ -185,6 +241,7 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
     e = np.empty(n)
     setp = np.empty(3)
     zero = np.zeros(n)
+    d_scratch = np.empty(n)
     accepted = rejected = iterations = residuals = 0
     while True:
         if accepted >= max_steps:
@@ -254,6 +311,8 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
             for i in range(n):
                 Qs[k, i] = side[0, i]
                 Vs[k, i] = side[1, i]
+        if bound_on:
+            _bound_energy(state[0], out[0], out[1], setp, d, inertia, springs, free, ledger, slack, zero, d_scratch)
         residuals += it
         cand = min(hmax, hh * min(2.0, max(0.3, fac)))
         if not 0.9 <= fac <= 1.25:         # hysteresis: keep h and the Newton matrix
@@ -279,6 +338,7 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
             return 4, t, h, theta, checked, accepted, rejected, iterations, residuals
 
 
+_excess, _removal, _record = energy_ledger.excess, energy_ledger.removal, energy_ledger.record
 if AVAILABLE:  # pragma: no branch
     import numba
     _lu_factor = numba.njit(cache=True)(_lu_factor)
@@ -287,6 +347,11 @@ if AVAILABLE:  # pragma: no branch
     _factor = numba.njit(cache=True)(_factor)
     _interpolate = numba.njit(cache=True)(_interpolate)
     _project = numba.njit(cache=True)(_project)
+    _excess = numba.njit(cache=True)(energy_ledger.excess)
+    _removal = numba.njit(cache=True)(energy_ledger.removal)
+    _record = numba.njit(cache=True)(energy_ledger.record)
+    _mass_times = numba.njit(cache=True)(_mass_times)
+    _bound_energy = numba.njit(cache=True)(_bound_energy)
     run_steps = numba.njit(cache=True)(_run)
 else:
     run_steps = None
@@ -324,11 +389,13 @@ class CompiledLoop:
         self.reasons = dict.fromkeys(STOP_REASONS, 0)
         self.accepted = 0
 
-    def run(self, h: float, stop: float, samples) -> float:
+    def run(self, h: float, stop: float, samples, ledger=None) -> float:
         """Advance the state by plain steps of the interval that ends at ``stop`` [s];
         ``samples`` = (te, k (1,), Qs, Vs, servo) of :meth:`Stepper.advance_alpha
         <srms_core.sim.stepping.Stepper.advance_alpha>` (sample times, the next one's index,
-        the buffers of their states, the cubic mask); returns the step size to go on with [s]."""
+        the buffers of their states, the cubic mask); ``ledger`` the energy ledger
+        (:mod:`srms_core.sim.energy_ledger`; None: it does not apply), updated in place;
+        returns the step size to go on with [s]."""
         st, ga, cfg = self.st, self.ga, self.settings
         comp = st.eq.compiled
         jac, lu, theta, checked = ga.chord()
@@ -362,7 +429,8 @@ class CompiledLoop:
         reason, t, h, theta, checked, accepted, rejected, its, residuals = run_steps(
             state, float(st.time), float(h), float(stop), float(st.max_step), self.MAX_STEPS,
             tuple(ga.coefficients(n)), jac, (LU, piv, lu_h), ctl, err, comp.inertia, comp.springs, drive, comp.base,
-            pc, (te, k, Qs, Vs, P, servo, free))
+            pc, (te, k, Qs, Vs, P, servo, free),
+            (ledger is not None, ledger if ledger is not None else np.zeros(4), float(energy_ledger.SLACK)))
         self.reasons[STOP_REASONS[reason]] += 1
         self.accepted += accepted
         ga.set_chord(((LU, piv), float(lu_h[0])) if lu_h[0] > 0 else None, theta, checked, stale=reason == 4)

@@ -162,7 +162,7 @@ class Configurations:
         st.time = 0.0
         st.static_load, st.spectra, st.before = None, {}, None
         st.spectra_version = 0
-        st.energy_excess = None
+        st.energy_excess, st.energy_removed = None, 0.0
         st.unresolved.clear()                                  # recorded when error modes are computed:
         self.cache = {k: v for k, v in self.cache.items() if k[0] != "error"}
         locked = tuple(bool(b) for b in self.arm.locked)

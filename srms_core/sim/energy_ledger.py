@@ -1,37 +1,50 @@
-"""Energy ledger of a run: E - E0 - W, the energy the integration created (issue 19, item 3).
+"""Energy ledger of a run: no step leaves more energy than the start plus the drives'
+work (issue 19, item 3).
 
 Lagrange's equations (Eq. 27) conserve E - W exactly, E = T + V the energy and W the work
 of the joint torques; modal damping and the damping of the modes above the cut-off only
 remove energy, and a brake switch never adds any (:mod:`srms_core.reduced.joints`).  The
-generalised-alpha method does not conserve it: with a configuration-dependent M(q) it
-has no energy bound, and its energy error at the error-controlled steps is about the
-tolerance (docs/simulator-notes.md: a released arm under constant efforts from rest ends
-4 s with E - E0 - W = +2e-4 of the work).  The ledger measures it, so that a run that
-created energy says so (``Simulator.statistics()['energy_excess']`` and a warning in the
-simulation report); it does not change the steps.
+generalised-alpha method does not conserve it: with a configuration-dependent M(q) it has
+no energy bound, and its energy error at the error-controlled steps is about the tolerance
+(docs/simulator-notes.md: a released arm under constant efforts from rest ends 4 s with
+E - E0 - W = +2e-4 of the work, once its steps outgrow modes that still carry energy).
 
 The ledger holds the energy E_ref at its start (its *anchor*), the work W of the drives
-since and the largest energy at a check.  At the end of every ``advance`` the excess
-E - E_ref - W is checked against the scale max(E_ref + |W|, max E).  The ledger runs across
-brake switches and restarts where the state is set from outside (an excited mode, a
-static load, modal values, a reset).  It applies where the work is exact from the joint
-angles: every unlocked joint's drive is 'none' or an effort constant over the interval
-between the profiles' breaks (W += tau_j delta theta_j), with error-controlled steps.
-Servo drives and time-varying efforts (whose work would need a quadrature of
-tau theta' with its own error) and fixed steps suspend it; it restarts after them.
+since, the largest energy and the energy removed.  After every step, an energy above
+E_ref + W (by more than :data:`SLACK` of the scale max(E_ref + |W|, max E)) is removed
+from the velocities (:func:`removal`): q' -> q' - lam d, d the part of q' that carries no
+momentum (on the fixed base q' itself; on the free base q' less the Shuttle velocity
+that carries the arm's momenta, so the momenta are kept), lam such that the kinetic
+energy drops by the excess.  It is a projection onto the energy bound (Hairer, Lubich
+and Wanner, Geometric Numerical Integration, IV.4) that acts only on energy the steps
+created; the amount removed is reported (``Simulator.statistics()['energy_removed']``,
+relative to the scale, and a warning in the simulation report above
+:data:`EXCESS_WARNING`), so that a model or step that creates energy is not hidden.
+
+The ledger runs across brake switches and restarts where the state is set from outside
+(an excited mode, a static load, modal values, a reset).  It applies where the work is
+exact from the joint angles: every unlocked joint's drive is 'none' or an effort constant
+over the interval between the profiles' breaks (dW = tau_j delta theta_j).  Servo drives
+and time-varying efforts (whose work would need a quadrature of tau theta' with its own
+error) suspend it; it restarts after them.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["guarded", "new_ledger", "energy", "add_work", "check", "EXCESS_WARNING"]
+__all__ = ["guarded", "new_ledger", "energy", "step_work", "removal", "project", "excess", "record",
+           "SLACK", "EXCESS_WARNING"]
 
-#: An excess above this fraction of the scale is reported as a warning: the integration's
-#: energy error at the default rtol 1e-6 stays below it in free vibration and driven starts
-#: (test/brake_sequences.py: 1.25e-6 at most in seeds 9 and 81, 5 of 1000 above it).
+#: Energy above E_ref + W, as a fraction of the scale, that is left in place (rounding).
+SLACK = 1e-12
+#: A removed energy (or an excess) above this fraction of the scale is reported as a
+#: warning: the integration's energy error at the default rtol 1e-6 stays below it in free
+#: vibration and in most driven runs (test/brake_sequences.py: 5 of 1000 above it).
 EXCESS_WARNING = 5e-6
-#: the ledger's entries (a float array)
-E_REF, WORK, E_MAX = range(3)
+#: the ledger's entries (a float array, shared by the Python and the compiled loop)
+E_REF, WORK, E_MAX, REMOVED = range(4)
 
 
 def guarded(drives, unlocked, t0: float, t1: float) -> bool:
@@ -50,31 +63,57 @@ def guarded(drives, unlocked, t0: float, t1: float) -> bool:
 
 
 def new_ledger(E: float) -> np.ndarray:
-    """A ledger anchored at the energy ``E`` [J]: [E_ref, W, max E]."""
-    return np.array([E, 0.0, E])
+    """A ledger anchored at the energy ``E`` [J]: [E_ref, W, max E, removed]."""
+    return np.array([E, 0.0, E, 0.0])
 
 
-def energy(eq, q, v) -> float:
+def energy(eq, q, v, M=None) -> float:
     """E = 1/2 q'^T M(q) q' + 1/2 (q - q_held)^T K (q - q_held) [J] of the equations ``eq``
-    (SimState.energy to rounding)."""
+    (SimState.energy to rounding; ``M`` = M(q) if at hand)."""
     m = eq.m
     d = q - eq.q_held
-    return float(0.5 * v @ (m.mass_matrix(q) @ v) + 0.5 * d @ (m.K @ d))
+    M = m.mass_matrix(q) if M is None else M
+    return float(0.5 * v @ (M @ v) + 0.5 * d @ (m.K @ d))
 
 
-def add_work(ledger, drives, unlocked, t: float, theta0, theta1) -> None:
-    """The work [J] of the constant efforts, at their value at ``t`` [s] (inside the
-    interval), on the unlocked joints from the angles ``theta0`` to ``theta1`` (3,) [rad],
-    into the ledger."""
+def step_work(drives, unlocked, th, t: float, q0, q1) -> float:
+    """Work [J] of the constant efforts, at their value at ``t`` [s] (inside the step), on
+    the unlocked joints over a step from q0 to q1 (``th`` the joint angles' indices in q)."""
+    w = 0.0
     for j in range(3):
         if unlocked[j] and drives.mode[j] == "effort":
-            ledger[WORK] += float(drives.profile[j](t)) * float(theta1[j] - theta0[j])
+            w += float(drives.profile[j](t)) * float(q1[th[j]] - q0[th[j]])
+    return w
 
 
-def check(ledger, E: float) -> float:
-    """The excess (E - E_ref - W) / max(E_ref + |W|, max E) at the energy ``E`` [J]
-    (0 when the scale is 0: a run at rest); updates the ledger's largest energy."""
-    ledger[E_MAX] = max(ledger[E_MAX], E)
-    scale = max(ledger[E_REF] + abs(ledger[WORK]), ledger[E_MAX])
-    excess = E - ledger[E_REF] - ledger[WORK]
-    return excess / scale if scale > 0.0 else 0.0
+def excess(ledger, E: float, dW: float) -> tuple[float, float]:
+    """(E - E_ref - W - dW [J], the scale max(E_ref + |W + dW|, max E, E) [J])."""
+    W = ledger[WORK] + dW
+    return E - ledger[E_REF] - W, max(ledger[E_REF] + abs(W), ledger[E_MAX], E)
+
+
+def removal(a: float, x: float) -> tuple[float, float]:
+    """(lam, removed [J]): the kinetic energy of q' - lam d is T - removed, with a =
+    d^T M d (= q'^T M d) and the excess x [J]: (1 - lam)^2 a / 2 = a / 2 - x, all of a / 2
+    when x exceeds it."""
+    if not a > 0.0 or not x > 0.0:
+        return 0.0, 0.0
+    r = 1.0 - 2.0 * x / a
+    lam = 1.0 - math.sqrt(r) if r > 0.0 else 1.0
+    return lam, 0.5 * a * (1.0 - (1.0 - lam) ** 2)
+
+
+def project(eq, q, v, M, x: float):
+    """(q' - lam d (nq,), removed [J]) for the excess x [J] (:func:`removal`); M = M(q)."""
+    d = v.copy()
+    if eq.momentum_rows:                     # the Shuttle velocity that carries the arm's momenta
+        d[:3] = -np.linalg.solve(M[:3, :3], M[:3, 3:] @ v[3:])
+    lam, removed = removal(float(d @ (M @ d)), x)
+    return v - lam * d, removed
+
+
+def record(ledger, E1: float, dW: float, removed: float) -> None:
+    """A step into the ledger (in place): its work, end energy and removed energy [J]."""
+    ledger[WORK] += dW
+    ledger[E_MAX] = max(ledger[E_MAX], E1)
+    ledger[REMOVED] += removed

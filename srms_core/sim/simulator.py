@@ -254,12 +254,14 @@ class Simulator:
         """Work done so far: steps, rejected steps, right-hand sides / Newton residuals,
         Jacobians, and the steps taken by the damped Newton fallback (the chord iteration
         did not converge: across a servo's saturation knee, after a torque step), and the
-        energy ledger's largest excess of the energy over its start and the drives' work,
-        relative to its scale (None where it never applied: :mod:`srms_core.sim.energy_ledger`)."""
+        energy ledger's largest excess of the energy over its start and the drives' work and
+        the largest energy it removed, relative to its scale (:mod:`srms_core.sim.energy_ledger`;
+        the excess None where the ledger never applied)."""
         x = self.current.energy_excess
         return {"steps": int(self.n_steps), "rejected_steps": int(self.n_rejected),
                 "rhs_evaluations": int(self.n_rhs), "jacobians": int(self.integrator.n_jacobians),
                 "damped_newton_steps": int(self.n_damped), "energy_excess": None if x is None else float(x),
+                "energy_removed": float(self.current.energy_removed),
                 "unresolved_excited_modes": len(self.current.unresolved)}
 
     def reset(self) -> None:

@@ -65,6 +65,8 @@ class SimulatorState:
     energy_excess : float or None
         The largest excess of the energy over its start and the drives' work that the ledger
         found at the end of an ``advance``, relative to its scale (None: never measured).
+    energy_removed : float
+        The largest energy the ledger removed over one of its stretches, relative to its scale.
     static_load : tuple of 2 floats [N] or None
         The static load a free vibration started from (an input of the mode resolution).
     spectra : dict
@@ -103,6 +105,7 @@ class SimulatorState:
     n_damped: int = 0
     ledger: np.ndarray | None = None
     energy_excess: float | None = None
+    energy_removed: float = 0.0
     static_load: tuple | None = None
     spectra: dict = field(default_factory=dict)
     spectra_version: int = 0

@@ -173,14 +173,10 @@ class Stepper:
             t = st.time
             i = bisect.bisect_right(breaks, t + 1e-12)  # the first break after t
             stop = min(t_end, breaks[i]) if i < len(breaks) else t_end
-            ledger = self.ledger(fixed, t, stop)
-            theta0 = st.q[eq.th]
+            ledger = self.ledger(t, stop)
             if self.loop is not None and not fixed:     # the plain steps before stop
                 kh[0] = k
-                h = self.loop.run(h, stop, buffers)
-                if ledger is not None and st.time > t:  # the compiled steps' work
-                    energy_ledger.add_work(ledger, self.drives, eq.unlocked, 0.5 * (t + st.time), theta0, st.q[eq.th])
-                    theta0 = st.q[eq.th]
+                h = self.loop.run(h, stop, buffers, ledger)
                 t = st.time
                 if samples is not None:                # the rows it wrote
                     samples.n = offset + int(kh[0])
@@ -245,7 +241,7 @@ class Stepper:
                 # about 1e-9 of the energy: 1.6e-6 over 2000 samples of 1000 s)
                 lone = self.side_step(AtTime(eq, te[k]), t, q0, v0, a0, alg0, te[k] - t)
             if ledger is not None:
-                energy_ledger.add_work(ledger, self.drives, eq.unlocked, 0.5 * (t + t_eval), theta0, r.q[eq.th])
+                r.qd = self.bound_energy(ledger, t, t_eval, st.q, r.q, r.qd)
             st.q, st.v, st.qdd, st.a = r.q, r.qd, r.qdd, r.a
             st.time = t_eval if stop - t_eval > 1e-12 else stop
             st.n_steps += 1
@@ -268,23 +264,40 @@ class Stepper:
                 ga.reset_jacobian()
         if st.step is None:
             st.h = h
-        if st.ledger is not None:
-            x = energy_ledger.check(st.ledger, energy_ledger.energy(st.eq, st.q, st.v))
+        if st.ledger is not None:                   # the run's figures (Simulator.statistics)
+            x, scale = energy_ledger.excess(st.ledger, energy_ledger.energy(st.eq, st.q, st.v), 0.0)
+            x, removed = (x / scale, st.ledger[energy_ledger.REMOVED] / scale) if scale > 0.0 else (0.0, 0.0)
             st.energy_excess = x if st.energy_excess is None else max(st.energy_excess, x)
+            st.energy_removed = max(st.energy_removed, removed)
         if te is not None:
             while k < len(te):
                 samples.append((te[k], st.q.copy(), st.v.copy()))
                 k += 1
 
-    def ledger(self, fixed: bool, t0: float, t1: float):
+    def ledger(self, t0: float, t1: float):
         """The energy ledger for the interval (t0, t1) [s] (anchored now if it restarts), or
         None where it does not apply (:func:`srms_core.sim.energy_ledger.guarded`)."""
         st = self.st
-        if fixed or not energy_ledger.guarded(self.drives, st.eq.unlocked, t0, t1):
+        if not energy_ledger.guarded(self.drives, st.eq.unlocked, t0, t1):
             st.ledger = None
         elif st.ledger is None:
             st.ledger = energy_ledger.new_ledger(energy_ledger.energy(st.eq, st.q, st.v))
         return st.ledger
+
+    def bound_energy(self, ledger, t0, t1, q0, q1, v1):
+        """The end rates of an accepted step from t0 (q0) to t1 [s] (q1, v1) with the energy
+        the step created above the ledger's bound removed (:func:`energy_ledger.project`),
+        and the step in the ledger; the compiled loop's ``_bound_energy`` likewise."""
+        eq = self.st.eq
+        M = eq.m.mass_matrix(q1)
+        dW = energy_ledger.step_work(self.drives, eq.unlocked, eq.th, 0.5 * (t0 + t1), q0, q1)
+        E1 = energy_ledger.energy(eq, q1, v1, M)
+        x, scale = energy_ledger.excess(ledger, E1, dW)
+        removed = 0.0
+        if x > energy_ledger.SLACK * scale:
+            v1, removed = energy_ledger.project(eq, q1, v1, M, x)
+        energy_ledger.record(ledger, E1 - removed, dW, removed)
+        return v1
 
     def side_step(self, system, t, q, v, qdd, a, h):
         """One step of ``h`` from the step start (t, q, v, qdd, a), the integrator's stored
