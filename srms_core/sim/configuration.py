@@ -109,8 +109,8 @@ class Configurations:
 
     def install(self, st, key, q, qd, keep_ledger: bool = False):
         """Make configuration ``key`` current in the state ``st`` with (q, q'); the energy
-        guard's ledger restarts (a state set from outside) unless ``keep_ledger`` (a brake
-        switch, which only removes energy)."""
+        ledger restarts (a state set from outside) unless ``keep_ledger`` (a brake switch,
+        which only removes energy: :mod:`srms_core.sim.energy_ledger`)."""
         if not keep_ledger:
             st.ledger = None
         st.key = key

@@ -40,9 +40,12 @@ __all__ = ["guarded", "new_ledger", "energy", "step_work", "removal", "project",
 #: Energy above E_ref + W, as a fraction of the scale, that is left in place (rounding).
 SLACK = 1e-12
 #: A removed energy (or an excess) above this fraction of the scale is reported as a
-#: warning: the integration's energy error at the default rtol 1e-6 stays below it in free
-#: vibration and in most driven runs (test/brake_sequences.py: 5 of 1000 above it).
-EXCESS_WARNING = 5e-6
+#: warning.  The projection changes the rates by about half the removed fraction, so below it
+#: the change is far inside the simulator's accuracy (0.5 % smooth, 3 % step slews); the
+#: default free-base 100 N m bang-bang elbow slew removes 6.2e-6, the 1000 brake sequences of
+#: bench/bench_brake_energy.py 1.6e-4 at most, a constraint-shape start without high-mode
+#: damping 1.9e-2.
+EXCESS_WARNING = 1e-4
 #: the ledger's entries (a float array, shared by the Python and the compiled loop)
 E_REF, WORK, E_MAX, REMOVED = range(4)
 

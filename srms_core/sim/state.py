@@ -59,7 +59,7 @@ class SimulatorState:
         The reference method's highest model frequency [rad/s] by (configuration, angles).
     n_steps, n_rejected, n_rhs, n_damped : int
         Statistics: steps, rejected steps, residual evaluations, damped Newton steps.
-    ledger : ndarray (3,) or None
+    ledger : ndarray (4,) or None
         The energy ledger (:mod:`srms_core.sim.energy_ledger`; None: anchored anew at the
         next interval it applies to).
     energy_excess : float or None
