@@ -4,9 +4,10 @@ item 3), the long counterpart of test/test_brake_energy.py (which runs 48 short 
 Each sequence (test/brake_sequences.py, seeded 0..N-1): fixed or free base, at rest or
 vibrating in a low mode, 0.1-60 s, switches 1 ms to 1 s apart toggling random subsets of
 the brakes, with or without small constant drive torques whose work is counted exactly.
-Checked: no switch adds more than 1e-9 of the scale (a failure), and E <= E0 + W over the
-run to the integration's energy error (above 1e-6 reported as "drift", not a switch's
-fault: seed 81, a free vibration without switches, gains 1.25e-6).  Not run by CI (hours on one core); run:
+Checked: no switch adds more than 1e-9 of the scale, and E <= E0 + W over the whole run
+within 1e-9 of the scale (the issue's bound; the simulator's energy ledger removes the energy
+its steps create: srms_core/sim/energy_ledger.py; without it 5 sequences gained 2.2e-5 to
+1.6e-4, reported here as "drift").  Not run by CI (about half an hour on one core); run:
 ``python bench/bench_brake_energy.py [--n 1000] [--start 0] [--max-duration 60]``.
 """
 from __future__ import annotations
@@ -36,13 +37,15 @@ def main(argv=None):
             failures.append(seed)
         if r["excess"] > brake_sequences.RUN_TOLERANCE:
             drift.append(seed)
+            bad = True
         print(f"seed {seed:4d} {r['base']:5s} {r['switches']:4d} switches {r['steps']:7d} steps "
               f"E0 {r['E0']:9.3g} W {r['W']:10.3g} E {r['E']:9.3g} switch {r['switch_excess']:10.3g} "
-              f"run {r['excess']:10.3g} {time.time() - t1:6.1f} s{'  FAIL' if bad else ''}", flush=True)
+              f"run {r['excess']:10.3g} removed {r['removed']:9.2g} {time.time() - t1:6.1f} s{'  FAIL' if bad else ''}",
+              flush=True)
     print(f"{args.n} sequences in {time.time() - t0:.0f} s: largest gain across a switch {worst_jump:.3g}, "
           f"largest run excess {worst_run:.3g} of the scale; switch failures {failures or 'none'}; "
           f"integration drift above {brake_sequences.RUN_TOLERANCE:g}: {drift or 'none'}")
-    return 1 if failures else 0
+    return 1 if failures or drift else 0
 
 
 if __name__ == "__main__":

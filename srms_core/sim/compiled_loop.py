@@ -9,7 +9,8 @@ matrix here) and error modes that still hold.  Each step repeats the Python loop
 arithmetic: the drives' setpoints from the profiles' terms
 (:meth:`srms_core.reduced.profiles.Profile.terms`, shaped commands included), the Newton
 iteration, the error norm (:func:`srms_core.sim.fast_step.error_ratio`), the step-size
-control with its hysteresis, rejections, and the samples: interpolated (the free base's
+control with its hysteresis, rejections, the energy ledger's projection
+(:mod:`srms_core.sim.energy_ledger`), and the samples: interpolated (the free base's
 with the Shuttle velocity of the conserved momenta) or, a lone sample, by the side step
 from the step start.  Everything else returns to the Python loop: the last step of an
 interval, a Newton iteration (or side step) that wants a fresh Jacobian or fails, joint
@@ -153,58 +154,6 @@ def _project(q, qd, inertia, p0, zero, out):
         out[i] += dv[i]
 
 
-def _mass_times(q, x, inertia, free, zero):
-    """M(q) x into the inertia scratch F (and M[0:3, :] into Mb): the force kernel's
-    F = M a + h with a = x and no rates (h = 0)."""
-    short, shortening, expansion, layout, work, F, Mb, y = inertia
-    if short:
-        force_kernel.force_shortened(q, zero, x, free, shortening, expansion, layout, work, F, Mb)
-    else:
-        force_kernel.force_kernel(q, zero, x, free, expansion, layout, work, F, Mb)
-
-
-def _bound_energy(q0, q1, v1, setp, drive, inertia, springs, free, ledger, slack, zero, d):
-    """Stepper.bound_energy: the energy a step from q0 to (q1, v1) created above the
-    ledger's bound removed from v1 (in place; energy_ledger.project, the free base's
-    M_ss^-1 M_sa q'_a by Cholesky), the step in the ledger; ``d`` (n,) scratch."""
-    th, unlocked, modes = drive[0], drive[1], drive[2]
-    F, Mb, y = inertia[5], inertia[6], inertia[7]
-    K, qh = springs[0], springs[1]
-    n = q1.shape[0]
-    dW = 0.0
-    for j in range(3):
-        if unlocked[j] and modes[j] == 1:
-            dW += setp[j] * (q1[th[j]] - q0[th[j]])
-    _mass_times(q1, v1, inertia, free, zero)
-    E1 = 0.0
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += K[i, j] * (q1[j] - qh[j])
-        E1 += 0.5 * (v1[i] * F[i] + (q1[i] - qh[i]) * acc)
-    x, scale = _excess(ledger, E1, dW)
-    removed = 0.0
-    if x > slack * scale:
-        for i in range(n):
-            d[i] = v1[i]
-        if free:                           # the Shuttle velocity that carries the arm's momenta
-            r0 = r1 = r2 = 0.0
-            for j in range(3, n):
-                r0 += Mb[0, j] * v1[j]
-                r1 += Mb[1, j] * v1[j]
-                r2 += Mb[2, j] * v1[j]
-            fast_step._solve3(Mb, r0, r1, r2, y)
-            d[0], d[1], d[2] = -y[0], -y[1], -y[2]
-            _mass_times(q1, d, inertia, free, zero)
-        a = 0.0
-        for i in range(n):
-            a += d[i] * F[i]
-        lam, removed = _removal(a, x)
-        for i in range(n):
-            v1[i] -= lam * d[i]
-    _record(ledger, E1 - removed, dW, removed)
-
-
 def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, springs, drive, base, pc, samples,
          bound):
     """Steps from (t, state) with step size h [s] until a reason to return (STOP_REASONS).
@@ -312,7 +261,8 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
                 Qs[k, i] = side[0, i]
                 Vs[k, i] = side[1, i]
         if bound_on:
-            _bound_energy(state[0], out[0], out[1], setp, d, inertia, springs, free, ledger, slack, zero, d_scratch)
+            energy_ledger.bound_energy_kernel(state[0], out[0], out[1], setp, d, inertia, springs, free, ledger,
+                                              slack, zero, d_scratch)
         residuals += it
         cand = min(hmax, hh * min(2.0, max(0.3, fac)))
         if not 0.9 <= fac <= 1.25:         # hysteresis: keep h and the Newton matrix
@@ -338,7 +288,6 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
             return 4, t, h, theta, checked, accepted, rejected, iterations, residuals
 
 
-_excess, _removal, _record = energy_ledger.excess, energy_ledger.removal, energy_ledger.record
 if AVAILABLE:  # pragma: no branch
     import numba
     _lu_factor = numba.njit(cache=True)(_lu_factor)
@@ -347,11 +296,6 @@ if AVAILABLE:  # pragma: no branch
     _factor = numba.njit(cache=True)(_factor)
     _interpolate = numba.njit(cache=True)(_interpolate)
     _project = numba.njit(cache=True)(_project)
-    _excess = numba.njit(cache=True)(energy_ledger.excess)
-    _removal = numba.njit(cache=True)(energy_ledger.removal)
-    _record = numba.njit(cache=True)(energy_ledger.record)
-    _mass_times = numba.njit(cache=True)(_mass_times)
-    _bound_energy = numba.njit(cache=True)(_bound_energy)
     run_steps = numba.njit(cache=True)(_run)
 else:
     run_steps = None

@@ -20,6 +20,8 @@ and Wanner, Geometric Numerical Integration, IV.4) that acts only on energy the 
 created; the amount removed is reported (``Simulator.statistics()['energy_removed']``,
 relative to the scale, and a warning in the simulation report above
 :data:`EXCESS_WARNING`), so that a model or step that creates energy is not hidden.
+:meth:`srms_core.sim.stepping.Stepper.bound_energy` does it in the Python loop,
+:func:`bound_energy_kernel` (numba, the force kernel's products M x) in the compiled one.
 
 The ledger runs across brake switches and restarts where the state is set from outside
 (an excited mode, a static load, modal values, a reset).  It applies where the work is
@@ -34,8 +36,11 @@ import math
 
 import numpy as np
 
+from . import fast_step
+from ..reduced import force_kernel
+
 __all__ = ["guarded", "new_ledger", "energy", "step_work", "removal", "project", "excess", "record",
-           "SLACK", "EXCESS_WARNING"]
+           "bound_energy_kernel", "SLACK", "EXCESS_WARNING"]
 
 #: Energy above E_ref + W, as a fraction of the scale, that is left in place (rounding).
 SLACK = 1e-12
@@ -120,3 +125,67 @@ def record(ledger, E1: float, dW: float, removed: float) -> None:
     ledger[WORK] += dW
     ledger[E_MAX] = max(ledger[E_MAX], E1)
     ledger[REMOVED] += removed
+
+
+def _mass_times(q, x, inertia, free, zero):
+    """M(q) x into the inertia scratch F (and M[0:3, :] into Mb): the force kernel's
+    F = M a + h with a = x and no rates (h = 0)."""
+    short, shortening, expansion, layout, work, F, Mb, y = inertia
+    if short:
+        force_kernel.force_shortened(q, zero, x, free, shortening, expansion, layout, work, F, Mb)
+    else:
+        force_kernel.force_kernel(q, zero, x, free, expansion, layout, work, F, Mb)
+
+
+def _bound_energy(q0, q1, v1, setp, drive, inertia, springs, free, ledger, slack, zero, d):
+    """The compiled loop's Stepper.bound_energy: the energy a step from q0 to (q1, v1) created above the
+    ledger's bound removed from v1 (in place; energy_ledger.project, the free base's
+    M_ss^-1 M_sa q'_a by Cholesky), the step in the ledger; ``d`` (n,) scratch."""
+    th, unlocked, modes = drive[0], drive[1], drive[2]
+    F, Mb, y = inertia[5], inertia[6], inertia[7]
+    K, qh = springs[0], springs[1]
+    n = q1.shape[0]
+    dW = 0.0
+    for j in range(3):
+        if unlocked[j] and modes[j] == 1:
+            dW += setp[j] * (q1[th[j]] - q0[th[j]])
+    _mass_times(q1, v1, inertia, free, zero)
+    E1 = 0.0
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += K[i, j] * (q1[j] - qh[j])
+        E1 += 0.5 * (v1[i] * F[i] + (q1[i] - qh[i]) * acc)
+    x, scale = _excess(ledger, E1, dW)
+    removed = 0.0
+    if x > slack * scale:
+        for i in range(n):
+            d[i] = v1[i]
+        if free:                           # the Shuttle velocity that carries the arm's momenta
+            r0 = r1 = r2 = 0.0
+            for j in range(3, n):
+                r0 += Mb[0, j] * v1[j]
+                r1 += Mb[1, j] * v1[j]
+                r2 += Mb[2, j] * v1[j]
+            fast_step._solve3(Mb, r0, r1, r2, y)
+            d[0], d[1], d[2] = -y[0], -y[1], -y[2]
+            _mass_times(q1, d, inertia, free, zero)
+        a = 0.0
+        for i in range(n):
+            a += d[i] * F[i]
+        lam, removed = _removal(a, x)
+        for i in range(n):
+            v1[i] -= lam * d[i]
+    _record(ledger, E1 - removed, dW, removed)
+
+
+_excess, _removal, _record = excess, removal, record
+if fast_step.AVAILABLE:  # pragma: no branch
+    import numba
+    _excess = numba.njit(cache=True)(excess)
+    _removal = numba.njit(cache=True)(removal)
+    _record = numba.njit(cache=True)(record)
+    _mass_times = numba.njit(cache=True)(_mass_times)
+    bound_energy_kernel = numba.njit(cache=True)(_bound_energy)
+else:
+    bound_energy_kernel = None

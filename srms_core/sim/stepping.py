@@ -287,7 +287,8 @@ class Stepper:
     def bound_energy(self, ledger, t0, t1, q0, q1, v1):
         """The end rates of an accepted step from t0 (q0) to t1 [s] (q1, v1) with the energy
         the step created above the ledger's bound removed (:func:`energy_ledger.project`),
-        and the step in the ledger; the compiled loop's ``_bound_energy`` likewise."""
+        and the step in the ledger; :func:`energy_ledger.bound_energy_kernel` likewise in the
+        compiled loop."""
         eq = self.st.eq
         M = eq.m.mass_matrix(q1)
         dW = energy_ledger.step_work(self.drives, eq.unlocked, eq.th, 0.5 * (t0 + t1), q0, q1)
