@@ -51,7 +51,8 @@ def test_force_only_kernel_equals_the_numpy_expansion(base, foreshortening):
     """The residual's kernel (force_kernel: F = M q'' + h without M q'' as a product, and the
     Shuttle's rows M[0:3, :] that the free base's equations take) against the numpy
     expansion, at states with large velocities too (the q'^T M_t q' terms)."""
-    from srms_core.reduced.force_kernel import ForceLayout
+    from srms_core.reduced import force_kernel
+    from srms_core.reduced.force_kernel import ForceLayout, mass_product
     arm = srms_core.default_model().with_configuration(locked=(False, True, False), base=base)
     model = Simulator(arm, foreshortening=foreshortening).model
     rng = np.random.default_rng(11)
@@ -71,6 +72,11 @@ def test_force_only_kernel_equals_the_numpy_expansion(base, foreshortening):
                     assert (Mb is None) is (not block)
                     if block:
                         assert np.max(np.abs(Mb - M[:3])) <= 1e-13 * np.max(np.abs(M))   # achieved 4.6e-16
+                    # M x from the mass matrix the call left behind (the compiled energy ledger's)
+                    x = rng.standard_normal(len(q))
+                    Mx = np.empty(len(q))
+                    (mass_product if compiled else force_kernel._mass_product)(x, foreshortening, layout.work, Mx)
+                    assert np.max(np.abs(Mx - M @ x)) <= 1e-13 * np.max(np.abs(M @ x))    # achieved 6.3e-16
 
 
 @needs_numba

@@ -24,7 +24,7 @@ import numpy as np
 
 from . import kernels
 
-__all__ = ["ForceLayout", "force_kernel", "force_shortened", "BLOCK"]
+__all__ = ["ForceLayout", "force_kernel", "force_shortened", "mass_product", "BLOCK"]
 
 #: the leading coordinates whose rows of M the free base needs (the Shuttle's x, y, angle)
 BLOCK = 3
@@ -156,7 +156,42 @@ def _force_shortened(q, v, a, block, shortening, expansion, layout, work, F, Mb)
                 Mb[b, j] = Me[b, j] + Me[b, nq] * Ds[0, j] + Me[b, nq + 1] * Ds[1, j]
 
 
+def _mass_product(x, short, work, out):
+    """M x into out (nq,), M the mass matrix at the configuration of the kernels' last call
+    with ``work`` (its A, which :func:`_force` leaves in the scratch; the foreshortened
+    model's A is in the extended coordinates: J^T A J x with that call's J = [I; Ds])."""
+    ext, A = work[0], work[2][0]
+    nq = x.shape[0]
+    if not short:
+        for i in range(nq):
+            s = 0.0
+            for j in range(nq):
+                s += A[i, j] * x[j]
+            out[i] = s
+        return
+    ne = nq + 2
+    xe = np.empty(ne)
+    for i in range(nq):
+        xe[i] = x[i]
+    u0 = u1 = 0.0
+    for j in range(nq):
+        u0 += ext[4, j] * x[j]
+        u1 += ext[5, j] * x[j]
+    xe[nq] = u0
+    xe[nq + 1] = u1
+    ye = np.empty(ne)
+    for i in range(ne):
+        s = 0.0
+        for j in range(ne):
+            s += A[i, j] * xe[j]
+        ye[i] = s
+    for i in range(nq):
+        out[i] = ye[i] + ext[4, i] * ye[nq] + ext[5, i] * ye[nq + 1]
+
+
 _FORCE = _force
+#: M x at the last call's configuration (the energy ledger of the compiled loop)
+mass_product = _mass_product
 #: F = M a + h (and the free base's rows of M) of the features, compiled when numba is available
 force_kernel = _force
 #: the same for the foreshortened model, in q
@@ -167,6 +202,7 @@ if kernels.AVAILABLE:  # pragma: no branch
     force_kernel = numba.njit(cache=True)(_force)
     _FORCE = force_kernel
     force_shortened = numba.njit(cache=True)(_force_shortened)
+    mass_product = numba.njit(cache=True)(_mass_product)
 
 
 class ForceLayout:

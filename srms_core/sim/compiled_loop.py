@@ -190,7 +190,8 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
     e = np.empty(n)
     setp = np.empty(3)
     zero = np.zeros(n)
-    d_scratch = np.empty(n)
+    d_scratch = np.zeros(n)
+    dW = E1 = lam = removed = 0.0
     accepted = rejected = iterations = residuals = 0
     while True:
         if accepted >= max_steps:
@@ -245,6 +246,9 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
             if fresh:
                 return 4, t, h, theta, checked, accepted, rejected, iterations, residuals
             continue
+        if bound_on:                       # the energy ledger, before the side step reuses the kernel
+            dW, E1, lam, removed = energy_ledger.energy_step_kernel(state[0], out[0], out[1], setp, d, inertia,
+                                                                    springs, free, ledger, slack, d_scratch)
         if lone:                           # Stepper.side_step: from the step start to the sample
             hs = te[k] - t
             if fresh or not _factor(jac, coef, hs, S, LU2, piv2):
@@ -260,9 +264,11 @@ def _run(state, t, h, stop, hmax, max_steps, coef, jac, lu, ctl, err, inertia, s
             for i in range(n):
                 Qs[k, i] = side[0, i]
                 Vs[k, i] = side[1, i]
-        if bound_on:
-            energy_ledger.bound_energy_kernel(state[0], out[0], out[1], setp, d, inertia, springs, free, ledger,
-                                              slack, zero, d_scratch)
+        if bound_on:                       # the step is accepted: its energy removed, recorded
+            if lam > 0.0:
+                for i in range(n):
+                    out[1, i] -= lam * d_scratch[i]
+            energy_ledger.record_kernel(ledger, E1 - removed, dW, removed)
         residuals += it
         cand = min(hmax, hh * min(2.0, max(0.3, fac)))
         if not 0.9 <= fac <= 1.25:         # hysteresis: keep h and the Newton matrix

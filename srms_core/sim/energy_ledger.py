@@ -21,7 +21,7 @@ created; the amount removed is reported (``Simulator.statistics()['energy_remove
 relative to the scale, and a warning in the simulation report above
 :data:`EXCESS_WARNING`), so that a model or step that creates energy is not hidden.
 :meth:`srms_core.sim.stepping.Stepper.bound_energy` does it in the Python loop,
-:func:`bound_energy_kernel` (numba, the force kernel's products M x) in the compiled one.
+:func:`energy_step_kernel` (numba, with the force kernel's mass matrix) in the compiled one.
 
 The ledger runs across brake switches and restarts where the state is set from outside
 (an excited mode, a static load, modal values, a reset).  It applies where the work is
@@ -40,7 +40,7 @@ from . import fast_step
 from ..reduced import force_kernel
 
 __all__ = ["guarded", "new_ledger", "energy", "step_work", "removal", "project", "excess", "record",
-           "bound_energy_kernel", "SLACK", "EXCESS_WARNING"]
+           "energy_step_kernel", "record_kernel", "SLACK", "EXCESS_WARNING"]
 
 #: Energy above E_ref + W, as a fraction of the scale, that is left in place (rounding).
 SLACK = 1e-12
@@ -127,29 +127,22 @@ def record(ledger, E1: float, dW: float, removed: float) -> None:
     ledger[REMOVED] += removed
 
 
-def _mass_times(q, x, inertia, free, zero):
-    """M(q) x into the inertia scratch F (and M[0:3, :] into Mb): the force kernel's
-    F = M a + h with a = x and no rates (h = 0)."""
-    short, shortening, expansion, layout, work, F, Mb, y = inertia
-    if short:
-        force_kernel.force_shortened(q, zero, x, free, shortening, expansion, layout, work, F, Mb)
-    else:
-        force_kernel.force_kernel(q, zero, x, free, expansion, layout, work, F, Mb)
-
-
-def _bound_energy(q0, q1, v1, setp, drive, inertia, springs, free, ledger, slack, zero, d):
-    """The compiled loop's Stepper.bound_energy: the energy a step from q0 to (q1, v1) created above the
-    ledger's bound removed from v1 (in place; energy_ledger.project, the free base's
-    M_ss^-1 M_sa q'_a by Cholesky), the step in the ledger; ``d`` (n,) scratch."""
+def _energy_step(q0, q1, v1, setp, drive, inertia, springs, free, ledger, slack, d):
+    """Stepper.bound_energy for the compiled loop, without its effect: (dW, E1, lam, removed)
+    of a step from q0 to (q1, v1), the removal's direction in ``d`` (n,); the loop applies
+    q'1 - lam d and records the step once the step is accepted.  M is the force kernel's at
+    the Newton iteration's last residual (:func:`srms_core.reduced.force_kernel.mass_product`:
+    one correction before (q1, v1), so E1 is that of (q1, v1) to about 1e-14 of itself); the
+    free base's M_ss^-1 M_sa q'_a by Cholesky."""
     th, unlocked, modes = drive[0], drive[1], drive[2]
-    F, Mb, y = inertia[5], inertia[6], inertia[7]
+    short, work, F, Mb, y = inertia[0], inertia[4], inertia[5], inertia[6], inertia[7]
     K, qh = springs[0], springs[1]
     n = q1.shape[0]
     dW = 0.0
     for j in range(3):
         if unlocked[j] and modes[j] == 1:
             dW += setp[j] * (q1[th[j]] - q0[th[j]])
-    _mass_times(q1, v1, inertia, free, zero)
+    force_kernel.mass_product(v1, short, work, F)
     E1 = 0.0
     for i in range(n):
         acc = 0.0
@@ -157,7 +150,7 @@ def _bound_energy(q0, q1, v1, setp, drive, inertia, springs, free, ledger, slack
             acc += K[i, j] * (q1[j] - qh[j])
         E1 += 0.5 * (v1[i] * F[i] + (q1[i] - qh[i]) * acc)
     x, scale = _excess(ledger, E1, dW)
-    removed = 0.0
+    lam = removed = 0.0
     if x > slack * scale:
         for i in range(n):
             d[i] = v1[i]
@@ -169,23 +162,21 @@ def _bound_energy(q0, q1, v1, setp, drive, inertia, springs, free, ledger, slack
                 r2 += Mb[2, j] * v1[j]
             fast_step._solve3(Mb, r0, r1, r2, y)
             d[0], d[1], d[2] = -y[0], -y[1], -y[2]
-            _mass_times(q1, d, inertia, free, zero)
+            force_kernel.mass_product(d, short, work, F)
         a = 0.0
         for i in range(n):
             a += d[i] * F[i]
         lam, removed = _removal(a, x)
-        for i in range(n):
-            v1[i] -= lam * d[i]
-    _record(ledger, E1 - removed, dW, removed)
+    return dW, E1, lam, removed
 
 
-_excess, _removal, _record = excess, removal, record
+_excess, _removal = excess, removal
+record_kernel = record
 if fast_step.AVAILABLE:  # pragma: no branch
     import numba
     _excess = numba.njit(cache=True)(excess)
     _removal = numba.njit(cache=True)(removal)
-    _record = numba.njit(cache=True)(record)
-    _mass_times = numba.njit(cache=True)(_mass_times)
-    bound_energy_kernel = numba.njit(cache=True)(_bound_energy)
+    record_kernel = numba.njit(cache=True)(record)
+    energy_step_kernel = numba.njit(cache=True)(_energy_step)
 else:
-    bound_energy_kernel = None
+    energy_step_kernel = None

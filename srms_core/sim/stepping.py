@@ -287,7 +287,7 @@ class Stepper:
     def bound_energy(self, ledger, t0, t1, q0, q1, v1):
         """The end rates of an accepted step from t0 (q0) to t1 [s] (q1, v1) with the energy
         the step created above the ledger's bound removed (:func:`energy_ledger.project`),
-        and the step in the ledger; :func:`energy_ledger.bound_energy_kernel` likewise in the
+        and the step in the ledger; :func:`energy_ledger.energy_step_kernel` likewise in the
         compiled loop."""
         eq = self.st.eq
         M = eq.m.mass_matrix(q1)
