@@ -47,9 +47,9 @@ SLACK = 1e-12
 #: A removed energy (or an excess) above this fraction of the scale is reported as a
 #: warning.  The projection changes the rates by about half the removed fraction, so below it
 #: the change is far inside the simulator's accuracy (0.5 % smooth, 3 % step slews); the
-#: default free-base 100 N m bang-bang elbow slew removes 6.2e-6, the 1000 brake sequences of
-#: bench/bench_brake_energy.py 1.6e-4 at most, a constraint-shape start without high-mode
-#: damping 1.9e-2.
+#: default free-base 100 N m bang-bang elbow slew removes 6.2e-6; of the 1000 brake sequences of
+#: bench/bench_brake_energy.py 156 remove some, 3 more than this (1.9e-4 at most); a
+#: constraint-shape start without high-mode damping 1.8e-2.
 EXCESS_WARNING = 1e-4
 #: the ledger's entries (a float array, shared by the Python and the compiled loop)
 E_REF, WORK, E_MAX, REMOVED = range(4)
