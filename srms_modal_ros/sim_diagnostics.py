@@ -5,6 +5,8 @@ from __future__ import annotations
 
 __all__ = ["OK", "WARN", "ERROR", "SimDiagnostics", "DRIFT_LIMIT", "node_report"]
 
+from srms_core.sim.energy_ledger import EXCESS_WARNING
+
 OK, WARN, ERROR = 0, 1, 2
 #: relative energy drift flagged without commands or damping
 DRIFT_LIMIT = 1e-3
@@ -72,6 +74,9 @@ class SimDiagnostics:
             level, message = WARN, "slower than real_time_factor"
         if self.passive and damping_ratio == 0.0 and abs(drift) > DRIFT_LIMIT:
             level, message = WARN, f"energy drift above {DRIFT_LIMIT:g} without commands or damping"
+        removed = (integrator or {}).get("energy_removed") or 0.0
+        if level == OK and removed > EXCESS_WARNING:          # srms_core.sim.energy_ledger
+            level, message = WARN, f"the integration created {removed:.2g} of the energy scale (removed)"
         s = self.stats
         values = {"sim_time_s": t_ns * 1e-9, "paused": paused, "integration_step_s": step,
                   "steps_per_publish": substeps,

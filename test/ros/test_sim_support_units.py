@@ -173,6 +173,21 @@ def _report(d, wall, t_ns, energy, **kw):
     return d.report(wall, t_ns, energy, **({"rtf": 1.0} | kw))
 
 
+def test_diagnostics_warn_when_the_energy_ledger_removed_more_than_its_threshold():
+    """The core's energy ledger (integrator_energy_removed) above EXCESS_WARNING raises the
+    level of an otherwise OK status; below it, or with another warning, nothing changes."""
+    from srms_core.sim.energy_ledger import EXCESS_WARNING
+    d = SimDiagnostics(wall=10.0)
+    d.published(2.0)
+    assert _report(d, 11.0, 1_000_000_000, 2.0, integrator={"energy_removed": 0.5 * EXCESS_WARNING})[:2] == \
+        (OK, "running")
+    level, message, values = _report(d, 12.0, 2_000_000_000, 2.0, integrator={"energy_removed": 2e-4})
+    assert (level, message) == (WARN, "the integration created 0.0002 of the energy scale (removed)")
+    assert values["integrator_energy_removed"] == 2e-4
+    assert _report(d, 13.0, 2_000_000_000, 2.0, integrator={"energy_removed": 2e-4})[:2] == \
+        (WARN, "slower than real_time_factor")
+
+
 def test_diagnostics_levels_messages_and_window():
     d = SimDiagnostics(wall=10.0)
     d.published(2.0)
