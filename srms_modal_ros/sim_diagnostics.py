@@ -3,9 +3,9 @@ the conservation check, the achieved real-time factor, and the status level and 
 Levels are diagnostic_msgs/DiagnosticStatus's: 0 OK, 1 WARN, 2 ERROR."""
 from __future__ import annotations
 
-__all__ = ["OK", "WARN", "ERROR", "SimDiagnostics", "DRIFT_LIMIT", "node_report"]
-
 from srms_core.sim.energy_ledger import EXCESS_WARNING
+
+__all__ = ["OK", "WARN", "ERROR", "SimDiagnostics", "DRIFT_LIMIT", "node_report"]
 
 OK, WARN, ERROR = 0, 1, 2
 #: relative energy drift flagged without commands or damping
