@@ -73,7 +73,7 @@ def run(seq, rtol=None):
             sim.set_command(j, "effort", float(tau[j]))
     st = sim.state()
     E0, W, absW = st.energy, 0.0, 0.0
-    worst, Emax = -math.inf, E0
+    Emax = E0
     checks, jumps = [], [-math.inf]
 
     def interval(t_next):

@@ -76,12 +76,13 @@ def new_ledger(E: float) -> np.ndarray:
 
 
 def energy(eq, q, v, M=None) -> float:
-    """E = 1/2 q'^T M(q) q' + 1/2 (q - q_held)^T K (q - q_held) [J] of the equations ``eq``
-    (SimState.energy to rounding; ``M`` = M(q) if at hand)."""
+    """E = 1/2 q'^T M(q) q' + V [J] of the equations ``eq``, V the model's
+    :meth:`~srms_core.reduced.tangent_model.ReducedModel.potential_energy` about the held
+    angles (SimState.energy; ``M`` = M(q) if at hand).  The compiled loop's
+    :func:`_energy_step` computes V as 1/2 (q - q_held)^T K (q - q_held), equal to rounding."""
     m = eq.m
-    d = q - eq.q_held
     M = m.mass_matrix(q) if M is None else M
-    return float(0.5 * v @ (M @ v) + 0.5 * d @ (m.K @ d))
+    return float(0.5 * v @ (M @ v)) + m.potential_energy(q, eq.q_held[m.layout.theta])
 
 
 def step_work(drives, unlocked, th, t: float, q0, q1) -> float:
